@@ -1,0 +1,1 @@
+"""Analysis of retrieved wavefront errors: metrics, comparisons and reports."""

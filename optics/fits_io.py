@@ -1,0 +1,511 @@
+"""FITS storage of detector frames, phase-shifting frame cubes and retrieved WFE maps.
+
+Every header value is SI (metres, radians) except ``BASEANGL``, which FITS users expect in
+degrees.  ``CRPIX1``/``CRPIX2`` follow the FITS convention: 1-based ``(x, y)`` pixel positions,
+possibly fractional, so the 0-based array position ``(y, x)`` is ``(CRPIX2 - 1, CRPIX1 - 1)``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from os import PathLike
+
+import numpy as np
+from astropy.io import fits
+
+from optics.frame import Frame
+from optics.sampling import Geometry, require_positive
+
+PathType = str | PathLike
+
+# Keyword -> header comment; the comment carries the unit so the file documents itself.
+_FRAME_COMMENTS = {
+    "WAVELEN": "[m] centre wavelength",
+    "FOCALLEN": "[m] effective focal length",
+    "PIXSCALE": "[m] detector pixel pitch",
+    "PUPDIAM": "[m] main pupil diameter",
+    "REFDIAM": "[m] reference pupil diameter",
+    "BASELINE": "[m] main-to-reference pupil centre distance",
+    "BASEANGL": "[deg] baseline direction from +x towards +y",
+    "CRPIX1": "[pixel] 1-based x of the optical axis",
+    "CRPIX2": "[pixel] 1-based y of the optical axis",
+    "BANDWID": "[m] full spectral bandwidth",
+}
+_REQUIRED = ("WAVELEN", "FOCALLEN", "PIXSCALE", "PUPDIAM", "REFDIAM", "BASELINE")
+# Cards that describe the file itself rather than the frame, so never round-trip as extras.
+_STRUCTURAL = re.compile(
+    r"(SIMPLE|BITPIX|NAXIS\d*|EXTEND|BSCALE|BZERO|CHECKSUM|DATASUM|NSTEPS|PHSTEP\d+)$"
+)
+_LEGAL_KEYWORD = re.compile(r"[A-Z0-9_-]{1,8}$")
+# Longest phase-step keyword that fits FITS's 8 characters is PHSTEP99.
+_MAX_STEPS = 99
+# BUNIT spellings accepted for WFE maps, with their factor to metres.
+_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9}
+
+
+class FitsKeywordError(KeyError, ValueError):
+    """A required FITS keyword is missing; catchable as ``KeyError`` or ``ValueError``."""
+
+    def __init__(self, keyword: str, path: PathType) -> None:
+        super().__init__(keyword, str(path))
+        self.keyword = keyword
+        self.path = str(path)
+
+    def __str__(self) -> str:
+        # KeyError would otherwise print the repr of its first argument only.
+        return f"required FITS keyword {self.keyword} is missing from {self.path}"
+
+
+def _image_dtype(data: np.ndarray) -> np.dtype:
+    """On-disk dtype: integer counts stay integer, anything else is stored as float32."""
+    return data.dtype if np.issubdtype(data.dtype, np.integer) else np.dtype(np.float32)
+
+
+def _as_float(data: np.ndarray) -> np.ndarray:
+    """Native-endian float copy of FITS data, keeping float32 as float32."""
+    # FITS data arrive big-endian ('>f4'), which does not compare equal to native float32.
+    single = data.dtype.kind == "f" and data.dtype.itemsize == 4
+    dtype = np.float32 if single else np.float64
+    return np.array(data, dtype=dtype)
+
+
+def _frame_cards(frame: Frame) -> list[tuple[str, float, str]]:
+    """``(keyword, value, comment)`` cards describing a frame's geometry."""
+    geometry = frame.geometry
+    values = {
+        "WAVELEN": frame.wavelength,
+        "FOCALLEN": frame.focal_length,
+        "PIXSCALE": frame.pixel_pitch,
+        "PUPDIAM": 2 * geometry.pupil_radius,
+        "REFDIAM": 2 * geometry.reference_radius,
+        "BASELINE": geometry.baseline,
+        "BASEANGL": math.degrees(geometry.baseline_angle),
+        "CRPIX1": frame.crpix[0],
+        "CRPIX2": frame.crpix[1],
+    }
+    if frame.bandwidth > 0:
+        values["BANDWID"] = frame.bandwidth
+    return [(key, float(value), _FRAME_COMMENTS[key]) for key, value in values.items()]
+
+
+def _frame_header(frame: Frame) -> fits.Header:
+    """Header with the geometry cards followed by the frame's extra cards."""
+    header = fits.Header()
+    for key, value, comment in _frame_cards(frame):
+        header[key] = (value, comment)
+    for key, value in frame.extra.items():
+        if not isinstance(key, str) or not _LEGAL_KEYWORD.match(key):
+            raise ValueError(
+                f"frame.extra keyword {key!r} is not a FITS keyword (1 to 8 characters "
+                "from A-Z, 0-9, '_' and '-')"
+            )
+        if key in _FRAME_COMMENTS or _STRUCTURAL.match(key):
+            raise ValueError(f"frame.extra keyword {key} is reserved: write_frame sets it itself")
+        header[key] = value
+    return header
+
+
+def _number(header: Mapping, key: str, path: PathType) -> float:
+    """``header[key]`` as a float, raising ``ValueError`` naming the keyword if it is not one."""
+    value = header[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f"FITS keyword {key} = {value!r} in {path} is not a number")
+    return float(value)
+
+
+def _resolve(header: fits.Header, overrides: Mapping[str, float] | None, path: PathType) -> dict:
+    """Geometry keyword values from the header with the overrides on top."""
+    resolved = {key: header[key] for key in _FRAME_COMMENTS if key in header}
+    for key, value in (overrides or {}).items():
+        name = key.upper()
+        if name not in _FRAME_COMMENTS:
+            raise ValueError(
+                f"override keyword {key!r} is not a frame geometry keyword; expected one of "
+                f"{', '.join(_FRAME_COMMENTS)}"
+            )
+        resolved[name] = value
+    for key in _REQUIRED:
+        if key not in resolved:
+            raise FitsKeywordError(key, path)
+    return {key: _number(resolved, key, path) for key in resolved}
+
+
+def _check_values(values: Mapping[str, float], n: int, path: PathType) -> None:
+    """Raise ``ValueError`` naming the first keyword whose value is out of range."""
+    for key in _REQUIRED:
+        if not (math.isfinite(values[key]) and values[key] > 0):
+            raise ValueError(
+                f"FITS keyword {key} = {values[key]!r} in {path} must be a finite positive number"
+            )
+    if values["REFDIAM"] >= values["PUPDIAM"]:
+        raise ValueError(
+            f"FITS keyword REFDIAM = {values['REFDIAM']:g} m in {path} must be smaller than "
+            f"PUPDIAM = {values['PUPDIAM']:g} m"
+        )
+    bandwidth = values.get("BANDWID", 0.0)
+    if not (math.isfinite(bandwidth) and bandwidth >= 0):
+        raise ValueError(f"FITS keyword BANDWID = {bandwidth!r} in {path} must be finite and >= 0")
+    if not math.isfinite(values.get("BASEANGL", 0.0)):
+        raise ValueError(f"FITS keyword BASEANGL = {values['BASEANGL']!r} in {path} is not finite")
+    for key in ("CRPIX1", "CRPIX2"):
+        # Pixel k covers [k - 0.5, k + 0.5] in 1-based FITS coordinates.
+        if key in values and not 0.5 <= values[key] <= n + 0.5:
+            raise ValueError(
+                f"FITS keyword {key} = {values[key]!r} in {path} lies outside the "
+                f"{n}-pixel array (allowed 0.5 to {n + 0.5})"
+            )
+
+
+def _read_primary(path: PathType, naxis: int) -> tuple[fits.Header, np.ndarray]:
+    """Header and float data of a square ``naxis``-D primary image (planes of ``n x n``)."""
+    # memmap=False reads the data now, so the file is closed on return.
+    with fits.open(path, memmap=False) as hdul:
+        header = hdul[0].header.copy()
+        found = header.get("NAXIS", 0)
+        if found != naxis:
+            raise ValueError(f"FITS keyword NAXIS = {found} in {path}, expected {naxis}")
+        if header["NAXIS1"] != header["NAXIS2"]:
+            raise ValueError(
+                f"frames must be square: NAXIS1 = {header['NAXIS1']} differs from "
+                f"NAXIS2 = {header['NAXIS2']} in {path}"
+            )
+        try:
+            data = _as_float(hdul[0].data)
+        except (TypeError, ValueError) as error:
+            # astropy cannot shape the data when the file is shorter than NAXISn promise.
+            sizes = ", ".join(f"NAXIS{k} = {header[f'NAXIS{k}']}" for k in range(1, naxis + 1))
+            raise ValueError(f"data in {path} do not match the header ({sizes})") from error
+    return header, data
+
+
+def _frame_kwargs(
+    header: fits.Header, n: int, overrides: Mapping[str, float] | None, path: PathType
+) -> dict:
+    """Keyword arguments of :class:`Frame` (all but ``data``) from a header."""
+    values = _resolve(header, overrides, path)
+    _check_values(values, n, path)
+    geometry = Geometry(
+        pupil_radius=values["PUPDIAM"] / 2,
+        reference_radius=values["REFDIAM"] / 2,
+        baseline=values["BASELINE"],
+        baseline_angle=math.radians(values.get("BASEANGL", 0.0)),
+    )
+    centre = n / 2 + 1
+    extra = {
+        key: header[key]
+        for key in header
+        if key
+        and key not in _FRAME_COMMENTS
+        and key not in ("COMMENT", "HISTORY")
+        and not _STRUCTURAL.match(key)
+    }
+    return {
+        "wavelength": values["WAVELEN"],
+        "focal_length": values["FOCALLEN"],
+        "pixel_pitch": values["PIXSCALE"],
+        "geometry": geometry,
+        "crpix": (values.get("CRPIX1", centre), values.get("CRPIX2", centre)),
+        "bandwidth": values.get("BANDWID", 0.0),
+        "extra": extra,
+    }
+
+
+def write_frame(path: PathType, frame: Frame, overwrite: bool = False) -> None:
+    """Write a frame as the primary HDU image with its geometry in SI header keywords.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output FITS file.
+    frame : Frame
+        The frame; ``frame.extra`` cards (FITS keyword -> value) are written as well.
+    overwrite : bool
+        Replace an existing file instead of raising ``OSError``.
+
+    Raises
+    ------
+    ValueError
+        If an ``extra`` keyword is not a legal FITS keyword or is reserved for the geometry.
+    """
+    data = frame.data.astype(_image_dtype(frame.data), copy=False)
+    fits.PrimaryHDU(data, header=_frame_header(frame)).writeto(path, overwrite=overwrite)
+
+
+def read_frame(path: PathType, overrides: Mapping[str, float] | None = None) -> Frame:
+    """Read a frame written by :func:`write_frame` (or any FITS image with those keywords).
+
+    Parameters
+    ----------
+    path : str or path-like
+        Input FITS file.
+    overrides : mapping of str to float, optional
+        Geometry keyword values (e.g. ``{"PUPDIAM": 0.1}``) that take precedence over the
+        header; they may also supply keywords the header lacks.
+
+    Returns
+    -------
+    Frame
+        Data as float (float32 kept as float32); header cards other than the geometry and
+        structural ones are returned in ``Frame.extra``.
+
+    Raises
+    ------
+    FitsKeywordError
+        If a required keyword (WAVELEN, FOCALLEN, PIXSCALE, PUPDIAM, REFDIAM, BASELINE) is
+        neither in the header nor in ``overrides``.
+    ValueError
+        For an unknown override keyword, a non-positive size, REFDIAM >= PUPDIAM, a
+        non-square image, data that do not match NAXISn, or a CRPIX outside the array.
+    """
+    header, data = _read_primary(path, naxis=2)
+    return Frame(data=data, **_frame_kwargs(header, data.shape[0], overrides, path))
+
+
+def write_frame_cube(
+    path: PathType,
+    frames: Sequence[Frame],
+    phase_steps: Sequence[float],
+    overwrite: bool = False,
+) -> None:
+    """Write a phase-shifting set as one ``(nstep, n, n)`` primary HDU.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output FITS file.
+    frames : sequence of Frame
+        The frames; all must share geometry, crpix, bandwidth and extra cards.
+    phase_steps : sequence of float
+        Reference-arm phase step of each frame, radians (stored as ``PHSTEP1..k``).
+    overwrite : bool
+        Replace an existing file instead of raising ``OSError``.
+
+    Raises
+    ------
+    ValueError
+        If the lengths differ, there are no frames or more than 99, a step is not finite, or
+        a frame's metadata differ from the first frame's.
+    """
+    if not 1 <= len(frames) <= _MAX_STEPS:
+        raise ValueError(f"frames must hold 1 to {_MAX_STEPS} frames, got {len(frames)}")
+    if len(phase_steps) != len(frames):
+        raise ValueError(f"phase_steps has {len(phase_steps)} values for {len(frames)} frames")
+    first = frames[0]
+    fields = (
+        "wavelength",
+        "focal_length",
+        "pixel_pitch",
+        "geometry",
+        "crpix",
+        "bandwidth",
+        "extra",
+    )
+    for index, frame in enumerate(frames[1:], start=1):
+        for name in fields:
+            if getattr(frame, name) != getattr(first, name):
+                raise ValueError(
+                    f"frames[{index}].{name} = {getattr(frame, name)!r} differs from "
+                    f"frames[0].{name} = {getattr(first, name)!r}"
+                )
+    header = _frame_header(first)
+    header["NSTEPS"] = (len(frames), "number of phase steps")
+    for k, step in enumerate(phase_steps, start=1):
+        if not math.isfinite(step):
+            raise ValueError(f"phase_steps[{k - 1}] = {step!r} is not finite")
+        header[f"PHSTEP{k}"] = (float(step), f"[rad] phase step of plane {k}")
+    cube = np.stack([frame.data for frame in frames])
+    fits.PrimaryHDU(cube.astype(_image_dtype(cube), copy=False), header=header).writeto(
+        path, overwrite=overwrite
+    )
+
+
+def read_frame_cube(
+    path: PathType, overrides: Mapping[str, float] | None = None
+) -> tuple[list[Frame], np.ndarray]:
+    """Read a cube written by :func:`write_frame_cube`.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Input FITS file.
+    overrides : mapping of str to float, optional
+        Geometry keyword overrides, as for :func:`read_frame`.
+
+    Returns
+    -------
+    frames : list of Frame
+        One frame per plane, sharing the geometry.
+    phase_steps : ndarray
+        Phase steps in radians.
+
+    Raises
+    ------
+    FitsKeywordError
+        If NSTEPS, a PHSTEPk or a required geometry keyword is missing.
+    ValueError
+        If NSTEPS disagrees with NAXIS3, or for the errors of :func:`read_frame`.
+    """
+    header, cube = _read_primary(path, naxis=3)
+    if "NSTEPS" not in header:
+        raise FitsKeywordError("NSTEPS", path)
+    if header["NSTEPS"] != cube.shape[0]:
+        raise ValueError(
+            f"FITS keyword NSTEPS = {header['NSTEPS']} in {path} disagrees with "
+            f"NAXIS3 = {cube.shape[0]}"
+        )
+    steps = []
+    for k in range(1, cube.shape[0] + 1):
+        if f"PHSTEP{k}" not in header:
+            raise FitsKeywordError(f"PHSTEP{k}", path)
+        steps.append(_number(header, f"PHSTEP{k}", path))
+    kwargs = _frame_kwargs(header, cube.shape[1], overrides, path)
+    return [Frame(data=plane, **kwargs) for plane in cube], np.array(steps)
+
+
+@dataclass(frozen=True)
+class WfeMap:
+    """A wavefront-error map read from FITS.
+
+    Parameters
+    ----------
+    wfe : ndarray
+        WFE in metres, indexed ``[y, x]``, NaN outside the pupil.
+    pupil_pixel : float
+        Pupil sample spacing, metres per pixel.
+    center : tuple of float
+        0-based ``(y, x)`` array position of the pupil centre (may be fractional).
+    wavelength : float or None
+        Wavelength of the measurement in metres, if recorded.
+    method : str or None
+        Name of the retrieval method, if recorded.
+    """
+
+    wfe: np.ndarray
+    pupil_pixel: float
+    center: tuple[float, float]
+    wavelength: float | None = None
+    method: str | None = None
+
+    @property
+    def mask(self) -> np.ndarray:
+        """Boolean pupil mask, True where the WFE is defined."""
+        return np.isfinite(self.wfe)
+
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """1-D pupil coordinates ``(x, y)`` in metres, origin at the pupil centre."""
+        ny, nx = self.wfe.shape
+        x = (np.arange(nx) - self.center[1]) * self.pupil_pixel
+        y = (np.arange(ny) - self.center[0]) * self.pupil_pixel
+        return x, y
+
+
+def write_wfe(
+    path: PathType,
+    wfe: np.ndarray,
+    pupil_pixel: float,
+    center: tuple[float, float],
+    wavelength: float | None,
+    method: str | None,
+    overwrite: bool = False,
+) -> None:
+    """Write a WFE map in metres (NaN outside the pupil) as the primary HDU.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output FITS file.
+    wfe : ndarray, shape (ny, nx)
+        WFE in metres with NaN outside the pupil; stored as float64 unless float32.
+    pupil_pixel : float
+        Pupil sample spacing in metres (``PUPSCALE``).
+    center : tuple of float
+        0-based ``(y, x)`` array position of the pupil centre, stored as 1-based CRPIX1/2.
+    wavelength : float or None
+        Wavelength in metres (``WAVELEN``); omitted from the header when None.
+    method : str or None
+        Retrieval method name (``METHOD``); omitted when None.
+    overwrite : bool
+        Replace an existing file instead of raising ``OSError``.
+
+    Raises
+    ------
+    ValueError
+        If ``wfe`` is not 2-D, holds infinities or no finite value, ``pupil_pixel`` or
+        ``wavelength`` is not positive, or ``center`` lies outside the array.
+    """
+    wfe = np.asarray(wfe)
+    if wfe.ndim != 2:
+        raise ValueError(f"wfe must be a 2-D map, got shape {wfe.shape}")
+    if np.isinf(wfe).any():
+        raise ValueError("wfe contains infinities; mark pixels outside the pupil with NaN")
+    if not np.isfinite(wfe).any():
+        raise ValueError("wfe has no finite pixel: the pupil is empty")
+    require_positive(pupil_pixel=pupil_pixel)
+    for axis, (value, size) in enumerate(zip(center, wfe.shape, strict=True)):
+        if not -0.5 <= value <= size - 0.5:
+            raise ValueError(
+                f"center[{axis}] = {value!r} lies outside the array (allowed -0.5 to {size - 0.5})"
+            )
+    header = fits.Header()
+    header["BUNIT"] = ("m", "wavefront error unit")
+    header["PUPSCALE"] = (float(pupil_pixel), "[m] pupil sample spacing")
+    header["CRPIX1"] = (float(center[1]) + 1, "[pixel] 1-based x of the pupil centre")
+    header["CRPIX2"] = (float(center[0]) + 1, "[pixel] 1-based y of the pupil centre")
+    if wavelength is not None:
+        require_positive(wavelength=wavelength)
+        header["WAVELEN"] = (float(wavelength), "[m] wavelength")
+    if method is not None:
+        header["METHOD"] = (method, "retrieval method")
+    fits.PrimaryHDU(_as_float(wfe), header=header).writeto(path, overwrite=overwrite)
+
+
+def read_wfe(path: PathType) -> WfeMap:
+    """Read a WFE map written by :func:`write_wfe`.
+
+    ``BUNIT`` must be present; 'm' is taken as is and 'mm', 'um', 'nm' are converted to metres
+    explicitly.  A missing CRPIX1/CRPIX2 puts the centre on the FFT centre index ``n // 2``.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Input FITS file.
+
+    Returns
+    -------
+    WfeMap
+
+    Raises
+    ------
+    FitsKeywordError
+        If PUPSCALE or BUNIT is missing.
+    ValueError
+        If BUNIT is not a length unit listed above, or PUPSCALE or WAVELEN is not positive.
+    """
+    with fits.open(path, memmap=False) as hdul:
+        header = hdul[0].header
+        if hdul[0].data is None or header["NAXIS"] != 2:
+            raise ValueError(f"FITS keyword NAXIS = {header['NAXIS']} in {path}, expected 2")
+        wfe = _as_float(hdul[0].data)
+    for key in ("PUPSCALE", "BUNIT"):
+        if key not in header:
+            raise FitsKeywordError(key, path)
+    unit = str(header["BUNIT"]).strip()
+    if unit not in _LENGTH_UNITS:
+        raise ValueError(
+            f"FITS keyword BUNIT = {unit!r} in {path} is not one of {', '.join(_LENGTH_UNITS)}"
+        )
+    pupil_pixel = _number(header, "PUPSCALE", path)
+    require_positive(PUPSCALE=pupil_pixel)
+    wavelength = _number(header, "WAVELEN", path) if "WAVELEN" in header else None
+    if wavelength is not None:
+        require_positive(WAVELEN=wavelength)
+    ny, nx = wfe.shape
+    center = (
+        _number(header, "CRPIX2", path) - 1 if "CRPIX2" in header else ny // 2,
+        _number(header, "CRPIX1", path) - 1 if "CRPIX1" in header else nx // 2,
+    )
+    method = str(header["METHOD"]) if "METHOD" in header else None
+    return WfeMap(wfe * _LENGTH_UNITS[unit], pupil_pixel, center, wavelength, method)

@@ -1,0 +1,121 @@
+"""Pupil -> focal-plane propagation (eq. 2), by FFT where the sampling allows, else by MFT.
+
+The focal field is ``E(u) = sum_n a(x_n) exp(-i 2 pi u x_n)`` with ``u = x' / (lambda F)``,
+pupil origin on index ``n // 2`` and the optical axis on a chosen (possibly fractional)
+detector position.  The intensity is normalised so that, when the detector catches the whole
+field, ``sum(I) = sum(|a|^2)`` (Parseval): a pupil pixel that transmits fully contributes one
+unit of energy.
+
+An FFT of size ``n`` lands on the detector pixels only when the pupil pixel equals
+``lambda F / (n p)``; any other scale (another wavelength of a polychromatic source, a coarser
+pupil sampling, a small detector window) uses the matrix Fourier transform over the bounding
+box of the pupil support, which costs ``O(n_det * support)`` instead of ``O(n^2 log n)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft as sfft
+
+
+def support_slices(amplitude: np.ndarray) -> tuple[slice, slice]:
+    """Row and column slices of the bounding box of the non-zero pupil amplitude."""
+    rows = np.flatnonzero(amplitude.any(axis=1))
+    cols = np.flatnonzero(amplitude.any(axis=0))
+    if rows.size == 0:
+        raise ValueError("the pupil is empty: no pixel has a non-zero amplitude")
+    return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
+
+
+class FocalPropagator:
+    """Propagates pupil fields of one support and scale to one detector.
+
+    Parameters
+    ----------
+    pupil_shape : tuple of int
+        Shape ``(n, n)`` of the pupil array, origin on index ``n // 2``.
+    pupil_pixel : float
+        Pupil sample spacing (m).
+    wavelength, focal_length : float
+        Wavelength and focal length (m), setting the scale ``u = x' / (lambda F)``.
+    detector_shape : tuple of int
+        Detector size ``(ny, nx)``.
+    pixel_pitch : float
+        Detector pitch (m).
+    optical_axis : tuple of float, optional
+        0-based ``(y, x)`` detector position of the optical axis; default ``(ny//2, nx//2)``.
+    support : tuple of slice, optional
+        Bounding box of the non-zero pupil field (rows, columns); default the whole array.
+        Rows outside it are skipped by the FFT and columns by the MFT.
+    workers : int
+        Threads for ``scipy.fft`` (-1: all cores).
+    dtype : numpy dtype
+        Complex type of the transform.  Single precision (the default) halves the cost; its
+        rounding (~1e-7 of the peak) is far below any detector noise.
+    """
+
+    def __init__(
+        self,
+        pupil_shape: tuple[int, int],
+        pupil_pixel: float,
+        wavelength: float,
+        focal_length: float,
+        detector_shape: tuple[int, int],
+        pixel_pitch: float,
+        optical_axis: tuple[float, float] | None = None,
+        support: tuple[slice, slice] | None = None,
+        workers: int = -1,
+        dtype: np.dtype = np.complex64,
+    ) -> None:
+        self.dtype = np.dtype(dtype)
+        self.detector_shape = tuple(detector_shape)
+        self.workers = workers
+        ny, nx = pupil_shape
+        axis = optical_axis or (self.detector_shape[0] // 2, self.detector_shape[1] // 2)
+        self.rows, self.cols = support or (slice(0, ny), slice(0, nx))
+        # Dimensionless product pupil pixel x focal pixel / (lambda F): 1/n for an exact FFT.
+        scale = pupil_pixel * pixel_pitch / (wavelength * focal_length)
+        self.energy_factor = scale**2
+        self.uses_fft = self.detector_shape == tuple(pupil_shape) and math.isclose(
+            scale * nx, 1.0, rel_tol=1e-9
+        )
+        y_index = np.arange(ny)[self.rows]
+        x_index = np.arange(nx)[self.cols]
+        if self.uses_fft:
+            # A ramp exp(+2 pi i c n / N) puts the optical axis on detector index c; the output
+            # phase factor that a centred pupil origin would add cancels in the intensity.
+            ramp_y = np.exp(2j * np.pi * axis[0] * y_index / ny)[:, None]
+            ramp_x = np.exp(2j * np.pi * axis[1] * x_index / nx)[None, :]
+            self.ramp = (ramp_y * ramp_x).astype(self.dtype)
+        else:
+            u = (np.arange(self.detector_shape[0]) - axis[0]) * scale
+            v = (np.arange(self.detector_shape[1]) - axis[1]) * scale
+            self.mft_y = np.exp(-2j * np.pi * np.outer(u, y_index - ny // 2)).astype(self.dtype)
+            self.mft_x = np.exp(-2j * np.pi * np.outer(x_index - nx // 2, v)).astype(self.dtype)
+
+    def field(self, pupil_field: np.ndarray) -> np.ndarray:
+        """Complex focal field (unnormalised) of a full-grid pupil field."""
+        return self.field_from_support(pupil_field[self.rows, self.cols])
+
+    def field_from_support(self, cropped: np.ndarray) -> np.ndarray:
+        """Complex focal field of the pupil field given on the support box only."""
+        cropped = cropped.astype(self.dtype, copy=False)
+        if not self.uses_fft:
+            return self.mft_y @ cropped @ self.mft_x
+        ny, nx = self.detector_shape
+        # Transform only the rows that carry light, then all columns (zero rows stay zero).
+        partial = np.zeros((ny, nx), dtype=self.dtype)
+        partial[self.rows, self.cols] = cropped * self.ramp
+        partial[self.rows] = sfft.fft(partial[self.rows], axis=1, workers=self.workers)
+        return sfft.fft(partial, axis=0, workers=self.workers, overwrite_x=True)
+
+    def intensity(self, cropped: np.ndarray) -> np.ndarray:
+        """Focal intensity of the support-box field, normalised so that ``sum(I) = sum(|a|^2)``
+        for a detector that catches the whole field."""
+        focal = self.field_from_support(cropped)
+        intensity = np.abs(focal)
+        intensity *= intensity
+        intensity *= self.energy_factor
+        return intensity

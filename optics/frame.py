@@ -1,0 +1,80 @@
+"""A detector frame together with what the instrument knows about it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from optics.sampling import Geometry, Sampling, require_positive
+
+
+def check_finite_image(data: np.ndarray, name: str = "frame") -> None:
+    """Raise ``ValueError`` if ``data`` is not a 2-D array of finite numbers."""
+    if data.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D image, got shape {data.shape}")
+    if data.size == 0:
+        raise ValueError(f"{name} is empty (shape {data.shape})")
+    bad = ~np.isfinite(data)
+    if bad.any():
+        iy, ix = np.argwhere(bad)[0]
+        raise ValueError(
+            f"{name} contains {int(bad.sum())} non-finite pixel(s) (NaN or inf), "
+            f"first at [y={iy}, x={ix}]"
+        )
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A focal-plane intensity image and its known geometry.
+
+    Parameters
+    ----------
+    data : ndarray, shape (n, n)
+        Detector intensities (any linear unit), indexed ``[y, x]``.
+    wavelength, focal_length, pixel_pitch : float
+        Centre wavelength, focal length and detector pitch, metres.
+    geometry : Geometry
+        Main and reference pupil sizes and the baseline.
+    crpix : tuple of float
+        1-based FITS pixel ``(CRPIX1, CRPIX2)`` = ``(x, y)`` of the optical axis; the default
+        ``n/2 + 1`` is the FFT centre, 0-based index ``n // 2``.
+    bandwidth : float
+        Full spectral width in metres (0 for monochromatic light).
+    """
+
+    data: np.ndarray
+    wavelength: float
+    focal_length: float
+    pixel_pitch: float
+    geometry: Geometry
+    crpix: tuple[float, float] | None = None
+    bandwidth: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        data = np.asarray(self.data)
+        check_finite_image(data)
+        if data.shape[0] != data.shape[1]:
+            raise ValueError(f"frame must be square, got shape {data.shape}")
+        require_positive(
+            wavelength=self.wavelength,
+            focal_length=self.focal_length,
+            pixel_pitch=self.pixel_pitch,
+        )
+        if self.bandwidth < 0 or not np.isfinite(self.bandwidth):
+            raise ValueError(f"bandwidth must be finite and >= 0, got {self.bandwidth!r}")
+        object.__setattr__(self, "data", data)
+        if self.crpix is None:
+            centre = data.shape[0] / 2 + 1
+            object.__setattr__(self, "crpix", (centre, centre))
+
+    @property
+    def sampling(self) -> Sampling:
+        """The frame's focal sampling (raises if the frame size is odd)."""
+        return Sampling(self.data.shape[0], self.wavelength, self.focal_length, self.pixel_pitch)
+
+    @property
+    def optical_axis(self) -> tuple[float, float]:
+        """0-based ``(y, x)`` array position of the optical axis (may be fractional)."""
+        return (self.crpix[1] - 1.0, self.crpix[0] - 1.0)

@@ -1,0 +1,221 @@
+"""Forward model of the two-aperture telescope-interferometer (Henault 2005, eqs. 1-10).
+
+The pupil plane holds the main arm (the telescope, amplitude ``A_R`` and WFE ``Delta``)
+centred on the origin and the reference arm (amplitude ``A_r = C_A A_R`` and its own OPD, so
+that its aberrations can be studied) centred on the baseline vector.  A WFE multiplies the
+field by ``exp(+i 2 pi Delta / lambda)``.  This module is simulation only: retrieval lives in
+:mod:`optics.retrieval` and never sees these fields.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from optics.apertures import Aperture, CircularPupil, transmission
+from optics.fourier import FocalPropagator, support_slices
+from optics.sampling import Geometry, Sampling, require_positive
+
+#: An OPD given as an array on the pupil grid, or as a function of coordinates (m) relative
+#: to the arm's own centre.
+OpdSpec = np.ndarray | Callable[[np.ndarray, np.ndarray], np.ndarray] | None
+
+
+@dataclass(frozen=True)
+class ArmField:
+    """One interferometer arm on the pupil grid.
+
+    Parameters
+    ----------
+    amplitude : ndarray
+        Real amplitude transmission (0 outside the arm), indexed ``[y, x]``.
+    opd : ndarray
+        Optical path difference in metres (same shape).
+    """
+
+    amplitude: np.ndarray
+    opd: np.ndarray
+
+
+@dataclass(frozen=True)
+class TwoArmPupil:
+    """Main and reference arms sampled on one ``n x n`` pupil grid of pixel ``pixel`` metres."""
+
+    pixel: float
+    main: ArmField
+    reference: ArmField
+    geometry: Geometry
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.main.amplitude.shape
+
+    def coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Broadcastable ``(x, y)`` pupil coordinates (m), origin on index ``n // 2``."""
+        ny, nx = self.shape
+        x = (np.arange(nx) - nx // 2) * self.pixel
+        y = (np.arange(ny) - ny // 2) * self.pixel
+        return x[None, :], y[:, None]
+
+    def field(self, wavelength: float, region: tuple[slice, slice] | None = None) -> np.ndarray:
+        """Total complex pupil field (eq. 1), on the whole grid or on ``region`` only."""
+        region = region or (slice(None), slice(None))
+        amplitude = self.main.amplitude[region] + self.reference.amplitude[region]
+        opd = self.main.opd[region] + self.reference.opd[region]
+        return amplitude * np.exp((2j * np.pi / wavelength) * opd)
+
+    @cached_property
+    def support(self) -> tuple[slice, slice]:
+        """Bounding box of both arms."""
+        return support_slices(self.main.amplitude + self.reference.amplitude)
+
+
+def _evaluate_opd(opd: OpdSpec, x: np.ndarray, y: np.ndarray, shape, name: str) -> np.ndarray:
+    if opd is None:
+        return np.zeros(shape)
+    if callable(opd):
+        return np.broadcast_to(np.asarray(opd(x, y), dtype=float), shape)
+    opd = np.asarray(opd, dtype=float)
+    if opd.shape != shape:
+        raise ValueError(f"{name} must have the pupil grid shape {shape}, got {opd.shape}")
+    return opd
+
+
+def two_arm_pupil(
+    n: int,
+    pixel: float,
+    geometry: Geometry,
+    main_opd: OpdSpec = None,
+    reference_opd: OpdSpec = None,
+    main_aperture: Aperture | None = None,
+    amplitude_ratio: float = 1.0,
+    oversample: int = 1,
+) -> TwoArmPupil:
+    """Sample both arms on an ``n x n`` grid.
+
+    Parameters
+    ----------
+    n : int
+        Grid size.
+    pixel : float
+        Pupil pixel (m).
+    geometry : Geometry
+        Radii and baseline; the reference arm is a disk of ``geometry.reference_radius``.
+    main_opd, reference_opd : ndarray or callable, optional
+        WFE of each arm in metres: an ``(n, n)`` array, or ``f(x, y)`` of coordinates relative
+        to the arm's centre.  ``None`` means a perfect arm.
+    main_aperture : Aperture, optional
+        Main pupil shape centred on the origin; default a disk of ``geometry.pupil_radius``.
+    amplitude_ratio : float
+        ``C_A = A_r / A_R`` (eq. 8a).
+    oversample : int
+        Sub-pixel factor for grey anti-aliased edges (1 = hard edges).
+    """
+    require_positive(pixel=pixel, amplitude_ratio=amplitude_ratio)
+    shape = (n, n)
+    coords = (np.arange(n) - n // 2) * pixel
+    x, y = coords[None, :], coords[:, None]
+    bx, by = geometry.baseline_vector
+    if max(abs(bx), abs(by)) + geometry.reference_radius >= (n // 2) * pixel:
+        raise ValueError(
+            f"the reference pupil (|B| + r = {geometry.baseline + geometry.reference_radius:g}"
+            f" m) does not fit in the {n} x {n} pupil grid of half-width {(n // 2) * pixel:g} m"
+        )
+    aperture = main_aperture or CircularPupil(geometry.pupil_radius)
+    main_amplitude = transmission(aperture, x, y, pixel, oversample)
+    if not main_amplitude.any():
+        raise ValueError("the main pupil is empty on this grid: no pixel transmits")
+    reference_amplitude = amplitude_ratio * transmission(
+        CircularPupil(geometry.reference_radius), x - bx, y - by, pixel, oversample
+    )
+    if not reference_amplitude.any():
+        raise ValueError(
+            f"the reference pupil (r = {geometry.reference_radius:g} m) covers no pixel of "
+            f"{pixel:g} m"
+        )
+    # Each arm's OPD lives only where that arm transmits, so the two never leak into each other.
+    main = ArmField(
+        main_amplitude,
+        np.where(main_amplitude > 0, _evaluate_opd(main_opd, x, y, shape, "main_opd"), 0.0),
+    )
+    reference = ArmField(
+        reference_amplitude,
+        np.where(
+            reference_amplitude > 0,
+            _evaluate_opd(reference_opd, x - bx, y - by, shape, "reference_opd"),
+            0.0,
+        ),
+    )
+    return TwoArmPupil(pixel, main, reference, geometry)
+
+
+def propagator(
+    pupil: TwoArmPupil,
+    sampling: Sampling,
+    wavelength: float | None = None,
+    optical_axis: tuple[float, float] | None = None,
+    workers: int = -1,
+) -> FocalPropagator:
+    """A propagator from ``pupil`` to the detector of ``sampling`` at ``wavelength``."""
+    return FocalPropagator(
+        pupil.shape,
+        pupil.pixel,
+        wavelength or sampling.wavelength,
+        sampling.focal_length,
+        (sampling.n, sampling.n),
+        sampling.pixel_pitch,
+        optical_axis,
+        pupil.support,
+        workers,
+    )
+
+
+def psf(
+    pupil: TwoArmPupil,
+    sampling: Sampling,
+    optical_axis: tuple[float, float] | None = None,
+    workers: int = -1,
+) -> np.ndarray:
+    """Monochromatic two-aperture PSF at ``sampling.wavelength`` (eqs. 9-10).
+
+    Normalised so that ``sum(psf) = sum(|a|^2)`` (the transmitted pupil energy) when the
+    detector catches the whole field.
+    """
+    prop = propagator(pupil, sampling, optical_axis=optical_axis, workers=workers)
+    return prop.intensity(pupil.field(sampling.wavelength, pupil.support))
+
+
+def polychromatic_psf(
+    pupil: TwoArmPupil,
+    sampling: Sampling,
+    wavelengths: Sequence[float],
+    weights: Sequence[float] | None = None,
+    optical_axis: tuple[float, float] | None = None,
+    workers: int = -1,
+) -> np.ndarray:
+    """Weighted sum of monochromatic PSFs, each at its own focal-plane scale.
+
+    The OPDs are achromatic (metres); each wavelength's phase is ``2 pi OPD / lambda`` and its
+    PSF is laid on the common detector grid with scale ``x' = lambda F u`` (the bandwidth
+    effect of section 4).  The weights (default uniform) are normalised to sum to 1.
+    """
+    wavelengths = np.asarray(wavelengths, dtype=float)
+    weights = np.ones_like(wavelengths) if weights is None else np.asarray(weights, float)
+    if wavelengths.ndim != 1 or wavelengths.size == 0 or weights.shape != wavelengths.shape:
+        raise ValueError(
+            f"wavelengths and weights must be 1-D of equal length, got {wavelengths.shape} "
+            f"and {weights.shape}"
+        )
+    if np.any(weights < 0) or weights.sum() <= 0:
+        raise ValueError("weights must be >= 0 with a positive sum")
+    require_positive(min_wavelength=float(wavelengths.min()))
+    weights = weights / weights.sum()
+    total = np.zeros((sampling.n, sampling.n))
+    support = pupil.support
+    for wavelength, weight in zip(wavelengths, weights, strict=True):
+        prop = propagator(pupil, sampling, wavelength, optical_axis, workers)
+        total += weight * prop.intensity(pupil.field(wavelength, support))
+    return total

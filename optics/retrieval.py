@@ -1,0 +1,199 @@
+"""Crossed-OTF wavefront retrieval (Henault 2005, eqs. 11-17).
+
+The OTF of the fringed PSF (its inverse Fourier transform) holds, centred at ``-B``, the main
+pupil field convolved with the reference disk (eq. 15).  The :class:`Retriever` cuts that lobe
+with a disk of radius ``R + r``, reads it in the pupil coordinates ``x = lag + B`` and takes its
+phase (eq. 17).  It is built once per geometry (lag window, gather indices, optical-axis phase
+ramp) so that each frame costs one real FFT along x, a column FFT of the lobe's few columns,
+a gather and an ``angle``.
+
+Only what an instrument knows enters here: the frame, its sampling, the pupil and reference
+geometry and the main pupil support.  The true wavefront never does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as sfft
+
+from optics.apertures import Aperture, CircularPupil
+from optics.frame import Frame, check_finite_image
+from optics.sampling import Geometry, Sampling
+from optics.unwrap import unwrap as unwrap_phase
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """A retrieved wavefront map on its own pupil grid.
+
+    Attributes
+    ----------
+    wfe : ndarray
+        Wavefront error in metres, piston removed over ``mask``, NaN outside it.
+    mask : ndarray of bool
+        Main pupil support on the map grid.
+    lobe : ndarray of complex
+        Crossed OTF lobe read at pupil coordinates, OTF normalised to 1 at the origin, zero
+        outside the ``R + r`` cut.
+    x, y : ndarray
+        Pupil coordinates (m) of the map columns and rows; the origin is the main pupil centre.
+        They are exact even when the baseline is not a whole number of OTF pixels.
+    wavelength : float
+        Wavelength (m) the phase was converted with.
+    method : str
+        Retrieval method (``"plain"``: eq. 17).
+    unwrap : str
+        Unwrapping actually applied (``"none"``, ``"quality"`` or ``"least-squares"``).
+    """
+
+    wfe: np.ndarray
+    mask: np.ndarray
+    lobe: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    wavelength: float
+    method: str
+    unwrap: str
+
+    @property
+    def pixel(self) -> float:
+        """Map pixel in metres."""
+        return float(self.x[1] - self.x[0])
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """0-based fractional ``(y, x)`` position of the pupil origin in the map."""
+        return (-self.y[0] / self.pixel, -self.x[0] / self.pixel)
+
+    @property
+    def modulus(self) -> np.ndarray:
+        """Lobe modulus scaled to 1 at its maximum: a quality map (low = unreliable phase)."""
+        modulus = np.abs(self.lobe)
+        return modulus / modulus.max()
+
+
+UNWRAP_METHODS = ("auto", "quality", "least-squares", "none")
+
+
+class Retriever:
+    """Plain crossed-OTF retrieval for one geometry, reusable over many frames.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        Pupil and reference radii and baseline.
+    sampling : Sampling
+        Frame size, wavelength, focal length and detector pitch.
+    optical_axis : tuple of float, optional
+        0-based ``(y, x)`` frame position of the optical axis, fractional allowed; default the
+        FFT centre ``(n // 2, n // 2)``.
+    support : Aperture, optional
+        Main pupil support (circle, obscuration, spiders, segments) centred on the origin;
+        default a disk of radius ``R``.  It masks the output map.
+    unwrap : str
+        ``"auto"`` (unwrap with the quality-guided method when the wrapped map has jumps),
+        ``"quality"``, ``"least-squares"`` or ``"none"``.
+    allow_overlap : bool
+        Accept a baseline ``B <= 3R + r`` with a warning.
+    workers : int
+        Threads for ``scipy.fft`` (-1: all cores).
+    """
+
+    method = "plain"
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        sampling: Sampling,
+        optical_axis: tuple[float, float] | None = None,
+        support: Aperture | None = None,
+        unwrap: str = "auto",
+        allow_overlap: bool = False,
+        workers: int = -1,
+    ) -> None:
+        if unwrap not in UNWRAP_METHODS:
+            raise ValueError(f"unwrap must be one of {UNWRAP_METHODS}, got {unwrap!r}")
+        n, pixel = sampling.n, sampling.pupil_pixel
+        geometry.validate(pixel, n, allow_overlap)
+        self.geometry, self.sampling = geometry, sampling
+        self.unwrap, self.workers = unwrap, workers
+        self.optical_axis = optical_axis or (n // 2, n // 2)
+        for name, value in zip(("y", "x"), self.optical_axis, strict=True):
+            if not 0 <= value <= n - 1:
+                raise ValueError(
+                    f"optical axis {name} = {value} lies outside the frame [0, {n - 1}]"
+                )
+
+        # Integer OTF lags covering the disk of radius R + r centred on -B.
+        bx, by = geometry.baseline_vector
+        half = geometry.lobe_radius / pixel
+        lag_x = np.arange(math.floor(-bx / pixel - half), math.ceil(-bx / pixel + half) + 1)
+        lag_y = np.arange(math.floor(-by / pixel - half), math.ceil(-by / pixel + half) + 1)
+        # The lobe at lag m shows the pupil at x = m + B: keep those exact coordinates.
+        self.x = lag_x * pixel + bx
+        self.y = lag_y * pixel + by
+        x, y = self.x[None, :], self.y[:, None]
+        cut = x**2 + y**2 <= geometry.lobe_radius**2
+        self.mask = (support or CircularPupil(geometry.pupil_radius)).inside(x, y) & cut
+        if not self.mask.any():
+            raise ValueError("the main pupil support is empty on the retrieval grid")
+
+        # The frame is real, so its DFT D obeys D[-m] = conj(D[m]); the OTF at lag m is
+        # conj(D[m]) times the optical-axis ramp.  A real FFT along x keeps columns m_x >= 0:
+        # lags with m_x <= 0 read D[-m] directly, lags with m_x > 0 read conj(D[m]).
+        first_column = int(np.abs(lag_x).min())
+        self.columns = slice(first_column, int(np.abs(lag_x).max()) + 1)
+        flip = lag_x <= 0
+        rows = np.where(flip[None, :], -lag_y[:, None], lag_y[:, None]) % n
+        width = self.columns.stop - first_column
+        self.gather = rows * width + (np.abs(lag_x) - first_column)[None, :]
+        self.conjugate_columns = np.flatnonzero(~flip)
+        axis_y, axis_x = self.optical_axis
+        ramp = np.exp(-2j * np.pi * (axis_y * lag_y[:, None] + axis_x * lag_x[None, :]) / n)
+        self.ramp = np.where(cut, ramp, 0)
+
+    @classmethod
+    def for_frame(cls, frame: Frame, **options) -> Retriever:
+        """A retriever for the geometry, sampling and optical axis a frame carries."""
+        return cls(frame.geometry, frame.sampling, optical_axis=frame.optical_axis, **options)
+
+    def lobe(self, frame: Frame | np.ndarray) -> np.ndarray:
+        """Crossed OTF lobe (eq. 15 without its real factors) on the map grid."""
+        data = frame.data if isinstance(frame, Frame) else np.asarray(frame)
+        n = self.sampling.n
+        if data.shape != (n, n):
+            raise ValueError(f"frame shape {data.shape} differs from the geometry's {(n, n)}")
+        if data.dtype.kind not in "f":
+            data = data.astype(np.float32)
+        rows = sfft.rfft(data, axis=1, workers=self.workers)
+        # Column 0 of the x transform holds the row sums: the total flux, OTF(0).
+        total = rows[:, 0].real.sum()
+        # A NaN or inf anywhere in the frame reaches the total flux: one check covers them all.
+        if not np.isfinite(total):
+            check_finite_image(data)
+            raise ValueError(f"the frame sum overflows {data.dtype}: rescale the frame")
+        if total <= 0:
+            raise ValueError(f"the frame holds no light: its sum is {total:g}")
+        spectrum = sfft.fft(rows[:, self.columns], axis=0, workers=self.workers)
+        lobe = spectrum.ravel()[self.gather]
+        if self.conjugate_columns.size:
+            lobe[:, self.conjugate_columns] = lobe[:, self.conjugate_columns].conj()
+        lobe *= self.ramp
+        lobe /= total
+        return lobe
+
+    def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:
+        """Retrieve the WFE of one frame (eqs. 15-17, then unwrapping and piston removal)."""
+        return self.finish(self.lobe(frame))
+
+    def finish(self, lobe: np.ndarray) -> Retrieval:
+        """Phase of a lobe -> unwrapped, piston-free WFE map in metres."""
+        phase, used = unwrap_phase(np.angle(lobe), self.mask, self.unwrap)
+        wfe = phase * (self.sampling.wavelength / (2 * np.pi))
+        wfe = np.where(self.mask, wfe - wfe[self.mask].mean(), np.nan)
+        return Retrieval(
+            wfe, self.mask, lobe, self.x, self.y, self.sampling.wavelength, self.method, used
+        )
