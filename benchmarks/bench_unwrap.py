@@ -28,7 +28,7 @@ from optics.unwrap import unwrap_least_squares, unwrap_quality  # noqa: E402
 
 SEEDS = range(20)
 FAILURE_RAD = 0.1
-METHODS: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+METHODS = {
     "quality": unwrap_quality,
     "least-squares": unwrap_least_squares,
 }
@@ -49,7 +49,6 @@ def hexagon_segments(n: int, segment_flat: float, gap: float) -> np.ndarray:
     sides (0, 60, 120 degrees) are all within ``a``.
     """
     y, x = np.mgrid[0:n, 0:n] - (n - 1) / 2
-    inner = segment_flat / 2
     normals = np.deg2rad([0.0, 60.0, 120.0])
     pitch = segment_flat + gap
     centres = [(0.0, 0.0)] + [
@@ -59,32 +58,9 @@ def hexagon_segments(n: int, segment_flat: float, gap: float) -> np.ndarray:
     for cy, cx in centres:
         inside = np.ones((n, n), dtype=bool)
         for t in normals:
-            inside &= np.abs((x - cx) * np.cos(t) + (y - cy) * np.sin(t)) <= inner
+            inside &= np.abs((x - cx) * np.cos(t) + (y - cy) * np.sin(t)) <= segment_flat / 2
         mask |= inside
     return mask
-
-
-def turbulence_map(n: int, rng: np.random.Generator, waves_ptv: float, mask: np.ndarray):
-    """Von Karman-like phase screen (outer scale ~ 2 n), scaled to ``waves_ptv`` over mask.
-
-    Filtered on a 2n grid so that the screen is not periodic across the pupil.
-    """
-    size = 2 * n
-    f = np.fft.fftfreq(size)
-    f2 = f[:, None] ** 2 + f[None, :] ** 2 + (1.0 / size) ** 2
-    spectrum = f2 ** (-11.0 / 12.0) * (
-        rng.standard_normal((size, size)) + 1j * rng.standard_normal((size, size))
-    )
-    screen = np.fft.ifft2(spectrum).real[:n, :n]
-    return scale_to_waves(screen, mask, waves_ptv)
-
-
-def smooth_map(n: int, rng: np.random.Generator, waves_ptv: float, mask: np.ndarray):
-    """Random low-order polynomial (up to cubic terms) scaled to ``waves_ptv`` over mask."""
-    y, x = (np.mgrid[0:n, 0:n] - (n - 1) / 2) / ((n - 1) / 2)
-    terms = [x, y, x * y, x**2 - y**2, x**2 + y**2, x**3, y**3, x**2 * y, x * y**2]
-    coeffs = rng.standard_normal(len(terms))
-    return scale_to_waves(sum(c * t for c, t in zip(coeffs, terms, strict=True)), mask, waves_ptv)
 
 
 def scale_to_waves(screen: np.ndarray, mask: np.ndarray, waves_ptv: float) -> np.ndarray:
@@ -92,12 +68,35 @@ def scale_to_waves(screen: np.ndarray, mask: np.ndarray, waves_ptv: float) -> np
     return 2 * np.pi * waves_ptv * (screen - screen[mask].mean()) / np.ptp(screen[mask])
 
 
+def turbulence_map(rng: np.random.Generator, mask: np.ndarray, waves_ptv: float) -> np.ndarray:
+    """Von Karman phase screen (outer scale twice the array), ``waves_ptv`` waves over mask.
+
+    Filtered on a grid twice the mask's size so that the screen is not periodic across it.
+    """
+    n = mask.shape[0]
+    f = np.fft.fftfreq(2 * n)
+    f2 = f[:, None] ** 2 + f[None, :] ** 2 + (1.0 / (2 * n)) ** 2
+    noise = rng.standard_normal((2 * n, 2 * n)) + 1j * rng.standard_normal((2 * n, 2 * n))
+    # Amplitude ~ f^(-11/6): the Kolmogorov phase power spectrum f^(-11/3).
+    screen = np.fft.ifft2(f2 ** (-11.0 / 12.0) * noise).real[:n, :n]
+    return scale_to_waves(screen, mask, waves_ptv)
+
+
+def polynomial_map(rng: np.random.Generator, mask: np.ndarray, waves_ptv: float) -> np.ndarray:
+    """Random polynomial up to cubic terms, ``waves_ptv`` waves peak-to-valley over mask."""
+    n = mask.shape[0]
+    y, x = (np.mgrid[0:n, 0:n] - (n - 1) / 2) / ((n - 1) / 2)
+    terms = np.array([x, y, x * y, x**2 - y**2, x**2 + y**2, x**3, y**3, x**2 * y, x * y**2])
+    screen = np.tensordot(rng.standard_normal(len(terms)), terms, axes=1)
+    return scale_to_waves(screen, mask, waves_ptv)
+
+
 def max_error(result: np.ndarray, truth: np.ndarray, mask: np.ndarray) -> float:
     """Largest ``|result - truth - 2 pi k|`` over the mask, ``k`` the best integer per region."""
     labels, count = ndimage.label(mask)
     diff = np.where(mask, result - truth, 0.0)
-    means = ndimage.mean(diff, labels, np.arange(1, count + 1))
-    k = np.concatenate([[0.0], np.round(np.asarray(means) / (2 * np.pi))])
+    means = np.asarray(ndimage.mean(diff, labels, np.arange(1, count + 1)))
+    k = np.concatenate([[0.0], np.round(means / (2 * np.pi))])
     return float(np.abs(diff - 2 * np.pi * k[labels])[mask].max())
 
 
@@ -108,46 +107,56 @@ def max_step(truth: np.ndarray, mask: np.ndarray) -> float:
     return float(max(steps_x.max(), steps_y.max()))
 
 
-def run_case(mask: np.ndarray, make_truth: Callable[[np.random.Generator], np.ndarray]):
-    """Median time (s), failure count and worst true step per method over ``SEEDS``."""
-    truths = [make_truth(np.random.default_rng(seed)) for seed in SEEDS]
-    worst_step = max(max_step(t, mask) for t in truths)
-    rows = {}
-    for name, method in METHODS.items():
-        method(np.angle(np.exp(1j * truths[0])), mask)  # warm-up
-        times, failures = [], 0
-        for truth in truths:
-            wrapped = np.angle(np.exp(1j * truth))
-            start = time.perf_counter()
-            result = method(wrapped, mask)
-            times.append(time.perf_counter() - start)
-            failures += max_error(result, truth, mask) > FAILURE_RAD
-        rows[name] = (float(np.median(times)), failures)
-    return rows, worst_step
+def time_method(
+    method: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    mask: np.ndarray,
+    truths: list[np.ndarray],
+) -> tuple[float, int]:
+    """Median time (s) after one warm-up call, and number of failures, over ``truths``."""
+    method(np.angle(np.exp(1j * truths[0])), mask)
+    times, failures = [], 0
+    for truth in truths:
+        wrapped = np.angle(np.exp(1j * truth))
+        start = time.perf_counter()
+        result = method(wrapped, mask)
+        times.append(time.perf_counter() - start)
+        failures += max_error(result, truth, mask) > FAILURE_RAD
+    return float(np.median(times)), failures
 
 
 def main() -> None:
-    affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
+    affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "?"
     print(f"cores: os.cpu_count() = {os.cpu_count()}, usable by this process = {affinity}")
-    print(f"{len(SEEDS)} seeds per case; failure = max |error - 2 pi k| > {FAILURE_RAD} rad\n")
+    print(
+        f"{len(SEEDS)} seeds per case; failure = max |error - 2 pi k| > {FAILURE_RAD} rad "
+        "(k per region)"
+    )
+    print(
+        "'steps > pi' = seeds whose true map has a neighbour step above pi (no exactness guarantee)"
+    )
+    print()
     segments = hexagon_segments(129, segment_flat=40.0, gap=3.0)
     cases = [
-        ("turbulence, 129 px disk, 6 waves", disk(129), 129, turbulence_map, 6.0),
-        ("turbulence, 99 px disk, 6 waves", disk(99), 99, turbulence_map, 6.0),
-        ("turbulence, 99 px disk, 12 waves", disk(99), 99, turbulence_map, 12.0),
-        ("smooth, 7 hexagons (129 px), 5 waves", segments, 129, smooth_map, 5.0),
+        ("turbulence, 129 px disk, 4 waves", disk(129), turbulence_map, 4.0),
+        ("turbulence, 129 px disk, 6 waves", disk(129), turbulence_map, 6.0),
+        ("turbulence, 99 px disk, 4 waves", disk(99), turbulence_map, 4.0),
+        ("turbulence, 99 px disk, 6 waves", disk(99), turbulence_map, 6.0),
+        ("polynomial, 7 hexagons 129 px, 5 waves", segments, polynomial_map, 5.0),
     ]
-    header = f"{'case':40s} {'max step':>9s} {'method':>14s} {'median ms':>10s} {'failures':>9s}"
+    header = f"{'case':40s} {'steps > pi':>10s} {'method':>14s} {'median ms':>10s} {'failures':>9s}"
     print(header)
     print("-" * len(header))
-    for label, mask, n, generator, waves in cases:
-        rows, worst_step = run_case(mask, lambda rng, g=generator, m=mask, s=n, w=waves: g(s, rng, w, m))
-        for i, (name, (median, failures)) in enumerate(rows.items()):
-            first = (label, f"{worst_step / np.pi:.2f} pi") if i == 0 else ("", "")
+    for label, mask, generator, waves in cases:
+        truths = [generator(np.random.default_rng(seed), mask, waves) for seed in SEEDS]
+        steep = sum(max_step(truth, mask) > np.pi for truth in truths)
+        steep_column = f"{steep:>7d}/{len(SEEDS)}"
+        for name, method in METHODS.items():
+            median, failures = time_method(method, mask, truths)
             print(
-                f"{first[0]:40s} {first[1]:>9s} {name:>14s} {1e3 * median:10.2f} "
-                f"{failures:>4d}/{len(SEEDS)}"
+                f"{label:40s} {steep_column:>10s} {name:>14s} {1e3 * median:10.2f} "
+                f"{failures:>6d}/{len(SEEDS)}"
             )
+            label = steep_column = ""
 
 
 if __name__ == "__main__":

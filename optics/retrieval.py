@@ -191,7 +191,8 @@ class Retriever:
 
     def finish(self, lobe: np.ndarray) -> Retrieval:
         """Phase of a lobe -> unwrapped, piston-free WFE map in metres."""
-        phase, used = unwrap_phase(np.angle(lobe), self.mask, self.unwrap)
+        # The angle in double precision: a single-precision pi rounds above pi.
+        phase, used = unwrap_phase(np.angle(lobe.astype(np.complex128)), self.mask, self.unwrap)
         wfe = phase * (self.sampling.wavelength / (2 * np.pi))
         wfe = np.where(self.mask, wfe - wfe[self.mask].mean(), np.nan)
         return Retrieval(

@@ -3,8 +3,14 @@
 The high spatial frequencies come from one FFT of complex Gaussian noise shaped by the phase
 power spectrum (Schmidt 2010, "Numerical Simulation of Optical Wave Propagation", listing
 9.2).  A periodic FFT screen lacks the power below its lowest frequency ``1/D`` that dominates
-large-scale Kolmogorov phase, so three levels of sub-harmonics (Lane, Glindemann & Dainty 1992;
-Johansson & Gavel 1994; Schmidt listing 9.3) add it back.
+large-scale Kolmogorov phase, so three levels of 3x3 sub-harmonics add it back (Lane,
+Glindemann & Dainty 1992, in the form of Schmidt's listing 9.3; the refined grids of
+Johansson & Gavel 1994 are not implemented).
+
+Even so, a Kolmogorov screen keeps no power below ``1/(54 D)`` and its near-origin cells are
+midpoint sums of a singular spectrum: its structure function reads about 10 % under
+``6.88 (r/r0)^(5/3)`` at ``r ~ D/100`` and more as ``r`` grows (20-25 % at ``D/8``).  A
+finite outer scale, which flattens the spectrum below ``1/L0``, shrinks that shortfall.
 """
 
 from __future__ import annotations
@@ -15,20 +21,23 @@ import numpy as np
 
 from optics.sampling import require_positive
 
-#: Kolmogorov phase PSD constant, ``0.023 = 0.0229...`` rounded as in Noll (1976), f in cycles/m.
+#: Kolmogorov phase PSD constant for f in cycles per metre, 0.0229 rounded as in Noll (1976).
 PSD_CONSTANT = 0.023
 
 
 def _check_outer_scale(outer_scale: float) -> None:
-    # inf (Kolmogorov) is legal here, unlike in require_positive.
+    """Raise ``ValueError`` unless ``outer_scale`` is positive; inf (Kolmogorov) is legal."""
     if np.isnan(outer_scale) or outer_scale <= 0:
         raise ValueError(f"outer_scale must be > 0 (np.inf for Kolmogorov), got {outer_scale!r}")
 
 
-def von_karman_psd(f: np.ndarray, r0: float, outer_scale: float = np.inf) -> np.ndarray:
-    """Von Karman phase power spectral density.
+def von_karman_psd(
+    f: np.ndarray, r0: float, outer_scale: float = np.inf, inner_scale: float = 0.0
+) -> np.ndarray:
+    """Modified von Karman phase power spectral density.
 
-    ``PSD(f) = 0.023 r0^(-5/3) (f^2 + 1/L0^2)^(-11/6)``.
+    ``PSD(f) = 0.023 r0^(-5/3) (f^2 + 1/L0^2)^(-11/6) exp(-(f/fm)^2)`` with
+    ``fm = 5.92 / (2 pi l0)`` (Tatarskii's inner-scale cut-off; ``l0 = 0`` removes it).
 
     Parameters
     ----------
@@ -39,6 +48,8 @@ def von_karman_psd(f: np.ndarray, r0: float, outer_scale: float = np.inf) -> np.
     outer_scale : float
         Outer scale ``L0`` in metres; ``np.inf`` gives the Kolmogorov spectrum, which is
         infinite at ``f = 0``.
+    inner_scale : float
+        Inner scale ``l0`` in metres, >= 0.
 
     Returns
     -------
@@ -47,9 +58,14 @@ def von_karman_psd(f: np.ndarray, r0: float, outer_scale: float = np.inf) -> np.
     """
     require_positive(r0=r0)
     _check_outer_scale(outer_scale)
+    if not (np.isfinite(inner_scale) and inner_scale >= 0):
+        raise ValueError(f"inner_scale must be finite and >= 0, got {inner_scale!r}")
     f = np.asarray(f, dtype=float)
     with np.errstate(divide="ignore"):
-        return PSD_CONSTANT * r0 ** (-5 / 3) * (f**2 + outer_scale**-2.0) ** (-11 / 6)
+        psd = PSD_CONSTANT * r0 ** (-5 / 3) * (f**2 + outer_scale**-2.0) ** (-11 / 6)
+    if inner_scale > 0:
+        psd = psd * np.exp(-((f * 2 * math.pi * inner_scale / 5.92) ** 2))
+    return psd
 
 
 def _subharmonics(
@@ -82,6 +98,7 @@ def phase_screen(
     rng: np.random.Generator | int | None = None,
     subharmonics: bool = True,
     r0_wavelength: float = 500e-9,
+    inner_scale: float = 0.0,
 ) -> np.ndarray:
     """Random von Karman (or Kolmogorov) turbulence screen as an achromatic OPD.
 
@@ -103,6 +120,8 @@ def phase_screen(
         or long outer scales wherever separations approach the screen size.
     r0_wavelength : float
         Wavelength in metres at which ``r0`` is given.
+    inner_scale : float
+        Inner scale ``l0`` in metres (0: none), see `von_karman_psd`.
 
     Returns
     -------
@@ -124,7 +143,7 @@ def phase_screen(
 
     df = 1.0 / (n * pixel)
     f = np.fft.fftfreq(n, d=pixel)
-    psd = von_karman_psd(np.hypot(f[None, :], f[:, None]), r0, outer_scale)
+    psd = von_karman_psd(np.hypot(f[None, :], f[:, None]), r0, outer_scale, inner_scale)
     # Piston is arbitrary (and infinite for Kolmogorov); the sub-harmonics fill that cell.
     psd[0, 0] = 0.0
     noise = rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))

@@ -241,11 +241,13 @@ def _solve_weighted(
     change neither the equations nor the solution, while a prime side length would make
     every DCT several times slower.
     """
+    rhs_norm = np.linalg.norm(rhs)
+    if rhs_norm == 0.0:
+        # Zero wrapped gradients on every weighted link: the regions are flat.
+        return np.zeros_like(rhs)
     size = rhs.shape
-    fast = tuple(scipy.fft.next_fast_len(m, real=True) for m in size)
-    rhs = np.pad(rhs, [(0, f - m) for f, m in zip(fast, size, strict=True)])
-    wx = np.pad(wx, [(0, fast[0] - size[0]), (0, fast[1] - size[1])])
-    wy = np.pad(wy, [(0, fast[0] - size[0]), (0, fast[1] - size[1])])
+    padding = [(0, scipy.fft.next_fast_len(m, real=True) - m) for m in size]
+    rhs, wx, wy = (np.pad(a, padding) for a in (rhs, wx, wy))
 
     def apply(phi: np.ndarray) -> np.ndarray:
         return _neg_divergence(wx * np.diff(phi, axis=1), wy * np.diff(phi, axis=0))
@@ -255,10 +257,6 @@ def _solve_weighted(
         return _poisson_neumann(-residual)
 
     solution = np.zeros_like(rhs)
-    rhs_norm = np.linalg.norm(rhs)
-    if rhs_norm == 0.0:
-        # Zero wrapped gradients on every weighted link: the regions are flat.
-        return solution
     residual = rhs.copy()
     z = precondition(residual)
     direction = z.copy()

@@ -124,6 +124,7 @@ def _grid_shape(x: np.ndarray, y: np.ndarray) -> tuple[int, int]:
 
 
 def _check_js(js: Sequence[int]) -> list[int]:
+    """``js`` as a list, checked to be valid, distinct Noll indices."""
     js = list(js)
     if not js:
         raise ValueError("js must name at least one Noll index, got an empty sequence")
@@ -135,6 +136,7 @@ def _check_js(js: Sequence[int]) -> list[int]:
 
 
 def _check_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask`` as booleans broadcast to ``shape`` (nonzero is inside)."""
     mask = np.asarray(mask, dtype=bool)
     try:
         return np.broadcast_to(mask, shape)
@@ -185,6 +187,7 @@ def zernike_basis(
 
 
 def _as_mapping(coefficients: Mapping[int, float] | Sequence[float]) -> Mapping[int, float]:
+    """``{j: c_j}`` from a mapping, or from a sequence whose element k is Noll j = k + 1."""
     if isinstance(coefficients, Mapping):
         return coefficients
     return {k + 1: c for k, c in enumerate(np.asarray(coefficients, dtype=float).ravel())}
@@ -281,9 +284,7 @@ def fit(
     mask = _check_mask(mask, shape)
     count = int(mask.sum())
     if count < len(js):
-        raise ValueError(
-            f"mask holds {count} pixel(s), fewer than the {len(js)} modes to fit"
-        )
+        raise ValueError(f"mask holds {count} pixel(s), fewer than the {len(js)} modes to fit")
     values = wfe[mask]
     bad = ~np.isfinite(values)
     if bad.any():

@@ -54,12 +54,11 @@ def test_opd_is_phase_at_the_r0_wavelength():
 
 
 def test_kolmogorov_structure_function():
-    # n = 256 of 2 cm (D = 5.12 m); separations 4 to 16 cm, at most D/32.  The three
-    # sub-harmonic levels leave the power below 1/(54 D) out and so read ~10-15 % low here
-    # (300-screen mean ratio 0.89, 0.88, 0.85); one screen scatters by 10-16 %, hence 40 screens.
-    n, pixel, shifts = 256, 0.02, (2, 4, 8)
+    # n = 512 of 2 cm (D = 10.24 m); separations 4 to 16 cm, at most D/64.  The three
+    # sub-harmonic levels leave the power below 1/(54 D) out and read ~10 % low here
+    # (200-screen mean ratios 0.92, 0.91, 0.90); 20 screens keep the scatter to a few %.
+    n, pixel, shifts, screens = 512, 0.02, (2, 4, 8), 20
     measured = np.zeros(len(shifts))
-    screens = 40
     for seed in range(screens):
         phase = to_phase(phase_screen(n, pixel, R0, rng=seed))
         measured += [structure_function(phase, s) for s in shifts]

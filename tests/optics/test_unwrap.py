@@ -88,8 +88,9 @@ TRUTHS = {"zernike": zernike_map(), "random-0": smooth_random_map(0)}
 def test_truth_maps_need_unwrapping_but_are_unwrappable(name):
     truth, mask = TRUTHS[name], disk()
     assert 4.5 < np.ptp(truth[mask]) / (2 * np.pi) < 5.5
-    steps = np.abs(np.diff(truth, axis=1))[mask[:, 1:] & mask[:, :-1]]
-    assert steps.max() < np.pi / 2
+    steps_x = np.abs(np.diff(truth, axis=1))[mask[:, 1:] & mask[:, :-1]]
+    steps_y = np.abs(np.diff(truth, axis=0))[mask[1:, :] & mask[:-1, :]]
+    assert max(steps_x.max(), steps_y.max()) < np.pi / 2
 
 
 @pytest.mark.parametrize("name", sorted(TRUTHS))

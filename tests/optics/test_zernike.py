@@ -126,8 +126,8 @@ def test_synthesize_sequence_is_noll_from_one():
     from_sequence = synthesize([0.0, 1e-9, 0.0, 2e-9], x, y, 1.0)
     from_mapping = synthesize({2: 1e-9, 4: 2e-9}, x, y, 1.0)
     rho, theta = zernike_polar(x, y, 1.0)
-    np.testing.assert_allclose(from_sequence, 1e-9 * CLOSED_FORMS[2](rho, theta)
-                               + 2e-9 * CLOSED_FORMS[4](rho, theta), rtol=1e-12)
+    expected = 1e-9 * CLOSED_FORMS[2](rho, theta) + 2e-9 * CLOSED_FORMS[4](rho, theta)
+    np.testing.assert_allclose(from_sequence, expected, rtol=1e-12, atol=1e-24)
     np.testing.assert_array_equal(from_sequence, from_mapping)
 
 
@@ -177,8 +177,8 @@ def test_fit_subset_of_modes_in_any_order():
     x, y = grid(64, 1.0)
     mask = np.hypot(x, y) <= 1.0
     wfe = synthesize({11: 3.0, 4: -1.0, 6: 0.5}, x, y, 1.0)
-    np.testing.assert_allclose(fit(wfe, mask, x, y, 1.0, [11, 6, 4]), [3.0, 0.5, -1.0],
-                               atol=1e-12)
+    fitted = fit(wfe, mask, x, y, 1.0, [11, 6, 4])
+    np.testing.assert_allclose(fitted, [3.0, 0.5, -1.0], atol=1e-12)
 
 
 def test_fit_rejects_too_few_pixels():

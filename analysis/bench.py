@@ -1,0 +1,105 @@
+"""In-process timings of the engine: forward model, retrieval and unwrapping.
+
+Medians after a warm-up, on the paper's case 1 geometry (1024 x 1024 frame, 129-pixel pupil),
+so that users can tell whether their machine keeps up with their frame rate.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+import scipy
+
+from analysis.paper import CASES, build_input
+from optics.imaging import propagator, psf, two_arm_pupil
+from optics.retrieval import Retriever
+from optics.unwrap import unwrap_least_squares, unwrap_quality
+
+
+def median_ms(function: Callable[[], object], repeats: int, warmup: int = 3) -> float:
+    """Median wall time of ``function()`` in milliseconds after ``warmup`` calls."""
+    for _ in range(warmup):
+        function()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times) * 1e3)
+
+
+def run_bench(repeats: int = 50) -> dict:
+    """Time each stage; returns a JSON-ready report."""
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    case = CASES[0]
+    truth = build_input(case)
+    sampling = case.sampling
+    pupil = two_arm_pupil(sampling.n, case.pupil_pixel, case.geometry, main_opd=truth.wfe)
+    prop = propagator(pupil, sampling)
+    frame = psf(pupil, sampling).astype(np.float32)
+    plain = Retriever(case.geometry, sampling, unwrap="none")
+    auto = Retriever(case.geometry, sampling, unwrap="auto")
+
+    # A wrapped map of several waves on the 129-pixel pupil for the unwrappers.
+    yy, xx = np.mgrid[-64:65, -64:65] / 64.5
+    mask = xx**2 + yy**2 <= 1
+    truth_phase = 2 * np.pi * (3.0 * (xx**2 + yy**2) + 1.5 * xx * yy + 0.8 * xx**3)
+    wrapped = np.where(mask, np.angle(np.exp(1j * truth_phase)), 0.0)
+
+    rows = {
+        "forward model, per frame (prebuilt propagator)": median_ms(
+            lambda: prop.intensity(pupil.field(sampling.wavelength, pupil.support)), repeats
+        ),
+        "forward model, psf() with set-up": median_ms(lambda: psf(pupil, sampling), repeats),
+        "retrieval, no unwrapping": median_ms(lambda: plain.retrieve(frame), repeats),
+        "retrieval, unwrap=auto": median_ms(lambda: auto.retrieve(frame), repeats),
+        "unwrap quality-guided, 129 px pupil": median_ms(
+            lambda: unwrap_quality(wrapped, mask), repeats
+        ),
+        "unwrap least-squares, 129 px pupil": median_ms(
+            lambda: unwrap_least_squares(wrapped, mask), max(1, repeats // 5)
+        ),
+    }
+    retrieval_ms = rows["retrieval, no unwrapping"]
+    return {
+        "frame": f"{sampling.n} x {sampling.n} float32",
+        "timings_ms": rows,
+        "frames_per_second_no_unwrap": 1e3 / retrieval_ms,
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "usable_cores": len(os.sched_getaffinity(0))
+            if hasattr(os, "sched_getaffinity")
+            else os.cpu_count(),
+            "processor": platform.processor() or platform.machine(),
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "fft_backend": "scipy.fft (pocketfft), workers=-1",
+        },
+        "repeats": repeats,
+    }
+
+
+def format_bench(report: dict) -> str:
+    """A printable table of a :func:`run_bench` report."""
+    machine = report["machine"]
+    lines = [
+        f"tiwfs bench: {report['frame']} frame, median of {report['repeats']} after warm-up",
+        f"{machine['usable_cores']} usable cores ({machine['processor']}), Python "
+        f"{machine['python']}, numpy {machine['numpy']}, scipy {machine['scipy']}, "
+        f"{machine['fft_backend']}",
+        "",
+        f"{'stage':<50}{'median ms':>10}",
+    ]
+    lines += [f"{name:<50}{ms:>10.2f}" for name, ms in report["timings_ms"].items()]
+    lines.append("")
+    lines.append(
+        f"retrieval without unwrapping: {report['frames_per_second_no_unwrap']:.0f} frames/s "
+        "(the paper aims at 100 Hz)"
+    )
+    return "\n".join(lines)

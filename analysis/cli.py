@@ -1,0 +1,305 @@
+"""The ``tiwfs`` command line: ``paper``, ``simulate``, ``retrieve`` and ``bench``.
+
+SI units on every option (metres, with an explicit unit option where waves are friendlier).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from analysis import paper
+
+    results = [paper.run_case(case, unwrap=args.unwrap) for case in paper.CASES]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = paper.results_json(results)
+    (out / "table1.json").write_text(json.dumps(table, indent=2) + "\n")
+    figures = [] if args.no_figures else [p for r in results for p in paper.write_figures(r, out)]
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print("Henault 2005, Table 1: paper | tiwfs (plain crossed-OTF retrieval, from frames)")
+        print(paper.format_table(results))
+        print(f"\nWrote {out / 'table1.json'} and {len(figures)} figures to {out}/")
+    return 0
+
+
+def _parse_zernike(terms: Sequence[str], unit: str, wavelength: float) -> dict[int, float]:
+    scale = {"m": 1.0, "nm": 1e-9, "waves": wavelength}[unit]
+    coefficients = {}
+    for term in terms:
+        try:
+            j, value = term.split("=")
+            coefficients[int(j)] = float(value) * scale
+        except ValueError:
+            raise SystemExit(f"--zernike expects J=VALUE (e.g. 4=0.1), got {term!r}") from None
+    return coefficients
+
+
+def _main_aperture(args: argparse.Namespace):
+    from optics.apertures import CircularPupil, HexSegmentedPupil
+
+    radius = args.pupil_diameter / 2
+    if args.segments:
+        return HexSegmentedPupil.inscribed(radius, args.segments, gap=args.segment_gap)
+    return CircularPupil(
+        radius,
+        obscuration_radius=args.obscuration * radius,
+        spider_vanes=args.spiders,
+        spider_width=args.spider_width,
+    )
+
+
+def _wfe_from_file(path: str, n: int, pixel: float) -> np.ndarray:
+    """A WFE FITS map interpolated (bilinear) onto the simulation pupil grid, 0 outside it."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from optics.fits_io import read_wfe
+
+    wfe_map = read_wfe(path)
+    mx, my = wfe_map.coordinates()
+    interpolate = RegularGridInterpolator(
+        (my, mx), np.nan_to_num(wfe_map.wfe), bounds_error=False, fill_value=0.0
+    )
+    coords = (np.arange(n) - n // 2) * pixel
+    yy, xx = np.meshgrid(coords, coords, indexing="ij")
+    return interpolate(np.stack([yy, xx], axis=-1))
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from optics.fits_io import write_frame
+    from optics.frame import Frame
+    from optics.imaging import polychromatic_psf, psf, two_arm_pupil
+    from optics.sampling import Geometry, Sampling
+    from optics.zernike import synthesize
+
+    geometry = Geometry(
+        args.pupil_diameter / 2,
+        args.reference_diameter / 2,
+        args.baseline,
+        math.radians(args.baseline_angle),
+    )
+    pixel = args.pupil_diameter / args.pupil_samples
+    sampling = Sampling.from_pupil_pixel(args.n, args.wavelength, args.focal_length, pixel)
+    geometry.validate(sampling.pupil_pixel, sampling.n, args.allow_overlap)
+    coords = (np.arange(args.n) - args.n // 2) * pixel
+    x, y = coords[None, :], coords[:, None]
+    wfe = synthesize(
+        _parse_zernike(args.zernike, args.zernike_unit, args.wavelength),
+        x,
+        y,
+        geometry.pupil_radius,
+    )
+    if args.wfe:
+        wfe = wfe + _wfe_from_file(args.wfe, args.n, pixel)
+    reference_opd = None
+    if args.reference_zernike:
+        terms = _parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
+        reference_opd = lambda rx, ry: synthesize(terms, rx, ry, geometry.reference_radius)  # noqa: E731
+    pupil = two_arm_pupil(
+        args.n,
+        pixel,
+        geometry,
+        main_opd=wfe,
+        reference_opd=reference_opd,
+        main_aperture=_main_aperture(args),
+        amplitude_ratio=args.amplitude_ratio,
+        oversample=args.oversample,
+    )
+    axis = None if args.crpix is None else (args.crpix[1] - 1, args.crpix[0] - 1)
+    if args.bandwidth > 0:
+        wavelengths = args.wavelength + args.bandwidth * np.linspace(
+            -0.5, 0.5, args.spectral_samples
+        )
+        image = polychromatic_psf(pupil, sampling, wavelengths, optical_axis=axis)
+    else:
+        image = psf(pupil, sampling, optical_axis=axis)
+    frame = Frame(
+        image.astype(np.float32),
+        sampling.wavelength,
+        sampling.focal_length,
+        sampling.pixel_pitch,
+        geometry,
+        crpix=None if args.crpix is None else tuple(args.crpix),
+        bandwidth=args.bandwidth,
+    )
+    write_frame(args.out, frame, overwrite=True)
+    print(
+        f"wrote {args.out}: {args.n} x {args.n} frame, pixel pitch {sampling.pixel_pitch:.4g} m, "
+        f"pupil pixel {pixel:.4g} m"
+    )
+    return 0
+
+
+OVERRIDES = {
+    "wavelength": "WAVELEN",
+    "focal_length": "FOCALLEN",
+    "pixel_pitch": "PIXSCALE",
+    "pupil_diameter": "PUPDIAM",
+    "reference_diameter": "REFDIAM",
+    "baseline": "BASELINE",
+    "baseline_angle": "BASEANGL",
+}
+
+
+def _retrieve(args: argparse.Namespace) -> int:
+    from analysis.metrics import ptv, rms
+    from optics.fits_io import read_frame, write_wfe
+    from optics.retrieval import Retriever
+
+    overrides = {key: getattr(args, name) for name, key in OVERRIDES.items()}
+    overrides = {key: value for key, value in overrides.items() if value is not None}
+    if args.crpix is not None:
+        overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
+    frame = read_frame(args.frame, overrides)
+    retriever = Retriever.for_frame(frame, unwrap=args.unwrap, allow_overlap=args.allow_overlap)
+    result = retriever.retrieve(frame)
+    if args.out:
+        write_wfe(
+            args.out,
+            result.wfe,
+            result.pixel,
+            result.center,
+            result.wavelength,
+            result.method,
+            overwrite=True,
+        )
+    summary = {
+        "frame": str(args.frame),
+        "method": result.method,
+        "unwrap": result.unwrap,
+        "wavelength_m": result.wavelength,
+        "pupil_pixel_m": result.pixel,
+        "map_shape": list(result.wfe.shape),
+        "pupil_pixels": int(result.mask.sum()),
+        "ptv_m": ptv(result.wfe, result.mask),
+        "rms_m": rms(result.wfe, result.mask),
+    }
+    summary["ptv_waves"] = summary["ptv_m"] / result.wavelength
+    summary["rms_waves"] = summary["rms_m"] / result.wavelength
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(
+            f"{args.frame}: PTV {summary['ptv_waves']:.4f} waves, RMS {summary['rms_waves']:.4f} "
+            f"waves ({summary['rms_m'] * 1e9:.2f} nm) over {summary['pupil_pixels']} pixels; "
+            f"unwrap: {result.unwrap}" + (f"; wrote {args.out}" if args.out else "")
+        )
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from analysis.bench import format_bench, run_bench
+
+    report = run_bench(repeats=args.repeats)
+    print(json.dumps(report, indent=2) if args.json else format_bench(report))
+    return 0
+
+
+def _geometry_options(parser: argparse.ArgumentParser, required: bool) -> None:
+    default = (lambda value: value) if required else (lambda value: None)
+    parser.add_argument("--wavelength", type=float, default=default(632.8e-9), help="m")
+    parser.add_argument("--focal-length", type=float, default=default(5.0), help="m")
+    parser.add_argument("--pupil-diameter", type=float, default=default(0.5), help="m, 2R")
+    parser.add_argument("--reference-diameter", type=float, default=default(0.05), help="m, 2r")
+    parser.add_argument("--baseline", type=float, default=default(1.0), help="m, B")
+    parser.add_argument(
+        "--baseline-angle", type=float, default=default(0.0), help="deg, from +x towards +y"
+    )
+    parser.add_argument(
+        "--crpix",
+        type=float,
+        nargs=2,
+        metavar=("CRPIX1", "CRPIX2"),
+        default=None,
+        help="1-based (x, y) detector pixel of the optical axis, fractional allowed",
+    )
+    parser.add_argument(
+        "--allow-overlap", action="store_true", help="accept B <= 3R + r with a warning"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``tiwfs``."""
+    parser = argparse.ArgumentParser(
+        prog="tiwfs", description="Telescope-interferometer wavefront sensing (Henault 2005)."
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+    unwrap_choices = ("auto", "quality", "least-squares", "none")
+
+    paper = commands.add_parser("paper", help="reproduce Table 1 and its figures")
+    paper.add_argument("--out", default="tiwfs-out", help="output folder (default ./tiwfs-out)")
+    paper.add_argument("--json", action="store_true", help="print the table as JSON")
+    paper.add_argument("--unwrap", default="auto", choices=unwrap_choices)
+    paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    paper.set_defaults(run=_paper)
+
+    simulate = commands.add_parser("simulate", help="simulate a detector frame (FITS)")
+    simulate.add_argument("--out", required=True, help="FRAME.fits to write")
+    simulate.add_argument("--n", type=int, default=1024, help="array size (even)")
+    simulate.add_argument("--pupil-samples", type=float, default=129, help="pupil pixels across 2R")
+    _geometry_options(simulate, required=True)
+    simulate.add_argument("--amplitude-ratio", type=float, default=1.0, help="C_A = A_r / A_R")
+    simulate.add_argument(
+        "--zernike",
+        nargs="*",
+        default=[],
+        metavar="J=VALUE",
+        help="main-arm Noll Zernike terms (unit-RMS), e.g. 4=0.1 6=0.05",
+    )
+    simulate.add_argument(
+        "--reference-zernike",
+        nargs="*",
+        default=[],
+        metavar="J=VALUE",
+        help="reference-arm Zernike terms over the reference disk",
+    )
+    simulate.add_argument("--zernike-unit", default="waves", choices=("waves", "nm", "m"))
+    simulate.add_argument("--wfe", help="WFE FITS map (BUNIT, PUPSCALE) added to the main arm")
+    simulate.add_argument("--obscuration", type=float, default=0.0, help="central obscuration / R")
+    simulate.add_argument("--spiders", type=int, default=0, help="number of spider vanes")
+    simulate.add_argument("--spider-width", type=float, default=0.0, help="m")
+    simulate.add_argument("--segments", type=int, default=0, help="hexagon rings (0: circular)")
+    simulate.add_argument("--segment-gap", type=float, default=0.0, help="m")
+    simulate.add_argument("--oversample", type=int, default=1, help="grey-edge sub-pixels")
+    simulate.add_argument("--bandwidth", type=float, default=0.0, help="m, full spectral width")
+    simulate.add_argument("--spectral-samples", type=int, default=11)
+    simulate.set_defaults(run=_simulate)
+
+    retrieve = commands.add_parser("retrieve", help="retrieve the WFE of a FITS frame")
+    retrieve.add_argument("frame", help="FRAME.fits with the keywords of docs/conventions.md")
+    retrieve.add_argument("--out", help="WFE.fits to write (metres, NaN outside the pupil)")
+    retrieve.add_argument("--unwrap", default="auto", choices=unwrap_choices)
+    retrieve.add_argument("--json", action="store_true", help="print the summary as JSON")
+    retrieve.add_argument("--pixel-pitch", type=float, default=None, help="m, override")
+    _geometry_options(retrieve, required=False)
+    retrieve.set_defaults(run=_retrieve)
+
+    bench = commands.add_parser("bench", help="time the forward model, retrieval, unwrapping")
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--repeats", type=int, default=50)
+    bench.set_defaults(run=_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``tiwfs`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, OSError) as error:
+        print(f"tiwfs {args.command}: error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
