@@ -18,7 +18,10 @@ import numpy as np
 def _paper(args: argparse.Namespace) -> int:
     from analysis import paper
 
-    results = [paper.run_case(case, unwrap=args.unwrap) for case in paper.CASES]
+    deconvolve = args.method == "deconvolve"
+    results = [
+        paper.run_case(case, unwrap=args.unwrap, deconvolve=deconvolve) for case in paper.CASES
+    ]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table = paper.results_json(results)
@@ -28,6 +31,8 @@ def _paper(args: argparse.Namespace) -> int:
         print(json.dumps(table, indent=2))
     else:
         print("Henault 2005, Table 1: paper | tiwfs (plain crossed-OTF retrieval, from frames)")
+        if deconvolve:
+            print("DECONVOLVED DIFF: the same frames retrieved by solving eq. 15 (no paper figure)")
         print(paper.format_table(results))
         print(f"\nWrote {out / 'table1.json'} and {len(figures)} figures to {out}/")
     return 0
@@ -153,6 +158,7 @@ OVERRIDES = {
 
 def _retrieve(args: argparse.Namespace) -> int:
     from analysis.metrics import ptv, rms
+    from optics.deconvolution import DeconvolvingRetriever
     from optics.fits_io import read_frame, write_wfe
     from optics.retrieval import Retriever
 
@@ -161,7 +167,8 @@ def _retrieve(args: argparse.Namespace) -> int:
     if args.crpix is not None:
         overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
     frame = read_frame(args.frame, overrides)
-    retriever = Retriever.for_frame(frame, unwrap=args.unwrap, allow_overlap=args.allow_overlap)
+    kind = DeconvolvingRetriever if args.method == "deconvolve" else Retriever
+    retriever = kind.for_frame(frame, unwrap=args.unwrap, allow_overlap=args.allow_overlap)
     result = retriever.retrieve(frame)
     if args.out:
         write_wfe(
@@ -241,6 +248,12 @@ def build_parser() -> argparse.ArgumentParser:
     paper.add_argument("--json", action="store_true", help="print the table as JSON")
     paper.add_argument("--unwrap", default="auto", choices=unwrap_choices)
     paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    paper.add_argument(
+        "--method",
+        default="plain",
+        choices=("plain", "deconvolve"),
+        help="deconvolve: add the deconvolved retrieval's difference map to the table",
+    )
     paper.set_defaults(run=_paper)
 
     simulate = commands.add_parser("simulate", help="simulate a detector frame (FITS)")
@@ -280,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
     retrieve.add_argument("--out", help="WFE.fits to write (metres, NaN outside the pupil)")
     retrieve.add_argument("--unwrap", default="auto", choices=unwrap_choices)
     retrieve.add_argument("--json", action="store_true", help="print the summary as JSON")
+    retrieve.add_argument(
+        "--method",
+        default="plain",
+        choices=("plain", "deconvolve"),
+        help="plain: eq. 17; deconvolve: solve eq. 15 on a circular support of radius R",
+    )
     retrieve.add_argument("--pixel-pitch", type=float, default=None, help="m, override")
     _geometry_options(retrieve, required=False)
     retrieve.set_defaults(run=_retrieve)

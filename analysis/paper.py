@@ -23,6 +23,7 @@ from scipy.optimize import brentq
 
 from analysis.metrics import Comparison, compare
 from optics.apertures import Aperture, CircularPupil, HexSegmentedPupil
+from optics.deconvolution import DeconvolvingRetriever
 from optics.frame import Frame
 from optics.imaging import TwoArmPupil, psf, two_arm_pupil
 from optics.retrieval import Retrieval, Retriever
@@ -79,6 +80,16 @@ class PaperCase:
         return PUPIL_DIAMETER / self.pupil_samples
 
     @property
+    def sampled_radius(self) -> float:
+        """Radius reached by the pupil's pixel centres: ``P`` samples across span ``(P - 1)/2``.
+
+        With this reading of "pupil sampling 129 x 129" the one-wave defocus of case 1 has
+        the paper's reference PTV and RMS (0.985 and 0.284 waves against 0.983 and 0.283),
+        whereas a mask of radius ``P/2`` pixels gives 1.000 and 0.289.
+        """
+        return (self.pupil_samples - 1) / 2 * self.pupil_pixel
+
+    @property
     def geometry(self) -> Geometry:
         return Geometry(PUPIL_DIAMETER / 2, self.reference_diameter / 2, BASELINE)
 
@@ -127,19 +138,19 @@ def build_input(case: PaperCase) -> CaseInput:
     lam = case.wavelength
     if case.number == 3:
         gap = SEGMENT_GAP_PIXELS * case.pupil_pixel
-        aperture = HexSegmentedPupil.inscribed(radius, rings=1, gap=gap)
+        aperture = HexSegmentedPupil.inscribed(case.sampled_radius, rings=1, gap=gap)
         wfe = aperture.segment_opd(x, y, lam * np.asarray(SEGMENT_PISTONS_WAVES))
         note = (
             "7 hexagons with the published pistons; segment gap not published, "
             f"{SEGMENT_GAP_PIXELS} pupil pixel ({gap * 1e3:.1f} mm) assumed"
         )
         return CaseInput(aperture, wfe, note)
-    aperture = CircularPupil(radius)
+    aperture = CircularPupil(case.sampled_radius)
     mask = aperture.inside(x, y)
     if case.number == 1:
-        # A focus shift: a pure rho^2 term of one wave PTV over the continuous disk.
+        # A focus shift: a pure rho^2 term of one wave PTV over the disk of radius R.
         wfe = lam * ((x**2 + y**2) / radius**2) * mask
-        return CaseInput(aperture, wfe, "defocus, 1 wave PTV over the disk (published)")
+        return CaseInput(aperture, wfe, "defocus, 1 wave PTV over the disk of radius R (published)")
     target = PUBLISHED[case.number]
     target_ratio = target["reference_ptv"] / target["reference_rms"]
     if case.number == 2:
@@ -187,6 +198,7 @@ class CaseResult:
     retrieval: Retrieval
     reference: np.ndarray  # truth on the retrieval grid (metres)
     comparison: Comparison
+    deconvolved: Comparison | None = None  # same frame, deconvolved retrieval (eq. 15 solved)
 
     def in_waves(self) -> dict[str, float]:
         return self.comparison.in_waves(self.case.wavelength)
@@ -210,8 +222,12 @@ def on_retrieval_grid(wfe: np.ndarray, pixel: float, retrieval: Retrieval) -> np
     return wfe[np.ix_(np.round(rows).astype(int), np.round(columns).astype(int))]
 
 
-def run_case(case: PaperCase, unwrap: str = "auto") -> CaseResult:
-    """Simulate one case, retrieve it from its frame and compare with the truth."""
+def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) -> CaseResult:
+    """Simulate one case, retrieve it from its frame and compare with the truth.
+
+    With ``deconvolve`` the same frame is also retrieved by the deconvolving retriever
+    (:mod:`optics.deconvolution`) and compared in ``CaseResult.deconvolved``.
+    """
     truth = build_input(case)
     pupil = two_arm_pupil(
         ARRAY_SIZE,
@@ -233,7 +249,13 @@ def run_case(case: PaperCase, unwrap: str = "auto") -> CaseResult:
     retrieval = Retriever.for_frame(frame, support=truth.aperture, unwrap=unwrap).retrieve(frame)
     reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, retrieval)
     comparison = compare(reference, np.nan_to_num(retrieval.wfe), retrieval.mask)
-    return CaseResult(case, truth, pupil, frame, retrieval, reference, comparison)
+    deconvolved = None
+    if deconvolve:
+        solver = DeconvolvingRetriever.for_frame(frame, support=truth.aperture, unwrap=unwrap)
+        solved = solver.retrieve(frame)
+        solved_reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, solved)
+        deconvolved = compare(solved_reference, np.nan_to_num(solved.wfe), solved.mask)
+    return CaseResult(case, truth, pupil, frame, retrieval, reference, comparison, deconvolved)
 
 
 ROWS = (
@@ -271,6 +293,11 @@ def format_table(results: list[CaseResult]) -> str:
             digits = 1 if key.startswith("ratio") else 3
             cells.append(f"{r.case.published[key]:.{digits}f} | {ours:.{digits}f}")
         lines.append(f"{label:<{label_width}}" + "".join(f"{c:>{cell}}" for c in cells))
+    if all(r.deconvolved is not None for r in results):
+        for metric, key in (("PTV", "difference_ptv"), ("RMS", "difference_rms")):
+            label = f"{'DECONVOLVED DIFF':<16}{metric:>6}  "
+            cells = [f"- | {r.deconvolved.in_waves(r.case.wavelength)[key]:.5f}" for r in results]
+            lines.append(f"{label:<{label_width}}" + "".join(f"{c:>{cell}}" for c in cells))
     lines.append("")
     lines.append("WFE in waves; piston removed; metrics over the main pupil support.")
     for r in results:
@@ -302,6 +329,11 @@ def results_json(results: list[CaseResult]) -> dict:
                 "method": r.retrieval.method,
                 "tiwfs": r.in_waves(),
                 "paper": r.case.published,
+                **(
+                    {"tiwfs_deconvolved": r.deconvolved.in_waves(r.case.wavelength)}
+                    if r.deconvolved is not None
+                    else {}
+                ),
             }
             for r in results
         ],

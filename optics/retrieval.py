@@ -135,9 +135,12 @@ class Retriever:
         # The lobe at lag m shows the pupil at x = m + B: keep those exact coordinates.
         self.x = lag_x * pixel + bx
         self.y = lag_y * pixel + by
+        self.lag_x, self.lag_y = lag_x, lag_y
         x, y = self.x[None, :], self.y[:, None]
         cut = x**2 + y**2 <= geometry.lobe_radius**2
-        self.mask = (support or CircularPupil(geometry.pupil_radius)).inside(x, y) & cut
+        self.cut = cut
+        self.support = support or CircularPupil(geometry.pupil_radius)
+        self.mask = self.support.inside(x, y) & cut
         if not self.mask.any():
             raise ValueError("the main pupil support is empty on the retrieval grid")
 
@@ -191,10 +194,23 @@ class Retriever:
 
     def finish(self, lobe: np.ndarray) -> Retrieval:
         """Phase of a lobe -> unwrapped, piston-free WFE map in metres."""
-        # The angle in double precision: a single-precision pi rounds above pi.
-        phase, used = unwrap_phase(np.angle(lobe.astype(np.complex128)), self.mask, self.unwrap)
-        wfe = phase * (self.sampling.wavelength / (2 * np.pi))
-        wfe = np.where(self.mask, wfe - wfe[self.mask].mean(), np.nan)
-        return Retrieval(
-            wfe, self.mask, lobe, self.x, self.y, self.sampling.wavelength, self.method, used
+        return field_to_retrieval(
+            lobe, self.mask, self.x, self.y, self.sampling.wavelength, self.method, self.unwrap
         )
+
+
+def field_to_retrieval(
+    field: np.ndarray,
+    mask: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    wavelength: float,
+    method: str,
+    unwrap: str,
+) -> Retrieval:
+    """Phase of a complex map -> unwrapped WFE in metres, piston removed over ``mask``."""
+    # The angle in double precision: a single-precision pi rounds above pi.
+    phase, used = unwrap_phase(np.angle(field.astype(np.complex128)), mask, unwrap)
+    wfe = phase * (wavelength / (2 * np.pi))
+    wfe = np.where(mask, wfe - wfe[mask].mean(), np.nan)
+    return Retrieval(wfe, mask, field, x, y, wavelength, method, used)
