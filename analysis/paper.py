@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import ndimage
 from scipy.optimize import brentq
 
 from analysis.metrics import Comparison, compare
@@ -222,6 +223,32 @@ def on_retrieval_grid(wfe: np.ndarray, pixel: float, retrieval: Retrieval) -> np
     return wfe[np.ix_(np.round(rows).astype(int), np.round(columns).astype(int))]
 
 
+def align_whole_waves(
+    retrieved: np.ndarray, reference: np.ndarray, mask: np.ndarray, wavelength: float
+) -> np.ndarray:
+    """Shift each isolated region of a retrieved map by the whole waves that best match.
+
+    Eq. 17 gives the WFE modulo one wave, and unwrapping cannot link regions the pupil itself
+    separates (segments with gaps), so each such region carries an unknowable multiple of
+    ``lambda`` (a piston of exactly +-lambda/2 is even the same phase both ways).  The
+    comparison, which knows the truth, removes it; the retrieval never sees it.
+    """
+    labels, count = ndimage.label(mask)
+    aligned = retrieved.copy()
+    for region in range(1, count + 1):
+        inside = labels == region
+        offset = np.mean(reference[inside] - retrieved[inside])
+        aligned[inside] += wavelength * np.round(offset / wavelength)
+    return aligned
+
+
+def _compare(reference: np.ndarray, retrieval: Retrieval) -> Comparison:
+    aligned = align_whole_waves(
+        np.nan_to_num(retrieval.wfe), reference, retrieval.mask, retrieval.wavelength
+    )
+    return compare(reference, aligned, retrieval.mask)
+
+
 def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) -> CaseResult:
     """Simulate one case, retrieve it from its frame and compare with the truth.
 
@@ -248,13 +275,13 @@ def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) ->
     # The retriever gets the frame and the known pupil support, never the truth.
     retrieval = Retriever.for_frame(frame, support=truth.aperture, unwrap=unwrap).retrieve(frame)
     reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, retrieval)
-    comparison = compare(reference, np.nan_to_num(retrieval.wfe), retrieval.mask)
+    comparison = _compare(reference, retrieval)
     deconvolved = None
     if deconvolve:
         solver = DeconvolvingRetriever.for_frame(frame, support=truth.aperture, unwrap=unwrap)
         solved = solver.retrieve(frame)
         solved_reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, solved)
-        deconvolved = compare(solved_reference, np.nan_to_num(solved.wfe), solved.mask)
+        deconvolved = _compare(solved_reference, solved)
     return CaseResult(case, truth, pupil, frame, retrieval, reference, comparison, deconvolved)
 
 
