@@ -46,21 +46,33 @@ def _parse_zernike(terms: Sequence[str], unit: str, wavelength: float) -> dict[i
             j, value = term.split("=")
             coefficients[int(j)] = float(value) * scale
         except ValueError:
-            raise SystemExit(f"--zernike expects J=VALUE (e.g. 4=0.1), got {term!r}") from None
+            raise ValueError(f"--zernike expects J=VALUE (e.g. 4=0.1), got {term!r}") from None
     return coefficients
 
 
-def _main_aperture(args: argparse.Namespace):
+#: Pupil-support options and the frame-header keywords that record them.
+SUPPORT_KEYWORDS = {
+    "obscuration": "OBSCUR",
+    "spiders": "NSPIDER",
+    "spider_width": "SPIDERW",
+    "segments": "SEGRINGS",
+    "segment_gap": "SEGGAP",
+}
+
+
+def _main_aperture(radius: float, support: dict):
+    """The main pupil support described by the ``SUPPORT_KEYWORDS`` options."""
     from optics.apertures import CircularPupil, HexSegmentedPupil
 
-    radius = args.pupil_diameter / 2
-    if args.segments:
-        return HexSegmentedPupil.inscribed(radius, args.segments, gap=args.segment_gap)
+    if support["segments"]:
+        return HexSegmentedPupil.inscribed(
+            radius, int(support["segments"]), gap=support["segment_gap"]
+        )
     return CircularPupil(
         radius,
-        obscuration_radius=args.obscuration * radius,
-        spider_vanes=args.spiders,
-        spider_width=args.spider_width,
+        obscuration_radius=support["obscuration"] * radius,
+        spider_vanes=int(support["spiders"]),
+        spider_width=support["spider_width"],
     )
 
 
@@ -93,6 +105,8 @@ def _simulate(args: argparse.Namespace) -> int:
         args.baseline,
         math.radians(args.baseline_angle),
     )
+    if not args.pupil_samples > 0:
+        raise ValueError(f"--pupil-samples must be > 0, got {args.pupil_samples}")
     pixel = args.pupil_diameter / args.pupil_samples
     sampling = Sampling.from_pupil_pixel(args.n, args.wavelength, args.focal_length, pixel)
     geometry.validate(sampling.pupil_pixel, sampling.n, args.allow_overlap)
@@ -106,6 +120,7 @@ def _simulate(args: argparse.Namespace) -> int:
     )
     if args.wfe:
         wfe = wfe + _wfe_from_file(args.wfe, args.n, pixel)
+    support = {name: getattr(args, name) or 0 for name in SUPPORT_KEYWORDS}
     reference_opd = None
     if args.reference_zernike:
         terms = _parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
@@ -116,7 +131,7 @@ def _simulate(args: argparse.Namespace) -> int:
         geometry,
         main_opd=wfe,
         reference_opd=reference_opd,
-        main_aperture=_main_aperture(args),
+        main_aperture=_main_aperture(geometry.pupil_radius, support),
         amplitude_ratio=args.amplitude_ratio,
         oversample=args.oversample,
     )
@@ -136,6 +151,7 @@ def _simulate(args: argparse.Namespace) -> int:
         geometry,
         crpix=None if args.crpix is None else tuple(args.crpix),
         bandwidth=args.bandwidth,
+        extra={key: support[name] for name, key in SUPPORT_KEYWORDS.items() if support[name]},
     )
     write_frame(args.out, frame, overwrite=True)
     print(
@@ -167,8 +183,18 @@ def _retrieve(args: argparse.Namespace) -> int:
     if args.crpix is not None:
         overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
     frame = read_frame(args.frame, overrides)
+    # The pupil support: options first, then what the frame header recorded, else a disk.
+    support = {
+        name: getattr(args, name) if getattr(args, name) is not None else frame.extra.get(key, 0)
+        for name, key in SUPPORT_KEYWORDS.items()
+    }
     kind = DeconvolvingRetriever if args.method == "deconvolve" else Retriever
-    retriever = kind.for_frame(frame, unwrap=args.unwrap, allow_overlap=args.allow_overlap)
+    retriever = kind.for_frame(
+        frame,
+        support=_main_aperture(frame.geometry.pupil_radius, support),
+        unwrap=args.unwrap,
+        allow_overlap=args.allow_overlap,
+    )
     result = retriever.retrieve(frame)
     if args.out:
         write_wfe(
@@ -235,6 +261,18 @@ def _geometry_options(parser: argparse.ArgumentParser, required: bool) -> None:
     )
 
 
+def _support_options(parser: argparse.ArgumentParser) -> None:
+    """Main pupil support; ``simulate`` records it in the header, ``retrieve`` reads it back."""
+    group = parser.add_argument_group(
+        "main pupil support (recorded as OBSCUR, NSPIDER, SPIDERW, SEGRINGS, SEGGAP)"
+    )
+    group.add_argument("--obscuration", type=float, help="central obscuration radius / R")
+    group.add_argument("--spiders", type=int, help="number of spider vanes")
+    group.add_argument("--spider-width", type=float, help="m, full vane width")
+    group.add_argument("--segments", type=int, help="hexagon rings around the centre (0: disk)")
+    group.add_argument("--segment-gap", type=float, help="m")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``tiwfs``."""
     parser = argparse.ArgumentParser(
@@ -278,11 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     simulate.add_argument("--zernike-unit", default="waves", choices=("waves", "nm", "m"))
     simulate.add_argument("--wfe", help="WFE FITS map (BUNIT, PUPSCALE) added to the main arm")
-    simulate.add_argument("--obscuration", type=float, default=0.0, help="central obscuration / R")
-    simulate.add_argument("--spiders", type=int, default=0, help="number of spider vanes")
-    simulate.add_argument("--spider-width", type=float, default=0.0, help="m")
-    simulate.add_argument("--segments", type=int, default=0, help="hexagon rings (0: circular)")
-    simulate.add_argument("--segment-gap", type=float, default=0.0, help="m")
+    _support_options(simulate)
     simulate.add_argument("--oversample", type=int, default=1, help="grey-edge sub-pixels")
     simulate.add_argument("--bandwidth", type=float, default=0.0, help="m, full spectral width")
     simulate.add_argument("--spectral-samples", type=int, default=11)
@@ -297,10 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--method",
         default="plain",
         choices=("plain", "deconvolve"),
-        help="plain: eq. 17; deconvolve: solve eq. 15 on a circular support of radius R",
+        help="plain: eq. 17; deconvolve: solve eq. 15 on the known pupil support",
     )
     retrieve.add_argument("--pixel-pitch", type=float, default=None, help="m, override")
     _geometry_options(retrieve, required=False)
+    _support_options(retrieve)
     retrieve.set_defaults(run=_retrieve)
 
     bench = commands.add_parser("bench", help="time the forward model, retrieval, unwrapping")

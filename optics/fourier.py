@@ -73,13 +73,17 @@ class FocalPropagator:
         self.detector_shape = tuple(detector_shape)
         self.workers = workers
         ny, nx = pupil_shape
-        axis = optical_axis or (self.detector_shape[0] // 2, self.detector_shape[1] // 2)
+        if optical_axis is None:
+            optical_axis = (self.detector_shape[0] // 2, self.detector_shape[1] // 2)
+        axis = tuple(float(v) for v in optical_axis)
         self.rows, self.cols = support or (slice(0, ny), slice(0, nx))
         # Dimensionless product pupil pixel x focal pixel / (lambda F): 1/n for an exact FFT.
         scale = pupil_pixel * pixel_pitch / (wavelength * focal_length)
         self.energy_factor = scale**2
-        self.uses_fft = self.detector_shape == tuple(pupil_shape) and math.isclose(
-            scale * nx, 1.0, rel_tol=1e-9
+        self.uses_fft = (
+            ny == nx
+            and self.detector_shape == tuple(pupil_shape)
+            and math.isclose(scale * nx, 1.0, rel_tol=1e-9)
         )
         y_index = np.arange(ny)[self.rows]
         x_index = np.arange(nx)[self.cols]
@@ -89,6 +93,9 @@ class FocalPropagator:
             ramp_y = np.exp(2j * np.pi * axis[0] * y_index / ny)[:, None]
             ramp_x = np.exp(2j * np.pi * axis[1] * x_index / nx)[None, :]
             self.ramp = (ramp_y * ramp_x).astype(self.dtype)
+            # The phase that the centred pupil origin adds to eq. 2; intensities do not need it.
+            self.origin_phase_y = np.exp(2j * np.pi * (np.arange(ny) - axis[0]) * (ny // 2) / ny)
+            self.origin_phase_x = np.exp(2j * np.pi * (np.arange(nx) - axis[1]) * (nx // 2) / nx)
         else:
             u = (np.arange(self.detector_shape[0]) - axis[0]) * scale
             v = (np.arange(self.detector_shape[1]) - axis[1]) * scale
@@ -96,11 +103,15 @@ class FocalPropagator:
             self.mft_x = np.exp(-2j * np.pi * np.outer(x_index - nx // 2, v)).astype(self.dtype)
 
     def field(self, pupil_field: np.ndarray) -> np.ndarray:
-        """Complex focal field (unnormalised) of a full-grid pupil field."""
-        return self.field_from_support(pupil_field[self.rows, self.cols])
+        """Complex focal field of eq. 2 (unnormalised sum) of a full-grid pupil field."""
+        focal = self._transform(pupil_field[self.rows, self.cols])
+        if self.uses_fft:
+            focal *= self.origin_phase_y[:, None]
+            focal *= self.origin_phase_x[None, :]
+        return focal
 
-    def field_from_support(self, cropped: np.ndarray) -> np.ndarray:
-        """Complex focal field of the pupil field given on the support box only."""
+    def _transform(self, cropped: np.ndarray) -> np.ndarray:
+        """Focal field of the support-box field, up to a phase factor on the FFT path."""
         cropped = cropped.astype(self.dtype, copy=False)
         if not self.uses_fft:
             return self.mft_y @ cropped @ self.mft_x
@@ -114,7 +125,7 @@ class FocalPropagator:
     def intensity(self, cropped: np.ndarray) -> np.ndarray:
         """Focal intensity of the support-box field, normalised so that ``sum(I) = sum(|a|^2)``
         for a detector that catches the whole field."""
-        focal = self.field_from_support(cropped)
+        focal = self._transform(cropped)
         intensity = np.abs(focal)
         intensity *= intensity
         intensity *= self.energy_factor

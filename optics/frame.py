@@ -65,9 +65,14 @@ class Frame:
         if self.bandwidth < 0 or not np.isfinite(self.bandwidth):
             raise ValueError(f"bandwidth must be finite and >= 0, got {self.bandwidth!r}")
         object.__setattr__(self, "data", data)
+        n = data.shape[0]
         if self.crpix is None:
-            centre = data.shape[0] / 2 + 1
-            object.__setattr__(self, "crpix", (centre, centre))
+            object.__setattr__(self, "crpix", (n / 2 + 1, n / 2 + 1))
+        for name, value in zip(("CRPIX1", "CRPIX2"), self.crpix, strict=True):
+            if not 0.5 <= value <= n + 0.5:
+                raise ValueError(
+                    f"{name} = {value} lies outside the {n}-pixel frame (allowed 0.5 to {n + 0.5})"
+                )
 
     @property
     def sampling(self) -> Sampling:

@@ -119,11 +119,16 @@ def two_arm_pupil(
     coords = (np.arange(n) - n // 2) * pixel
     x, y = coords[None, :], coords[:, None]
     bx, by = geometry.baseline_vector
-    if max(abs(bx), abs(by)) + geometry.reference_radius >= (n // 2) * pixel:
-        raise ValueError(
-            f"the reference pupil (|B| + r = {geometry.baseline + geometry.reference_radius:g}"
-            f" m) does not fit in the {n} x {n} pupil grid of half-width {(n // 2) * pixel:g} m"
-        )
+    # Pixel k covers [(k - n//2 - 1/2), (k - n//2 + 1/2)] pixels: the reference disk must lie
+    # inside the pixels 0 .. n-1 on both axes, or its edge would be cut silently.
+    low, high = -(n // 2 + 0.5) * pixel, (n - n // 2 - 0.5) * pixel
+    r = geometry.reference_radius
+    for name, centre in (("x", bx), ("y", by)):
+        if centre - r < low or centre + r > high:
+            raise ValueError(
+                f"the reference pupil spans {name} = [{centre - r:g}, {centre + r:g}] m, outside "
+                f"the {n} x {n} pupil grid [{low:g}, {high:g}] m"
+            )
     aperture = main_aperture or CircularPupil(geometry.pupil_radius)
     main_amplitude = transmission(aperture, x, y, pixel, oversample)
     if not main_amplitude.any():
@@ -137,18 +142,17 @@ def two_arm_pupil(
             f"{pixel:g} m"
         )
     # Each arm's OPD lives only where that arm transmits, so the two never leak into each other.
-    main = ArmField(
-        main_amplitude,
-        np.where(main_amplitude > 0, _evaluate_opd(main_opd, x, y, shape, "main_opd"), 0.0),
-    )
-    reference = ArmField(
-        reference_amplitude,
-        np.where(
-            reference_amplitude > 0,
-            _evaluate_opd(reference_opd, x - bx, y - by, shape, "reference_opd"),
-            0.0,
-        ),
-    )
+    arms = []
+    for name, opd_spec, amplitude, (ox, oy) in (
+        ("main_opd", main_opd, main_amplitude, (x, y)),
+        ("reference_opd", reference_opd, reference_amplitude, (x - bx, y - by)),
+    ):
+        values = _evaluate_opd(opd_spec, ox, oy, shape, name)
+        transmits = amplitude > 0
+        if not np.isfinite(values[transmits]).all():
+            raise ValueError(f"{name} is not finite (NaN or inf) where the arm transmits")
+        arms.append(ArmField(amplitude, np.where(transmits, values, 0.0)))
+    main, reference = arms
     return TwoArmPupil(pixel, main, reference, geometry)
 
 

@@ -78,6 +78,12 @@ class Retrieval:
 UNWRAP_METHODS = ("auto", "quality", "least-squares", "none")
 
 
+def _lag_range(centre: float, half: float) -> np.ndarray:
+    """Integer lags within ``half`` of ``centre``; a bound within 1e-9 pixel counts as whole so
+    that floating-point noise in the pixel size cannot add or drop a column."""
+    return np.arange(math.ceil(centre - half - 1e-9), math.floor(centre + half + 1e-9) + 1)
+
+
 class Retriever:
     """Plain crossed-OTF retrieval for one geometry, reusable over many frames.
 
@@ -120,7 +126,9 @@ class Retriever:
         geometry.validate(pixel, n, allow_overlap)
         self.geometry, self.sampling = geometry, sampling
         self.unwrap, self.workers = unwrap, workers
-        self.optical_axis = optical_axis or (n // 2, n // 2)
+        if optical_axis is None:
+            optical_axis = (n // 2, n // 2)
+        self.optical_axis = tuple(float(v) for v in optical_axis)
         for name, value in zip(("y", "x"), self.optical_axis, strict=True):
             if not 0 <= value <= n - 1:
                 raise ValueError(
@@ -130,8 +138,8 @@ class Retriever:
         # Integer OTF lags covering the disk of radius R + r centred on -B.
         bx, by = geometry.baseline_vector
         half = geometry.lobe_radius / pixel
-        lag_x = np.arange(math.floor(-bx / pixel - half), math.ceil(-bx / pixel + half) + 1)
-        lag_y = np.arange(math.floor(-by / pixel - half), math.ceil(-by / pixel + half) + 1)
+        lag_x = _lag_range(-bx / pixel, half)
+        lag_y = _lag_range(-by / pixel, half)
         # The lobe at lag m shows the pupil at x = m + B: keep those exact coordinates.
         self.x = lag_x * pixel + bx
         self.y = lag_y * pixel + by

@@ -151,7 +151,9 @@ class Geometry:
                 "OTF lobe overlaps the central term"
             )
             if not allow_overlap:
-                raise ValueError(message + "; pass allow_overlap=True to accept it")
+                raise ValueError(
+                    message + "; pass allow_overlap=True (tiwfs: --allow-overlap) to accept it"
+                )
             warnings.warn(message, stacklevel=2)
         bx, by = self.baseline_vector
         reach = max(abs(bx), abs(by)) + self.lobe_radius

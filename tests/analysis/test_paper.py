@@ -117,9 +117,7 @@ ACCEPTANCE = [
             "case 2's coma/astigmatism mix is not published",
         ),
     ),
-    pytest.param(
-        3, "difference_rms", id="case3-rms"
-    ),
+    pytest.param(3, "difference_rms", id="case3-rms"),
     pytest.param(3, "difference_ptv", id="case3-ptv"),
     pytest.param(
         4,
@@ -196,8 +194,9 @@ def test_case1_is_one_wave_defocus(results):
     mask = result.retrieval.mask
     x, y = result.retrieval.x[None, :], result.retrieval.y[:, None]
     expected = lam * (x**2 + y**2) / 0.25**2
-    np.testing.assert_allclose(result.reference[mask], np.broadcast_to(expected, mask.shape)[mask],
-                               rtol=0, atol=1e-9 * lam)
+    np.testing.assert_allclose(
+        result.reference[mask], np.broadcast_to(expected, mask.shape)[mask], rtol=0, atol=1e-9 * lam
+    )
 
 
 def test_case3_reference_is_the_published_piston_map(results):
@@ -237,7 +236,7 @@ def test_case3_reference_is_the_published_piston_map(results):
 def test_case3_mask_excludes_the_segment_gaps(results):
     result = results[3]
     x, y = result.retrieval.x[None, :], result.retrieval.y[:, None]
-    inside_disk = (x**2 + y**2 <= result.input.aperture.outer_radius**2)
+    inside_disk = x**2 + y**2 <= result.input.aperture.outer_radius**2
     gaps = inside_disk & ~result.retrieval.mask
     assert gaps.any()
     assert np.all(result.reference[gaps] == 0)
@@ -323,8 +322,16 @@ def test_format_table_pairs_paper_and_tiwfs_on_every_row(results):
         assert f"Case {number}" in lines[0]
     rows = [line for line in lines if len(PAIR.findall(line)) == 4]
     assert len(rows) == len(KEYS)
-    labels = ["REFERENCE WFE", "RMS", "RETRIEVED WFE", "RMS", "DIFFERENCE MAP", "RMS",
-              "ERROR RATIO (%)", "RMS"]
+    labels = [
+        "REFERENCE WFE",
+        "RMS",
+        "RETRIEVED WFE",
+        "RMS",
+        "DIFFERENCE MAP",
+        "RMS",
+        "ERROR RATIO (%)",
+        "RMS",
+    ]
     for line, key, label in zip(rows, KEYS, labels, strict=True):
         assert label in line
         digits = 1 if key.startswith("ratio") else 3
@@ -340,8 +347,16 @@ def test_format_table_pairs_paper_and_tiwfs_on_every_row(results):
 
 def _retrieval(x, y):
     shape = (len(y), len(x))
-    return Retrieval(np.zeros(shape), np.ones(shape, bool), np.zeros(shape, complex),
-                     np.asarray(x, float), np.asarray(y, float), 1e-6, "plain", "none")
+    return Retrieval(
+        np.zeros(shape),
+        np.ones(shape, bool),
+        np.zeros(shape, complex),
+        np.asarray(x, float),
+        np.asarray(y, float),
+        1e-6,
+        "plain",
+        "none",
+    )
 
 
 def test_on_retrieval_grid_reads_whole_pixel_offsets():

@@ -185,7 +185,12 @@ def test_mft_at_the_fft_scale_matches_fft_for_a_whole_detector(aberrated_pupil):
     s = fft_sampling(N_SMALL)
     full = psf(pupil, s)
     big = FocalPropagator(
-        pupil.shape, PIX, LAM, FOCAL, (N_SMALL + 2, N_SMALL + 2), s.pixel_pitch,
+        pupil.shape,
+        PIX,
+        LAM,
+        FOCAL,
+        (N_SMALL + 2, N_SMALL + 2),
+        s.pixel_pitch,
         support=pupil.support,
     )
     assert not big.uses_fft
@@ -193,12 +198,6 @@ def test_mft_at_the_fft_scale_matches_fft_for_a_whole_detector(aberrated_pupil):
     np.testing.assert_allclose(image[1:-1, 1:-1], full, rtol=0, atol=2e-6 * full.max())
 
 
-@pytest.mark.xfail(
-    reason="optics/fourier.py:81-83: uses_fft only tests scale * nx == 1, so a non-square "
-    "pupil grid (ny != nx) takes the FFT path and its y axis is sampled at 1/ny instead of "
-    "pupil_pixel * pitch / (lambda F): the PSF is squeezed along y",
-    strict=True,
-)
 def test_fft_path_on_a_non_square_grid_matches_mft():
     ny, nx, radius = 128, 256, 20.0
     pitch = LAM * FOCAL / (nx * PIX)
@@ -207,15 +206,24 @@ def test_fft_path_on_a_non_square_grid_matches_mft():
     a = transmission(CircularPupil(radius * PIX), x[None, :], y[:, None], PIX)
     fft = FocalPropagator((ny, nx), PIX, LAM, FOCAL, (ny, nx), pitch, dtype=np.complex128)
     mft = FocalPropagator(
-        (ny, nx), PIX, LAM, FOCAL, (ny + 2, nx), pitch, optical_axis=(ny // 2 + 1, nx // 2),
+        (ny, nx),
+        PIX,
+        LAM,
+        FOCAL,
+        (ny + 2, nx),
+        pitch,
+        optical_axis=(ny // 2 + 1, nx // 2),
         dtype=np.complex128,
     )
     assert not mft.uses_fft
     reference = mft.intensity(a)[1:-1]
     # A round pupil gives a round PSF: same profile along x and y (independent of MFT too).
     c = (ny // 2, nx // 2)
-    np.testing.assert_allclose(reference[c[0], c[1] - 8 : c[1] + 9],
-                               reference[c[0] - 8 : c[0] + 9, c[1]], atol=1e-6 * reference.max())
+    np.testing.assert_allclose(
+        reference[c[0], c[1] - 8 : c[1] + 9],
+        reference[c[0] - 8 : c[0] + 9, c[1]],
+        atol=1e-6 * reference.max(),
+    )
     image = fft.intensity(a)
     np.testing.assert_allclose(image, reference, atol=1e-6 * reference.max())
 
@@ -407,8 +415,8 @@ def test_reference_covering_no_pixel_raises():
 
 @pytest.mark.parametrize("angle", [0.0, 90.0, 180.0, 270.0])
 def test_reference_off_the_grid_raises(angle):
-    geometry = Geometry(3 * PIX, 1 * PIX, 31.5 * PIX, math.radians(angle))
-    with pytest.raises(ValueError, match="does not fit in the 64 x 64 pupil grid"):
+    geometry = Geometry(3 * PIX, 1 * PIX, 32.0 * PIX, math.radians(angle))  # edge past pixel 0
+    with pytest.raises(ValueError, match="outside the 64 x 64 pupil grid"):
         two_arm_pupil(64, PIX, geometry)
 
 
@@ -418,21 +426,16 @@ def test_wrong_opd_shape_raises(name):
         two_arm_pupil(64, PIX, Geometry(5 * PIX, PIX, 20 * PIX), **{name: np.zeros((64, 63))})
 
 
-@pytest.mark.parametrize("kwargs", [{"pixel": 0.0}, {"amplitude_ratio": 0.0},
-                                    {"amplitude_ratio": -1.0}, {"oversample": 0}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"pixel": 0.0}, {"amplitude_ratio": 0.0}, {"amplitude_ratio": -1.0}, {"oversample": 0}],
+)
 def test_bad_pupil_arguments_raise(kwargs):
     args = {"n": 64, "pixel": PIX, "geometry": Geometry(5 * PIX, PIX, 20 * PIX)} | kwargs
     with pytest.raises(ValueError):
         two_arm_pupil(**args)
 
 
-@pytest.mark.xfail(
-    reason="optics/imaging.py:122: the fit test compares |B| + r with (n // 2) * pixel on both "
-    "sides, but the grid's last column is at (n // 2 - 1) * pixel: a grey-edged reference "
-    "reaching past the +x (or +y) edge by < 1/2 pixel is silently truncated instead of "
-    "raising",
-    strict=True,
-)
 def test_grey_reference_near_the_positive_edge_is_not_truncated():
     geometry = Geometry(6 * PIX, 3 * PIX, 28.9 * PIX)  # B + r = 31.9 px < 32 px: accepted
     mirror = Geometry(6 * PIX, 3 * PIX, 28.9 * PIX, math.pi)  # same disk at -x: fits

@@ -37,8 +37,10 @@ def simulate(geometry=GEOM, coefficients=None, axis=None, **pupil_kwargs):
     """PSF of the two-arm pupil with a Zernike WFE (Noll coefficients in metres RMS)."""
     opd = None
     if coefficients:
+
         def opd(x, y):
             return synthesize(coefficients, x, y, geometry.pupil_radius)
+
     pupil = two_arm_pupil(N, PIX, geometry, main_opd=opd, **pupil_kwargs)
     return psf(pupil, SAMPLING, optical_axis=axis)
 
@@ -66,8 +68,9 @@ def lens_area(d, big, small):
     dd = d[k]
     a1 = small**2 * np.arccos((dd**2 + small**2 - big**2) / (2 * dd * small))
     a2 = big**2 * np.arccos((dd**2 + big**2 - small**2) / (2 * dd * big))
-    a3 = 0.5 * np.sqrt((-dd + small + big) * (dd + small - big) * (dd - small + big)
-                       * (dd + small + big))
+    a3 = 0.5 * np.sqrt(
+        (-dd + small + big) * (dd + small - big) * (dd - small + big) * (dd + small + big)
+    )
     out[k] = a1 + a2 - a3
     return out
 
@@ -114,15 +117,11 @@ def test_flat_lobe_equals_the_discrete_cross_correlation(ratio):
 @pytest.mark.parametrize("ratio", [1.0, 0.5])
 def test_flat_lobe_matches_eq_13_with_grey_edges(ratio):
     # Grey edges sample the disks' true areas, so C = r^2 / R^2 (eq. 8b) holds.
-    result = Retriever(GEOM, SAMPLING).retrieve(
-        simulate(amplitude_ratio=ratio, oversample=8)
-    )
+    result = Retriever(GEOM, SAMPLING).retrieve(simulate(amplitude_ratio=ratio, oversample=8))
     contrast = (r / R) ** 2
     iy, ix = np.argmin(np.abs(result.y)), np.argmin(np.abs(result.x))
     modulus = np.abs(result.lobe)
-    assert modulus[iy, ix] == pytest.approx(
-        ratio * contrast / (1 + ratio**2 * contrast), rel=2e-2
-    )
+    assert modulus[iy, ix] == pytest.approx(ratio * contrast / (1 + ratio**2 * contrast), rel=2e-2)
     # Profile through the lobe: the normalised disk-disk overlap (lens area / pi r^2).
     profile = modulus[iy] / modulus[iy, ix]
     analytic = lens_area(np.abs(result.x), R, r) / (math.pi * r**2)
@@ -253,9 +252,7 @@ def test_fractional_baseline_gives_no_spurious_tilt():
     # would give 8e-3 wave for c = 0.3 wave.  Exact coordinates leave none.
     geometry = Geometry(R, r, 172.37 * PIX, math.radians(30))
     c = 0.3 * LAM
-    result = Retriever(geometry, SAMPLING).retrieve(
-        simulate(geometry, {4: c}, oversample=4)
-    )
+    result = Retriever(geometry, SAMPLING).retrieve(simulate(geometry, {4: c}, oversample=4))
     region = inner_region(result)
     x, y = result.x[None, :], result.y[:, None]
     _, z2, z3, z4 = fit(result.wfe, region, x, y, R, [1, 2, 3, 4])
@@ -338,16 +335,21 @@ def test_segment_pistons_are_retrieved():
     segments = HexSegmentedPupil.inscribed(R, 1, gap=0.5 * PIX)
     pistons = np.array([0.0, 0.05, -0.08, 0.12, -0.03, 0.07, -0.1]) * LAM
     pupil = two_arm_pupil(
-        N, PIX, GEOM, main_aperture=segments,
+        N,
+        PIX,
+        GEOM,
+        main_aperture=segments,
         main_opd=lambda x, y: segments.segment_opd(x, y, pistons),
     )
     result = Retriever(GEOM, SAMPLING, support=segments).retrieve(psf(pupil, SAMPLING))
     x, y = np.broadcast_arrays(result.x[None, :], result.y[:, None])
     np.testing.assert_array_equal(result.mask, segments.inside(x, y))
-    means = np.array([
-        result.wfe[hexagon(x, y, segments.flat_to_flat - 4 * r, (cx, cy))].mean()
-        for cx, cy in segments.centres
-    ])
+    means = np.array(
+        [
+            result.wfe[hexagon(x, y, segments.flat_to_flat - 4 * r, (cx, cy))].mean()
+            for cx, cy in segments.centres
+        ]
+    )
     np.testing.assert_allclose(means - means.mean(), pistons - pistons.mean(), atol=1e-4 * LAM)
 
 
@@ -365,7 +367,7 @@ def test_non_finite_frame_is_rejected(retriever, bad):
 def test_inf_and_minus_inf_together_are_rejected(retriever):
     frame = simulate()
     frame[3, 4], frame[5, 6] = np.inf, -np.inf  # the frame sum is NaN, not inf
-    with (warnings.catch_warnings(), pytest.raises(ValueError, match="2 non-finite")):
+    with warnings.catch_warnings(), pytest.raises(ValueError, match="2 non-finite"):
         warnings.simplefilter("ignore", RuntimeWarning)
         retriever.retrieve(frame)
 

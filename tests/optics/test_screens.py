@@ -25,10 +25,10 @@ def test_psd_values():
     np.testing.assert_allclose(von_karman_psd(1.0, 0.1), 1.0675654, rtol=1e-7)
     np.testing.assert_allclose(von_karman_psd(0.1, 0.1, outer_scale=10.0), 1390.5059, rtol=1e-7)
     # Von Karman saturates at 0.023 r0^(-5/3) L0^(11/3) and meets Kolmogorov at f >> 1/L0.
-    np.testing.assert_allclose(von_karman_psd(0.0, 0.2, 5.0), 0.023 * 0.2 ** (-5 / 3) * 5**(11 / 3))
     np.testing.assert_allclose(
-        von_karman_psd(1e3, 0.2, 5.0), von_karman_psd(1e3, 0.2), rtol=1e-7
+        von_karman_psd(0.0, 0.2, 5.0), 0.023 * 0.2 ** (-5 / 3) * 5 ** (11 / 3)
     )
+    np.testing.assert_allclose(von_karman_psd(1e3, 0.2, 5.0), von_karman_psd(1e3, 0.2), rtol=1e-7)
     assert von_karman_psd(0.0, 0.1) == np.inf
 
 

@@ -9,7 +9,17 @@ from optics.zernike import fit, noll_to_nm, synthesize, zernike, zernike_basis, 
 
 # Noll (1976), Table I: Z1 ... Z11.
 NOLL_TABLE = [
-    (0, 0), (1, 1), (1, -1), (2, 0), (2, -2), (2, 2), (3, -1), (3, 1), (3, -3), (3, 3), (4, 0)
+    (0, 0),
+    (1, 1),
+    (1, -1),
+    (2, 0),
+    (2, -2),
+    (2, 2),
+    (3, -1),
+    (3, 1),
+    (3, -3),
+    (3, 3),
+    (4, 0),
 ]
 
 S3, S5, S6, S7, S8 = np.sqrt([3, 5, 6, 7, 8])
@@ -33,7 +43,8 @@ def explicit_radial(n: int, m: int, rho: np.ndarray) -> np.ndarray:
     """R_n^|m| from its factorial sum (Noll 1976, eq. 2), independent of the Jacobi route."""
     m = abs(m)
     return sum(
-        (-1) ** k * factorial(n - k)
+        (-1) ** k
+        * factorial(n - k)
         / (factorial(k) * factorial((n + m) // 2 - k) * factorial((n - m) // 2 - k))
         * rho ** (n - 2 * k)
         for k in range((n - m) // 2 + 1)

@@ -1,0 +1,58 @@
+"""The benchmark helpers: what they measure and report, never how fast the machine is."""
+
+import time
+
+import pytest
+
+from analysis.bench import format_bench, median_ms, run_bench
+
+
+def test_median_ms_measures_at_least_the_sleep():
+    calls = []
+
+    def nap():
+        calls.append(None)
+        time.sleep(0.005)
+
+    assert median_ms(nap, repeats=3, warmup=2) >= 5.0
+    assert len(calls) == 5  # warm-up calls are made but not timed
+
+
+def test_median_ms_is_the_median():
+    delays = iter([0.0, 0.001, 0.020, 0.001])  # one warm-up, then three timed calls
+
+    def uneven():
+        time.sleep(next(delays))
+
+    # The median of (1, 20, 1) ms is about 1 ms, far below the 20 ms outlier.
+    assert 1.0 <= median_ms(uneven, repeats=3, warmup=1) < 15.0
+
+
+@pytest.mark.parametrize("repeats", [0, -1])
+def test_run_bench_rejects_fewer_than_one_repeat(repeats):
+    with pytest.raises(ValueError, match="repeats must be >= 1"):
+        run_bench(repeats=repeats)
+
+
+def test_format_bench_lists_every_stage():
+    report = {
+        "frame": "1024 x 1024 float32",
+        "timings_ms": {"stage one": 1.25, "stage two": 10.5},
+        "frames_per_second_no_unwrap": 250.0,
+        "machine": {
+            "usable_cores": 2,
+            "processor": "x86_64",
+            "python": "3.11",
+            "numpy": "2.0",
+            "scipy": "1.14",
+            "fft_backend": "scipy.fft",
+        },
+        "repeats": 7,
+    }
+    text = format_bench(report)
+    assert "median of 7" in text
+    assert "1024 x 1024 float32" in text
+    for name, value in report["timings_ms"].items():
+        line = next(line for line in text.splitlines() if line.startswith(name))
+        assert line.split()[-1] == f"{value:.2f}"
+    assert "250 frames/s" in text

@@ -1,0 +1,97 @@
+"""Deconvolved retrieval (eq. 15 solved) against the true wavefront of noiseless frames."""
+
+import math
+
+import numpy as np
+import pytest
+
+from optics.apertures import HexSegmentedPupil
+from optics.deconvolution import DeconvolvingRetriever
+from optics.imaging import psf, two_arm_pupil
+from optics.retrieval import Retriever
+from optics.sampling import Geometry, Sampling
+from optics.zernike import synthesize
+
+N = 256
+PIXEL = 0.01  # m: a 40-pixel pupil
+WAVELENGTH = 633e-9
+FOCAL = 5.0
+RADIUS = 0.2
+REF_RADIUS = 0.04
+
+
+def _aberration(x, y):
+    return synthesize({5: 40e-9, 8: 60e-9, 11: 30e-9}, x, y, RADIUS)
+
+
+def _rms_error(result, truth_fn, mask=None):
+    mask = result.mask if mask is None else mask
+    x, y = np.meshgrid(result.x, result.y)
+    truth = truth_fn(x, y)
+    diff = result.wfe[mask] - truth[mask]
+    return float(np.std(diff - diff.mean()))
+
+
+def _frame(geometry, opd=_aberration, aperture=None):
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    pupil = two_arm_pupil(N, PIXEL, geometry, main_opd=opd, main_aperture=aperture)
+    return sampling, psf(pupil, sampling).astype(np.float64)
+
+
+def test_deconvolution_removes_the_rim_error_of_the_plain_method():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    plain = Retriever(geometry, sampling).retrieve(frame)
+    solved = DeconvolvingRetriever(geometry, sampling).retrieve(frame)
+    plain_error = _rms_error(plain, _aberration)
+    solved_error = _rms_error(solved, _aberration)
+    # The whole pupil, rim included: the plain method errs by ~lambda/100 here.
+    assert plain_error > WAVELENGTH / 300
+    assert solved_error < WAVELENGTH / 1000
+    assert solved.method == "deconvolve"
+
+
+def test_fractional_baseline_lands_on_the_integer_pupil_grid():
+    angle = math.radians(25.0)
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7137, angle)
+    sampling, frame = _frame(geometry)
+    solved = DeconvolvingRetriever(geometry, sampling).retrieve(frame)
+    # The unknown field lives on q = m + n: whole pupil pixels from the main pupil centre.
+    np.testing.assert_allclose(solved.x / PIXEL, np.round(solved.x / PIXEL), atol=1e-9)
+    np.testing.assert_allclose(solved.y / PIXEL, np.round(solved.y / PIXEL), atol=1e-9)
+    assert _rms_error(solved, _aberration) < WAVELENGTH / 1000
+
+
+def test_segment_pistons_are_recovered_up_to_the_segment_edges():
+    pupil = HexSegmentedPupil.inscribed(RADIUS, rings=1, gap=PIXEL)
+    pistons = WAVELENGTH * np.array([0.0, 0.3, 0.15, -0.2, -0.35, -0.1, 0.25])
+
+    def opd(x, y):
+        return pupil.segment_opd(x, y, pistons)
+
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry, opd, pupil)
+    solved = DeconvolvingRetriever(geometry, sampling, support=pupil).retrieve(frame)
+    x, y = np.meshgrid(solved.x, solved.y)
+    truth = opd(x, y)
+    labels = pupil.labels(x, y)
+    errors = []
+    for k in range(7):
+        inside = solved.mask & (labels == k)
+        # Separate segments are unwrapped separately: compare each modulo one wave.
+        diff = solved.wfe[inside] - truth[inside]
+        diff -= WAVELENGTH * np.round(np.mean(diff) / WAVELENGTH)
+        errors.append(diff)
+    diff = np.concatenate(errors)
+    assert np.std(diff - diff.mean()) < WAVELENGTH / 1000
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("regularization", -1.0), ("tolerance", 0.0), ("tolerance", 1.5), ("max_iterations", 0)],
+)
+def test_bad_solver_options_raise(option, value):
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    with pytest.raises(ValueError, match=option):
+        DeconvolvingRetriever(geometry, sampling, **{option: value})
