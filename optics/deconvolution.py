@@ -9,9 +9,13 @@ edges.  Here ``U`` is found by support-constrained least squares,
     minimise  || W (A U - L) ||^2 + tau ||U||^2,   U = 0 outside the known main pupil support,
 
 with ``A`` the correlation (FFT products on a small padded grid), ``W`` the ``R + r`` cut and
-``tau`` an optional Tikhonov weight; CGLS (conjugate gradients on the normal equations) solves
-it, warm-started from the plain estimate.  Because the lobe has more samples than the support
-has unknowns, the problem is over-determined and needs no regularisation without noise.
+``tau`` an optional Tikhonov weight.  Outside the cut both the lobe and the true ``U * k`` are
+zero, so the whole padded grid counts as data and ``A^H A`` is the circulant ``|K|^2``.
+Preconditioned conjugate gradients on the normal equations ``P_S (|K|^2 + tau) P_S U =
+P_S A^H L`` solve it, preconditioned by ``P_S / (|K|^2 + tau + floor)`` and warm-started from
+the plain estimate; each iteration costs two FFT pairs on a grid of about ``2(R + r)`` pixels.
+Because the lobe has more samples than the support has unknowns, the problem is
+over-determined and needs no regularisation without noise.
 
 The unknown ``U`` lives on the pupil grid ``q = m + n``: integer multiples of the OTF pixel from
 the main pupil centre, so the output map has exact coordinates even when ``B`` is not a whole
@@ -33,8 +37,16 @@ from optics.sampling import Geometry, Sampling
 
 
 def _inner(a: np.ndarray, b: np.ndarray) -> float:
-    """``Re <a, b>`` by plain ufuncs: BLAS nrm2/dot were seen 500x slower on these arrays."""
-    return float((a.real * b.real + a.imag * b.imag).sum())
+    """``Re <a, b>``: the real dot product of the interleaved (re, im) views."""
+    return float(np.dot(a.view(np.float32).ravel(), b.view(np.float32).ravel()))
+
+
+def _trim(values: np.ndarray, *axes_indices: np.ndarray):
+    """Crop a 2-D array and its (row, column) index vectors to its non-zero bounding box."""
+    rows = np.flatnonzero(values.any(axis=1))
+    cols = np.flatnonzero(values.any(axis=0))
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+    return values[box], axes_indices[0][box[0]], axes_indices[1][box[1]]
 
 
 def _index_range(low: float, high: float) -> np.ndarray:
@@ -62,16 +74,17 @@ class DeconvolvingRetriever(Retriever):
     regularization : float
         Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero frequency (0: none).
     tolerance : float
-        Stopping rule: CGLS stops when the normal-equation residual
-        ``||A^H W (L - A U) - tau U||`` falls below ``tolerance`` times ``||A^H W L||``.
+        Stopping rule: iterations stop when the normal-equation residual
+        ``||P_S A^H (L - A U) - tau U||`` falls below ``tolerance`` times ``||P_S A^H L||``,
+        or after ``max_iterations``.
     max_iterations : int
-        Hard cap on CGLS iterations.
+        Hard cap on the iterations.
     """
 
     method = "deconvolve"
     #: Floor added to the kernel's power spectrum (1 at zero frequency) in the preconditioner,
     #: so that its zeros do not blow up the frequencies the support constraint must fix.
-    preconditioner_floor = 1e-2
+    preconditioner_floor = 3e-2
 
     def __init__(
         self,
@@ -86,7 +99,7 @@ class DeconvolvingRetriever(Retriever):
         oversample: int = 1,
         regularization: float = 0.0,
         tolerance: float = 1e-6,
-        max_iterations: int = 100,
+        max_iterations: int = 60,
     ) -> None:
         super().__init__(geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers)
         if regularization < 0 or not np.isfinite(regularization):
@@ -108,101 +121,91 @@ class DeconvolvingRetriever(Retriever):
         kernel = transmission(aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, oversample)
         if kernel.sum() <= 0:
             raise ValueError("the reference aperture covers no pupil pixel")
-        kernel /= kernel.sum()
+        kernel, ky, kx = _trim(kernel / kernel.sum(), ky, kx)
 
         # Unknown field on the pupil-grid pixels q covering the support.
         qx = _index_range(-big_r / pixel, big_r / pixel)
         qy = _index_range(-big_r / pixel, big_r / pixel)
-        self.x, self.y = qx * pixel, qy * pixel
-        self.mask = self.support.inside(self.x[None, :], self.y[:, None])
-        if not self.mask.any():
+        inside = self.support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
+        if not inside.any():
             raise ValueError("the main pupil support is empty on the deconvolution grid")
+        self.mask, qy, qx = _trim(inside, qy, qx)
+        self.x, self.y = qx * pixel, qy * pixel
 
         # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
         # grid, lag m sits at index m + n_last - q_first (per axis), with no wrap-around.
         shape = tuple(sfft.next_fast_len(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
         flipped = np.zeros(shape)
         flipped[: ky.size, : kx.size] = kernel[::-1, ::-1]
-        self.kernel_spectrum = sfft.fft2(flipped, workers=workers)
+        spectrum = sfft.fft2(flipped, workers=workers)
         self.shape = shape
-        self.unknown = np.zeros(shape, dtype=bool)
+        self.unknown = np.zeros(shape, dtype=np.float32)
         self.unknown[: qy.size, : qx.size] = self.mask
-
-        offset_y, offset_x = ky[-1] - qy[0], kx[-1] - qx[0]
-        rows = self.lag_y + offset_y
-        cols = self.lag_x + offset_x
-        keep_rows = (rows >= 0) & (rows < shape[0])
-        keep_cols = (cols >= 0) & (cols < shape[1])
-        self.lag_rows, self.lag_cols = np.flatnonzero(keep_rows), np.flatnonzero(keep_cols)
-        self.data_rows, self.data_cols = rows[keep_rows], cols[keep_cols]
-        self.weight = np.zeros(shape, dtype=bool)
-        self.weight[np.ix_(self.data_rows, self.data_cols)] = self.cut[
-            np.ix_(self.lag_rows, self.lag_cols)
-        ]
-        # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
-        self.shift = (round(by / pixel), round(bx / pixel))
+        # The lobe is zero outside the R + r cut, and so is the true U * k there: the whole padded
+        # grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
+        self.gain = (np.abs(spectrum) ** 2).astype(np.float32)
+        self.matched = spectrum.conj().astype(np.complex64)
+        self.inverse_gain = (1.0 / (self.gain + regularization + self.preconditioner_floor)).astype(
+            np.float32
+        )
         self.regularization = regularization
-        gain = np.abs(self.kernel_spectrum) ** 2
-        self.inverse_gain = 1.0 / (gain + regularization + self.preconditioner_floor)
+        offset = (ky[-1] - qy[0], kx[-1] - qx[0])
+        self.data_slices = self._placement(offset, shape)
+        # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
+        shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
+        self.start_slices = self._placement(shift, shape)
 
-    def _forward(self, field: np.ndarray) -> np.ndarray:
+    def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
+        """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
+        source, target = [], []
+        for lags, shift, size in zip((self.lag_y, self.lag_x), offset, shape, strict=True):
+            first, last = lags[0] + shift, lags[-1] + shift + 1
+            low, high = max(first, 0), min(last, size)
+            source.append(slice(low - first, high - first))
+            target.append(slice(low, high))
+        return tuple(source), tuple(target)
+
+    def _place(self, lobe: np.ndarray, slices) -> np.ndarray:
+        grid = np.zeros(self.shape, dtype=np.complex64)
+        source, target = slices
+        grid[target] = lobe[source]
+        return grid
+
+    def _filter(self, field: np.ndarray, response: np.ndarray) -> np.ndarray:
+        """``P_S IFFT(response FFT(field))``: a circulant filter restricted to the support."""
         spectrum = sfft.fft2(field, workers=self.workers)
-        spectrum *= self.kernel_spectrum
-        return sfft.ifft2(spectrum, workers=self.workers, overwrite_x=True)
-
-    def _adjoint(self, residual: np.ndarray) -> np.ndarray:
-        spectrum = sfft.fft2(residual, workers=self.workers)
-        spectrum *= self.kernel_spectrum.conj()
-        return sfft.ifft2(spectrum, workers=self.workers, overwrite_x=True)
-
-    def _data(self, lobe: np.ndarray) -> np.ndarray:
-        data = np.zeros(self.shape, dtype=np.complex128)
-        data[np.ix_(self.data_rows, self.data_cols)] = lobe[np.ix_(self.lag_rows, self.lag_cols)]
-        return np.where(self.weight, data, 0)
-
-    def _warm_start(self, lobe: np.ndarray) -> np.ndarray:
-        start = np.zeros(self.shape, dtype=np.complex128)
-        qy, qx = self.y / self.sampling.pupil_pixel, self.x / self.sampling.pupil_pixel
-        ly = np.round(qy).astype(int) - self.shift[0] - self.lag_y[0]
-        lx = np.round(qx).astype(int) - self.shift[1] - self.lag_x[0]
-        inside_y = (ly >= 0) & (ly < lobe.shape[0])
-        inside_x = (lx >= 0) & (lx < lobe.shape[1])
-        block = np.zeros((qy.size, qx.size), dtype=np.complex128)
-        block[np.ix_(inside_y, inside_x)] = lobe[np.ix_(ly[inside_y], lx[inside_x])]
-        start[: qy.size, : qx.size] = block
-        return np.where(self.unknown, start, 0)
-
-    def _normal(self, field: np.ndarray) -> np.ndarray:
-        """``P_S A^H W A P_S`` (+ ``tau``) applied to a field on the support."""
-        image = np.where(self.weight, self._forward(field), 0)
-        return np.where(self.unknown, self._adjoint(image), 0) + self.regularization * field
-
-    def _precondition(self, residual: np.ndarray) -> np.ndarray:
-        """Approximate inverse of the normal operator: the circulant ``1 / (|K|^2 + eps)``."""
-        spectrum = sfft.fft2(residual, workers=self.workers)
-        spectrum *= self.inverse_gain
-        return np.where(self.unknown, sfft.ifft2(spectrum, workers=self.workers), 0)
+        spectrum *= response
+        filtered = sfft.ifft2(spectrum, workers=self.workers, overwrite_x=True)
+        filtered *= self.unknown
+        return filtered
 
     def solve(self, lobe: np.ndarray) -> tuple[np.ndarray, int]:
-        """PCG solution of the normal equations of eq. 15: the pupil field, iterations used."""
-        rhs = np.where(self.unknown, self._adjoint(self._data(lobe)), 0)
-        scale = math.sqrt(_inner(rhs, rhs))
-        field = self._warm_start(lobe)
-        residual = rhs - self._normal(field)
-        preconditioned = self._precondition(residual)
+        """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
+
+        Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
+        """
+        tau = self.regularization
+        rhs = self._filter(self._place(lobe, self.data_slices), self.matched)
+        limit = (self.tolerance**2) * _inner(rhs, rhs)
+        field = self._place(lobe, self.start_slices)
+        field *= self.unknown
+        residual = rhs - self._filter(field, self.gain) - tau * field
+        preconditioned = self._filter(residual, self.inverse_gain)
         direction = preconditioned.copy()
         rz = _inner(residual, preconditioned)
         iterations = 0
-        limit = (self.tolerance * scale) ** 2
         while iterations < self.max_iterations and _inner(residual, residual) > limit:
             iterations += 1
-            image = self._normal(direction)
+            image = self._filter(direction, self.gain)
+            if tau:
+                image += tau * direction
             step = rz / _inner(direction, image)
             field += step * direction
             residual -= step * image
-            preconditioned = self._precondition(residual)
+            preconditioned = self._filter(residual, self.inverse_gain)
             rz_next = _inner(residual, preconditioned)
-            direction = preconditioned + (rz_next / rz) * direction
+            direction *= rz_next / rz
+            direction += preconditioned
             rz = rz_next
         ny, nx = self.mask.shape
         return field[:ny, :nx], iterations
