@@ -82,6 +82,8 @@ class DeconvolvingRetriever(Retriever):
     """
 
     method = "deconvolve"
+    #: Grey edge pixels reach past R and r, so the lobe reaches past R + r: keep 2 more pixels.
+    cut_margin = 2.0
     #: Floor added to the kernel's power spectrum (1 at zero frequency) in the preconditioner,
     #: so that its zeros do not blow up the frequencies the support constraint must fix.
     preconditioner_floor = 3e-2
@@ -129,7 +131,11 @@ class DeconvolvingRetriever(Retriever):
         inside = self.support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
         if not inside.any():
             raise ValueError("the main pupil support is empty on the deconvolution grid")
-        self.mask, qy, qx = _trim(inside, qy, qx)
+        # Unknowns: every pixel the support touches (grey edge pixels whose centre lies just
+        # outside still carry light); the output map keeps the pixel-centre mask.
+        touched = transmission(self.support, qx[None, :] * pixel, qy[:, None] * pixel, pixel, 8)
+        touched, qy, qx = _trim(touched > 0, qy, qx)
+        self.mask = self.support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
         self.x, self.y = qx * pixel, qy * pixel
 
         # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
@@ -140,7 +146,7 @@ class DeconvolvingRetriever(Retriever):
         spectrum = sfft.fft2(flipped, workers=workers)
         self.shape = shape
         self.unknown = np.zeros(shape, dtype=np.float32)
-        self.unknown[: qy.size, : qx.size] = self.mask
+        self.unknown[: qy.size, : qx.size] = touched
         # The lobe is zero outside the R + r cut, and so is the true U * k there: the whole padded
         # grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
         self.gain = (np.abs(spectrum) ** 2).astype(np.float32)

@@ -109,6 +109,8 @@ class Retriever:
     """
 
     method = "plain"
+    #: Pixels added to the ``R + r`` cut radius: none for eq. 15's cut.
+    cut_margin = 0.0
 
     def __init__(
         self,
@@ -130,14 +132,15 @@ class Retriever:
             optical_axis = (n // 2, n // 2)
         self.optical_axis = tuple(float(v) for v in optical_axis)
         for name, value in zip(("y", "x"), self.optical_axis, strict=True):
-            if not 0 <= value <= n - 1:
+            if not -0.5 <= value <= n - 0.5:
                 raise ValueError(
-                    f"optical axis {name} = {value} lies outside the frame [0, {n - 1}]"
+                    f"optical axis {name} = {value} lies outside the frame [-0.5, {n - 0.5}]"
                 )
 
         # Integer OTF lags covering the disk of radius R + r centred on -B.
         bx, by = geometry.baseline_vector
-        half = geometry.lobe_radius / pixel
+        cut_radius = geometry.lobe_radius + self.cut_margin * pixel
+        half = cut_radius / pixel
         lag_x = _lag_range(-bx / pixel, half)
         lag_y = _lag_range(-by / pixel, half)
         # The lobe at lag m shows the pupil at x = m + B: keep those exact coordinates.
@@ -145,7 +148,7 @@ class Retriever:
         self.y = lag_y * pixel + by
         self.lag_x, self.lag_y = lag_x, lag_y
         x, y = self.x[None, :], self.y[:, None]
-        cut = x**2 + y**2 <= geometry.lobe_radius**2
+        cut = x**2 + y**2 <= cut_radius**2
         self.cut = cut
         self.support = support or CircularPupil(geometry.pupil_radius)
         self.mask = self.support.inside(x, y) & cut

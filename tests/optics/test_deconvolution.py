@@ -7,7 +7,7 @@ import pytest
 
 from optics.apertures import HexSegmentedPupil
 from optics.deconvolution import DeconvolvingRetriever
-from optics.imaging import psf, two_arm_pupil
+from optics.imaging import propagator, psf, two_arm_pupil
 from optics.retrieval import Retriever
 from optics.sampling import Geometry, Sampling
 from optics.zernike import synthesize
@@ -95,3 +95,41 @@ def test_bad_solver_options_raise(option, value):
     sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
     with pytest.raises(ValueError, match=option):
         DeconvolvingRetriever(geometry, sampling, **{option: value})
+
+
+def _frame_on(detector_sampling, pupil, optical_axis=None):
+    """Frame of ``pupil`` on the detector of ``detector_sampling`` (FFT or MFT as needed)."""
+    prop = propagator(pupil, detector_sampling, optical_axis=optical_axis)
+    return prop.intensity(pupil.field(WAVELENGTH, pupil.support)).astype(np.float64)
+
+
+def test_grey_edged_pupils_are_exact_when_the_kernel_is_sampled_alike():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    pupil = two_arm_pupil(N, PIXEL, geometry, main_opd=_aberration, oversample=4)
+    frame = _frame_on(sampling, pupil)
+    solved = DeconvolvingRetriever(geometry, sampling, oversample=4).retrieve(frame)
+    assert _rms_error(solved, _aberration) < WAVELENGTH / 1000
+
+
+def test_a_frame_from_a_finer_pupil_by_mft_is_retrieved_better_than_plain():
+    # Another simulator: the pupil sampled 3x finer with grey edges, propagated by matrix
+    # Fourier transform onto the same detector.  The discrete model no longer matches exactly.
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    pupil = two_arm_pupil(3 * N, PIXEL / 3, geometry, main_opd=_aberration, oversample=4)
+    frame = _frame_on(sampling, pupil)
+    plain = _rms_error(Retriever(geometry, sampling).retrieve(frame), _aberration)
+    solved = _rms_error(
+        DeconvolvingRetriever(geometry, sampling, oversample=4).retrieve(frame), _aberration
+    )
+    assert solved < plain / 2
+
+
+def test_fractional_optical_axis_is_honoured():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    axis = (128.3, 127.6)
+    frame = _frame_on(sampling, two_arm_pupil(N, PIXEL, geometry, main_opd=_aberration), axis)
+    solved = DeconvolvingRetriever(geometry, sampling, optical_axis=axis).retrieve(frame)
+    assert _rms_error(solved, _aberration) < WAVELENGTH / 1000

@@ -408,7 +408,7 @@ def test_empty_support_is_rejected():
         Retriever(GEOM, SAMPLING, support=far)
 
 
-@pytest.mark.parametrize("axis", [(-0.5, 256.0), (256.0, 511.5), (600.0, 0.0)])
+@pytest.mark.parametrize("axis", [(-0.6, 256.0), (256.0, 511.6), (600.0, 0.0)])
 def test_optical_axis_off_the_frame_is_rejected(axis):
     with pytest.raises(ValueError, match="optical axis .* lies outside the frame"):
         Retriever(GEOM, SAMPLING, optical_axis=axis)
@@ -455,3 +455,9 @@ def test_grey_reference_does_not_bias_the_retrieval(retriever):
     assert main.sum() * PIX**2 == pytest.approx(math.pi * R**2, rel=1e-3)
     result = retriever.retrieve(simulate(coefficients=SMOOTH, oversample=4))
     assert residual_rms(result, truth_on_map(result, SMOOTH), inner_region(result)) < TOL
+
+
+@pytest.mark.parametrize("axis", [(-0.5, 256.0), (256.0, 511.5)])
+def test_optical_axis_on_the_outer_pixel_edge_is_accepted(axis):
+    # Frame CRPIX runs from 0.5 to n + 0.5 (1-based), i.e. -0.5 to n - 0.5 here.
+    Retriever(GEOM, SAMPLING, optical_axis=axis)
