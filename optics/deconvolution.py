@@ -66,7 +66,8 @@ class DeconvolvingRetriever(Retriever):
         Reference aperture in pupil coordinates (centred on the baseline vector); default a
         disk of radius ``r`` at ``B``.
     oversample : int
-        Sub-pixel factor used to integrate the reference transmission over each pixel
+        Sub-pixel factor used to integrate the reference transmission (and to find the pixels
+        the main support touches) over each pixel
         (1 = pixel-centre sampling, hard edges, as :func:`~optics.imaging.two_arm_pupil`
         samples it by default).  The kernel must match the reference as it was sampled: a
         one-pixel difference along its edge was measured to cost more than the plain
@@ -131,9 +132,12 @@ class DeconvolvingRetriever(Retriever):
         inside = self.support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
         if not inside.any():
             raise ValueError("the main pupil support is empty on the deconvolution grid")
-        # Unknowns: every pixel the support touches (grey edge pixels whose centre lies just
-        # outside still carry light); the output map keeps the pixel-centre mask.
-        touched = transmission(self.support, qx[None, :] * pixel, qy[:, None] * pixel, pixel, 8)
+        # Unknowns: every pixel the support touches when sampled like the reference (grey edge
+        # pixels whose centre lies just outside still carry light); the output map keeps the
+        # pixel-centre mask.
+        touched = transmission(
+            self.support, qx[None, :] * pixel, qy[:, None] * pixel, pixel, oversample
+        )
         touched, qy, qx = _trim(touched > 0, qy, qx)
         self.mask = self.support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
         self.x, self.y = qx * pixel, qy * pixel
