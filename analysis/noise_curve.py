@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.paper import CASES, AMPLITUDE_RATIO, _compare, on_retrieval_grid, run_case
+from analysis.paper import AMPLITUDE_RATIO, CASES, _compare, on_retrieval_grid, run_case
 from optics.deconvolution import DeconvolvingRetriever
 from optics.detector import Detector
 from optics.retrieval import Retriever
@@ -55,12 +55,17 @@ def photon_noise_wfe(
 
 @dataclass(frozen=True)
 class NoisePoint:
-    """Median over seeds of the retrieval error at one photon count (waves RMS)."""
+    """Median over seeds of the retrieval error at one photon count (waves RMS).
+
+    ``plain_noise`` is the RMS of the noisy plain map minus the noiseless one: the part to
+    compare with the photon-noise ``law``.
+    """
 
     photons: float
     plain: float
     deconvolved: float
     law: float
+    plain_noise: float
 
 
 def noise_curve(
@@ -94,31 +99,29 @@ def noise_curve(
     contrast /= AMPLITUDE_RATIO**2
     wave = case.wavelength
 
-    def error(retriever, data) -> float:
-        retrieval = retriever.retrieve(data)
+    def error(retrieval) -> float:
         reference = on_retrieval_grid(result.input.wfe, case.pupil_pixel, retrieval)
         return _compare(reference, retrieval).difference_rms / wave
 
-    noiseless = {"plain": error(plain, frame.data), "deconvolved": error(solver, frame.data)}
+    clean = {"plain": plain.retrieve(frame.data), "deconvolved": solver.retrieve(frame.data)}
+    noiseless = {name: error(retrieval) for name, retrieval in clean.items()}
+    read_variance = frame.data.size * read_noise**2
     points = []
     for count in photons:
-        errors = {"plain": [], "deconvolved": []}
+        errors = {"plain": [], "deconvolved": [], "plain_noise": []}
         for _ in range(seeds):
             data = detector.expose(frame.data, float(count), generator).data
-            errors["plain"].append(error(plain, data))
-            errors["deconvolved"].append(error(solver, data))
-        law = (
-            photon_noise_wfe(
-                count, wave, contrast, AMPLITUDE_RATIO, frame.data.size * read_noise**2
-            )
-            / wave
-        )
+            noisy = plain.retrieve(data)
+            errors["plain"].append(error(noisy))
+            errors["deconvolved"].append(error(solver.retrieve(data)))
+            # The noise part alone: the noisy map against the noiseless one, piston removed.
+            change = (noisy.wfe - clean["plain"].wfe)[noisy.mask]
+            errors["plain_noise"].append(float(np.std(change)) / wave)
+        law = float(photon_noise_wfe(count, wave, contrast, AMPLITUDE_RATIO, read_variance)) / wave
+        median = {name: float(np.median(values)) for name, values in errors.items()}
         points.append(
             NoisePoint(
-                float(count),
-                float(np.median(errors["plain"])),
-                float(np.median(errors["deconvolved"])),
-                float(law),
+                float(count), median["plain"], median["deconvolved"], law, median["plain_noise"]
             )
         )
     # The photon count below which noise outweighs the plain method's rim error.
@@ -141,14 +144,23 @@ def noise_curve(
 
 def plot_noise_curve(table: dict, path: Path) -> None:
     """Log-log plot of the measured errors and the analytic law."""
-    from analysis import figures  # noqa: F401  (selects the Agg backend)
     import matplotlib.pyplot as plt
+
+    from analysis import figures  # noqa: F401  (selects the Agg backend)
 
     points = table["points"]
     photons = [p["photons"] for p in points]
     fig, ax = plt.subplots(figsize=(7.5, 5), constrained_layout=True)
     ax.loglog(photons, [p["plain"] for p in points], "o-", label="plain (eq. 17), measured")
     ax.loglog(photons, [p["deconvolved"] for p in points], "s-", label="deconvolved, measured")
+    ax.loglog(
+        photons,
+        [p["plain_noise"] for p in points],
+        "^",
+        color="C0",
+        mfc="none",
+        label="plain, noise part (rim removed in quadrature)",
+    )
     ax.loglog(photons, [p["law"] for p in points], "k--", label="photon-noise law (plain)")
     for name, style in (("plain", ":"), ("deconvolved", "-.")):
         ax.axhline(

@@ -72,8 +72,11 @@ class DeconvolvingRetriever(Retriever):
         samples it by default).  The kernel must match the reference as it was sampled: a
         one-pixel difference along its edge was measured to cost more than the plain
         method's error (docs/deconvolution.md).
-    regularization : float
-        Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero frequency (0: none).
+    regularization : float or "auto"
+        Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero frequency.  ``"auto"``
+        (the default) sets it per frame to the Wiener ratio ``tau = noise power / signal
+        power`` of the lobe, the noise power measured on OTF lags that hold no signal (the
+        lobe's columns away from its rows); a noiseless frame gets ``tau ~ 0``.
     tolerance : float
         Stopping rule: iterations stop when the normal-equation residual
         ``||P_S A^H (L - A U) - tau U||`` falls below ``tolerance`` times ``||P_S A^H L||``,
@@ -100,13 +103,17 @@ class DeconvolvingRetriever(Retriever):
         workers: int = -1,
         reference: Aperture | None = None,
         oversample: int = 1,
-        regularization: float = 0.0,
+        regularization: float | str = "auto",
         tolerance: float = 1e-6,
         max_iterations: int = 60,
     ) -> None:
         super().__init__(geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers)
-        if regularization < 0 or not np.isfinite(regularization):
-            raise ValueError(f"regularization must be finite and >= 0, got {regularization!r}")
+        if regularization != "auto" and not (
+            isinstance(regularization, (int, float)) and 0 <= regularization < np.inf
+        ):
+            raise ValueError(
+                f"regularization must be 'auto' or a finite number >= 0, got {regularization!r}"
+            )
         if not 0 < tolerance < 1:
             raise ValueError(f"tolerance must lie in (0, 1), got {tolerance!r}")
         if max_iterations < 1:
@@ -155,10 +162,14 @@ class DeconvolvingRetriever(Retriever):
         # grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
         self.gain = (np.abs(spectrum) ** 2).astype(np.float32)
         self.matched = spectrum.conj().astype(np.complex64)
-        self.inverse_gain = (1.0 / (self.gain + regularization + self.preconditioner_floor)).astype(
-            np.float32
-        )
         self.regularization = regularization
+        # Rows of the lobe's spectrum columns that hold only noise: away from the lobe rows.
+        lobe_rows = np.unique(self.gather // (self.columns.stop - self.columns.start))
+        margin = int(math.ceil(r / pixel)) + 2
+        near = np.zeros(sampling.n, dtype=bool)
+        for row in lobe_rows:
+            near[np.arange(row - margin, row + margin + 1) % sampling.n] = True
+        self.noise_rows = np.flatnonzero(~near)
         offset = (ky[-1] - qy[0], kx[-1] - qx[0])
         self.data_slices = self._placement(offset, shape)
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
@@ -189,18 +200,28 @@ class DeconvolvingRetriever(Retriever):
         filtered *= self.unknown
         return filtered
 
-    def solve(self, lobe: np.ndarray) -> tuple[np.ndarray, int]:
+    def wiener_weight(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> float:
+        """``tau = noise power / signal power`` of one frame's lobe (per lag sample)."""
+        if self.noise_rows.size == 0:
+            return 0.0
+        noise = spectrum[self.noise_rows]
+        noise_power = float(np.mean(noise.real**2 + noise.imag**2)) / total**2
+        inside = self.ramp != 0
+        signal_power = float(np.mean(np.abs(lobe[inside]) ** 2)) - noise_power
+        return noise_power / max(signal_power, noise_power)
+
+    def solve(self, lobe: np.ndarray, tau: float = 0.0) -> tuple[np.ndarray, int]:
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
         """
-        tau = self.regularization
+        inverse_gain = (1.0 / (self.gain + tau + self.preconditioner_floor)).astype(np.float32)
         rhs = self._filter(self._place(lobe, self.data_slices), self.matched)
         limit = (self.tolerance**2) * _inner(rhs, rhs)
         field = self._place(lobe, self.start_slices)
         field *= self.unknown
         residual = rhs - self._filter(field, self.gain) - tau * field
-        preconditioned = self._filter(residual, self.inverse_gain)
+        preconditioned = self._filter(residual, inverse_gain)
         direction = preconditioned.copy()
         rz = _inner(residual, preconditioned)
         iterations = 0
@@ -212,7 +233,7 @@ class DeconvolvingRetriever(Retriever):
             step = rz / _inner(direction, image)
             field += step * direction
             residual -= step * image
-            preconditioned = self._filter(residual, self.inverse_gain)
+            preconditioned = self._filter(residual, inverse_gain)
             rz_next = _inner(residual, preconditioned)
             direction *= rz_next / rz
             direction += preconditioned
@@ -222,7 +243,14 @@ class DeconvolvingRetriever(Retriever):
 
     def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:
         """Retrieve one frame: lobe (as the plain method), deconvolution, phase, unwrapping."""
-        field, self.last_iterations = self.solve(self.lobe(frame))
+        spectrum, total = self.spectrum(frame)
+        lobe = self.lobe_from_spectrum(spectrum, total)
+        if self.regularization == "auto":
+            tau = self.wiener_weight(spectrum, total, lobe)
+        else:
+            tau = float(self.regularization)
+        self.last_regularization = tau
+        field, self.last_iterations = self.solve(lobe, tau)
         return field_to_retrieval(
             field, self.mask, self.x, self.y, self.sampling.wavelength, self.method, self.unwrap
         )

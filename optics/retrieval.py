@@ -125,7 +125,7 @@ class Retriever:
         if unwrap not in UNWRAP_METHODS:
             raise ValueError(f"unwrap must be one of {UNWRAP_METHODS}, got {unwrap!r}")
         n, pixel = sampling.n, sampling.pupil_pixel
-        geometry.validate(pixel, n, allow_overlap)
+        self.check_geometry(geometry, pixel, n, allow_overlap)
         self.geometry, self.sampling = geometry, sampling
         self.unwrap, self.workers = unwrap, workers
         if optical_axis is None:
@@ -169,13 +169,18 @@ class Retriever:
         ramp = np.exp(-2j * np.pi * (axis_y * lag_y[:, None] + axis_x * lag_x[None, :]) / n)
         self.ramp = np.where(cut, ramp, 0)
 
+    @staticmethod
+    def check_geometry(geometry: Geometry, pixel: float, n: int, allow_overlap: bool) -> None:
+        """The plain method needs the lobes apart from the central term (eq. 14)."""
+        geometry.validate(pixel, n, allow_overlap)
+
     @classmethod
     def for_frame(cls, frame: Frame, **options) -> Retriever:
         """A retriever for the geometry, sampling and optical axis a frame carries."""
         return cls(frame.geometry, frame.sampling, optical_axis=frame.optical_axis, **options)
 
-    def lobe(self, frame: Frame | np.ndarray) -> np.ndarray:
-        """Crossed OTF lobe (eq. 15 without its real factors) on the map grid."""
+    def spectrum(self, frame: Frame | np.ndarray) -> tuple[np.ndarray, float]:
+        """DFT of the frame on the lobe's columns (all rows) and the total flux ``OTF(0)``."""
         data = frame.data if isinstance(frame, Frame) else np.asarray(frame)
         n = self.sampling.n
         if data.shape != (n, n):
@@ -184,14 +189,21 @@ class Retriever:
             data = data.astype(np.float32)
         rows = sfft.rfft(data, axis=1, workers=self.workers)
         # Column 0 of the x transform holds the row sums: the total flux, OTF(0).
-        total = rows[:, 0].real.sum()
+        total = float(rows[:, 0].real.sum())
         # A NaN or inf anywhere in the frame reaches the total flux: one check covers them all.
         if not np.isfinite(total):
             check_finite_image(data)
             raise ValueError(f"the frame sum overflows {data.dtype}: rescale the frame")
         if total <= 0:
             raise ValueError(f"the frame holds no light: its sum is {total:g}")
-        spectrum = sfft.fft(rows[:, self.columns], axis=0, workers=self.workers)
+        return sfft.fft(rows[:, self.columns], axis=0, workers=self.workers), total
+
+    def lobe(self, frame: Frame | np.ndarray) -> np.ndarray:
+        """Crossed OTF lobe (eq. 15 without its real factors) on the map grid."""
+        return self.lobe_from_spectrum(*self.spectrum(frame))
+
+    def lobe_from_spectrum(self, spectrum: np.ndarray, total: float) -> np.ndarray:
+        """Gather the lobe from :meth:`spectrum`'s output, normalised by the total flux."""
         lobe = spectrum.ravel()[self.gather]
         if self.conjugate_columns.size:
             lobe[:, self.conjugate_columns] = lobe[:, self.conjugate_columns].conj()

@@ -140,10 +140,14 @@ class Geometry:
         Raises
         ------
         ValueError
-            If the lobes overlap (unless allowed) or the OTF support ``B + R + r`` does not lie
-            inside the array half-width ``(n/2 - 1) * pupil_pixel``.
+            If the lobes overlap (unless allowed) or the OTF support does not fit the array
+            (see :meth:`check_aliasing`).
         """
-        require_positive(pupil_pixel=pupil_pixel)
+        self.check_separation(allow_overlap)
+        self.check_aliasing(pupil_pixel, n)
+
+    def check_separation(self, allow_overlap: bool = False) -> None:
+        """Raise (or warn, with ``allow_overlap``) unless ``B > 3R + r`` (eq. 14)."""
         if self.baseline <= self.minimum_baseline:
             message = (
                 f"baseline B = {self.baseline:g} m <= 3R + r = {self.minimum_baseline:g} m "
@@ -154,13 +158,18 @@ class Geometry:
                 raise ValueError(
                     message + "; pass allow_overlap=True (tiwfs: --allow-overlap) to accept it"
                 )
-            warnings.warn(message, stacklevel=2)
+            warnings.warn(message, stacklevel=3)
+
+    def check_aliasing(self, pupil_pixel: float, n: int) -> None:
+        """Raise unless the lobe's reach ``max(|Bx|, |By|) + R + r`` along each axis lies inside
+        the array half-width ``(n/2 - 1) * pupil_pixel`` (no wrap-around of the lobes)."""
+        require_positive(pupil_pixel=pupil_pixel)
         bx, by = self.baseline_vector
         reach = max(abs(bx), abs(by)) + self.lobe_radius
         limit = (n // 2 - 1) * pupil_pixel
         if reach > limit:
             raise ValueError(
-                f"OTF support |B| + R + r = {reach:g} m along an axis exceeds the array "
+                f"OTF support max(|Bx|, |By|) + R + r = {reach:g} m exceeds the array "
                 f"half-width (n/2 - 1) * pixel = {limit:g} m (n = {n}, pupil pixel = "
                 f"{pupil_pixel:g} m): the crossed lobe would alias"
             )
