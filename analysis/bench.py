@@ -15,7 +15,9 @@ import numpy as np
 import scipy
 
 from analysis.paper import CASES, build_input
+from optics.deconvolution import DeconvolvingRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
+from optics.phase_shift import PhaseShiftingRetriever
 from optics.retrieval import Retriever
 from optics.unwrap import unwrap_least_squares, unwrap_quality
 
@@ -44,6 +46,17 @@ def run_bench(repeats: int = 50) -> dict:
     frame = psf(pupil, sampling).astype(np.float32)
     plain = Retriever(case.geometry, sampling, unwrap="none")
     auto = Retriever(case.geometry, sampling, unwrap="auto")
+    deconvolve = DeconvolvingRetriever(case.geometry, sampling, unwrap="none")
+    steps = np.arange(4) * np.pi / 2
+    shifter = PhaseShiftingRetriever(case.geometry, sampling, steps, unwrap="none")
+    stepped = []
+    for step in steps:
+        piston = np.full(pupil.shape, step * sampling.wavelength / (2 * np.pi))
+        stepped_pupil = two_arm_pupil(
+            sampling.n, case.pupil_pixel, case.geometry, main_opd=truth.wfe, reference_opd=piston
+        )
+        stepped.append(psf(stepped_pupil, sampling).astype(np.float32))
+    stepped = np.stack(stepped)
 
     # A wrapped map of several waves on the 129-pixel pupil for the unwrappers.
     yy, xx = np.mgrid[-64:65, -64:65] / 64.5
@@ -58,6 +71,12 @@ def run_bench(repeats: int = 50) -> dict:
         "forward model, psf() with set-up": median_ms(lambda: psf(pupil, sampling), repeats),
         "retrieval, no unwrapping": median_ms(lambda: plain.retrieve(frame), repeats),
         "retrieval, unwrap=auto": median_ms(lambda: auto.retrieve(frame), repeats),
+        "deconvolved retrieval, no unwrapping": median_ms(
+            lambda: deconvolve.retrieve(frame), max(1, repeats // 5)
+        ),
+        "phase-shifting retrieval, 4 frames, no unwrapping": median_ms(
+            lambda: shifter.retrieve(stepped), max(1, repeats // 5)
+        ),
         "unwrap quality-guided, 129 px pupil": median_ms(
             lambda: unwrap_quality(wrapped, mask), repeats
         ),
@@ -70,6 +89,7 @@ def run_bench(repeats: int = 50) -> dict:
         "frame": f"{sampling.n} x {sampling.n} float32",
         "timings_ms": rows,
         "frames_per_second_no_unwrap": 1e3 / retrieval_ms,
+        "deconvolution_iterations": deconvolve.last_iterations,
         "machine": {
             "cpu_count": os.cpu_count(),
             "usable_cores": len(os.sched_getaffinity(0))
@@ -89,7 +109,8 @@ def format_bench(report: dict) -> str:
     """A printable table of a :func:`run_bench` report."""
     machine = report["machine"]
     lines = [
-        f"tiwfs bench: {report['frame']} frame, median of {report['repeats']} after warm-up",
+        f"tiwfs bench: {report['frame']} frame (paper case 1 geometry), median of "
+        f"{report['repeats']} after warm-up ({max(1, report['repeats'] // 5)} for the slower rows)",
         f"{machine['usable_cores']} usable cores ({machine['processor']}), Python "
         f"{machine['python']}, numpy {machine['numpy']}, scipy {machine['scipy']}, "
         f"{machine['fft_backend']}",

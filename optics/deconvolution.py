@@ -193,10 +193,14 @@ class DeconvolvingRetriever(Retriever):
         return grid
 
     def _filter(self, field: np.ndarray, response: np.ndarray) -> np.ndarray:
-        """``P_S IFFT(response FFT(field))``: a circulant filter restricted to the support."""
-        spectrum = sfft.fft2(field, workers=self.workers)
+        """``P_S IFFT(response FFT(field))``: a circulant filter restricted to the support.
+
+        One thread: on grids of ~150^2 the thread start-up of ``workers=2`` was measured to
+        make each transform 3x slower.
+        """
+        spectrum = sfft.fft2(field, workers=1)
         spectrum *= response
-        filtered = sfft.ifft2(spectrum, workers=self.workers, overwrite_x=True)
+        filtered = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
         filtered *= self.unknown
         return filtered
 

@@ -168,6 +168,8 @@ class Retriever:
         axis_y, axis_x = self.optical_axis
         ramp = np.exp(-2j * np.pi * (axis_y * lag_y[:, None] + axis_x * lag_x[None, :]) / n)
         self.ramp = np.where(cut, ramp, 0)
+        # The same ramp in single precision, for single-precision frames (no upcast per frame).
+        self.ramp_single = self.ramp.astype(np.complex64)
 
     @staticmethod
     def check_geometry(geometry: Geometry, pixel: float, n: int, allow_overlap: bool) -> None:
@@ -207,8 +209,8 @@ class Retriever:
         lobe = spectrum.ravel()[self.gather]
         if self.conjugate_columns.size:
             lobe[:, self.conjugate_columns] = lobe[:, self.conjugate_columns].conj()
-        lobe *= self.ramp
-        lobe /= total
+        lobe *= self.ramp_single if lobe.dtype == np.complex64 else self.ramp
+        lobe *= 1 / total  # a Python float keeps the lobe's precision
         return lobe
 
     def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:

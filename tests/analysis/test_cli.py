@@ -372,6 +372,8 @@ def test_bench_json(capsys):
         "forward model, psf() with set-up",
         "retrieval, no unwrapping",
         "retrieval, unwrap=auto",
+            "deconvolved retrieval, no unwrapping",
+            "phase-shifting retrieval, 4 frames, no unwrapping",
         "unwrap quality-guided, 129 px pupil",
         "unwrap least-squares, 129 px pupil",
     }
