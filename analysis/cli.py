@@ -93,9 +93,10 @@ def _wfe_from_file(path: str, n: int, pixel: float) -> np.ndarray:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from optics.fits_io import write_frame
+    from optics.fits_io import write_frame, write_frame_cube
     from optics.frame import Frame
     from optics.imaging import polychromatic_psf, psf, two_arm_pupil
+    from optics.phase_shift import PhaseShiftingRetriever
     from optics.sampling import Geometry, Sampling
     from optics.zernike import synthesize
 
@@ -109,7 +110,11 @@ def _simulate(args: argparse.Namespace) -> int:
         raise ValueError(f"--pupil-samples must be > 0, got {args.pupil_samples}")
     pixel = args.pupil_diameter / args.pupil_samples
     sampling = Sampling.from_pupil_pixel(args.n, args.wavelength, args.focal_length, pixel)
-    geometry.validate(sampling.pupil_pixel, sampling.n, args.allow_overlap)
+    if args.phase_steps:
+        # Phase shifting cancels the central OTF term: only B > R + r is needed.
+        PhaseShiftingRetriever.check_geometry(geometry, sampling.pupil_pixel, args.n, True)
+    else:
+        geometry.validate(sampling.pupil_pixel, sampling.n, args.allow_overlap)
     coords = (np.arange(args.n) - args.n // 2) * pixel
     x, y = coords[None, :], coords[:, None]
     wfe = synthesize(
@@ -121,41 +126,53 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.wfe:
         wfe = wfe + _wfe_from_file(args.wfe, args.n, pixel)
     support = {name: getattr(args, name) or 0 for name in SUPPORT_KEYWORDS}
-    reference_opd = None
-    if args.reference_zernike:
-        terms = _parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
-        reference_opd = lambda rx, ry: synthesize(terms, rx, ry, geometry.reference_radius)  # noqa: E731
-    pupil = two_arm_pupil(
-        args.n,
-        pixel,
-        geometry,
-        main_opd=wfe,
-        reference_opd=reference_opd,
-        main_aperture=_main_aperture(geometry.pupil_radius, support),
-        amplitude_ratio=args.amplitude_ratio,
-        oversample=args.oversample,
-    )
+    reference_terms = _parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
     axis = None if args.crpix is None else (args.crpix[1] - 1, args.crpix[0] - 1)
-    if args.bandwidth > 0:
-        wavelengths = args.wavelength + args.bandwidth * np.linspace(
-            -0.5, 0.5, args.spectral_samples
+
+    def frame_for(step: float) -> Frame:
+        """One frame with the delay line adding ``step`` radians to the reference arm."""
+
+        def reference_opd(rx: np.ndarray, ry: np.ndarray) -> np.ndarray:
+            piston = step * args.wavelength / (2 * np.pi)
+            return synthesize(reference_terms, rx, ry, geometry.reference_radius) + piston
+
+        pupil = two_arm_pupil(
+            args.n,
+            pixel,
+            geometry,
+            main_opd=wfe,
+            reference_opd=reference_opd,
+            main_aperture=_main_aperture(geometry.pupil_radius, support),
+            amplitude_ratio=args.amplitude_ratio,
+            oversample=args.oversample,
         )
-        image = polychromatic_psf(pupil, sampling, wavelengths, optical_axis=axis)
+        if args.bandwidth > 0:
+            wavelengths = args.wavelength + args.bandwidth * np.linspace(
+                -0.5, 0.5, args.spectral_samples
+            )
+            image = polychromatic_psf(pupil, sampling, wavelengths, optical_axis=axis)
+        else:
+            image = psf(pupil, sampling, optical_axis=axis)
+        return Frame(
+            image.astype(np.float32),
+            sampling.wavelength,
+            sampling.focal_length,
+            sampling.pixel_pitch,
+            geometry,
+            crpix=None if args.crpix is None else tuple(args.crpix),
+            bandwidth=args.bandwidth,
+            extra={key: support[name] for name, key in SUPPORT_KEYWORDS.items() if support[name]},
+        )
+
+    if args.phase_steps:
+        frames = [frame_for(step) for step in args.phase_steps]
+        write_frame_cube(args.out, frames, args.phase_steps, overwrite=True)
+        what = f"cube of {len(frames)} phase-stepped frames"
     else:
-        image = psf(pupil, sampling, optical_axis=axis)
-    frame = Frame(
-        image.astype(np.float32),
-        sampling.wavelength,
-        sampling.focal_length,
-        sampling.pixel_pitch,
-        geometry,
-        crpix=None if args.crpix is None else tuple(args.crpix),
-        bandwidth=args.bandwidth,
-        extra={key: support[name] for name, key in SUPPORT_KEYWORDS.items() if support[name]},
-    )
-    write_frame(args.out, frame, overwrite=True)
+        write_frame(args.out, frame_for(0.0), overwrite=True)
+        what = "frame"
     print(
-        f"wrote {args.out}: {args.n} x {args.n} frame, pixel pitch {sampling.pixel_pitch:.4g} m, "
+        f"wrote {args.out}: {args.n} x {args.n} {what}, pixel pitch {sampling.pixel_pitch:.4g} m, "
         f"pupil pixel {pixel:.4g} m"
     )
     return 0
@@ -175,27 +192,31 @@ OVERRIDES = {
 def _retrieve(args: argparse.Namespace) -> int:
     from analysis.metrics import ptv, rms
     from optics.deconvolution import DeconvolvingRetriever
-    from optics.fits_io import read_frame, write_wfe
+    from optics.fits_io import read_frame, read_frame_cube, write_wfe
+    from optics.phase_shift import PhaseShiftingRetriever
     from optics.retrieval import Retriever
 
     overrides = {key: getattr(args, name) for name, key in OVERRIDES.items()}
     overrides = {key: value for key, value in overrides.items() if value is not None}
     if args.crpix is not None:
         overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
-    frame = read_frame(args.frame, overrides)
+    if args.method == "phase-shift":
+        frames, steps = read_frame_cube(args.frame, overrides)
+        frame = frames[0]
+    else:
+        frame = read_frame(args.frame, overrides)
     # The pupil support: options first, then what the frame header recorded, else a disk.
     support = {
         name: getattr(args, name) if getattr(args, name) is not None else frame.extra.get(key, 0)
         for name, key in SUPPORT_KEYWORDS.items()
     }
-    kind = DeconvolvingRetriever if args.method == "deconvolve" else Retriever
-    retriever = kind.for_frame(
-        frame,
-        support=_main_aperture(frame.geometry.pupil_radius, support),
-        unwrap=args.unwrap,
-        allow_overlap=args.allow_overlap,
-    )
-    result = retriever.retrieve(frame)
+    options = dict(support=_main_aperture(frame.geometry.pupil_radius, support), unwrap=args.unwrap)
+    if args.method == "phase-shift":
+        result = PhaseShiftingRetriever.for_frames(frames, steps, **options).retrieve(frames)
+    else:
+        kind = DeconvolvingRetriever if args.method == "deconvolve" else Retriever
+        retriever = kind.for_frame(frame, allow_overlap=args.allow_overlap, **options)
+        result = retriever.retrieve(frame)
     if args.out:
         write_wfe(
             args.out,
@@ -345,6 +366,14 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--oversample", type=int, default=1, help="grey-edge sub-pixels")
     simulate.add_argument("--bandwidth", type=float, default=0.0, help="m, full spectral width")
     simulate.add_argument("--spectral-samples", type=int, default=11)
+    simulate.add_argument(
+        "--phase-steps",
+        type=float,
+        nargs="*",
+        default=[],
+        metavar="RAD",
+        help="delay-line steps on the reference arm (>= 3): writes a FITS cube with PHSTEPk",
+    )
     simulate.set_defaults(run=_simulate)
 
     retrieve = commands.add_parser("retrieve", help="retrieve the WFE of a FITS frame")
@@ -355,8 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
     retrieve.add_argument(
         "--method",
         default="plain",
-        choices=("plain", "deconvolve"),
-        help="plain: eq. 17; deconvolve: solve eq. 15 on the known pupil support",
+        choices=("plain", "deconvolve", "phase-shift"),
+        help="plain: eq. 17; deconvolve: solve eq. 15 on the known pupil support; "
+        "phase-shift: a cube of reference-arm phase steps (tiwfs simulate --phase-steps)",
     )
     retrieve.add_argument("--pixel-pitch", type=float, default=None, help="m, override")
     _geometry_options(retrieve, required=False)

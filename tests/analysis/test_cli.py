@@ -372,8 +372,8 @@ def test_bench_json(capsys):
         "forward model, psf() with set-up",
         "retrieval, no unwrapping",
         "retrieval, unwrap=auto",
-            "deconvolved retrieval, no unwrapping",
-            "phase-shifting retrieval, 4 frames, no unwrapping",
+        "deconvolved retrieval, no unwrapping",
+        "phase-shifting retrieval, 4 frames, no unwrapping",
         "unwrap quality-guided, 129 px pupil",
         "unwrap least-squares, 129 px pupil",
     }
@@ -389,3 +389,26 @@ def test_bench_json(capsys):
 def test_bench_rejects_zero_repeats(capsys):
     err = fails(capsys, ["bench", "--repeats", "0"])
     assert "repeats must be >= 1" in err
+
+
+def test_phase_shifting_cube_round_trip_below_the_plain_baseline_limit(tmp_path, capsys):
+    # B = 0.5 m < 3R + r = 0.8 m: refused by the plain method, accepted with phase steps.
+    cube = tmp_path / "cube.fits"
+    steps = ["0", "1.5708", "3.1416", "4.7124"]
+    short = [*SMALL, "--baseline", "0.5", "--zernike", "4=0.05"]
+    assert main(["simulate", "--out", str(cube), *short, "--phase-steps", *steps]) == 0
+    capsys.readouterr()
+    assert main(["retrieve", str(cube), "--method", "phase-shift", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["method"] == "phase-shift"
+    assert summary["rms_waves"] == pytest.approx(0.05, rel=0.1)
+    err = fails(capsys, ["simulate", "--out", str(tmp_path / "f.fits"), *short])
+    assert "3R + r" in err
+
+
+def test_plain_retrieval_of_a_cube_names_the_axis_count(tmp_path, capsys):
+    cube = tmp_path / "cube.fits"
+    steps = ["0", "2.0944", "4.1888"]
+    assert main(["simulate", "--out", str(cube), *SMALL, "--phase-steps", *steps]) == 0
+    err = fails(capsys, ["retrieve", str(cube)])
+    assert "NAXIS" in err
