@@ -38,13 +38,9 @@ import numpy as np
 
 from optics.apertures import HexSegmentedPupil
 from optics.retrieval import Retrieval
+from optics.unwrap import wrap_phase
 
 TWO_PI = 2.0 * np.pi
-
-
-def _wrap(phase: np.ndarray) -> np.ndarray:
-    """Wrap radians into ``(-pi, pi]``."""
-    return np.angle(np.exp(1j * np.asarray(phase, dtype=float)))
 
 
 def _circular_median(phase: np.ndarray) -> float:
@@ -54,7 +50,7 @@ def _circular_median(phase: np.ndarray) -> float:
     circular mean first moves the cut to the far side of the distribution.
     """
     centre = float(np.angle(np.exp(1j * phase).sum()))
-    return float(_wrap(centre + np.median(_wrap(phase - centre))))
+    return float(wrap_phase(centre + np.median(wrap_phase(phase - centre))))
 
 
 def synthetic_wavelength(wavelength_1: float, wavelength_2: float) -> float:
@@ -150,7 +146,7 @@ def segment_phases(
     labels = segment_labels(retrieval, pupil, erode)
     phase = TWO_PI * retrieval.wfe / retrieval.wavelength
     return np.array(
-        [_circular_median(_wrap(phase[labels == k])) for k in range(len(pupil.centres))]
+        [_circular_median(wrap_phase(phase[labels == k])) for k in range(len(pupil.centres))]
     )
 
 
@@ -255,10 +251,10 @@ def two_wavelength_estimate(
     phases = []
     for retrieval in (retrieval_1, retrieval_2):
         phase = segment_phases(retrieval, pupil, erode)
-        phases.append(_wrap(phase - phase[reference_segment]))
+        phases.append(wrap_phase(phase - phase[reference_segment]))
     # phi_1 - phi_2 = 2 pi p (1 / lambda_1 - 1 / lambda_2): its sign follows lambda_2 - lambda_1.
     sign = math.copysign(1.0, lambda_2 - lambda_1)
-    synthetic = sign * synthetic_wl / TWO_PI * _wrap(phases[0] - phases[1])
+    synthetic = sign * synthetic_wl / TWO_PI * wrap_phase(phases[0] - phases[1])
     single = lambda_1 / TWO_PI * phases[0]
     waves = (synthetic - single) / lambda_1
     order = np.round(waves).astype(int)

@@ -43,9 +43,9 @@ _SKIMAGE_SEED = 0
 _RANGE_SLACK = 1e-12
 
 
-def _wrap(values: np.ndarray) -> np.ndarray:
+def wrap_phase(values: np.ndarray) -> np.ndarray:
     """Wrap ``values`` (radians) into ``[-pi, pi)``."""
-    return (values + np.pi) % TWO_PI - np.pi
+    return (np.asarray(values, dtype=float) + np.pi) % TWO_PI - np.pi
 
 
 def _check_phase_and_mask(phase: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -363,7 +363,7 @@ def unwrap_least_squares(
     wx = np.minimum(w[:, 1:], w[:, :-1]) ** 2
     wy = np.minimum(w[1:, :], w[:-1, :]) ** 2
     rhs = _neg_divergence(
-        wx * _wrap(np.diff(wrapped, axis=1)), wy * _wrap(np.diff(wrapped, axis=0))
+        wx * wrap_phase(np.diff(wrapped, axis=1)), wy * wrap_phase(np.diff(wrapped, axis=0))
     )
     link_weights = np.concatenate([wx.ravel(), wy.ravel()])
     if link_weights.size and link_weights.min() == link_weights.max() > 0:
@@ -374,7 +374,7 @@ def unwrap_least_squares(
 
     labels = _label_regions(valid, wx > 0, wy > 0)
     data = wrapped[valid]
-    offset = _wrap(data - solution[valid])
+    offset = wrap_phase(data - solution[valid])
     shift = np.angle(
         _region_sums(np.cos(offset), labels) + 1j * _region_sums(np.sin(offset), labels)
     )
