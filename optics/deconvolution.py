@@ -59,7 +59,7 @@ class DeconvolvingRetriever(Retriever):
 
     Parameters
     ----------
-    geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers
+    geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers, apodization
         As for :class:`~optics.retrieval.Retriever`; ``support`` (default a disk of radius
         ``R``) is the known main pupil support that constrains the solution.
     reference : Aperture, optional
@@ -101,13 +101,16 @@ class DeconvolvingRetriever(Retriever):
         unwrap: str = "auto",
         allow_overlap: bool = False,
         workers: int = -1,
+        apodization: float = 0.0,
         reference: Aperture | None = None,
         oversample: int = 1,
         regularization: float | str = "auto",
         tolerance: float = 1e-6,
         max_iterations: int = 60,
     ) -> None:
-        super().__init__(geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers)
+        super().__init__(
+            geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers, apodization
+        )
         if regularization != "auto" and not (
             isinstance(regularization, (int, float)) and 0 <= regularization < np.inf
         ):

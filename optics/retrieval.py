@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft as sfft
+from scipy.signal.windows import tukey
 
 from optics.apertures import Aperture, CircularPupil
 from optics.frame import Frame, check_finite_image
@@ -106,6 +107,11 @@ class Retriever:
         Accept a baseline ``B <= 3R + r`` with a warning.
     workers : int
         Threads for ``scipy.fft`` (-1: all cores).
+    apodization : float
+        Tukey taper of the frame, the fraction of each axis that is tapered (0: none, 1: a
+        Hann window).  A detector that truncates the PSF wings spreads the large central OTF
+        term into the lobe by the truncation's sinc; a taper trades that leakage for a slight
+        blur of the lobe.
     """
 
     method = "plain"
@@ -121,6 +127,7 @@ class Retriever:
         unwrap: str = "auto",
         allow_overlap: bool = False,
         workers: int = -1,
+        apodization: float = 0.0,
     ) -> None:
         if unwrap not in UNWRAP_METHODS:
             raise ValueError(f"unwrap must be one of {UNWRAP_METHODS}, got {unwrap!r}")
@@ -128,6 +135,10 @@ class Retriever:
         self.check_geometry(geometry, pixel, n, allow_overlap)
         self.geometry, self.sampling = geometry, sampling
         self.unwrap, self.workers = unwrap, workers
+        if not 0 <= apodization <= 1:
+            raise ValueError(f"apodization must lie in [0, 1], got {apodization!r}")
+        # The taper is separable: x before the row transform, y on the lobe's columns only.
+        self.window = tukey(n, apodization) if apodization > 0 else None
         if optical_axis is None:
             optical_axis = (n // 2, n // 2)
         self.optical_axis = tuple(float(v) for v in optical_axis)
@@ -189,16 +200,23 @@ class Retriever:
             raise ValueError(f"frame shape {data.shape} differs from the geometry's {(n, n)}")
         if data.dtype.kind not in "f":
             data = data.astype(np.float32)
+        if self.window is not None:
+            data = data * self.window.astype(data.dtype)
         rows = sfft.rfft(data, axis=1, workers=self.workers)
+        columns = rows[:, self.columns]
+        row_sums = rows[:, 0].real
+        if self.window is not None:
+            columns = columns * self.window[:, None].astype(data.dtype)
+            row_sums = row_sums * self.window
         # Column 0 of the x transform holds the row sums: the total flux, OTF(0).
-        total = float(rows[:, 0].real.sum())
+        total = float(row_sums.sum())
         # A NaN or inf anywhere in the frame reaches the total flux: one check covers them all.
         if not np.isfinite(total):
             check_finite_image(data)
             raise ValueError(f"the frame sum overflows {data.dtype}: rescale the frame")
         if total <= 0:
             raise ValueError(f"the frame holds no light: its sum is {total:g}")
-        return sfft.fft(rows[:, self.columns], axis=0, workers=self.workers), total
+        return sfft.fft(columns, axis=0, workers=self.workers, overwrite_x=True), total
 
     def lobe(self, frame: Frame | np.ndarray) -> np.ndarray:
         """Crossed OTF lobe (eq. 15 without its real factors) on the map grid."""

@@ -133,3 +133,30 @@ def test_fractional_optical_axis_is_honoured():
     frame = _frame_on(sampling, two_arm_pupil(N, PIXEL, geometry, main_opd=_aberration), axis)
     solved = DeconvolvingRetriever(geometry, sampling, optical_axis=axis).retrieve(frame)
     assert _rms_error(solved, _aberration) < WAVELENGTH / 1000
+
+
+def test_a_detector_that_truncates_the_psf_is_helped_by_apodization():
+    # The frame is the central quarter of a frame twice as wide (same pitch, pupil sampled 2x
+    # finer): the detector loses the PSF wings instead of wrapping them.
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    wide = Sampling.from_pupil_pixel(2 * N, WAVELENGTH, FOCAL, PIXEL / 2)
+    pupil = two_arm_pupil(2 * N, PIXEL / 2, geometry, main_opd=_aberration)
+    full = psf(pupil, wide).astype(np.float64)
+    frame = full[N // 2 : N + N // 2, N // 2 : N + N // 2]
+    assert 0.95 < frame.sum() / full.sum() < 0.995  # the wings really are cut
+
+    def error(retriever):
+        return _rms_error(retriever.retrieve(frame), _aberration)
+
+    plain = error(Retriever(geometry, sampling))
+    bare = error(DeconvolvingRetriever(geometry, sampling, oversample=2))
+    tapered = error(DeconvolvingRetriever(geometry, sampling, oversample=2, apodization=0.5))
+    assert tapered < bare < plain / 1.5
+
+
+def test_apodization_outside_zero_one_raises():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    with pytest.raises(ValueError, match="apodization"):
+        Retriever(geometry, sampling, apodization=1.5)
