@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 import scipy.fft as sfft
+from scipy.optimize import minimize
 
 from optics.apertures import Aperture, CircularPupil, transmission
 from optics.frame import Frame
@@ -83,6 +84,10 @@ class DeconvolvingRetriever(Retriever):
         or after ``max_iterations``.
     max_iterations : int
         Hard cap on the iterations.
+    reference_tilt : tuple of float
+        Known OPD slopes ``(dOPD/dx, dOPD/dy)`` (m/m) of the reference arm, e.g. from
+        :meth:`estimate_reference_tilt` on a calibration frame; the model of eq. 15 assumes a
+        flat reference, and even a twentieth of a wave of tilt across it costs accuracy.
     """
 
     method = "deconvolve"
@@ -107,6 +112,7 @@ class DeconvolvingRetriever(Retriever):
         regularization: float | str = "auto",
         tolerance: float = 1e-6,
         max_iterations: int = 60,
+        reference_tilt: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         super().__init__(
             geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers, apodization
@@ -122,6 +128,9 @@ class DeconvolvingRetriever(Retriever):
         if max_iterations < 1:
             raise ValueError(f"max_iterations must be >= 1, got {max_iterations!r}")
         self.tolerance, self.max_iterations = tolerance, max_iterations
+        self.reference_tilt = tuple(float(v) for v in reference_tilt)
+        if len(self.reference_tilt) != 2 or not np.all(np.isfinite(self.reference_tilt)):
+            raise ValueError(f"reference_tilt must be two finite slopes, got {reference_tilt!r}")
         pixel = sampling.pupil_pixel
         bx, by = geometry.baseline_vector
         r, big_r = geometry.reference_radius, geometry.pupil_radius
@@ -257,7 +266,68 @@ class DeconvolvingRetriever(Retriever):
         else:
             tau = float(self.regularization)
         self.last_regularization = tau
-        field, self.last_iterations = self.solve(lobe, tau)
+        field, self.last_iterations = self.solve_tilted(lobe, tau, self.reference_tilt)
         return field_to_retrieval(
             field, self.mask, self.x, self.y, self.sampling.wavelength, self.method, self.unwrap
         )
+
+    def _tilt_ramps(self, tilt: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Phase ramps of a reference-arm OPD slope ``tilt`` on the lobe and the pupil grids."""
+        k = 2 * np.pi / self.sampling.wavelength
+        sx, sy = tilt
+        bx, by = self.geometry.baseline_vector
+        pixel = self.sampling.pupil_pixel
+        lobe_x, lobe_y = self.lag_x * pixel + bx, self.lag_y * pixel + by
+        lobe_ramp = np.exp(-1j * k * (sx * lobe_x[None, :] + sy * lobe_y[:, None]))
+        pupil_ramp = np.exp(1j * k * (sx * self.x[None, :] + sy * self.y[:, None]))
+        return lobe_ramp.astype(np.complex64), pupil_ramp.astype(np.complex64)
+
+    def solve_tilted(
+        self, lobe: np.ndarray, tau: float, tilt: tuple[float, float]
+    ) -> tuple[np.ndarray, int]:
+        """Solve eq. 15 for a reference arm tilted by the OPD slopes ``tilt`` (m/m).
+
+        A reference tilt ``t`` turns the lobe into ``exp(i k t.x) ((U exp(-i k t.q)) * k)``:
+        demodulating the lobe restores the untilted model, and the solution is remodulated.
+        """
+        if tilt == (0.0, 0.0):
+            return self.solve(lobe, tau)
+        lobe_ramp, pupil_ramp = self._tilt_ramps(tilt)
+        field, iterations = self.solve(lobe * lobe_ramp, tau)
+        return field * pupil_ramp, iterations
+
+    def data_misfit(self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0) -> float:
+        """Relative residual ``||A U - L|| / ||L||`` of the solution for a trial reference tilt.
+
+        Only the true tilt lets the support-constrained model fit the lobe, which is what
+        :meth:`estimate_reference_tilt` minimises.
+        """
+        lobe_ramp, _ = self._tilt_ramps(tilt)
+        demodulated = lobe * lobe_ramp
+        field, _ = self.solve(demodulated, tau)
+        grid = np.zeros(self.shape, dtype=np.complex64)
+        grid[: field.shape[0], : field.shape[1]] = field
+        predicted = sfft.ifft2(sfft.fft2(grid, workers=1) * self.matched.conj(), workers=1)
+        data = self._place(demodulated, self.data_slices)
+        return math.sqrt(float(np.sum(np.abs(predicted - data) ** 2) / np.sum(np.abs(data) ** 2)))
+
+    def estimate_reference_tilt(self, frame: Frame | np.ndarray) -> tuple[float, float]:
+        """Reference-arm OPD slopes (m/m) that make eq. 15 fit a frame best (a calibration).
+
+        Each trial is a full deconvolution, so this costs tens of solves: run it once on a
+        calibration frame and pass the result as ``reference_tilt``.
+        """
+        lobe = self.lobe(frame)
+        # A slope of lambda / (4 r) puts a quarter wave of tilt across the reference radius.
+        scale = self.sampling.wavelength / (4 * self.geometry.reference_radius)
+        result = minimize(
+            lambda v: self.data_misfit(lobe, (v[0] * scale, v[1] * scale)),
+            x0=np.zeros(2),
+            method="Nelder-Mead",
+            options={
+                "xatol": 1e-4,
+                "fatol": 1e-12,
+                "initial_simplex": [[0, 0], [0.5, 0], [0, 0.5]],
+            },
+        )
+        return (float(result.x[0] * scale), float(result.x[1] * scale))

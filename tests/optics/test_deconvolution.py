@@ -160,3 +160,23 @@ def test_apodization_outside_zero_one_raises():
     sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
     with pytest.raises(ValueError, match="apodization"):
         Retriever(geometry, sampling, apodization=1.5)
+
+
+def test_a_reference_tilt_is_estimated_from_the_frame_and_then_removed():
+    # A tenth of a wave of tilt across the reference, at 30 degrees: the flat-reference model
+    # then errs by ~lambda/50; the tilt is identifiable because only the true one lets the
+    # support-constrained model fit the lobe.
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    slope = 0.1 * WAVELENGTH / (2 * REF_RADIUS)
+    sx, sy = slope * math.cos(math.pi / 6), slope * math.sin(math.pi / 6)
+    pupil = two_arm_pupil(
+        N, PIXEL, geometry, main_opd=_aberration, reference_opd=lambda x, y: sx * x + sy * y
+    )
+    frame = psf(pupil, sampling).astype(np.float64)
+    naive = DeconvolvingRetriever(geometry, sampling)
+    assert _rms_error(naive.retrieve(frame), _aberration) > WAVELENGTH / 100
+    estimate = naive.estimate_reference_tilt(frame)
+    np.testing.assert_allclose(estimate, (sx, sy), atol=slope * 0.01)
+    calibrated = DeconvolvingRetriever(geometry, sampling, reference_tilt=estimate)
+    assert _rms_error(calibrated.retrieve(frame), _aberration) < WAVELENGTH / 1000
