@@ -187,6 +187,10 @@ class DeconvolvingRetriever(Retriever):
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
         shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
         self.start_slices = self._placement(shift, shape)
+        # The known reference tilt's ramps, built once: per frame they are two multiplies.
+        self.tilt_ramps = (
+            None if self.reference_tilt == (0.0, 0.0) else self._tilt_ramps(self.reference_tilt)
+        )
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
@@ -266,7 +270,7 @@ class DeconvolvingRetriever(Retriever):
         else:
             tau = float(self.regularization)
         self.last_regularization = tau
-        field, self.last_iterations = self.solve_tilted(lobe, tau, self.reference_tilt)
+        field, self.last_iterations = self.solve_tilted(lobe, tau, self.tilt_ramps)
         return field_to_retrieval(
             field, self.mask, self.x, self.y, self.sampling.wavelength, self.method, self.unwrap
         )
@@ -283,16 +287,17 @@ class DeconvolvingRetriever(Retriever):
         return lobe_ramp.astype(np.complex64), pupil_ramp.astype(np.complex64)
 
     def solve_tilted(
-        self, lobe: np.ndarray, tau: float, tilt: tuple[float, float]
+        self, lobe: np.ndarray, tau: float, ramps: tuple[np.ndarray, np.ndarray] | None
     ) -> tuple[np.ndarray, int]:
-        """Solve eq. 15 for a reference arm tilted by the OPD slopes ``tilt`` (m/m).
+        """Solve eq. 15 for a tilted reference arm, given its ramps from :meth:`_tilt_ramps`.
 
         A reference tilt ``t`` turns the lobe into ``exp(i k t.x) ((U exp(-i k t.q)) * k)``:
         demodulating the lobe restores the untilted model, and the solution is remodulated.
+        ``ramps=None`` is a flat reference.
         """
-        if tilt == (0.0, 0.0):
+        if ramps is None:
             return self.solve(lobe, tau)
-        lobe_ramp, pupil_ramp = self._tilt_ramps(tilt)
+        lobe_ramp, pupil_ramp = ramps
         field, iterations = self.solve(lobe * lobe_ramp, tau)
         return field * pupil_ramp, iterations
 
