@@ -128,6 +128,7 @@ def _simulate(args: argparse.Namespace) -> int:
     support = {name: getattr(args, name) or 0 for name in SUPPORT_KEYWORDS}
     reference_terms = _parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
     axis = None if args.crpix is None else (args.crpix[1] - 1, args.crpix[0] - 1)
+    rng = np.random.default_rng(args.seed)
 
     def frame_for(step: float) -> Frame:
         """One frame with the delay line adding ``step`` radians to the reference arm."""
@@ -165,17 +166,63 @@ def _simulate(args: argparse.Namespace) -> int:
         )
 
     if args.phase_steps:
-        frames = [frame_for(step) for step in args.phase_steps]
+        frames = [_expose(frame_for(step), args, geometry, rng) for step in args.phase_steps]
         write_frame_cube(args.out, frames, args.phase_steps, overwrite=True)
         what = f"cube of {len(frames)} phase-stepped frames"
     else:
-        write_frame(args.out, frame_for(0.0), overwrite=True)
+        write_frame(args.out, _expose(frame_for(0.0), args, geometry, rng), overwrite=True)
         what = "frame"
     print(
         f"wrote {args.out}: {args.n} x {args.n} {what}, pixel pitch {sampling.pixel_pitch:.4g} m, "
         f"pupil pixel {pixel:.4g} m"
     )
     return 0
+
+
+def _expose(frame, args: argparse.Namespace, geometry, rng: np.random.Generator):
+    """The frame through the source and detector options; noiseless when no flux is given."""
+    from dataclasses import replace
+
+    from optics.detector import Detector
+    from optics.source import photons_per_frame
+
+    if args.photons is None and args.magnitude is None:
+        return frame
+    if args.photons is not None:
+        photons = args.photons
+    else:
+        # Both arms collect: the reference adds C_A^2 r^2 / R^2 of the main pupil's light.
+        area = math.pi * (
+            geometry.pupil_radius**2 + args.amplitude_ratio**2 * geometry.reference_radius**2
+        )
+        photons = photons_per_frame(
+            args.magnitude, args.band, area, args.exposure, throughput=args.throughput
+        )
+    detector = Detector(
+        quantum_efficiency=args.qe,
+        read_noise=args.read_noise,
+        dark_current=args.dark_current,
+        exposure=args.exposure,
+        full_well=args.full_well,
+        gain=args.gain,
+        adc_bits=args.adc_bits,
+        bias=args.bias,
+        pixel_mtf=not args.no_pixel_mtf,
+    )
+    exposure = detector.expose(frame.data, photons, rng)
+    if exposure.any_saturated:
+        print(
+            f"warning: {int(exposure.saturated.sum())} saturated pixel(s) (full well or ADC top)",
+            file=sys.stderr,
+        )
+    extra = dict(
+        frame.extra,
+        PHOTONS=float(photons),
+        GAIN=args.gain,
+        BIAS=args.bias,
+        NSATUR=int(exposure.saturated.sum()),
+    )
+    return replace(frame, data=exposure.data, extra=extra)
 
 
 OVERRIDES = {
@@ -205,6 +252,12 @@ def _retrieve(args: argparse.Namespace) -> int:
         frame = frames[0]
     else:
         frame = read_frame(args.frame, overrides)
+    if frame.extra.get("NSATUR", 0):
+        print(
+            f"warning: the frame has {frame.extra['NSATUR']} saturated pixel(s) (NSATUR): "
+            "clipped intensities bias the OTF",
+            file=sys.stderr,
+        )
     # The pupil support: options first, then what the frame header recorded, else a disk.
     support = {
         name: getattr(args, name) if getattr(args, name) is not None else frame.extra.get(key, 0)
@@ -366,6 +419,21 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument("--oversample", type=int, default=1, help="grey-edge sub-pixels")
     simulate.add_argument("--bandwidth", type=float, default=0.0, help="m, full spectral width")
     simulate.add_argument("--spectral-samples", type=int, default=11)
+    source = simulate.add_argument_group("source and detector (default: a noiseless frame)")
+    source.add_argument("--photons", type=float, help="photons reaching the detector per frame")
+    source.add_argument("--magnitude", type=float, help="star magnitude (instead of --photons)")
+    source.add_argument("--band", default="V", help="photometric band of --magnitude")
+    source.add_argument("--exposure", type=float, default=0.01, help="s")
+    source.add_argument("--throughput", type=float, default=1.0, help="optics transmission")
+    source.add_argument("--qe", type=float, default=0.9, help="quantum efficiency")
+    source.add_argument("--read-noise", type=float, default=3.0, help="e- RMS")
+    source.add_argument("--dark-current", type=float, default=0.0, help="e-/s")
+    source.add_argument("--full-well", type=float, default=1e5, help="e-")
+    source.add_argument("--gain", type=float, default=1.0, help="e-/ADU")
+    source.add_argument("--adc-bits", type=int, default=16)
+    source.add_argument("--bias", type=float, default=100.0, help="ADU")
+    source.add_argument("--no-pixel-mtf", action="store_true", help="skip pixel integration")
+    source.add_argument("--seed", type=int, default=0, help="noise seed (same seed, same frame)")
     simulate.add_argument(
         "--phase-steps",
         type=float,

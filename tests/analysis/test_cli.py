@@ -412,3 +412,26 @@ def test_plain_retrieval_of_a_cube_names_the_axis_count(tmp_path, capsys):
     assert main(["simulate", "--out", str(cube), *SMALL, "--phase-steps", *steps]) == 0
     err = fails(capsys, ["retrieve", str(cube)])
     assert "NAXIS" in err
+
+
+def test_simulate_with_photon_noise_is_seeded_and_retrievable(tmp_path, capsys):
+    noisy = ["--zernike", "4=0.05", "--photons", "1e10", "--read-noise", "0"]
+    bright = [*noisy, "--full-well", "1e12", "--adc-bits", "24", "--gain", "1000"]
+    paths = [tmp_path / f"{k}.fits" for k in range(3)]
+    for path, seed in zip(paths, ("1", "1", "2"), strict=True):
+        assert main(["simulate", "--out", str(path), *SMALL, *bright, "--seed", seed]) == 0
+    first, again, other = (read_frame(path).data for path in paths)
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, other)
+    summary = retrieve_json(capsys, paths[0])
+    assert summary["rms_waves"] == pytest.approx(0.05, rel=0.15)
+
+
+def test_saturated_frames_are_flagged_on_simulate_and_retrieve(tmp_path, capsys):
+    path = tmp_path / "hot.fits"
+    capsys.readouterr()
+    assert main(["simulate", "--out", str(path), *SMALL, "--photons", "1e9"]) == 0
+    assert "saturated" in capsys.readouterr().err
+    assert read_frame(path).extra["NSATUR"] > 0
+    assert main(["retrieve", str(path)]) == 0
+    assert "saturated" in capsys.readouterr().err
