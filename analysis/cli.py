@@ -1,6 +1,7 @@
-"""The ``tiwfs`` command line: ``paper``, ``simulate``, ``retrieve`` and ``bench``.
+"""The ``tiwfs`` command line: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``bench``.
 
-SI units on every option (metres, with an explicit unit option where waves are friendlier).
+Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
+Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
 """
 
 from __future__ import annotations
@@ -196,7 +197,12 @@ def _expose(frame, args: argparse.Namespace, geometry, rng: np.random.Generator)
             geometry.pupil_radius**2 + args.amplitude_ratio**2 * geometry.reference_radius**2
         )
         photons = photons_per_frame(
-            args.magnitude, args.band, area, args.exposure, throughput=args.throughput
+            args.magnitude,
+            args.band,
+            area,
+            args.exposure,
+            throughput=args.throughput,
+            bandwidth_fraction=args.filter_width,
         )
     detector = Detector(
         quantum_efficiency=args.qe,
@@ -425,6 +431,11 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument("--band", default="V", help="photometric band of --magnitude")
     source.add_argument("--exposure", type=float, default=0.01, help="s")
     source.add_argument("--throughput", type=float, default=1.0, help="optics transmission")
+    source.add_argument(
+        "--filter-width",
+        type=float,
+        help="narrow filter dlambda/lambda inside --band (default: the whole band)",
+    )
     source.add_argument("--qe", type=float, default=0.9, help="quantum efficiency")
     source.add_argument("--read-noise", type=float, default=3.0, help="e- RMS")
     source.add_argument("--dark-current", type=float, default=0.0, help="e-/s")

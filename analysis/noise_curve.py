@@ -159,7 +159,7 @@ def plot_noise_curve(table: dict, path: Path) -> None:
         "^",
         color="C0",
         mfc="none",
-        label="plain, noise part (rim removed in quadrature)",
+        label="plain, noise part (noisy minus noiseless map)",
     )
     ax.loglog(photons, [p["law"] for p in points], "k--", label="photon-noise law (plain)")
     for name, style in (("plain", ":"), ("deconvolved", "-.")):

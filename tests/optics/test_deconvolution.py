@@ -180,3 +180,21 @@ def test_a_reference_tilt_is_estimated_from_the_frame_and_then_removed():
     np.testing.assert_allclose(estimate, (sx, sy), atol=slope * 0.01)
     calibrated = DeconvolvingRetriever(geometry, sampling, reference_tilt=estimate)
     assert _rms_error(calibrated.retrieve(frame), _aberration) < WAVELENGTH / 1000
+
+
+def test_auto_regularization_follows_the_noise_of_the_frame():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    solver = DeconvolvingRetriever(geometry, sampling)
+    solver.retrieve(frame)
+    clean = solver.last_regularization
+    rng = np.random.default_rng(3)
+    weights = []
+    for photons in (1e9, 1e7):
+        noisy = rng.poisson(frame / frame.sum() * photons).astype(np.float64)
+        solver.retrieve(noisy)
+        weights.append(solver.last_regularization)
+    # Wiener: tau = noise / (lobe power - noise); the noise power is 1/N for Poisson noise, so
+    # 100x fewer photons give at least 100x the weight (more where noise eats the signal).
+    assert clean < 1e-6 * weights[0]
+    assert 80 < weights[1] / weights[0] < 200
