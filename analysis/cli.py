@@ -1,4 +1,7 @@
-"""The ``tiwfs`` command line: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``bench``.
+"""The ``tiwfs`` command line.
+
+Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
+``bench``.
 
 Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
 Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
@@ -335,6 +338,28 @@ def _noise_curve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _phase_shift_study(args: argparse.Namespace) -> int:
+    from analysis.phase_shift_study import step_error_study
+
+    table = step_error_study(args.out)
+    setup = table["setup"]
+    print(
+        f"4-step phase shifting at B = {setup['baseline_m']:g} m (< 3R + r): RMS error (waves), "
+        f"error-free {setup['ideal_rms_waves']:.5f}, plain method {setup['plain_rms_waves']:.5f}"
+    )
+    print(f"{'step error (rad)':>18}{'rms':>10}{'lobe gain':>11}")
+    for row in table["step_error"]:
+        print(f"{row['step_error_rad']:>18.3f}{row['rms_waves']:>10.5f}{row['lobe_gain']:>11.5f}")
+    print(f"{'intensity change':>18}{'normalised':>12}{'raw':>10}")
+    for row in table["intensity_change"]:
+        print(
+            f"{row['intensity_change']:>18.3f}{row['rms_waves_normalised']:>12.5f}"
+            f"{row['rms_waves_raw']:>10.5f}"
+        )
+    print(f"wrote {table['figure']}")
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from analysis.bench import format_bench, run_bench
 
@@ -483,6 +508,12 @@ def build_parser() -> argparse.ArgumentParser:
     noise.add_argument("--seeds", type=int, default=3, help="noise draws per point")
     noise.add_argument("--read-noise", type=float, default=0.0, help="e- RMS per pixel")
     noise.set_defaults(run=_noise_curve)
+
+    study = commands.add_parser(
+        "phase-shift-study", help="tolerance of phase shifting to step and intensity errors"
+    )
+    study.add_argument("--out", default="tiwfs-out", help="folder for the PNG and JSON")
+    study.set_defaults(run=_phase_shift_study)
 
     bench = commands.add_parser("bench", help="time the forward model, retrieval, unwrapping")
     bench.add_argument("--json", action="store_true")

@@ -435,3 +435,11 @@ def test_saturated_frames_are_flagged_on_simulate_and_retrieve(tmp_path, capsys)
     assert read_frame(path).extra["NSATUR"] > 0
     assert main(["retrieve", str(path)]) == 0
     assert "saturated" in capsys.readouterr().err
+
+
+def test_phase_shift_study_writes_its_figure_and_table(tmp_path, capsys):
+    assert main(["phase-shift-study", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "phase_shift_tolerance.png").stat().st_size > 0
+    table = json.loads((tmp_path / "phase_shift_tolerance.json").read_text())
+    assert table["setup"]["baseline_m"] < 3 * table["setup"]["pupil_radius_m"]
+    assert "intensity change" in capsys.readouterr().out
