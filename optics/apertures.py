@@ -248,17 +248,57 @@ class HexSegmentedPupil:
         return opd
 
 
+def disk_pixel_fraction(
+    x: np.ndarray,
+    y: np.ndarray,
+    radius: float,
+    pixel: float,
+    center: tuple[float, float] = (0.0, 0.0),
+    nodes: int = 32,
+) -> np.ndarray:
+    """Fraction of each square pixel (centres ``x``, ``y``, side ``pixel``) inside a disk.
+
+    The overlap is exact along ``y`` (the chord of the circle, clipped to the pixel) and
+    integrated along ``x`` by Gauss-Legendre quadrature, so, unlike sub-pixel sampling, it is a
+    continuous function of the centre and the radius: a fitted reference can move smoothly.
+    """
+    require_positive(radius=radius, pixel=pixel)
+    t, w = np.polynomial.legendre.leggauss(nodes)
+    half = pixel / 2
+    x = np.asarray(x, dtype=float)[..., None] - center[0]
+    y = np.asarray(y, dtype=float)[..., None] - center[1]
+    u = x + half * t  # quadrature abscissae across each pixel
+    chord = np.sqrt(np.maximum(radius**2 - u**2, 0.0))
+    low, high = y - half, y + half
+    height = np.clip(chord, low, high) - np.clip(-chord, low, high)
+    return (height * w).sum(axis=-1) * half / pixel**2
+
+
 def transmission(
-    aperture: Aperture, x: np.ndarray, y: np.ndarray, pixel: float, oversample: int = 1
+    aperture: Aperture, x: np.ndarray, y: np.ndarray, pixel: float, oversample: int | str = 1
 ) -> np.ndarray:
     """Fraction of each pixel of side ``pixel`` (m) that transmits.
 
     ``oversample = 1`` samples pixel centres (a hard 0/1 edge); ``k > 1`` averages ``inside``
-    over a ``k x k`` sub-pixel grid, giving grey anti-aliased edges.
+    over a ``k x k`` sub-pixel grid, giving grey anti-aliased edges; ``"exact"`` gives the
+    true area fraction of a :class:`CircularPupil` without spiders (see
+    :func:`disk_pixel_fraction`), a continuous function of its centre and radius.
     """
     require_positive(pixel=pixel)
-    if oversample < 1:
-        raise ValueError(f"oversample must be >= 1, got {oversample}")
+    if oversample == "exact":
+        if not isinstance(aperture, CircularPupil) or aperture.spider_vanes:
+            raise ValueError(
+                "oversample='exact' needs a CircularPupil without spiders, got "
+                f"{type(aperture).__name__}"
+            )
+        fraction = disk_pixel_fraction(x, y, aperture.radius, pixel, aperture.center)
+        if aperture.obscuration_radius > 0:
+            fraction -= disk_pixel_fraction(
+                x, y, aperture.obscuration_radius, pixel, aperture.center
+            )
+        return fraction
+    if not isinstance(oversample, (int, np.integer)) or oversample < 1:
+        raise ValueError(f"oversample must be an integer >= 1 or 'exact', got {oversample!r}")
     if oversample == 1:
         return aperture.inside(x, y).astype(float)
     offsets = (np.arange(oversample) + 0.5) / oversample - 0.5

@@ -25,6 +25,7 @@ number of pixels.  The reference kernel must be sampled the way the frame's pupi
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -66,7 +67,7 @@ class DeconvolvingRetriever(Retriever):
     reference : Aperture, optional
         Reference aperture in pupil coordinates (centred on the baseline vector); default a
         disk of radius ``r`` at ``B``.
-    oversample : int
+    oversample : int or "exact"
         Sub-pixel factor used to integrate the reference transmission (and to find the pixels
         the main support touches) over each pixel
         (1 = pixel-centre sampling, hard edges, as :func:`~optics.imaging.two_arm_pupil`
@@ -88,6 +89,10 @@ class DeconvolvingRetriever(Retriever):
         Known OPD slopes ``(dOPD/dx, dOPD/dy)`` (m/m) of the reference arm, e.g. from
         :meth:`estimate_reference_tilt` on a calibration frame; the model of eq. 15 assumes a
         flat reference, and even a twentieth of a wave of tilt across it costs accuracy.
+    kernel_margin : float
+        Pixels of margin kept around the reference kernel instead of trimming it to its
+        bounding box (for :func:`optics.calibration.calibrate_reference`, which moves and
+        resizes the kernel).
     """
 
     method = "deconvolve"
@@ -108,11 +113,12 @@ class DeconvolvingRetriever(Retriever):
         workers: int = -1,
         apodization: float = 0.0,
         reference: Aperture | None = None,
-        oversample: int = 1,
+        oversample: int | str = 1,
         regularization: float | str = "auto",
         tolerance: float = 1e-6,
         max_iterations: int = 60,
         reference_tilt: tuple[float, float] = (0.0, 0.0),
+        kernel_margin: float = 0.0,
     ) -> None:
         super().__init__(
             geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers, apodization
@@ -135,15 +141,18 @@ class DeconvolvingRetriever(Retriever):
         bx, by = geometry.baseline_vector
         r, big_r = geometry.reference_radius, geometry.pupil_radius
 
-        # Reference kernel on the pupil-grid pixels n around B, normalised to unit sum so that
-        # U keeps the scale of the lobe.
-        kx = _index_range((bx - r) / pixel, (bx + r) / pixel)
-        ky = _index_range((by - r) / pixel, (by + r) / pixel)
+        # Reference kernel on the pupil-grid pixels n around B.  Trimmed to its bounding box
+        # for speed, unless a margin is asked for (calibration moves and resizes the kernel
+        # inside a fixed box).
+        self.oversample = oversample
+        reach = r + kernel_margin * pixel
+        kx = _index_range((bx - reach) / pixel, (bx + reach) / pixel)
+        ky = _index_range((by - reach) / pixel, (by + reach) / pixel)
         aperture = reference or CircularPupil(r, center=(bx, by))
-        kernel = transmission(aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, oversample)
-        if kernel.sum() <= 0:
-            raise ValueError("the reference aperture covers no pupil pixel")
-        kernel, ky, kx = _trim(kernel / kernel.sum(), ky, kx)
+        kernel = self._sample_kernel(aperture, kx, ky)
+        if not kernel_margin:
+            kernel, ky, kx = _trim(kernel, ky, kx)
+        self.kernel_x, self.kernel_y = kx, ky
 
         # Unknown field on the pupil-grid pixels q covering the support.
         qx = _index_range(-big_r / pixel, big_r / pixel)
@@ -164,16 +173,10 @@ class DeconvolvingRetriever(Retriever):
         # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
         # grid, lag m sits at index m + n_last - q_first (per axis), with no wrap-around.
         shape = tuple(sfft.next_fast_len(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
-        flipped = np.zeros(shape)
-        flipped[: ky.size, : kx.size] = kernel[::-1, ::-1]
-        spectrum = sfft.fft2(flipped, workers=workers)
         self.shape = shape
+        self._set_kernel(kernel)
         self.unknown = np.zeros(shape, dtype=np.float32)
         self.unknown[: qy.size, : qx.size] = touched
-        # The lobe is zero outside the R + r cut, and so is the true U * k there: the whole padded
-        # grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
-        self.gain = (np.abs(spectrum) ** 2).astype(np.float32)
-        self.matched = spectrum.conj().astype(np.complex64)
         self.regularization = regularization
         # Rows of the lobe's spectrum columns that hold only noise: away from the lobe rows.
         lobe_rows = np.unique(self.gather // (self.columns.stop - self.columns.start))
@@ -191,6 +194,41 @@ class DeconvolvingRetriever(Retriever):
         self.tilt_ramps = (
             None if self.reference_tilt == (0.0, 0.0) else self._tilt_ramps(self.reference_tilt)
         )
+
+    def _sample_kernel(self, aperture: Aperture, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+        """The reference transmission on pupil-grid pixels, normalised to unit sum so that U
+        keeps the scale of the lobe."""
+        pixel = self.sampling.pupil_pixel
+        kernel = transmission(
+            aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, self.oversample
+        )
+        if kernel.sum() <= 0:
+            raise ValueError("the reference aperture covers no pupil pixel")
+        return kernel / kernel.sum()
+
+    def _set_kernel(self, kernel: np.ndarray) -> None:
+        """Spectra of the flipped kernel on the padded grid.
+
+        The lobe is zero outside the R + r cut, and so is the true U * k there: the whole
+        padded grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
+        """
+        flipped = np.zeros(self.shape)
+        flipped[: kernel.shape[0], : kernel.shape[1]] = kernel[::-1, ::-1]
+        spectrum = sfft.fft2(flipped, workers=1)
+        self.gain = (np.abs(spectrum) ** 2).astype(np.float32)
+        self.matched = spectrum.conj().astype(np.complex64)
+
+    def with_reference(self, reference: Aperture) -> DeconvolvingRetriever:
+        """A copy whose kernel samples another reference aperture in the same kernel box."""
+        other = copy.copy(self)
+        other._set_kernel(self._sample_kernel(reference, self.kernel_x, self.kernel_y))
+        return other
+
+    def predict(self, field: np.ndarray) -> np.ndarray:
+        """The model lobe ``A U`` of a pupil field, on the padded grid."""
+        grid = np.zeros(self.shape, dtype=np.complex64)
+        grid[: field.shape[0], : field.shape[1]] = field
+        return sfft.ifft2(sfft.fft2(grid, workers=1) * self.matched.conj(), workers=1)
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
@@ -310,11 +348,9 @@ class DeconvolvingRetriever(Retriever):
         lobe_ramp, _ = self._tilt_ramps(tilt)
         demodulated = lobe * lobe_ramp
         field, _ = self.solve(demodulated, tau)
-        grid = np.zeros(self.shape, dtype=np.complex64)
-        grid[: field.shape[0], : field.shape[1]] = field
-        predicted = sfft.ifft2(sfft.fft2(grid, workers=1) * self.matched.conj(), workers=1)
         data = self._place(demodulated, self.data_slices)
-        return math.sqrt(float(np.sum(np.abs(predicted - data) ** 2) / np.sum(np.abs(data) ** 2)))
+        misfit = np.sum(np.abs(self.predict(field) - data) ** 2) / np.sum(np.abs(data) ** 2)
+        return math.sqrt(float(misfit))
 
     def estimate_reference_tilt(self, frame: Frame | np.ndarray) -> tuple[float, float]:
         """Reference-arm OPD slopes (m/m) that make eq. 15 fit a frame best (a calibration).

@@ -236,3 +236,35 @@ def test_segment_opd_pistons_and_slopes():
 def test_invalid_segmented_inputs_raise(make):
     with pytest.raises(ValueError):
         make()
+
+
+def test_exact_disk_fractions_sum_to_the_disk_area_and_vary_smoothly():
+    from optics.apertures import disk_pixel_fraction
+
+    c = np.arange(-20, 21) * 1.0
+    x, y = c[None, :], c[:, None]
+    fraction = disk_pixel_fraction(x, y, 10.3, 1.0, (0.37, -0.21))
+    assert fraction.sum() == pytest.approx(np.pi * 10.3**2, rel=1e-4)
+    assert fraction.min() >= 0 and fraction.max() <= 1 + 1e-12
+    # Unlike sub-pixel sampling, a tiny move of the centre changes the fractions a tiny bit.
+    moved = disk_pixel_fraction(x, y, 10.3, 1.0, (0.37 + 1e-4, -0.21))
+    change = np.abs(moved - fraction).max()
+    assert 0 < change < 1e-3
+
+
+def test_exact_transmission_needs_a_plain_or_obscured_circle():
+    from optics.apertures import CircularPupil, transmission
+
+    c = np.arange(-8, 9) * 1.0
+    annulus = transmission(
+        CircularPupil(6.0, obscuration_radius=2.0), c[None, :], c[:, None], 1.0, "exact"
+    )
+    assert annulus.sum() == pytest.approx(np.pi * (36 - 4), rel=1e-3)
+    with pytest.raises(ValueError, match="exact"):
+        transmission(
+            CircularPupil(6.0, spider_vanes=4, spider_width=0.5),
+            c[None, :],
+            c[:, None],
+            1.0,
+            "exact",
+        )

@@ -1,0 +1,66 @@
+"""Reference-arm calibration: the fitted centre, radius and tilt against the simulated truth."""
+
+import numpy as np
+import pytest
+
+from optics.calibration import calibrate_reference
+from optics.deconvolution import DeconvolvingRetriever
+from optics.frame import Frame
+from optics.imaging import psf, two_arm_pupil
+from optics.retrieval import Retriever
+from optics.sampling import Geometry, Sampling
+from optics.zernike import synthesize
+
+N, PIXEL, WAVELENGTH, FOCAL = 256, 0.01, 633e-9, 5.0
+RADIUS, REF_RADIUS = 0.2, 0.04
+
+
+def _aberration(x, y):
+    return synthesize({5: 40e-9, 8: 60e-9, 11: 30e-9}, x, y, RADIUS)
+
+
+def _error(result):
+    x, y = np.meshgrid(result.x, result.y)
+    diff = result.wfe[result.mask] - _aberration(x, y)[result.mask]
+    return float(np.std(diff - diff.mean())) / WAVELENGTH
+
+
+@pytest.fixture(scope="module")
+def mismatched():
+    """A frame whose true reference is 2 % larger, 0.3 / 0.14 px off and tilted, with a
+    header that states the nominal reference."""
+    sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
+    nominal = Geometry(RADIUS, REF_RADIUS, 0.7)
+    truth = Geometry(RADIUS, REF_RADIUS * 1.02, 0.7 + 0.3 * PIXEL, 0.002)
+    slope = 0.05 * WAVELENGTH / (2 * REF_RADIUS)
+    pupil = two_arm_pupil(
+        N,
+        PIXEL,
+        truth,
+        main_opd=_aberration,
+        reference_opd=lambda x, y: slope * x,
+        oversample="exact",
+    )
+    data = psf(pupil, sampling).astype(np.float64)
+    frame = Frame(data, WAVELENGTH, FOCAL, sampling.pixel_pitch, nominal)
+    return frame, truth, slope, calibrate_reference(frame)
+
+
+def test_the_true_reference_is_recovered(mismatched):
+    frame, truth, slope, calibration = mismatched
+    np.testing.assert_allclose(
+        calibration.geometry.baseline_vector, truth.baseline_vector, atol=0.01 * PIXEL
+    )
+    assert calibration.geometry.reference_radius == pytest.approx(truth.reference_radius, rel=1e-3)
+    np.testing.assert_allclose(calibration.reference_tilt, (slope, 0.0), atol=0.02 * slope)
+    assert calibration.misfit < calibration.initial_misfit / 100
+
+
+def test_calibration_restores_the_deconvolution_accuracy(mismatched):
+    frame, _, _, calibration = mismatched
+    nominal = DeconvolvingRetriever.for_frame(frame, oversample="exact").retrieve(frame)
+    plain = Retriever.for_frame(frame).retrieve(frame)
+    calibrated = calibration.retriever(frame).retrieve(frame)
+    assert _error(nominal) > 1 / 200  # the mismatch alone costs more than lambda/200
+    assert _error(calibrated) < 1 / 1000
+    assert _error(calibrated) < _error(plain) / 20
