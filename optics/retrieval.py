@@ -36,9 +36,10 @@ class Retrieval:
         Wavefront error in metres, piston removed over ``mask``, NaN outside it.
     mask : ndarray of bool
         Main pupil support on the map grid.
-    lobe : ndarray of complex
-        Crossed OTF lobe read at pupil coordinates, OTF normalised to 1 at the origin, zero
-        outside the ``R + r`` cut.
+    field : ndarray of complex
+        The complex map whose phase gave the WFE: the crossed OTF lobe read at pupil
+        coordinates (OTF normalised to 1 at the origin, zero outside the ``R + r`` cut) for
+        the plain and phase-shifting methods, the deconvolved pupil field for "deconvolve".
     x, y : ndarray
         Pupil coordinates (m) of the map columns and rows; the origin is the main pupil centre.
         They are exact even when the baseline is not a whole number of OTF pixels.
@@ -52,7 +53,7 @@ class Retrieval:
 
     wfe: np.ndarray
     mask: np.ndarray
-    lobe: np.ndarray
+    field: np.ndarray
     x: np.ndarray
     y: np.ndarray
     wavelength: float
@@ -71,8 +72,9 @@ class Retrieval:
 
     @property
     def modulus(self) -> np.ndarray:
-        """Lobe modulus scaled to 1 at its maximum: a quality map (low = unreliable phase)."""
-        modulus = np.abs(self.lobe)
+        """Modulus of ``field`` scaled to 1 at its maximum: a quality map (low = unreliable
+        phase; for "deconvolve", the retrieved pupil amplitude)."""
+        modulus = np.abs(self.field)
         return modulus / modulus.max()
 
 

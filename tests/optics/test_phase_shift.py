@@ -127,7 +127,7 @@ def test_wide_baseline_matches_the_plain_retriever_and_truth():
     np.testing.assert_array_equal(result.y, reference.y)
     # Same lobe, on the same OTF normalisation (1 at the origin).
     np.testing.assert_allclose(
-        result.lobe, reference.lobe, rtol=0, atol=1e-5 * np.abs(reference.lobe).max()
+        result.field, reference.field, rtol=0, atol=1e-5 * np.abs(reference.field).max()
     )
     np.testing.assert_allclose(
         result.wfe[result.mask], reference.wfe[reference.mask], rtol=0, atol=1e-5 * LAM

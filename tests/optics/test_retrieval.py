@@ -101,13 +101,13 @@ def test_flat_lobe_equals_the_discrete_cross_correlation(ratio):
     expected = corr[np.ix_(lag_y % N, lag_x % N)] / ((main**2).sum() + (ref**2).sum())
     cut = result.x[None, :] ** 2 + result.y[:, None] ** 2 <= GEOM.lobe_radius**2
     expected = np.where(cut, expected, 0.0)
-    np.testing.assert_allclose(result.lobe.real, expected, rtol=0, atol=1e-4 * expected.max())
-    assert np.abs(result.lobe.imag).max() < 1e-4 * expected.max()
+    np.testing.assert_allclose(result.field.real, expected, rtol=0, atol=1e-4 * expected.max())
+    assert np.abs(result.field.imag).max() < 1e-4 * expected.max()
     # At the lobe centre: C_A C / (1 + C_A^2 C), C = (sampled reference area)/(main area).
     c_area = ((ref / ratio) ** 2).sum() / (main**2).sum()
     iy, ix = np.argmin(np.abs(result.y)), np.argmin(np.abs(result.x))
     assert abs(result.x[ix]) < PIX / 2 and result.y[iy] == pytest.approx(0.0, abs=1e-12)
-    assert abs(result.lobe[iy, ix]) == pytest.approx(
+    assert abs(result.field[iy, ix]) == pytest.approx(
         ratio * c_area / (1 + ratio**2 * c_area), rel=1e-4
     )
     # A flat wavefront retrieves flat.
@@ -120,7 +120,7 @@ def test_flat_lobe_matches_eq_13_with_grey_edges(ratio):
     result = Retriever(GEOM, SAMPLING).retrieve(simulate(amplitude_ratio=ratio, oversample=8))
     contrast = (r / R) ** 2
     iy, ix = np.argmin(np.abs(result.y)), np.argmin(np.abs(result.x))
-    modulus = np.abs(result.lobe)
+    modulus = np.abs(result.field)
     assert modulus[iy, ix] == pytest.approx(ratio * contrast / (1 + ratio**2 * contrast), rel=2e-2)
     # Profile through the lobe: the normalised disk-disk overlap (lens area / pi r^2).
     profile = modulus[iy] / modulus[iy, ix]
@@ -149,7 +149,7 @@ def test_map_grid_and_retrieval_fields(retriever):
     assert np.isfinite(result.wfe[result.mask]).all()
     assert abs(result.wfe[result.mask].mean()) < 1e-12 * LAM
     # The lobe is zero outside the R + r cut.
-    assert np.all(result.lobe[x**2 + y**2 > GEOM.lobe_radius**2] == 0)
+    assert np.all(result.field[x**2 + y**2 > GEOM.lobe_radius**2] == 0)
     # Map centre: the 0-based (fractional) position of the pupil origin.
     cy, cx = result.center
     assert result.x[0] + cx * PIX == pytest.approx(0.0, abs=1e-12)
