@@ -19,7 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis.paper import AMPLITUDE_RATIO, CASES, _compare, on_retrieval_grid, run_case
+from analysis.paper import (
+    AMPLITUDE_RATIO,
+    CASES,
+    _compare,
+    align_whole_waves,
+    on_retrieval_grid,
+    run_case,
+)
 from optics.deconvolution import DeconvolvingRetriever
 from optics.detector import Detector
 from optics.retrieval import Retriever
@@ -114,8 +121,12 @@ def noise_curve(
             noisy = plain.retrieve(data)
             errors["plain"].append(error(noisy))
             errors["deconvolved"].append(error(solver.retrieve(data)))
-            # The noise part alone: the noisy map against the noiseless one, piston removed.
-            change = (noisy.wfe - clean["plain"].wfe)[noisy.mask]
+            # The noise part alone: the noisy map against the noiseless one, piston removed and
+            # separate segments aligned by whole waves (their relative order is arbitrary).
+            noisy_map = np.nan_to_num(noisy.wfe)
+            clean_map = np.nan_to_num(clean["plain"].wfe)
+            aligned = align_whole_waves(noisy_map, clean_map, noisy.mask, wave)
+            change = (aligned - clean_map)[noisy.mask]
             errors["plain_noise"].append(float(np.std(change)) / wave)
         law = float(photon_noise_wfe(count, wave, contrast, AMPLITUDE_RATIO, read_variance)) / wave
         median = {name: float(np.median(values)) for name, values in errors.items()}
