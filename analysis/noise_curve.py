@@ -22,8 +22,8 @@ import numpy as np
 from analysis.paper import (
     AMPLITUDE_RATIO,
     CASES,
-    _compare,
     align_whole_waves,
+    compare_to_truth,
     on_retrieval_grid,
     run_case,
 )
@@ -108,7 +108,7 @@ def noise_curve(
 
     def error(retrieval) -> float:
         reference = on_retrieval_grid(result.input.wfe, case.pupil_pixel, retrieval)
-        return _compare(reference, retrieval).difference_rms / wave
+        return compare_to_truth(reference, retrieval).difference_rms / wave
 
     clean = {"plain": plain.retrieve(frame.data), "deconvolved": solver.retrieve(frame.data)}
     noiseless = {name: error(retrieval) for name, retrieval in clean.items()}

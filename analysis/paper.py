@@ -242,7 +242,8 @@ def align_whole_waves(
     return aligned
 
 
-def _compare(reference: np.ndarray, retrieval: Retrieval) -> Comparison:
+def compare_to_truth(reference: np.ndarray, retrieval: Retrieval) -> Comparison:
+    """Table 1 metrics of a retrieval against the truth on its grid, whole waves aligned."""
     aligned = align_whole_waves(
         np.nan_to_num(retrieval.wfe), reference, retrieval.mask, retrieval.wavelength
     )
@@ -275,13 +276,13 @@ def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) ->
     # The retriever gets the frame and the known pupil support, never the truth.
     retrieval = Retriever.for_frame(frame, support=truth.aperture, unwrap=unwrap).retrieve(frame)
     reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, retrieval)
-    comparison = _compare(reference, retrieval)
+    comparison = compare_to_truth(reference, retrieval)
     deconvolved = None
     if deconvolve:
         solver = DeconvolvingRetriever.for_frame(frame, support=truth.aperture, unwrap=unwrap)
         solved = solver.retrieve(frame)
         solved_reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, solved)
-        deconvolved = _compare(solved_reference, solved)
+        deconvolved = compare_to_truth(solved_reference, solved)
     return CaseResult(case, truth, pupil, frame, retrieval, reference, comparison, deconvolved)
 
 

@@ -118,11 +118,7 @@ def calibrate_reference(
 
     def residual(p: np.ndarray) -> np.ndarray:
         reference, tilt = unpack(p)
-        trial = solver.with_reference(reference)
-        demodulated = lobe * trial._tilt_ramps(tilt)[0]
-        field, _ = trial.solve(demodulated)
-        data = trial._place(demodulated, trial.data_slices)
-        misfit = (trial.predict(field) - data).ravel() / np.linalg.norm(data)
+        misfit = solver.with_reference(reference).data_residual(lobe, tilt).ravel()
         return np.concatenate([misfit.real, misfit.imag])
 
     # Gauss-Newton with central differences: the residual is close to linear in the

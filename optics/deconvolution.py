@@ -264,8 +264,7 @@ class DeconvolvingRetriever(Retriever):
             return 0.0
         noise = spectrum[self.noise_rows]
         noise_power = float(np.mean(noise.real**2 + noise.imag**2)) / total**2
-        inside = self.ramp != 0
-        signal_power = float(np.mean(np.abs(lobe[inside]) ** 2)) - noise_power
+        signal_power = float(np.mean(np.abs(lobe[self.cut]) ** 2)) - noise_power
         return noise_power / max(signal_power, noise_power)
 
     def solve(self, lobe: np.ndarray, tau: float = 0.0) -> tuple[np.ndarray, int]:
@@ -339,18 +338,24 @@ class DeconvolvingRetriever(Retriever):
         field, iterations = self.solve(lobe * lobe_ramp, tau)
         return field * pupil_ramp, iterations
 
-    def data_misfit(self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0) -> float:
-        """Relative residual ``||A U - L|| / ||L||`` of the solution for a trial reference tilt.
+    def data_residual(
+        self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0
+    ) -> np.ndarray:
+        """``(A U - L) / ||L||`` on the padded grid, ``U`` solved for a trial reference tilt.
 
-        Only the true tilt lets the support-constrained model fit the lobe, which is what
-        :meth:`estimate_reference_tilt` minimises.
+        Only the true reference lets the support-constrained model fit the lobe, which is what
+        :meth:`estimate_reference_tilt` and :func:`optics.calibration.calibrate_reference`
+        minimise.
         """
         lobe_ramp, _ = self._tilt_ramps(tilt)
         demodulated = lobe * lobe_ramp
         field, _ = self.solve(demodulated, tau)
         data = self._place(demodulated, self.data_slices)
-        misfit = np.sum(np.abs(self.predict(field) - data) ** 2) / np.sum(np.abs(data) ** 2)
-        return math.sqrt(float(misfit))
+        return (self.predict(field) - data) / np.linalg.norm(data)
+
+    def data_misfit(self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0) -> float:
+        """Relative residual ``||A U - L|| / ||L||`` (the norm of :meth:`data_residual`)."""
+        return float(np.linalg.norm(self.data_residual(lobe, tilt, tau)))
 
     def estimate_reference_tilt(self, frame: Frame | np.ndarray) -> tuple[float, float]:
         """Reference-arm OPD slopes (m/m) that make eq. 15 fit a frame best (a calibration).
