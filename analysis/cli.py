@@ -1,7 +1,7 @@
 """The ``tiwfs`` command line.
 
 Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
-``bench``.
+``trace``, ``bench``.
 
 Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
 Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
@@ -360,6 +360,64 @@ def _phase_shift_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _length(text: str) -> float:
+    """A length from the command line: metres, or a number with its unit ("632.8 nm")."""
+    import astropy.units as u
+
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    try:
+        return float(u.Quantity(text).to_value(u.m))
+    except (ValueError, TypeError, u.UnitConversionError):
+        raise argparse.ArgumentTypeError(
+            f"expected a length such as 632.8e-9 or '632.8 nm', got {text!r}"
+        ) from None
+
+
+def _trace(args: argparse.Namespace) -> int:
+    from optics.raytrace import plots
+    from optics.raytrace.prescription import load_prescription
+    from optics.raytrace.report import field_report, first_order_table, format_field
+    from optics.raytrace.wavefront import pupil_map, spot_diagram
+
+    system = load_prescription(args.prescription)
+    wavelength = system.wavelengths[0] if args.wavelength is None else args.wavelength
+    if not wavelength > 0:
+        raise ValueError(f"--wavelength must be > 0 m, got {wavelength}")
+    if args.terms < 1:
+        raise ValueError(f"--terms must be >= 1, got {args.terms}")
+    fields = system.field_angles
+    if args.field_angle:
+        fields = tuple((0.0, math.radians(angle)) for angle in args.field_angle)
+    reports = [field_report(system, f, wavelength, args.terms) for f in fields]
+    if args.json:
+        print(json.dumps(reports, indent=2))
+    else:
+        print(
+            f"{system.name or args.prescription}: first-order data at {wavelength * 1e9:.2f} nm [m]"
+        )
+        print(first_order_table(system, wavelength))
+        for report in reports:
+            print(format_field(report))
+    if args.plot:
+        out = Path(args.plot)
+        out.mkdir(parents=True, exist_ok=True)
+        written = [plots.layout_figure(system, out / "layout.png")]
+        for k, f in enumerate(fields):
+            written.append(
+                plots.spot_figure(spot_diagram(system, f, wavelength), out / f"spot_{k}.png")
+            )
+            written.append(
+                plots.opd_figure(pupil_map(system, 64, f, wavelength), out / f"opd_{k}.png")
+            )
+        print(
+            f"Wrote {len(written)} figures to {out}/", file=sys.stderr if args.json else sys.stdout
+        )
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from analysis.bench import format_bench, run_bench
 
@@ -514,6 +572,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument("--out", default="tiwfs-out", help="folder for the PNG and JSON")
     study.set_defaults(run=_phase_shift_study)
+
+    trace = commands.add_parser(
+        "trace", help="ray-trace a TOML prescription: first-order data, WFE, Zernike terms"
+    )
+    trace.add_argument("prescription", help="TOML prescription file")
+    trace.add_argument(
+        "--field-angle", type=float, action="append", help="deg, y field angle (repeatable)"
+    )
+    trace.add_argument("--wavelength", type=_length, help="m, or with a unit ('632.8 nm')")
+    trace.add_argument("--terms", type=int, default=11, help="Noll Zernike terms (default 11)")
+    trace.add_argument("--json", action="store_true", help="one JSON object per field angle")
+    trace.add_argument("--plot", metavar="DIR", help="write layout, spot and OPD map PNGs")
+    trace.set_defaults(run=_trace)
 
     bench = commands.add_parser("bench", help="time the forward model, retrieval, unwrapping")
     bench.add_argument("--json", action="store_true")

@@ -1,0 +1,129 @@
+"""Refractive media: a small catalogue of optical glasses with published Sellmeier coefficients.
+
+Indices are relative to air, as glass catalogues give them, and the space between surfaces
+is taken as n = 1.  The Sellmeier law is
+
+    n^2(lambda) - 1 = sum_i B_i lambda^2 / (lambda^2 - C_i),   lambda in micrometres.
+
+Coefficients are the published ones: the SCHOTT catalogue for N-BK7, N-SF11, F2 and N-LAK9,
+Malitson (1965, J. Opt. Soc. Am. 55, 1205) for fused silica and Malitson (1963, Appl. Opt.
+2, 1103) for CaF2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sellmeier:
+    """Three-term Sellmeier glass.
+
+    Parameters
+    ----------
+    name : str
+        Catalogue name.
+    b : tuple of float
+        Oscillator strengths ``B_1..B_3`` (dimensionless).
+    c : tuple of float
+        Resonance terms ``C_1..C_3`` in square micrometres.
+    """
+
+    name: str
+    b: tuple[float, float, float]
+    c: tuple[float, float, float]
+
+    def index(self, wavelength: Any) -> Any:
+        """Refractive index at ``wavelength`` (metres; float, array or casadi symbol)."""
+        lam2 = (wavelength * 1e6) ** 2
+        n2 = 1.0
+        for b, c in zip(self.b, self.c, strict=True):
+            n2 = n2 + b * lam2 / (lam2 - c)
+        return n2**0.5
+
+
+@dataclass(frozen=True)
+class ConstantIndex:
+    """A medium of wavelength-independent index (``1.0`` is air)."""
+
+    value: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.value >= 1.0:
+            raise ValueError(f"refractive index must be >= 1, got {self.value}")
+
+    def index(self, wavelength: Any) -> float:
+        """The constant index, whatever ``wavelength``."""
+        return self.value
+
+
+AIR = ConstantIndex(1.0, "air")
+
+CATALOGUE: dict[str, Sellmeier] = {
+    glass.name: glass
+    for glass in (
+        Sellmeier(
+            "N-BK7",
+            (1.03961212, 0.231792344, 1.01046945),
+            (0.00600069867, 0.0200179144, 103.560653),
+        ),
+        Sellmeier(
+            "N-SF11",
+            (1.73759695, 0.313747346, 1.89878101),
+            (0.013188707, 0.0623068142, 155.23629),
+        ),
+        Sellmeier(
+            "F2",
+            (1.34533359, 0.209073176, 0.937357162),
+            (0.00997743871, 0.0470450767, 111.886764),
+        ),
+        Sellmeier(
+            "N-LAK9",
+            (1.46231905, 0.344399589, 1.15508372),
+            (0.00724270156, 0.0243353131, 85.4686868),
+        ),
+        Sellmeier(
+            "FUSED_SILICA",
+            (0.6961663, 0.4079426, 0.8974794),
+            (0.0684043**2, 0.1162414**2, 9.896161**2),
+        ),
+        Sellmeier(
+            "CAF2",
+            (0.5675888, 0.4710914, 3.8484723),
+            (0.050263605**2, 0.1003909**2, 34.649040**2),
+        ),
+    )
+}
+
+Medium = Sellmeier | ConstantIndex
+
+
+def glass(name: str) -> Sellmeier:
+    """Catalogue glass by name (case-insensitive; "SILICA" and "F_SILICA" mean fused silica).
+
+    Raises
+    ------
+    KeyError
+        For an unknown name; the message lists the catalogue.
+    """
+    key = name.strip().upper().replace(" ", "_")
+    key = {"SILICA": "FUSED_SILICA", "F_SILICA": "FUSED_SILICA", "FUSEDSILICA": "FUSED_SILICA"}.get(
+        key, key
+    )
+    try:
+        return CATALOGUE[key]
+    except KeyError:
+        raise KeyError(
+            f"unknown glass {name!r}: the catalogue holds {', '.join(sorted(CATALOGUE))}; "
+            "give a constant index (a number) or Sellmeier coefficients instead"
+        ) from None
+
+
+def abbe_number(medium: Medium) -> float:
+    """Abbe number ``(n_d - 1) / (n_F - n_C)`` at the d, F and C lines."""
+    n_d, n_f, n_c = (float(medium.index(w)) for w in (587.5618e-9, 486.1327e-9, 656.2725e-9))
+    return (n_d - 1.0) / (n_f - n_c) if n_f != n_c else float(np.inf)

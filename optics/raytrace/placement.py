@@ -1,0 +1,96 @@
+"""Rigid placements (rotation + translation) of surface frames, generic over numbers and symbols.
+
+A frame is a :class:`Placement`: the global position of its origin and the matrix whose
+columns are its axes in global coordinates.  A point with local coordinates ``p`` sits at
+``origin + matrix @ p``.
+
+Tilts follow one documented order (the lens-design convention "decenter, then tilt x, y, z"):
+a surface frame is its axis frame moved by ``(dx, dy, dz)``, then rotated about its own x
+axis, then about the new y axis, then about the newest z axis.  Rotations are right-handed: a
+positive ``tilt_x`` turns ``+y`` towards ``+z`` (so the local ``+z`` axis leans towards
+``-y``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from optics.raytrace.namespace import NUMPY, ArrayNamespace
+
+Matrix = tuple[tuple[Any, Any, Any], tuple[Any, Any, Any], tuple[Any, Any, Any]]
+
+IDENTITY: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def matmul(a: Matrix, b: Matrix) -> Matrix:
+    """3 x 3 matrix product of nested tuples."""
+    return tuple(
+        tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)) for i in range(3)
+    )
+
+
+def transpose(a: Matrix) -> Matrix:
+    """Transpose of a 3 x 3 nested tuple (the inverse of a rotation)."""
+    return tuple(tuple(a[j][i] for j in range(3)) for i in range(3))
+
+
+def apply(a: Matrix, v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """Matrix times a vector of arrays (or symbols)."""
+    return tuple(a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2] for i in range(3))
+
+
+def rotation(tilt: tuple[Any, Any, Any], ns: ArrayNamespace = NUMPY) -> Matrix:
+    """``Rx(tilt_x) Ry(tilt_y) Rz(tilt_z)``: intrinsic rotations about x, then y, then z."""
+    result = IDENTITY
+    for axis, angle in enumerate(tilt):
+        if isinstance(angle, int | float) and angle == 0:
+            continue
+        c, s = ns.cos(angle), ns.sin(angle)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        rows = [[1.0 if r == q else 0.0 for q in range(3)] for r in range(3)]
+        rows[i][i], rows[i][j], rows[j][i], rows[j][j] = c, -s, s, c
+        result = matmul(result, tuple(tuple(row) for row in rows))
+    return result
+
+
+def is_identity(a: Matrix) -> bool:
+    """True only for a numeric matrix equal to the identity (symbols are never)."""
+    try:
+        return all(float(a[i][j]) == (1.0 if i == j else 0.0) for i in range(3) for j in range(3))
+    except (TypeError, RuntimeError):
+        return False
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A frame: ``origin`` (global metres) and ``matrix`` (its axes as columns)."""
+
+    origin: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    matrix: Matrix = IDENTITY
+
+    def moved(self, offset: tuple[Any, Any, Any]) -> Placement:
+        """The frame translated by ``offset`` given in its own axes."""
+        shift = apply(self.matrix, offset)
+        return Placement(tuple(o + s for o, s in zip(self.origin, shift, strict=True)), self.matrix)
+
+    def rotated(self, tilt: tuple[Any, Any, Any], ns: ArrayNamespace = NUMPY) -> Placement:
+        """The frame rotated about its own axes by ``tilt`` (see :func:`rotation`)."""
+        return Placement(self.origin, matmul(self.matrix, rotation(tilt, ns)))
+
+    def to_global(self, p: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+        """Global coordinates of the local point ``p``."""
+        q = apply(self.matrix, p)
+        return tuple(o + v for o, v in zip(self.origin, q, strict=True))
+
+    def relative_to(self, other: Placement) -> Placement:
+        """This frame expressed in ``other``'s coordinates (maps this frame's points there)."""
+        inverse = transpose(other.matrix)
+        offset = tuple(a - b for a, b in zip(self.origin, other.origin, strict=True))
+        return Placement(apply(inverse, offset), matmul(inverse, self.matrix))
+
+    def inverse(self) -> Placement:
+        """The placement undoing this one."""
+        inverse = transpose(self.matrix)
+        shift = apply(inverse, self.origin)
+        return Placement(tuple(-s for s in shift), inverse)

@@ -1,0 +1,94 @@
+"""Figures of a traced system: 2-D layout with ray fans, spot diagram, OPD map (matplotlib)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from optics.raytrace.paraxial import first_order  # noqa: E402
+from optics.raytrace.system import OpticalSystem  # noqa: E402
+from optics.raytrace.wavefront import PupilMap, SpotDiagram, field_direction, launch  # noqa: E402
+
+
+def _profile(system: OpticalSystem, index: int, half: float, samples: int = 41) -> np.ndarray:
+    """Global ``(z, y)`` of a surface's meridional section over ``[-half, half]``."""
+    surface, frame = system.surfaces[index], system.frames[index]
+    y = np.linspace(-half, half, samples)
+    x = np.zeros_like(y)
+    _, gy, gz = frame.to_global((x, y, surface.shape.sag(x, y)))
+    return np.stack([gz, gy])
+
+
+def layout_figure(system: OpticalSystem, path: Path, rays: int = 7) -> Path:
+    """Meridional (y-z) layout: surface sections and a fan of rays per field."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    half = system.entrance_pupil_diameter / 2.0
+    pupil = np.linspace(-half, half, rays)
+    colours = plt.cm.viridis(np.linspace(0, 0.85, len(system.field_angles)))
+    z_pupil = first_order(system).entrance_pupil_position
+    # Rays are drawn from well before the first surface met, whichever way the system folds.
+    lead = 1.2 * max(abs(float(f.origin[2]) - z_pupil) for f in system.frames) + half
+    reach = np.zeros(len(system.surfaces))
+    for field, colour in zip(system.field_angles, colours, strict=True):
+        result = launch(system, np.zeros_like(pupil), pupil, field, record=True)
+        _, dy, dz = field_direction(field)
+        zs = np.vstack([np.full(rays, z_pupil - lead * dz)] + [p[2] for p in result.path])
+        ys = np.vstack([pupil - lead * dy] + [p[1] for p in result.path])
+        for k in np.flatnonzero(result.valid):
+            ax.plot(zs[:, k], ys[:, k], color=colour, lw=0.6)
+        for index, frame in enumerate(system.frames):
+            offsets = np.hypot(
+                ys[index + 1] - float(frame.origin[1]), zs[index + 1] - float(frame.origin[2])
+            )
+            reach[index] = max(reach[index], offsets[result.valid].max(initial=0.0))
+    for index, surface in enumerate(system.surfaces):
+        extent = surface.aperture.extent if surface.aperture is not None else reach[index]
+        z, y = _profile(system, index, max(extent, 1e-3 * half))
+        ax.plot(z, y, color="k", lw=1.2)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("z [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(system.name or "layout")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def spot_figure(spot: SpotDiagram, path: Path) -> Path:
+    """Spot diagram relative to the chief ray, micrometres."""
+    fig, ax = plt.subplots(figsize=(4.5, 4.5))
+    ax.plot(spot.x * 1e6, spot.y * 1e6, ".", ms=2)
+    fx, fy = (math.degrees(a) for a in spot.field)
+    ax.set_title(f"field ({fx:.3g}, {fy:.3g}) deg, RMS {spot.rms_radius * 1e6:.2f} um")
+    ax.set_xlabel("x [um]")
+    ax.set_ylabel("y [um]")
+    ax.set_aspect("equal", adjustable="datalim")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def opd_figure(wavefront: PupilMap, path: Path) -> Path:
+    """OPD map over the entrance pupil, in waves."""
+    fig, ax = plt.subplots(figsize=(5, 4.2))
+    shown = np.where(wavefront.mask, wavefront.opd / wavefront.wavelength, np.nan)
+    extent = [wavefront.x.min(), wavefront.x.max(), wavefront.y.min(), wavefront.y.max()]
+    image = ax.imshow(shown, origin="lower", extent=extent, cmap="RdBu_r")
+    fig.colorbar(image, ax=ax, label="OPD [waves]")
+    fx, fy = (math.degrees(a) for a in wavefront.field)
+    rms = wavefront.rms_to_chief / wavefront.wavelength
+    ax.set_title(f"field ({fx:.3g}, {fy:.3g}) deg, RMS {rms:.4f} waves")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,279 @@
+"""Surface shapes, apertures and the per-surface ray math (intersection, normal, reflect, refract).
+
+Every function works in the surface's local frame: vertex at the origin, optical axis ``+z``.
+The sag of a surface of vertex curvature ``c``, conic constant ``k`` and even aspheric
+coefficients ``a_1..a_8`` (of ``rho = x^2 + y^2`` to the powers 1..8, i.e. ``r^2..r^16``) is
+
+    z(rho) = c rho / (1 + sqrt(1 - (1 + k) c^2 rho)) + sum_i a_i rho^i.
+
+The math is branch-free over rays: it is written against an
+:class:`~optics.raytrace.namespace.ArrayNamespace`, so that it traces numpy arrays and casadi
+symbols alike.  Vectors travel as ``(x, y, z)`` tuples of arrays (or symbols).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from optics.raytrace.namespace import NUMPY, ArrayNamespace
+
+Vector = tuple[Any, Any, Any]
+
+NEWTON_STEPS = 5
+"""Newton refinements of the conic root on an aspheric surface (fixed: no data-dependent loop).
+Each step squares the relative error of the previous one; five take a conic start within a
+micrometre to rounding for any sensible asphere."""
+
+
+def _check_length(name: str, value: float, allow_zero: bool = True) -> None:
+    """Raise if a length that must be non-negative (or positive) is not."""
+    if isinstance(value, int | float) and (value < 0 or (value == 0 and not allow_zero)):
+        limit = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be {limit} m, got {value}")
+
+
+@dataclass(frozen=True)
+class CircularAperture:
+    """Clear circular or annular aperture, optionally decentred (off-axis sections).
+
+    Parameters
+    ----------
+    semi_diameter : float
+        Outer radius in metres, > 0.
+    inner_radius : float
+        Radius of a central obscuration in metres (0: none).
+    center : tuple of float
+        ``(x, y)`` of the aperture centre in the surface's local frame, metres.
+    """
+
+    semi_diameter: float
+    inner_radius: float = 0.0
+    center: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _check_length("semi_diameter", self.semi_diameter, allow_zero=False)
+        _check_length("inner_radius", self.inner_radius)
+        if self.inner_radius >= self.semi_diameter:
+            raise ValueError(
+                f"inner_radius {self.inner_radius} m must be smaller than semi_diameter "
+                f"{self.semi_diameter} m"
+            )
+
+    def contains(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
+        """Condition true where ``(x, y)`` lies in the clear area."""
+        rho = (x - self.center[0]) ** 2 + (y - self.center[1]) ** 2
+        inside = rho <= self.semi_diameter**2
+        if self.inner_radius > 0:
+            inside = ns.logical_and(inside, rho >= self.inner_radius**2)
+        return inside
+
+    @property
+    def extent(self) -> float:
+        """Largest distance of a clear point from the vertex, metres."""
+        return self.semi_diameter + math.hypot(*self.center)
+
+
+@dataclass(frozen=True)
+class RectangularAperture:
+    """Clear rectangle of half-widths ``half_x`` and ``half_y`` centred on ``center``."""
+
+    half_x: float
+    half_y: float
+    center: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _check_length("half_x", self.half_x, allow_zero=False)
+        _check_length("half_y", self.half_y, allow_zero=False)
+
+    def contains(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
+        """Condition true where ``(x, y)`` lies in the clear area."""
+        return ns.logical_and(
+            ns.fabs(x - self.center[0]) <= self.half_x, ns.fabs(y - self.center[1]) <= self.half_y
+        )
+
+    @property
+    def extent(self) -> float:
+        """Largest distance of a clear point from the vertex, metres."""
+        return math.hypot(self.half_x + abs(self.center[0]), self.half_y + abs(self.center[1]))
+
+
+Aperture = CircularAperture | RectangularAperture
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Rotationally symmetric surface shape.
+
+    Parameters
+    ----------
+    curvature : float
+        Vertex curvature ``1 / radius`` in 1/m (0: plane).
+    conic : float
+        Conic constant ``k`` (0 sphere, -1 paraboloid, < -1 hyperboloid, between -1 and 0
+        prolate ellipsoid, > 0 oblate ellipsoid).
+    aspheric : tuple of float
+        Coefficients of ``rho^1 .. rho^n`` (``r^2 .. r^2n``, ``n <= 8``), SI units.
+    """
+
+    curvature: Any = 0.0
+    conic: Any = 0.0
+    aspheric: tuple[Any, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.aspheric) > 8:
+            raise ValueError(
+                f"aspheric holds {len(self.aspheric)} coefficients; at most 8 (r^2 .. r^16)"
+            )
+
+    @classmethod
+    def from_radius(cls, radius: float, conic: float = 0.0, aspheric=()) -> Shape:
+        """Shape from a radius of curvature in metres (``inf`` for a plane)."""
+        if radius == 0:
+            raise ValueError("radius must be non-zero (use inf for a plane)")
+        return cls(0.0 if math.isinf(radius) else 1.0 / radius, conic, tuple(aspheric))
+
+    @property
+    def radius(self) -> float:
+        """Vertex radius of curvature in metres (``inf`` for a plane)."""
+        return math.inf if self.curvature == 0 else 1.0 / self.curvature
+
+    def sag(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
+        """Surface height ``z(x, y)``; outside the conic's domain the root is clamped at 0."""
+        rho = x * x + y * y
+        c, k = self.curvature, self.conic
+        root = ns.sqrt(ns.maximum(1.0 - (1.0 + k) * c * c * rho, 0.0))
+        z = c * rho / (1.0 + root)
+        return z + _polynomial(self.aspheric, rho)
+
+    def intersect(self, p: Vector, d: Vector, ns: ArrayNamespace = NUMPY) -> tuple[Any, Any]:
+        """Distance along the unit direction ``d`` from ``p`` to the surface, and a hit flag.
+
+        The conic is the quadric ``c (x^2 + y^2 + (1 + k) z^2) - 2 z = 0``; of its two roots
+        the one on the vertex's sheet is taken in the cancellation-free form
+        ``t = -C / (B + sign(B) sqrt(B^2 - A C))`` from the vertex's tangent plane, exact for
+        planes (``A = 0``) and far from the vertex alike, the other root being taken where
+        that one falls on the wrong sheet.  Aspheric terms are then met by a fixed number of
+        Newton steps.
+
+        Returns
+        -------
+        t : array
+            Signed distance (negative when the surface lies behind ``p``); 0 where missed.
+        hit : array of bool
+            False where the ray misses the surface or meets it outside the conic's domain.
+        """
+        c, k = self.curvature, self.conic
+        (x, y, z), (u, v, w) = p, d
+        # Move to the vertex's tangent plane first: from there the first root below is the
+        # sag formula itself, free of cancellation for any curvature.  Failures (no real
+        # root, a ray parallel to the plane) propagate as NaN or inf into t, are caught by the
+        # finite and sheet tests at the end and are replaced by 0, so no NaN leaves.
+        t0 = -z / w
+        if isinstance(c, int | float) and c == 0 and not self.aspheric:
+            hit = ns.fabs(t0) < math.inf
+            return ns.where(hit, t0, 0.0), hit
+        x, y = x + t0 * u, y + t0 * v
+        a = c * (u * u + v * v + (1.0 + k) * w * w)
+        b = c * (x * u + y * v) - w
+        cc = c * (x * x + y * y)
+        root = ns.sqrt(b * b - a * cc)
+        q = b + ns.where(b >= 0.0, root, -root)
+        first = -cc / q
+        # The other root (-q / A) serves where the first lies on the wrong sheet: the far side
+        # of a sphere, or an off-axis section met from behind its tangent plane.
+        t1 = ns.where(self._on_sheet(first * w, ns), first, -q / a)
+        if self.aspheric:
+            for _ in range(NEWTON_STEPS):
+                hx, hy = x + t1 * u, y + t1 * v
+                slope = self._sag_slope(hx * hx + hy * hy, ns)
+                residual = t1 * w - self.sag(hx, hy, ns)
+                t1 = t1 - residual / (w - 2.0 * slope * (hx * u + hy * v))
+            hx, hy = x + t1 * u, y + t1 * v
+            # The conic term is real only where 1 - (1 + k) c^2 rho >= 0.
+            hit = 1.0 - (1.0 + k) * c * c * (hx * hx + hy * hy) >= 0.0
+        else:
+            hit = self._on_sheet(t1 * w, ns)
+        t = t0 + t1
+        hit = ns.logical_and(hit, ns.fabs(t) < math.inf)
+        return ns.where(hit, t, 0.0), hit
+
+    def _on_sheet(self, z: Any, ns: ArrayNamespace) -> Any:
+        """True where height ``z`` of a quadric point lies on the vertex's sheet.
+
+        There ``1 - c (1 + k) z = sqrt(1 - (1 + k) c^2 rho) >= 0``; the far side of a sphere or
+        an ellipsoid and a hyperboloid's second sheet have it negative.
+        """
+        return 1.0 - self.curvature * (1.0 + self.conic) * z >= 0.0
+
+    def _sag_slope(self, rho: Any, ns: ArrayNamespace) -> Any:
+        """``dz / drho``: half the radial slope divided by ``r``, finite on the axis."""
+        c, k = self.curvature, self.conic
+        slope = c / (2.0 * ns.sqrt(ns.maximum(1.0 - (1.0 + k) * c * c * rho, 1e-300)))
+        for power, coefficient in enumerate(self.aspheric[1:], start=2):
+            slope = slope + power * coefficient * rho ** (power - 1)
+        if self.aspheric:
+            slope = slope + self.aspheric[0]
+        return slope
+
+    def normal(self, p: Vector, ns: ArrayNamespace = NUMPY) -> Vector:
+        """Unit surface normal at the point ``p`` on the surface, oriented towards ``+z``."""
+        x, y, z = p
+        c, k = self.curvature, self.conic
+        if self.aspheric:
+            slope = self._sag_slope(x * x + y * y, ns)
+            nx, ny, nz = -2.0 * slope * x, -2.0 * slope * y, 1.0
+        else:
+            # Gradient of the quadric: no square root, exact on every conic and off-axis.
+            nx, ny, nz = -c * x, -c * y, 1.0 - c * (1.0 + k) * z
+        norm = 1.0 / ns.sqrt(nx * nx + ny * ny + nz * nz)
+        return nx * norm, ny * norm, nz * norm
+
+
+def _polynomial(coefficients: tuple[Any, ...], rho: Any) -> Any:
+    """``sum_i a_i rho^i`` (i from 1) by Horner's rule; 0 for no coefficients."""
+    total = 0.0
+    for coefficient in reversed(coefficients):
+        total = (total + coefficient) * rho
+    return total
+
+
+def dot(a: Vector, b: Vector) -> Any:
+    """Component-wise dot product of two vectors of arrays."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def reflect(d: Vector, normal: Vector) -> Vector:
+    """Mirror reflection ``d - 2 (d . N) N``; either orientation of ``N`` gives the same ray."""
+    twice = 2.0 * dot(d, normal)
+    return d[0] - twice * normal[0], d[1] - twice * normal[1], d[2] - twice * normal[2]
+
+
+def refract(
+    d: Vector, normal: Vector, n_before: Any, n_after: Any, ns: ArrayNamespace = NUMPY
+) -> tuple[Vector, Any]:
+    """Vector Snell's law for a unit direction ``d`` crossing from index ``n_before``.
+
+    Returns
+    -------
+    direction : vector
+        Refracted unit direction ``mu d + (cos T - mu cos I) N``, with ``mu = n / n'`` and
+        ``N`` turned to the side the ray goes; ``d`` itself where the ray is totally
+        internally reflected.
+    transmitted : array of bool
+        False where total internal reflection occurs.
+    """
+    cos_i = dot(d, normal)
+    sign = ns.where(cos_i >= 0.0, 1.0, -1.0)
+    cos_i = cos_i * sign
+    mu = n_before / n_after
+    cos_t_sq = 1.0 - mu * mu * (1.0 - cos_i * cos_i)
+    transmitted = cos_t_sq >= 0.0
+    gain = (ns.sqrt(ns.maximum(cos_t_sq, 0.0)) - mu * cos_i) * sign
+    gain = ns.where(transmitted, gain, 0.0)
+    mu = ns.where(transmitted, mu, 1.0)
+    return (
+        (mu * d[0] + gain * normal[0], mu * d[1] + gain * normal[1], mu * d[2] + gain * normal[2]),
+        transmitted,
+    )

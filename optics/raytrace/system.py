@@ -1,0 +1,366 @@
+"""Sequential optical systems: surfaces placed along a folded axis, and their real-ray trace.
+
+Placement follows the lens-data-editor convention.  Surface 0's vertex sits at the global
+origin with its axis along ``+z``.  Each surface's *axis frame* is the previous one moved by
+the previous thickness along its own ``z``; the surface itself sits in that frame moved by its
+``decenter`` and turned by its ``tilt`` (:mod:`optics.raytrace.placement`).  What the next
+surface's axis frame starts from is set by ``after``:
+
+* ``"return"`` (default): the axis frame before the decenter and tilt: the element alone is
+  moved, as a perturbed element in a tolerance run;
+* ``"follow"``: the surface's own frame: everything after moves with it;
+* ``"fold"``: the surface's frame turned once more by the same tilt, so that the axis follows
+  the ray reflected by a tilted fold mirror.
+
+Thicknesses are signed along the current axis: after an odd number of reflections light
+travels towards ``-z`` and thicknesses are negative, as in every lens-design code.  A
+:class:`CoordinateBreak` moves the axis without being traced.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
+
+import numpy as np
+
+from optics.raytrace.materials import AIR, Medium
+from optics.raytrace.namespace import NUMPY, ArrayNamespace
+from optics.raytrace.placement import Placement, apply, is_identity
+from optics.raytrace.surfaces import Aperture, Shape, reflect, refract
+
+After = Literal["return", "follow", "fold"]
+
+CHUNK = 65536
+"""Rays per chunk of a numpy trace: the chunk's temporaries stay in the CPU cache."""
+
+# Why a ray stopped, in TraceResult.failure.
+OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION = 0, 1, 2, 3
+FAILURE_NAMES = {
+    OK: "ok",
+    MISSED: "missed the surface",
+    VIGNETTED: "vignetted",
+    TOTAL_INTERNAL_REFLECTION: "total internal reflection",
+}
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One traced surface.
+
+    Parameters
+    ----------
+    shape : Shape
+        Curvature, conic and aspheric terms.
+    thickness : float
+        Signed distance to the next surface's vertex along the axis, metres.
+    medium : Medium
+        Medium after the surface (ignored for a mirror, which keeps the one before).
+    mirror : bool
+        Reflect instead of refract.
+    aperture : Aperture, optional
+        Clear aperture; rays outside it are flagged vignetted.  ``None`` clips nothing.
+    decenter, tilt : tuple of float
+        ``(x, y, z)`` decenter in metres and ``(x, y, z)`` tilts in radians of the surface
+        relative to its axis frame.
+    after : {"return", "follow", "fold"}
+        Frame the next surface's axis starts from (module docstring).
+    stop : bool
+        This surface is the aperture stop.
+    name : str
+        Label for tables and plots.
+    """
+
+    shape: Shape = field(default_factory=Shape)
+    thickness: Any = 0.0
+    medium: Medium = AIR
+    mirror: bool = False
+    aperture: Aperture | None = None
+    decenter: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    tilt: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    after: After = "return"
+    stop: bool = False
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.after not in ("return", "follow", "fold"):
+            raise ValueError(f"after must be 'return', 'follow' or 'fold', got {self.after!r}")
+
+
+@dataclass(frozen=True)
+class CoordinateBreak:
+    """Moves the axis (decenter, then tilts) for every later surface; not traced."""
+
+    decenter: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    tilt: tuple[Any, Any, Any] = (0.0, 0.0, 0.0)
+    thickness: Any = 0.0
+    name: str = ""
+
+
+Element = Surface | CoordinateBreak
+
+
+@dataclass(frozen=True)
+class TraceResult:
+    """Rays after the last surface, in that surface's local frame.
+
+    Attributes
+    ----------
+    position, direction : tuple of arrays
+        ``(x, y, z)`` at the last surface and the unit direction leaving it.
+    opl : array
+        Optical path length from the input wavefront, metres.
+    valid : array of bool
+        Rays that reached the last surface without a failure.
+    failure : array of int
+        Reason code of the first failure (``FAILURE_NAMES``), 0 for valid rays.
+    failed_at : array of int
+        Index (in ``system.surfaces``) of the surface where each ray first failed, -1 if none.
+    path : list of tuple of arrays, optional
+        Global ``(x, y, z)`` of each traced surface's intersection, when recorded.
+    """
+
+    position: tuple[Any, Any, Any]
+    direction: tuple[Any, Any, Any]
+    opl: Any
+    valid: Any
+    failure: Any = None
+    failed_at: Any = None
+    path: list | None = None
+
+
+@dataclass(frozen=True)
+class OpticalSystem:
+    """A sequential system: elements in order, the last surface being the image surface.
+
+    Parameters
+    ----------
+    elements : sequence of Surface or CoordinateBreak
+        From the first surface met by light to the image surface.  Exactly one ``Surface``
+        has ``stop=True``.
+    entrance_pupil_diameter : float
+        Diameter of the entrance pupil in metres (the system aperture).
+    wavelengths : sequence of float
+        Wavelengths in metres; the first is the primary one.
+    field_angles : sequence of (float, float)
+        Object field angles ``(x, y)`` in radians, for an object at infinity.
+    name : str
+        Label.
+    """
+
+    elements: tuple[Element, ...]
+    entrance_pupil_diameter: float
+    wavelengths: tuple[float, ...] = (632.8e-9,)
+    field_angles: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
+    name: str = ""
+    _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "elements", tuple(self.elements))
+        object.__setattr__(self, "wavelengths", tuple(self.wavelengths))
+        object.__setattr__(self, "field_angles", tuple(tuple(f) for f in self.field_angles))
+        surfaces = self.surfaces
+        if len(surfaces) < 2:
+            raise ValueError(
+                f"a system needs at least 2 surfaces (incl. image), got {len(surfaces)}"
+            )
+        stops = [i for i, s in enumerate(surfaces) if s.stop]
+        if len(stops) != 1:
+            raise ValueError(
+                f"exactly one surface must be the stop (stop = true), found {len(stops)}"
+            )
+        if isinstance(self.entrance_pupil_diameter, int | float) and not (
+            self.entrance_pupil_diameter > 0
+        ):
+            raise ValueError(
+                f"entrance_pupil_diameter must be > 0 m, got {self.entrance_pupil_diameter}"
+            )
+        if not self.wavelengths or any(not w > 0 for w in self.wavelengths):
+            raise ValueError(f"wavelengths must be > 0 m, got {self.wavelengths}")
+        object.__setattr__(self, "_frames", tuple(_surface_frames(self.elements)))
+
+    @property
+    def surfaces(self) -> tuple[Surface, ...]:
+        """The traced surfaces, coordinate breaks left out."""
+        return tuple(e for e in self.elements if isinstance(e, Surface))
+
+    @property
+    def stop_index(self) -> int:
+        """Index in :attr:`surfaces` of the aperture stop."""
+        return next(i for i, s in enumerate(self.surfaces) if s.stop)
+
+    @property
+    def frames(self) -> tuple[Placement, ...]:
+        """Global frame of each traced surface."""
+        return self._frames
+
+    def replace_surface(self, index: int, **changes) -> OpticalSystem:
+        """A new system with surface ``index`` (in :attr:`surfaces`) changed; self untouched."""
+        target = self.surfaces[index]
+        elements = [replace(e, **changes) if e is target else e for e in self.elements]
+        return replace(self, elements=tuple(elements))
+
+    def media(self, wavelength: float) -> list[tuple[Any, Any]]:
+        """``(n_before, n_after)`` at each traced surface (unsigned indices)."""
+        n_before, result = 1.0, []
+        for surface in self.surfaces:
+            n_after = n_before if surface.mirror else surface.medium.index(wavelength)
+            result.append((n_before, n_after))
+            n_before = n_after
+        return result
+
+    def trace(
+        self,
+        position: tuple[Any, Any, Any],
+        direction: tuple[Any, Any, Any],
+        wavelength: float | None = None,
+        *,
+        opl: Any = 0.0,
+        ns: ArrayNamespace = NUMPY,
+        record: bool = False,
+        workers: int | None = None,
+    ) -> TraceResult:
+        """Trace rays given in surface 0's axis frame (the object-space frame).
+
+        Parameters
+        ----------
+        position, direction : tuple of arrays (or casadi symbols)
+            Ray starts and unit directions.
+        wavelength : float, optional
+            Metres; default the primary wavelength.
+        opl : array or float
+            Optical path already accumulated at ``position``.
+        ns : ArrayNamespace
+            ``NUMPY`` for arrays, :func:`~optics.raytrace.namespace.casadi_namespace` for
+            symbols.
+        record : bool
+            Keep each surface's intersection in global coordinates (``TraceResult.path``).
+        workers : int, optional
+            Threads for large numpy bundles (default: the CPU count); rays are traced in
+            cache-sized chunks, numpy releasing the GIL inside each operation.
+        """
+        wavelength = self.wavelengths[0] if wavelength is None else wavelength
+        media = self.media(wavelength)
+        if ns.symbolic:
+            return self._trace_chunk(position, direction, opl, media, ns, record)
+        arrays = np.broadcast_arrays(*position, *direction, np.asarray(opl, dtype=float))
+        flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
+        shape = arrays[0].shape
+        size = flat[0].size
+        bounds = list(range(0, size, CHUNK)) + [size]
+        pieces = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)] or [
+            slice(0, 0)
+        ]
+
+        def run(piece: slice) -> TraceResult:
+            part = [a[piece] for a in flat]
+            return self._trace_chunk(tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record)
+
+        workers = os.cpu_count() or 1 if workers is None else workers
+        if len(pieces) > 1 and workers > 1:
+            with ThreadPoolExecutor(min(workers, len(pieces))) as pool:
+                results = list(pool.map(run, pieces))
+        else:
+            results = [run(piece) for piece in pieces]
+
+        def join(get) -> np.ndarray:
+            return np.concatenate([get(r) for r in results]).reshape(shape)
+
+        def join_vector(get) -> tuple:
+            return tuple(join(lambda r, i=i: get(r)[i]) for i in range(3))
+
+        path = None
+        if record:
+            path = [join_vector(lambda r, k=k: r.path[k]) for k in range(len(self.surfaces))]
+        return TraceResult(
+            join_vector(lambda r: r.position),
+            join_vector(lambda r: r.direction),
+            join(lambda r: r.opl),
+            join(lambda r: r.valid),
+            join(lambda r: r.failure),
+            join(lambda r: r.failed_at),
+            path,
+        )
+
+    def _trace_chunk(self, p, d, opl, media, ns: ArrayNamespace, record: bool) -> TraceResult:
+        """Trace one chunk of rays (or one symbolic ray) through every surface."""
+        numeric = not ns.symbolic
+        if numeric:
+            valid = np.ones(opl.shape, dtype=bool)
+            failure = np.zeros(opl.shape, dtype=np.int8)
+            failed_at = np.full(opl.shape, -1, dtype=np.int16)
+        else:
+            valid, failure, failed_at = True, None, None
+        path = [] if record else None
+        previous = Placement()
+        for index, (surface, frame, (n_before, n_after)) in enumerate(
+            zip(self.surfaces, self._frames, media, strict=True)
+        ):
+            p, d = _to_frame(previous.relative_to(frame), p, d)
+            previous = frame
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t, hit = surface.shape.intersect(p, d, ns)
+            p = (p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2])
+            opl = opl + n_before * t
+            checks = [(MISSED, hit)]
+            if surface.aperture is not None:
+                checks.append((VIGNETTED, surface.aperture.contains(p[0], p[1], ns)))
+            if surface.mirror:
+                d = reflect(d, surface.shape.normal(p, ns))
+            elif not (numeric and _same(n_before, n_after)):
+                d, transmitted = refract(d, surface.shape.normal(p, ns), n_before, n_after, ns)
+                checks.append((TOTAL_INTERNAL_REFLECTION, transmitted))
+            for code, passed in checks:
+                if numeric:
+                    newly = valid & ~passed
+                    np.copyto(failure, code, where=newly)
+                    np.copyto(failed_at, index, where=newly)
+                    valid &= passed
+                else:
+                    valid = ns.logical_and(valid, passed)
+            if record:
+                path.append(frame.to_global(p))
+        return TraceResult(p, d, opl, valid, failure, failed_at, path)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """True when two numeric indices are equal (no refraction to compute)."""
+    try:
+        return float(a) == float(b)
+    except (TypeError, RuntimeError):
+        return False
+
+
+def _to_frame(relative: Placement, p, d):
+    """Express ray positions and directions in the next frame; a pure z shift is cheap."""
+    if is_identity(relative.matrix):
+        ox, oy, oz = relative.origin
+        if all(isinstance(v, int | float) and v == 0 for v in (ox, oy)):
+            return (p[0], p[1], p[2] + oz), d
+        return (p[0] + ox, p[1] + oy, p[2] + oz), d
+    q = apply(relative.matrix, p)
+    return (
+        (q[0] + relative.origin[0], q[1] + relative.origin[1], q[2] + relative.origin[2]),
+        apply(relative.matrix, d),
+    )
+
+
+def _surface_frames(elements: Sequence[Element]) -> list[Placement]:
+    """Global frame of each traced surface, walking the axis (module docstring)."""
+    axis, frames = Placement(), []
+    for element in elements:
+        own = axis.moved(element.decenter).rotated(element.tilt)
+        if isinstance(element, CoordinateBreak):
+            axis = own
+        else:
+            frames.append(own)
+            if element.after == "follow":
+                axis = own
+            elif element.after == "fold":
+                axis = own.rotated(element.tilt)
+        axis = axis.moved((0.0, 0.0, element.thickness))
+    return frames
+

@@ -1,0 +1,326 @@
+"""Real-ray wavefront: OPD against the reference sphere, pupil maps, Zernike terms, spots.
+
+Rays from an object at infinity at field angle ``(theta_x, theta_y)`` travel along
+``(tan theta_x, tan theta_y, 1) / norm``.  They are aimed paraxially: a ray of normalised
+pupil coordinates ``(p_x, p_y)`` crosses the paraxial entrance-pupil plane at
+``(p_x, p_y) D / 2``, and starts with the optical path that puts all rays on one incoming
+plane wavefront.
+
+The OPD follows the OpticStudio construction: the reference sphere is centred on the chief
+ray's intersection with the image surface and passes through the chief ray's crossing of the
+paraxial exit-pupil plane; a ray's OPD is its optical path to that sphere minus the chief
+ray's.  Sign: ``OPD = OPL(ray) - OPL(chief)``, so that with the Fourier engine's field
+``exp(+2 pi i OPD / lambda)`` a positive OPD slope along ``+x`` moves the image towards
+``+x`` (``docs/conventions.md``, section on the ray engine).
+
+Maps are sampled with one ray per pupil-grid pixel centre, the grid being the entrance pupil
+in metres (the Fourier engine's grid): no resampling is done, and the pupil distortion of the
+exit pupil is ignored, as in OpticStudio's OPD map.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from optics import zernike
+from optics.raytrace.paraxial import first_order
+from optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
+
+
+def field_direction(field: tuple[float, float]) -> tuple[float, float, float]:
+    """Unit direction of the collimated beam from field angles ``(x, y)`` in radians."""
+    tx, ty = math.tan(field[0]), math.tan(field[1])
+    norm = math.sqrt(tx * tx + ty * ty + 1.0)
+    return tx / norm, ty / norm, 1.0 / norm
+
+
+def launch(
+    system: OpticalSystem,
+    x: np.ndarray,
+    y: np.ndarray,
+    field: tuple[float, float] = (0.0, 0.0),
+    wavelength: float | None = None,
+    *,
+    apertures: bool = True,
+    record: bool = False,
+) -> TraceResult:
+    """Trace collimated rays through the entrance-pupil points ``(x, y)`` (metres).
+
+    Parameters
+    ----------
+    system : OpticalSystem
+    x, y : array_like
+        Points on the paraxial entrance-pupil plane, metres (any shape).
+    field : tuple of float
+        Field angles ``(x, y)`` in radians.
+    wavelength : float, optional
+        Metres; default the system's primary wavelength.
+    apertures : bool
+        Flag vignetted rays (False: trace through every aperture, for the chief ray of an
+        obscured telescope).
+    record : bool
+        Keep the global intersection points (for layout plots).
+    """
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    z_pupil = first_order(system, wavelength).entrance_pupil_position
+    dx, dy, dz = field_direction(field)
+    z = np.full(x.shape, z_pupil)
+    # Optical path from the plane wavefront through the origin, perpendicular to the beam.
+    opl = x * dx + y * dy + z * dz
+    direction = (np.full(x.shape, dx), np.full(x.shape, dy), np.full(x.shape, dz))
+    target = system if apertures else _without_apertures(system)
+    return target.trace((x, y, z), direction, wavelength, opl=opl, record=record)
+
+
+def _without_apertures(system: OpticalSystem) -> OpticalSystem:
+    """The same system with every clear aperture removed."""
+    result = system
+    for index, surface in enumerate(system.surfaces):
+        if surface.aperture is not None:
+            result = result.replace_surface(index, aperture=None)
+    return result
+
+
+@dataclass(frozen=True)
+class ReferenceSphere:
+    """Centre (image-surface frame), radius and chief-ray optical path of the reference."""
+
+    center: np.ndarray
+    radius: float
+    chief_opl: float
+    chief_direction: np.ndarray
+
+
+def reference_sphere(
+    system: OpticalSystem, field: tuple[float, float] = (0.0, 0.0), wavelength: float | None = None
+) -> ReferenceSphere:
+    """Reference sphere of a field: centre on the chief ray's image point, through the exit pupil.
+
+    Raises
+    ------
+    ValueError
+        If the chief ray fails (missing a surface or totally reflected) even with every
+        clear aperture ignored.
+    """
+    chief = launch(system, np.zeros(1), np.zeros(1), field, wavelength, apertures=False)
+    if not chief.valid[0]:
+        raise ValueError(
+            f"the chief ray of field {field} rad fails at surface {int(chief.failed_at[0])}: "
+            f"{FAILURE_NAMES[int(chief.failure[0])]}"
+        )
+    center = np.array([c[0] for c in chief.position])
+    direction = np.array([d[0] for d in chief.direction])
+    data = first_order(system, wavelength)
+    travel = 1.0 if direction[2] > 0 else -1.0
+    # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
+    z_exit = -travel * data.exit_pupil_position
+    step = (z_exit - center[2]) / direction[2]
+    radius = -step
+    n_image = system.media(wavelength or system.wavelengths[0])[-1][1]
+    opl = float(chief.opl[0]) - n_image * radius
+    return ReferenceSphere(center, radius, opl, direction)
+
+
+def opd(
+    system: OpticalSystem,
+    x: np.ndarray,
+    y: np.ndarray,
+    field: tuple[float, float] = (0.0, 0.0),
+    wavelength: float | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """OPD in metres of the rays through entrance-pupil points ``(x, y)``, and their validity.
+
+    Returns
+    -------
+    opd : ndarray
+        ``OPL(ray) - OPL(chief)`` at the reference sphere; 0 where a ray failed.
+    valid : ndarray of bool
+        Rays that reached the image without a failure.
+    """
+    wavelength = system.wavelengths[0] if wavelength is None else wavelength
+    sphere = reference_sphere(system, field, wavelength)
+    rays = launch(system, x, y, field, wavelength)
+    qx, qy, qz = (p - c for p, c in zip(rays.position, sphere.center, strict=True))
+    dx, dy, dz = rays.direction
+    along = qx * dx + qy * dy + qz * dz
+    squared = qx * qx + qy * qy + qz * qz
+    discriminant = along * along - squared + sphere.radius**2
+    valid = rays.valid & (discriminant >= 0)
+    root = np.sqrt(np.where(valid, discriminant, 0.0))
+    # Of the two crossings, the one on the chief ray's side (s = -radius for the chief ray).
+    step = -along - math.copysign(1.0, sphere.radius) * root
+    n_image = system.media(wavelength)[-1][1]
+    result = rays.opl + n_image * step - sphere.chief_opl
+    return np.where(valid, result, 0.0), valid
+
+
+@dataclass(frozen=True)
+class PupilMap:
+    """An OPD map over the entrance pupil, on the Fourier engine's grid.
+
+    Attributes
+    ----------
+    opd : ndarray, shape (n, n)
+        Metres, 0 outside ``mask``.
+    mask : ndarray of bool
+        Pixels inside the entrance pupil whose ray reached the image.
+    x, y : ndarray
+        Row ``(1, n)`` and column ``(n, 1)`` of pixel-centre coordinates, metres.
+    radius : float
+        Entrance-pupil radius (the Zernike normalisation), metres.
+    wavelength : float
+        Metres.
+    field : tuple of float
+        Field angles in radians.
+    """
+
+    opd: np.ndarray
+    mask: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    radius: float
+    wavelength: float
+    field: tuple[float, float]
+
+    def zernike(self, terms: int | Sequence[int] = 11) -> dict[int, float]:
+        """Noll Zernike coefficients (unit RMS) in metres: ``terms`` = count or Noll indices."""
+        js = list(range(1, terms + 1)) if isinstance(terms, int) else list(terms)
+        values = zernike.fit(self.opd, self.mask, self.x, self.y, self.radius, js)
+        return dict(zip(js, (float(v) for v in values), strict=True))
+
+    @property
+    def rms_to_chief(self) -> float:
+        """RMS of the OPD referenced to the chief ray (no piston removed), metres."""
+        return float(np.sqrt(np.mean(self.opd[self.mask] ** 2)))
+
+    @property
+    def rms_to_centroid(self) -> float:
+        """RMS after removing the best-fit piston and tilt (the image centroid), metres."""
+        piston_tilt = zernike.zernike_basis((1, 2, 3), self.x, self.y, self.radius)
+        values = self.opd[self.mask]
+        design = piston_tilt[:, self.mask].T
+        coefficients, *_ = np.linalg.lstsq(design, values, rcond=None)
+        return float(np.sqrt(np.mean((values - design @ coefficients) ** 2)))
+
+    @property
+    def peak_to_valley(self) -> float:
+        """Peak-to-valley of the OPD over the mask, metres."""
+        values = self.opd[self.mask]
+        return float(values.max() - values.min())
+
+
+def pupil_map(
+    system: OpticalSystem,
+    n: int = 64,
+    field: tuple[float, float] = (0.0, 0.0),
+    wavelength: float | None = None,
+    *,
+    pupil_pixel: float | None = None,
+) -> PupilMap:
+    """OPD map on an ``n x n`` grid with pixel ``k`` at ``(k - n // 2) pupil_pixel``.
+
+    Parameters
+    ----------
+    n : int
+        Grid size (>= 4).
+    pupil_pixel : float, optional
+        Grid pixel in entrance-pupil metres; default ``D / (n - 2)`` so that the pupil fills
+        the grid with one pixel of margin.
+    """
+    if n < 4:
+        raise ValueError(f"n must be >= 4, got {n}")
+    wavelength = system.wavelengths[0] if wavelength is None else wavelength
+    radius = system.entrance_pupil_diameter / 2.0
+    delta = 2.0 * radius / (n - 2) if pupil_pixel is None else pupil_pixel
+    if not delta > 0:
+        raise ValueError(f"pupil_pixel must be > 0 m, got {pupil_pixel}")
+    coordinates = (np.arange(n) - n // 2) * delta
+    x, y = coordinates[None, :], coordinates[:, None]
+    inside = x**2 + y**2 <= radius**2
+    values = np.zeros((n, n))
+    mask = np.zeros((n, n), dtype=bool)
+    traced, valid = opd(
+        system,
+        np.broadcast_to(x, (n, n))[inside],
+        np.broadcast_to(y, (n, n))[inside],
+        field,
+        wavelength,
+    )
+    values[inside], mask[inside] = traced, valid
+    if not mask.any():
+        raise ValueError("no ray of the pupil grid reaches the image surface")
+    return PupilMap(values, mask, x, y, radius, wavelength, tuple(field))
+
+
+def opd_function(
+    system: OpticalSystem, field: tuple[float, float] = (0.0, 0.0), wavelength: float | None = None
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """``opd(x, y)`` in metres over entrance-pupil coordinates, for the Fourier engine.
+
+    The callable traces the pixels it is given (``two_arm_pupil(main_opd=...)`` passes the
+    main arm's grid), returning 0 where a ray fails.
+    """
+
+    def evaluate(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        x, y = np.broadcast_arrays(x, y)
+        return opd(system, x, y, field, wavelength)[0]
+
+    return evaluate
+
+
+def hexapolar(rings: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised pupil points on ``rings`` rings of ``6 k`` points plus the centre."""
+    if rings < 1:
+        raise ValueError(f"rings must be >= 1, got {rings}")
+    xs, ys = [0.0], [0.0]
+    for k in range(1, rings + 1):
+        angles = 2 * np.pi * np.arange(6 * k) / (6 * k)
+        xs.extend(k / rings * np.cos(angles))
+        ys.extend(k / rings * np.sin(angles))
+    return np.array(xs), np.array(ys)
+
+
+@dataclass(frozen=True)
+class SpotDiagram:
+    """Ray intersections with the image surface relative to the chief ray, metres."""
+
+    x: np.ndarray
+    y: np.ndarray
+    field: tuple[float, float]
+    wavelength: float
+
+    @property
+    def centroid(self) -> tuple[float, float]:
+        """Mean position relative to the chief ray, metres."""
+        return float(self.x.mean()), float(self.y.mean())
+
+    @property
+    def rms_radius(self) -> float:
+        """RMS distance from the centroid, metres."""
+        cx, cy = self.centroid
+        return float(np.sqrt(np.mean((self.x - cx) ** 2 + (self.y - cy) ** 2)))
+
+
+def spot_diagram(
+    system: OpticalSystem,
+    field: tuple[float, float] = (0.0, 0.0),
+    wavelength: float | None = None,
+    rings: int = 12,
+) -> SpotDiagram:
+    """Hexapolar spot diagram of a field (vignetted rays left out)."""
+    wavelength = system.wavelengths[0] if wavelength is None else wavelength
+    px, py = hexapolar(rings)
+    half = system.entrance_pupil_diameter / 2.0
+    rays = launch(system, px * half, py * half, field, wavelength)
+    chief = launch(system, np.zeros(1), np.zeros(1), field, wavelength, apertures=False)
+    keep = rays.valid
+    return SpotDiagram(
+        rays.position[0][keep] - chief.position[0][0],
+        rays.position[1][keep] - chief.position[1][0],
+        tuple(field),
+        wavelength,
+    )

@@ -1,0 +1,191 @@
+"""Reading TOML input files with units written out, and errors that name the key and line.
+
+Prescriptions (:mod:`optics.raytrace.prescription`) and layout designs (``configurations``)
+are TOML files whose lengths and angles carry their unit (``"-11.04002286 m"``,
+``"0.1 deg"``), converted here to SI floats with astropy.  Every error names the key (its
+dotted path, tables of an array numbered from 1), the offending value and the line of the
+file it came from.
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import astropy.units as u
+
+
+class InputError(ValueError):
+    """Bad value or key in an input file; the message says which, where and why."""
+
+
+class TomlDocument:
+    """A parsed TOML file that can locate its keys' lines for error messages.
+
+    Parameters
+    ----------
+    text : str
+        File contents.
+    source : str
+        File name shown in messages.
+    """
+
+    def __init__(self, text: str, source: str = "<string>") -> None:
+        self.source = source
+        self.lines = text.splitlines()
+        try:
+            self.data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            raise InputError(f"{source}: not valid TOML: {error}") from None
+
+    @classmethod
+    def read(cls, path: str | Path) -> TomlDocument:
+        """Parse the file at ``path``."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"{path}: no such file")
+        return cls(path.read_text(encoding="utf-8"), str(path))
+
+    def line_of(self, key: str, table: str | None = None, index: int | None = None) -> int | None:
+        """1-based line of ``key`` at the top level or in table ``index`` of array ``table``."""
+        start, stop = 0, len(self.lines)
+        if table is not None:
+            header = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]")
+            starts = [i for i, line in enumerate(self.lines) if header.match(line)]
+            if index is None or index >= len(starts):
+                return None
+            start = starts[index]
+            later = [
+                i
+                for i, line in enumerate(self.lines)
+                if i > start and line.lstrip().startswith("[")
+            ]
+            stop = later[0] if later else len(self.lines)
+        else:
+            tables = [i for i, line in enumerate(self.lines) if line.lstrip().startswith("[")]
+            stop = tables[0] if tables else len(self.lines)
+        pattern = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        for number in range(start, stop):
+            if pattern.match(self.lines[number]):
+                return number + 1
+        return start + 1 if table is not None else None
+
+    def error(
+        self, key: str, value: Any, why: str, table: str | None = None, index: int | None = None
+    ) -> InputError:
+        """An :class:`InputError` naming the key, the value and its line."""
+        line = self.line_of(key, table, index)
+        where = f"{self.source}" + (f", line {line}" if line else "")
+        name = key if table is None else f"{table}[{index + 1}].{key}"
+        return InputError(f"{where}: {name} = {value!r}: {why}")
+
+
+class Section:
+    """One table of a :class:`TomlDocument` (the top level, or one table of an array).
+
+    Values are read with :meth:`length`, :meth:`angle`, :meth:`number` and friends, each
+    recording the key as used; :meth:`reject_unknown` then names any key not read.
+    """
+
+    def __init__(
+        self,
+        document: TomlDocument,
+        values: Mapping[str, Any],
+        table: str | None = None,
+        index: int | None = None,
+    ) -> None:
+        self.document, self.values, self.table, self.index = document, values, table, index
+        self.used: set[str] = set()
+
+    def error(self, key: str, why: str) -> InputError:
+        """An error about ``key`` in this section."""
+        return self.document.error(key, self.values.get(key), why, self.table, self.index)
+
+    def has(self, key: str) -> bool:
+        """Whether ``key`` is given."""
+        return key in self.values
+
+    def raw(self, key: str, default: Any = None, required: bool = False) -> Any:
+        """The value as written, marking the key as used."""
+        self.used.add(key)
+        if key not in self.values:
+            if required:
+                where = self.document.source
+                name = key if self.table is None else f"{self.table}[{self.index + 1}].{key}"
+                raise InputError(f"{where}: missing required key {name}")
+            return default
+        return self.values[key]
+
+    def quantity(self, key: str, unit: u.UnitBase, default: Any = None, required: bool = False):
+        """A value with a unit, as an SI float in ``unit`` (a bare number is read as ``unit``)."""
+        value = self.raw(key, default, required)
+        if value is None or isinstance(value, int | float) and not isinstance(value, bool):
+            return None if value is None else float(value)
+        if not isinstance(value, str):
+            raise self.error(key, f"expected a number or a string such as '1.5 {unit}'")
+        try:
+            quantity = u.Quantity(value)
+        except (ValueError, TypeError) as error:
+            raise self.error(key, f"not a quantity ({error})") from None
+        if quantity.unit == u.dimensionless_unscaled:
+            return float(quantity.value)
+        try:
+            return float(quantity.to_value(unit))
+        except u.UnitConversionError:
+            raise self.error(
+                key, f"the unit {quantity.unit} is not convertible to {unit}"
+            ) from None
+
+    def length(self, key: str, default: Any = None, required: bool = False) -> float | None:
+        """A length in metres."""
+        return self.quantity(key, u.m, default, required)
+
+    def angle(self, key: str, default: Any = None, required: bool = False) -> float | None:
+        """An angle in radians; a bare number is read as degrees."""
+        value = self.raw(key, default, required)
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(u.Quantity(value, u.deg).to_value(u.rad))
+        return self.quantity(key, u.rad, default, required)
+
+    def number(
+        self,
+        key: str,
+        default: float | None = None,
+        required: bool = False,
+        minimum: float | None = None,
+        strict: bool = False,
+    ) -> float | None:
+        """A dimensionless number, optionally bounded below (``strict``: exclusive)."""
+        value = self.raw(key, default, required)
+        if value is None:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, "expected a number")
+        if minimum is not None and (value < minimum or (strict and value == minimum)):
+            raise self.error(key, f"must be {'>' if strict else '>='} {minimum}")
+        return float(value)
+
+    def boolean(self, key: str, default: bool = False) -> bool:
+        """A ``true`` / ``false`` value."""
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise self.error(key, "expected true or false")
+        return value
+
+    def choice(self, key: str, options: Iterable[str], default: str | None = None) -> str | None:
+        """One of a fixed set of strings."""
+        options = tuple(options)
+        value = self.raw(key, default)
+        if value is not None and value not in options:
+            raise self.error(key, f"expected one of {', '.join(map(repr, options))}")
+        return value
+
+    def reject_unknown(self) -> None:
+        """Raise for the first key that no reader asked for (a typo, an unsupported option)."""
+        for key in self.values:
+            if key not in self.used:
+                allowed = ", ".join(sorted(self.used))
+                raise self.error(key, f"unknown key; the keys read here are {allowed}")
