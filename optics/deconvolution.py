@@ -14,6 +14,9 @@ zero, so the whole padded grid counts as data and ``A^H A`` is the circulant ``|
 Preconditioned conjugate gradients on the normal equations ``P_S (|K|^2 + tau) P_S U =
 P_S A^H L`` solve it, preconditioned by ``P_S / (|K|^2 + tau + floor)`` and warm-started from
 the plain estimate; each iteration costs two FFT pairs on a grid of about ``2(R + r)`` pixels.
+The iterations stop on an estimate of the field's own error, not on the residual: the slow
+modes (frequencies near the kernel's spectral zeros, which only the support constraint fixes)
+leave hardly any residual while they still carry most of the error.
 Because the lobe has more samples than the support has unknowns, the problem is
 over-determined and needs no regularisation without noise.
 
@@ -27,6 +30,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections import deque
 
 import numpy as np
 import scipy.fft as sfft
@@ -80,9 +84,12 @@ class DeconvolvingRetriever(Retriever):
         power`` of the lobe, the noise power measured on OTF lags that hold no signal (the
         lobe's columns away from its rows); a noiseless frame gets ``tau ~ 0``.
     tolerance : float
-        Stopping rule: iterations stop when the normal-equation residual
-        ``||P_S A^H (L - A U) - tau U||`` falls below ``tolerance`` times ``||P_S A^H L||``,
-        or after ``max_iterations``.
+        Stopping rule: iterations stop when the estimated relative error of the field,
+        ``||U_k - U|| / ||U_k||``, falls below ``tolerance``, or after ``max_iterations``.
+        The estimate extrapolates the geometric decay of the PCG steps over the last
+        ``error_window`` iterations (:meth:`solve`).  With a uniform amplitude a relative field
+        error ``e`` is a phase error of about ``e / (2 pi sqrt 2)`` waves RMS: the default
+        ``4e-3`` aims at about lambda/2200.
     max_iterations : int
         Hard cap on the iterations.
     reference_tilt : tuple of float
@@ -101,6 +108,9 @@ class DeconvolvingRetriever(Retriever):
     #: Floor added to the kernel's power spectrum (1 at zero frequency) in the preconditioner,
     #: so that its zeros do not blow up the frequencies the support constraint must fix.
     preconditioner_floor = 3e-2
+    #: Iterations over which the decay rate of the PCG steps is measured (two halves compared):
+    #: fewer let the steps' jitter fake a fast decay, more delay the stop.
+    error_window = 6
 
     def __init__(
         self,
@@ -115,8 +125,8 @@ class DeconvolvingRetriever(Retriever):
         reference: Aperture | None = None,
         oversample: int | str = 1,
         regularization: float | str = "auto",
-        tolerance: float = 1e-6,
-        max_iterations: int = 60,
+        tolerance: float = 4e-3,
+        max_iterations: int = 80,
         reference_tilt: tuple[float, float] = (0.0, 0.0),
         kernel_margin: float = 0.0,
     ) -> None:
@@ -175,7 +185,9 @@ class DeconvolvingRetriever(Retriever):
         shape = tuple(sfft.next_fast_len(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
         self.shape = shape
         self._set_kernel(kernel)
-        self.unknown = np.zeros(shape, dtype=np.float32)
+        # The support mask and the filter responses are stored as complex64 although they are
+        # real: numpy multiplies complex64 by complex64 twice as fast as by float32.
+        self.unknown = np.zeros(shape, dtype=np.complex64)
         self.unknown[: qy.size, : qx.size] = touched
         self.regularization = regularization
         # Rows of the lobe's spectrum columns that hold only noise: away from the lobe rows.
@@ -215,7 +227,7 @@ class DeconvolvingRetriever(Retriever):
         flipped = np.zeros(self.shape)
         flipped[: kernel.shape[0], : kernel.shape[1]] = kernel[::-1, ::-1]
         spectrum = sfft.fft2(flipped, workers=1)
-        self.gain = (np.abs(spectrum) ** 2).astype(np.float32)
+        self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
         self.matched = spectrum.conj().astype(np.complex64)
 
     def with_reference(self, reference: Aperture) -> DeconvolvingRetriever:
@@ -271,25 +283,41 @@ class DeconvolvingRetriever(Retriever):
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
+
+        The stopping rule estimates the remaining error from the steps themselves.  Once PCG
+        has settled on its slow modes the step norms ``s_k`` decay about geometrically, by a
+        factor ``rho`` per iteration, and the error left is the sum of the steps to come,
+        about ``s_k / (1 - rho)``.  ``rho`` is measured by comparing the squared steps of the
+        two halves of the last ``error_window`` iterations, which smooths their jitter; a
+        stalled solve (``rho >= 1``, e.g. at the single-precision floor) runs to
+        ``max_iterations``.  The normal-equation residual is no such measure: on the paper's
+        cases a residual of 1e-5 of the right-hand side meant lambda/2300 in one case and
+        lambda/700 in another.
         """
-        inverse_gain = (1.0 / (self.gain + tau + self.preconditioner_floor)).astype(np.float32)
+        # P_S (|K|^2 + tau) P_S is one filter: tau U stays on the support.
+        gain = self.gain + np.float32(tau)
+        inverse_gain = 1 / (gain + np.float32(self.preconditioner_floor))
         rhs = self._filter(self._place(lobe, self.data_slices), self.matched)
-        limit = (self.tolerance**2) * _inner(rhs, rhs)
         field = self._place(lobe, self.start_slices)
         field *= self.unknown
-        residual = rhs - self._filter(field, self.gain) - tau * field
+        residual = rhs - self._filter(field, gain)
         preconditioned = self._filter(residual, inverse_gain)
         direction = preconditioned.copy()
         rz = _inner(residual, preconditioned)
+        half = self.error_window // 2
+        steps = deque(maxlen=2 * half)  # squared step norms ||step * direction||^2
+        scratch = np.empty_like(field)  # the scaled updates, without a temporary per update
         iterations = 0
-        while iterations < self.max_iterations and _inner(residual, residual) > limit:
+        # rz = 0 only for an exact solution (e.g. an empty lobe): nothing left to do.
+        while iterations < self.max_iterations and rz > 0:
             iterations += 1
-            image = self._filter(direction, self.gain)
-            if tau:
-                image += tau * direction
+            image = self._filter(direction, gain)
             step = rz / _inner(direction, image)
-            field += step * direction
-            residual -= step * image
+            field += np.multiply(direction, step, out=scratch)
+            residual -= np.multiply(image, step, out=scratch)
+            steps.append(step * step * _inner(direction, direction))
+            if len(steps) == steps.maxlen and self._converged(steps, half, field):
+                break
             preconditioned = self._filter(residual, inverse_gain)
             rz_next = _inner(residual, preconditioned)
             direction *= rz_next / rz
@@ -297,6 +325,18 @@ class DeconvolvingRetriever(Retriever):
             rz = rz_next
         ny, nx = self.mask.shape
         return field[:ny, :nx], iterations
+
+    def _converged(self, steps: deque, half: int, field: np.ndarray) -> bool:
+        """Whether the extrapolated error ``s / (1 - rho)`` is below ``tolerance * ||U||``."""
+        history = list(steps)
+        recent, older = sum(history[half:]), sum(history[:half])
+        if recent <= 0:
+            return True
+        rho = (recent / older) ** (0.5 / half)
+        if rho >= 1:
+            return False
+        error = math.sqrt(recent / half) / (1 - rho)
+        return error <= self.tolerance * math.sqrt(_inner(field, field))
 
     def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:
         """Retrieve one frame: lobe (as the plain method), deconvolution, phase, unwrapping."""

@@ -198,3 +198,18 @@ def test_auto_regularization_follows_the_noise_of_the_frame():
     # 100x fewer photons give at least 100x the weight (more where noise eats the signal).
     assert clean < 1e-6 * weights[0]
     assert 80 < weights[1] / weights[0] < 200
+
+
+def test_the_error_estimate_stops_before_the_cap_and_tracks_the_true_error():
+    # The stopping rule estimates the field's relative error from the PCG steps: a tighter
+    # tolerance must buy a smaller true error, and an easy frame must not need the cap.
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    errors = []
+    for tolerance in (3e-2, 4e-3):
+        solver = DeconvolvingRetriever(geometry, sampling, tolerance=tolerance)
+        errors.append(_rms_error(solver.retrieve(frame), _aberration))
+        assert solver.last_iterations < solver.max_iterations
+    assert errors[1] < errors[0]
+    # A relative field error e is a phase error of about e / (2 pi sqrt 2) waves RMS.
+    assert errors[1] < 4e-3 / (2 * math.pi * math.sqrt(2)) * WAVELENGTH
