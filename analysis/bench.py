@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy
 
+from analysis.bench_raytrace import raytrace_bench
 from analysis.paper import CASES, build_input
 from optics.deconvolution import DeconvolvingRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
@@ -85,11 +86,14 @@ def run_bench(repeats: int = 50) -> dict:
         ),
     }
     retrieval_ms = rows["retrieval, no unwrapping"]
+    trace = raytrace_bench(repeats=max(1, min(repeats // 10, 5)))
+    rows["ray trace, Hubble, 1e6 rays x 3 surfaces"] = trace["seconds"] * 1e3
     return {
         "frame": f"{sampling.n} x {sampling.n} float32",
         "timings_ms": rows,
         "frames_per_second_no_unwrap": 1e3 / retrieval_ms,
         "deconvolution_iterations": deconvolve.last_iterations,
+        "raytrace": trace,
         "machine": {
             "cpu_count": os.cpu_count(),
             "usable_cores": len(os.sched_getaffinity(0))
@@ -123,4 +127,16 @@ def format_bench(report: dict) -> str:
         f"retrieval without unwrapping: {report['frames_per_second_no_unwrap']:.0f} frames/s "
         "(the paper aims at 100 Hz)"
     )
+    trace = report["raytrace"]
+    lines.append(
+        f"ray trace: {trace['intersections_per_second'] / 1e6:.1f} million ray-surface "
+        f"intersections/s ({trace['rays']} rays, Hubble prescription, best of repeats)"
+    )
+    if "speed_ratio" in trace:
+        lines.append(
+            f"Optiland (installed, not a dependency) on the same rays: "
+            f"{trace['optiland_seconds'] * 1e3:.0f} ms, {trace['speed_ratio']:.1f}x slower"
+        )
+    else:
+        lines.append("no established tracer (Optiland) installed to compare with")
     return "\n".join(lines)

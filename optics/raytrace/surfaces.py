@@ -17,6 +17,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from optics.raytrace.namespace import NUMPY, ArrayNamespace
 
 Vector = tuple[Any, Any, Any]
@@ -164,6 +166,11 @@ class Shape:
         hit : array of bool
             False where the ray misses the surface or meets it outside the conic's domain.
         """
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return self._intersect(p, d, ns)
+
+    def _intersect(self, p: Vector, d: Vector, ns: ArrayNamespace) -> tuple[Any, Any]:
+        """:meth:`intersect` without the floating-point warnings context."""
         c, k = self.curvature, self.conic
         (x, y, z), (u, v, w) = p, d
         # Move to the vertex's tangent plane first: from there the first root below is the

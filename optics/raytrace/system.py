@@ -301,8 +301,7 @@ class OpticalSystem:
         ):
             p, d = _to_frame(previous.relative_to(frame), p, d)
             previous = frame
-            with np.errstate(invalid="ignore", divide="ignore"):
-                t, hit = surface.shape.intersect(p, d, ns)
+            t, hit = surface.shape.intersect(p, d, ns)
             p = (p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2])
             opl = opl + n_before * t
             checks = [(MISSED, hit)]
@@ -363,4 +362,3 @@ def _surface_frames(elements: Sequence[Element]) -> list[Placement]:
                 axis = own.rotated(element.tilt)
         axis = axis.moved((0.0, 0.0, element.thickness))
     return frames
-

@@ -5,6 +5,7 @@ import time
 import pytest
 
 from analysis.bench import format_bench, median_ms, run_bench
+from analysis.bench_raytrace import raytrace_bench
 
 
 def test_median_ms_measures_at_least_the_sleep():
@@ -48,6 +49,7 @@ def test_format_bench_lists_every_stage():
             "fft_backend": "scipy.fft",
         },
         "repeats": 7,
+        "raytrace": {"rays": 1000, "surfaces": 3, "seconds": 1e-4, "intersections_per_second": 3e7},
     }
     text = format_bench(report)
     assert "median of 7" in text
@@ -56,3 +58,15 @@ def test_format_bench_lists_every_stage():
         line = next(line for line in text.splitlines() if line.startswith(name))
         assert line.split()[-1] == f"{value:.2f}"
     assert "250 frames/s" in text
+    assert "30.0 million ray-surface intersections/s" in text
+    assert "no established tracer" in text
+    report["raytrace"].update(optiland_seconds=5e-4, speed_ratio=5.0)
+    assert "0 ms, 5.0x slower" in format_bench(report)
+
+
+def test_raytrace_bench_counts_rays_times_surfaces():
+    report = raytrace_bench(rays=2000, repeats=1, compare=False)
+    assert report["rays"] == 2000 and report["surfaces"] == 3
+    assert report["intersections_per_second"] == pytest.approx(2000 * 3 / report["seconds"])
+    with pytest.raises(ValueError, match="rays and repeats must be >= 1"):
+        raytrace_bench(rays=0, compare=False)

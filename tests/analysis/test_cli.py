@@ -376,8 +376,10 @@ def test_bench_json(capsys):
         "phase-shifting retrieval, 4 frames, no unwrapping",
         "unwrap quality-guided, 129 px pupil",
         "unwrap least-squares, 129 px pupil",
+        "ray trace, Hubble, 1e6 rays x 3 surfaces",
     }
     assert set(report["timings_ms"]) == stages
+    assert report["raytrace"]["rays"] == 1_000_000
     # Timings are measured by the benchmark, never tested against a threshold.
     assert all(value > 0 for value in report["timings_ms"].values())
     assert report["frames_per_second_no_unwrap"] > 0
@@ -443,3 +445,58 @@ def test_phase_shift_study_writes_its_figure_and_table(tmp_path, capsys):
     table = json.loads((tmp_path / "phase_shift_tolerance.json").read_text())
     assert table["setup"]["baseline_m"] < 3 * table["setup"]["pupil_radius_m"]
     assert "intensity change" in capsys.readouterr().out
+
+
+def test_trace_prints_first_order_data_and_json_per_field(capsys, tmp_path):
+    prescription = "optics/raytrace/examples/hubble.toml"
+    assert main(["trace", prescription, "--terms", "8"]) == 0
+    text = capsys.readouterr().out
+    assert "efl" in text and "Z 7" in text
+    assert (
+        main(
+            [
+                "trace",
+                prescription,
+                "--json",
+                "--field-angle",
+                "0",
+                "--field-angle",
+                "0.05",
+                "--wavelength",
+                "500 nm",
+                "--plot",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    reports = json.loads(capsys.readouterr().out)
+    assert [r["field_angle_deg"] for r in reports] == [[0.0, 0.0], [0.0, 0.05]]
+    first = reports[0]
+    assert {"efl", "bfl", "rms_wfe", "zernike"} <= set(first)
+    assert first["efl"] == pytest.approx(57.6, rel=2e-3)
+    assert first["wavelength"] == pytest.approx(500e-9)
+    assert list(first["zernike"]) == [str(j) for j in range(1, 12)]
+    # RMS in waves scales as 1 / wavelength: the same OPD at 632.8 nm is 500 / 632.8 as many.
+    assert main(["trace", prescription, "--json", "--field-angle", "0"]) == 0
+    at_hene = json.loads(capsys.readouterr().out)[0]
+    assert at_hene["rms_wfe"] == pytest.approx(first["rms_wfe"] * 500 / 632.8, rel=1e-9)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "layout.png",
+        "opd_0.png",
+        "opd_1.png",
+        "spot_0.png",
+        "spot_1.png",
+    ]
+
+
+def test_trace_bad_input_is_a_clean_error(capsys, tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        'wavelength = "1 um"\nentrance_pupil_diameter = "1 m"\n[[surface]]\n'
+        'material = "unobtainium"\nstop = true\n[[surface]]\n'
+    )
+    assert "line 4: surface[1].material = 'unobtainium'" in fails(capsys, ["trace", str(bad)])
+    assert "--terms must be >= 1" in fails(
+        capsys, ["trace", "optics/raytrace/examples/singlet.toml", "--terms", "0"]
+    )
