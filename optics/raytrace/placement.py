@@ -13,6 +13,7 @@ positive ``tilt_x`` turns ``+y`` towards ``+z`` (so the local ``+z`` axis leans 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,6 +53,16 @@ def rotation(tilt: tuple[Any, Any, Any], ns: ArrayNamespace = NUMPY) -> Matrix:
         rows[i][i], rows[i][j], rows[j][i], rows[j][j] = c, -s, s, c
         result = matmul(result, tuple(tuple(row) for row in rows))
     return result
+
+
+def euler_xyz(a: Matrix) -> tuple[float, float, float]:
+    """Tilts ``(x, y, z)`` whose :func:`rotation` is the numeric rotation matrix ``a``."""
+    b = math.asin(max(-1.0, min(1.0, float(a[0][2]))))
+    return (
+        math.atan2(-float(a[1][2]), float(a[2][2])),
+        b,
+        math.atan2(-float(a[0][1]), float(a[0][0])),
+    )
 
 
 def is_identity(a: Matrix) -> bool:

@@ -29,7 +29,7 @@ import numpy as np
 
 from optics.raytrace.materials import AIR, Medium
 from optics.raytrace.namespace import NUMPY, ArrayNamespace
-from optics.raytrace.placement import Placement, apply, is_identity
+from optics.raytrace.placement import Placement, apply, euler_xyz, is_identity
 from optics.raytrace.surfaces import Aperture, Shape, reflect, refract
 
 After = Literal["return", "follow", "fold"]
@@ -347,8 +347,8 @@ def _to_frame(relative: Placement, p, d):
     )
 
 
-def _surface_frames(elements: Sequence[Element]) -> list[Placement]:
-    """Global frame of each traced surface, walking the axis (module docstring)."""
+def _walk(elements: Sequence[Element]) -> tuple[list[Placement], Placement]:
+    """Global frame of each traced surface, and the axis frame after the last element."""
     axis, frames = Placement(), []
     for element in elements:
         own = axis.moved(element.decenter).rotated(element.tilt)
@@ -361,4 +361,21 @@ def _surface_frames(elements: Sequence[Element]) -> list[Placement]:
             elif element.after == "fold":
                 axis = own.rotated(element.tilt)
         axis = axis.moved((0.0, 0.0, element.thickness))
-    return frames
+    return frames, axis
+
+
+def _surface_frames(elements: Sequence[Element]) -> list[Placement]:
+    """Global frame of each traced surface, walking the axis (module docstring)."""
+    return _walk(elements)[0]
+
+
+def break_to(elements: Sequence[Element], target: Placement, name: str = "") -> CoordinateBreak:
+    """The coordinate break that puts the next surface after ``elements`` at frame ``target``.
+
+    Used to land an arm's image surface on another arm's image plane, whatever folds lie
+    between.
+    """
+    relative = target.relative_to(_walk(elements)[1])
+    return CoordinateBreak(
+        tuple(float(v) for v in relative.origin), euler_xyz(relative.matrix), 0.0, name
+    )

@@ -87,7 +87,19 @@ def _without_apertures(system: OpticalSystem) -> OpticalSystem:
 
 @dataclass(frozen=True)
 class ReferenceSphere:
-    """Centre (image-surface frame), radius and chief-ray optical path of the reference."""
+    """A reference sphere in the image surface's frame.
+
+    Attributes
+    ----------
+    center : ndarray
+        Centre, image-surface coordinates, metres.
+    radius : float
+        Signed radius (positive when the exit pupil precedes the centre), metres.
+    chief_opl : float
+        Optical path at the sphere that has OPD 0, metres.
+    chief_direction : ndarray
+        Unit direction of the chief ray arriving at the image surface.
+    """
 
     center: np.ndarray
     radius: float
@@ -96,9 +108,27 @@ class ReferenceSphere:
 
 
 def reference_sphere(
-    system: OpticalSystem, field: tuple[float, float] = (0.0, 0.0), wavelength: float | None = None
+    system: OpticalSystem,
+    field: tuple[float, float] = (0.0, 0.0),
+    wavelength: float | None = None,
+    *,
+    center: tuple[float, float, float] | None = None,
+    path_to_center: float | None = None,
+    chief_at: tuple[float, float] = (0.0, 0.0),
 ) -> ReferenceSphere:
-    """Reference sphere of a field: centre on the chief ray's image point, through the exit pupil.
+    """Reference sphere of a field, through the chief ray's crossing of the exit pupil plane.
+
+    Parameters
+    ----------
+    center : tuple of float, optional
+        Global point the sphere is centred on; default the chief ray's image point.  A
+        two-arm layout centres both arms' spheres on the main arm's image point.
+    path_to_center : float, optional
+        Optical path (from the input wavefront to ``center``) that gets OPD 0; default the
+        chief ray's own, so that the chief ray has OPD 0.
+    chief_at : tuple of float
+        Entrance-pupil point of the chief ray, metres: the centre of a beam that uses an
+        off-axis part of the system (a reference arm at the baseline).
 
     Raises
     ------
@@ -106,23 +136,39 @@ def reference_sphere(
         If the chief ray fails (missing a surface or totally reflected) even with every
         clear aperture ignored.
     """
-    chief = launch(system, np.zeros(1), np.zeros(1), field, wavelength, apertures=False)
+    wavelength = system.wavelengths[0] if wavelength is None else wavelength
+    chief = launch(
+        system,
+        np.full(1, chief_at[0]),
+        np.full(1, chief_at[1]),
+        field,
+        wavelength,
+        apertures=False,
+    )
     if not chief.valid[0]:
         raise ValueError(
-            f"the chief ray of field {field} rad fails at surface {int(chief.failed_at[0])}: "
+            f"the chief ray of field {field} rad through {chief_at} m fails at surface {int(chief.failed_at[0])}: "
             f"{FAILURE_NAMES[int(chief.failure[0])]}"
         )
-    center = np.array([c[0] for c in chief.position])
+    landing = np.array([c[0] for c in chief.position])
     direction = np.array([d[0] for d in chief.direction])
-    data = first_order(system, wavelength)
+    if center is None:
+        sphere_center = landing
+    else:
+        sphere_center = np.array(system.frames[-1].inverse().to_global(center), dtype=float)
     travel = 1.0 if direction[2] > 0 else -1.0
     # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
-    z_exit = -travel * data.exit_pupil_position
-    step = (z_exit - center[2]) / direction[2]
-    radius = -step
-    n_image = system.media(wavelength or system.wavelengths[0])[-1][1]
-    opl = float(chief.opl[0]) - n_image * radius
-    return ReferenceSphere(center, radius, opl, direction)
+    z_exit = -travel * first_order(system, wavelength).exit_pupil_position
+    exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
+    offset = sphere_center - exit_point
+    # Positive when the exit pupil precedes the centre along the light (a real image).
+    radius = float(np.copysign(np.linalg.norm(offset), offset @ direction))
+    n_image = system.media(wavelength)[-1][1]
+    if path_to_center is None:
+        path_to_center = float(chief.opl[0]) + n_image * float(
+            (sphere_center - landing) @ direction
+        )
+    return ReferenceSphere(sphere_center, radius, path_to_center - n_image * radius, direction)
 
 
 def opd(
@@ -131,18 +177,26 @@ def opd(
     y: np.ndarray,
     field: tuple[float, float] = (0.0, 0.0),
     wavelength: float | None = None,
+    *,
+    sphere: ReferenceSphere | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """OPD in metres of the rays through entrance-pupil points ``(x, y)``, and their validity.
+
+    Parameters
+    ----------
+    sphere : ReferenceSphere, optional
+        Default :func:`reference_sphere` of this field (the chief ray has OPD 0).
 
     Returns
     -------
     opd : ndarray
-        ``OPL(ray) - OPL(chief)`` at the reference sphere; 0 where a ray failed.
+        Optical path to the reference sphere minus ``sphere.chief_opl`` (by default
+        ``OPL(ray) - OPL(chief)``); 0 where a ray failed.
     valid : ndarray of bool
         Rays that reached the image without a failure.
     """
     wavelength = system.wavelengths[0] if wavelength is None else wavelength
-    sphere = reference_sphere(system, field, wavelength)
+    sphere = reference_sphere(system, field, wavelength) if sphere is None else sphere
     rays = launch(system, x, y, field, wavelength)
     qx, qy, qz = (p - c for p, c in zip(rays.position, sphere.center, strict=True))
     dx, dy, dz = rays.direction

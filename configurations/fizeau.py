@@ -1,0 +1,200 @@
+"""The Fizeau layout (paper, Figure 10): the reference arm uses off-axis extensions of M1 and M2.
+
+The reference arm is a sub-aperture of radius ``r`` of the parent M1 and M2 surfaces, centred
+``B`` away along ``+x``; the collimated beam first crosses a trombone delay line
+(:class:`~configurations.elements.DelayLine`).  Main arm: M1, M2 (2 reflections); reference:
+the delay line's 4 mirrors, M1', M2' (6), hence ``C_A = reflectivity^2`` in amplitude.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from configurations.elements import DelayLine, amplitude_ratio
+from configurations.layout import Layout, TwoArms
+from configurations.telescope import Telescope
+from optics.raytrace.surfaces import CircularAperture
+from optics.raytrace.system import OpticalSystem, Surface
+from optics.raytrace.wavefront import launch
+from optics.sampling import Geometry
+
+MAIN_DEGREES_OF_FREEDOM = {
+    "m2_decenter_x": "M2 decenter along x, m",
+    "m2_decenter_y": "M2 decenter along y, m",
+    "m2_tilt_x": "M2 tilt about x, rad",
+    "m2_tilt_y": "M2 tilt about y, rad",
+    "m2_despace": "M1-M2 gap lengthened, m",
+    "m1_radius_error": "M1 radius error, m",
+    "m1_conic_error": "M1 conic error",
+    "m2_radius_error": "M2 radius error, m",
+    "m2_conic_error": "M2 conic error",
+    "focus": "image plane moved along the light, m (refocus compensator)",
+}
+DELAY_DEGREES_OF_FREEDOM = {
+    "delay_error": "optical delay error of the delay line, m",
+    "fold_tilt_x": "tilt of the first delay-line mirror about x, rad",
+    "fold_tilt_y": "tilt of the first delay-line mirror about y, rad",
+}
+
+
+def main_arm(telescope: Telescope, layout: Layout, wavelength: float) -> OpticalSystem:
+    """The telescope with the main degrees of freedom of ``layout`` applied."""
+    mirrors = telescope.mirrors(
+        m2={
+            "decenter": (layout.dof("m2_decenter_x"), layout.dof("m2_decenter_y"), 0.0),
+            "tilt": (layout.dof("m2_tilt_x"), layout.dof("m2_tilt_y"), 0.0),
+        },
+        despace=layout.dof("m2_despace"),
+        radius_errors=(layout.dof("m1_radius_error"), layout.dof("m2_radius_error")),
+        conic_errors=(layout.dof("m1_conic_error"), layout.dof("m2_conic_error")),
+    )
+    mirrors[-1] = _refocused(mirrors[-1], layout.dof("focus"))
+    return OpticalSystem((*mirrors, Surface(name="image")), telescope.diameter, (wavelength,))
+
+
+def _refocused(surface: Surface, focus: float) -> Surface:
+    """The last mirror with the image plane moved ``focus`` further along the light."""
+    from dataclasses import replace
+
+    return replace(surface, thickness=surface.thickness + focus)
+
+
+@dataclass(frozen=True)
+class FizeauLayout(Layout):
+    """Fizeau layout of a Cassegrain-family telescope.
+
+    Parameters
+    ----------
+    telescope : Telescope
+    baseline : float
+        ``B``, metres, along ``+x``.
+    reference_radius : float
+        ``r``, metres.
+    wavelength : float
+        Metres.
+    reflectivity : float
+        Intensity reflectance of every mirror.
+    delay_line : DelayLine
+    delay_setting : float
+        Optical delay commanded to the line, metres.
+    perturbation : mapping
+        Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`).
+    """
+
+    telescope: Telescope = None  # type: ignore[assignment]
+    baseline: float = 1.0
+    reference_radius: float = 0.025
+    wavelength: float = 632.8e-9
+    reflectivity: float = 0.97
+    delay_line: DelayLine = field(default_factory=DelayLine)
+    delay_setting: float = 0.0
+
+    KIND: ClassVar[str] = "fizeau"
+    DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
+        **MAIN_DEGREES_OF_FREEDOM,
+        **DELAY_DEGREES_OF_FREEDOM,
+        "ref_m2_decenter_x": "reference M2' section decenter along x, m",
+        "ref_m2_decenter_y": "reference M2' section decenter along y, m",
+        "ref_m2_tilt_x": "reference M2' section tilt about x (about the parent vertex), rad",
+        "ref_m2_tilt_y": "reference M2' section tilt about y (about the parent vertex), rad",
+    }
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.telescope is None:
+            raise ValueError("a telescope is required")
+        check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+
+    def _build(self) -> TwoArms:
+        scope = self.telescope
+        main = main_arm(scope, self, self.wavelength)
+        # Reference sections: M1' is the disk of radius r at (B, 0); M2' is centred where the
+        # reference chief ray meets the parent M2, sized from the marginal rays with a margin.
+        b = self.baseline
+        m1_section = CircularAperture(self.reference_radius * 1.001, 0.0, (b, 0.0))
+        m2 = {
+            "decenter": (self.dof("ref_m2_decenter_x"), self.dof("ref_m2_decenter_y"), 0.0),
+            "tilt": (self.dof("ref_m2_tilt_x"), self.dof("ref_m2_tilt_y"), 0.0),
+        }
+        m2_section = section_on(
+            OpticalSystem((*scope.mirrors(m2=m2), Surface()), 2 * self.reference_radius),
+            1,
+            (b, 0.0),
+            self.reference_radius,
+        )
+        mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=m2_section)
+        line = self.delay_line.surfaces(
+            self.delay_setting + self.dof("delay_error"),
+            (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
+        )
+        # The line sits in the collimated beam, its last mirror half way between M2 and M1.
+        start = -scope.separation / 2 - self.delay_line.gap
+        lead = _moved_to(line, start, scope.separation / 2)
+        reference = OpticalSystem(
+            (*lead, *mirrors, Surface(name="image")), 2 * self.reference_radius, (self.wavelength,)
+        )
+        return TwoArms(
+            main=main,
+            reference=reference,
+            reference_center=(b, 0.0),
+            geometry=Geometry(scope.radius, self.reference_radius, b),
+            main_support=scope.pupil_support(),
+            amplitude_ratio=amplitude_ratio(2, 6, self.reflectivity),
+            wavelength=self.wavelength,
+            main_reflections=2,
+            reference_reflections=6,
+        )
+
+
+def section_on(
+    system: OpticalSystem, index: int, center: tuple[float, float], radius: float
+) -> CircularAperture:
+    """Clear aperture on surface ``index`` around the beam through ``center`` (radius ``radius``).
+
+    Traces the beam's chief ray and 16 rim rays to that surface and returns a circle through
+    their local footprint with 20 % of margin: the off-axis section an optician would cut.
+    """
+    angles = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    x = center[0] + np.concatenate([[0.0], radius * np.cos(angles)])
+    y = center[1] + np.concatenate([[0.0], radius * np.sin(angles)])
+    path = launch(system, x, y, record=True).path[index]
+    local = system.frames[index].inverse().to_global(path)
+    cx, cy = float(local[0][0]), float(local[1][0])
+    reach = float(np.max(np.hypot(local[0] - cx, local[1] - cy)))
+    return CircularAperture(1.2 * reach, 0.0, (cx, cy))
+
+
+def _moved_to(line: list, start: float, to_next: float) -> list:
+    """A delay line whose first mirror sits at ``z = start`` and last one ``to_next`` before
+    the next surface; a leading coordinate break places it."""
+    from dataclasses import replace
+
+    from optics.raytrace.system import CoordinateBreak
+
+    last = line[-1]
+    return [
+        CoordinateBreak(thickness=start, name="to delay line"),
+        *line[:-1],
+        replace(last, thickness=to_next),
+    ]
+
+
+def check_two_arm_geometry(pupil_radius: float, reference_radius: float, baseline: float) -> None:
+    """Reject sizes the Fourier engine can't use, naming the value and the limit."""
+    if not reference_radius > 0:
+        raise ValueError(f"reference_radius must be > 0 m, got {reference_radius}")
+    if not reference_radius < pupil_radius:
+        raise ValueError(
+            f"reference_radius {reference_radius} m must be smaller than the pupil radius "
+            f"{pupil_radius} m"
+        )
+    minimum = 3 * pupil_radius + reference_radius
+    if not baseline > minimum:
+        raise ValueError(
+            f"baseline {baseline} m must exceed 3R + r = {minimum:g} m (lobe separation, eq. 14)"
+        )
+    if not np.isfinite(baseline):
+        raise ValueError(f"baseline must be finite, got {baseline}")

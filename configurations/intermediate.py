@@ -1,0 +1,231 @@
+"""The intermediate layout (paper, Figure 11): a telephoto lens of the telescope's focal length.
+
+The reference beam, collimated, crosses a trombone delay line, is folded by a periscope of
+two flats (one at ``(B, 0)`` sending it towards the axis, one turning it by ``90 deg - theta``)
+and focused by the telephoto lens onto the main image point ``P``, arriving at
+``sin(theta) = B / F`` from the axis: the angle at which a pupil at ``B`` would send it.  The
+star stays on the lens axis, so the lens works on axis.  Mirrors: 4 (delay line) + 2
+(periscope) against the main arm's 2; the lens transmits ``lens_transmission`` per surface.
+
+The telephoto is a positive plano-convex group and a negative plano-concave group; their
+separation is solved (paraxially) so that the lens has exactly the telescope's focal length.
+Its chromatic focal shift and OPD against wavelength come from tracing it at each wavelength.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
+
+from scipy.optimize import brentq
+
+from configurations.elements import DelayLine, amplitude_ratio, fold_mirror
+from configurations.fizeau import (
+    DELAY_DEGREES_OF_FREEDOM,
+    MAIN_DEGREES_OF_FREEDOM,
+    check_two_arm_geometry,
+    main_arm,
+)
+from configurations.layout import Layout, TwoArms
+from configurations.telescope import Telescope
+from optics.raytrace.materials import glass
+from optics.raytrace.paraxial import first_order
+from optics.raytrace.placement import Placement
+from optics.raytrace.surfaces import CircularAperture, Shape
+from optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface, break_to
+from optics.sampling import Geometry
+
+
+@dataclass(frozen=True)
+class Telephoto:
+    """Two-group telephoto lens: a positive plano-convex and a negative plano-concave singlet.
+
+    Parameters
+    ----------
+    front_focal_length, rear_focal_length : float
+        Thin-lens focal lengths of the groups, metres (positive, negative).
+    front_glass, rear_glass : str
+        Catalogue glasses.
+    front_thickness, rear_thickness : float
+        Centre thicknesses, metres.
+    """
+
+    front_focal_length: float = 1.5
+    rear_focal_length: float = -0.5
+    front_glass: str = "N-BK7"
+    rear_glass: str = "N-BK7"
+    front_thickness: float = 0.008
+    rear_thickness: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not (self.front_focal_length > 0 > self.rear_focal_length):
+            raise ValueError(
+                "a telephoto needs front_focal_length > 0 > rear_focal_length, got "
+                f"{self.front_focal_length} and {self.rear_focal_length}"
+            )
+        for name in ("front_glass", "rear_glass"):
+            glass(getattr(self, name))
+
+    def surfaces(self, separation: float, semi_diameter: float, design_wavelength: float):
+        """The four lens surfaces (stop on the first); the last thickness is set by the caller."""
+        front, rear = glass(self.front_glass), glass(self.rear_glass)
+        n1 = float(front.index(design_wavelength))
+        n2 = float(rear.index(design_wavelength))
+        clear = CircularAperture(semi_diameter)
+        return [
+            Surface(
+                Shape.from_radius((n1 - 1) * self.front_focal_length),
+                self.front_thickness,
+                front,
+                aperture=clear,
+                stop=True,
+                name="L1 front",
+            ),
+            Surface(Shape(), separation, aperture=clear, name="L1 back"),
+            Surface(
+                Shape.from_radius((n2 - 1) * self.rear_focal_length),
+                self.rear_thickness,
+                rear,
+                aperture=clear,
+                name="L2 front",
+            ),
+            Surface(Shape(), 0.0, aperture=clear, name="L2 back"),
+        ]
+
+    def solve(self, focal_length: float, semi_diameter: float, wavelength: float) -> list:
+        """Surfaces with the separation that gives ``focal_length`` and the image at focus."""
+        f1, f2 = self.front_focal_length, self.rear_focal_length
+        if not (focal_length > f1 and f1 + f2 > 0):
+            raise ValueError(
+                f"a telephoto of focal length {focal_length} m needs front_focal_length "
+                f"{f1} m below it and above |rear_focal_length| {-f2} m"
+            )
+
+        def efl_error(separation: float) -> float:
+            lens = OpticalSystem(
+                (*self.surfaces(separation, semi_diameter, wavelength), Surface()),
+                2 * semi_diameter,
+                (wavelength,),
+            )
+            return first_order(lens).efl - focal_length
+
+        # The focal length falls from +inf at separation f1 + f2 to about f1 at f1.
+        separation = brentq(efl_error, (f1 + f2) * 1.0001, f1 * 0.9999, xtol=1e-13)
+        lens = self.surfaces(separation, semi_diameter, wavelength)
+        data = first_order(OpticalSystem((*lens, Surface()), 2 * semi_diameter, (wavelength,)))
+        lens[-1] = replace(lens[-1], thickness=data.image_distance)
+        return lens
+
+
+def periscope_arm(
+    lens: list[Surface],
+    baseline: float,
+    focal_length: float,
+    image_frame: Placement,
+    delay: list[Element],
+    lead: float = 0.2,
+    fold_errors: tuple[tuple[float, float], tuple[float, float]] = ((0, 0), (0, 0)),
+) -> list[Element]:
+    """Delay line, periscope folds and a lens focusing on the origin of ``image_frame``.
+
+    ``lens`` ends with its image distance as the last thickness; ``lead`` is the distance
+    from the second fold to the lens.  Raises if the baseline is too short for the folds.
+    """
+    theta = math.asin(baseline / focal_length)
+    length = sum(float(s.thickness) for s in lens)
+    reach = lead + length  # from the second fold to P, along the arriving beam
+    x_fold2 = reach * math.sin(theta)
+    across = baseline - x_fold2
+    if not across > 0:
+        raise ValueError(
+            f"baseline {baseline} m is too short for the periscope: the second fold would sit "
+            f"at x = {x_fold2:.4g} m; shorten the lens or its lead"
+        )
+    z_p = float(image_frame.origin[2])
+    z_folds = z_p - reach * math.cos(theta)
+    z_delay = z_folds - 0.3
+    quarter = math.radians(45.0)
+    elements: list[Element] = [CoordinateBreak(thickness=z_delay, name="to delay line")]
+    elements += delay
+    elements[-1] = replace(elements[-1], thickness=z_folds - z_delay - _delay_length(delay))
+    elements += fold_mirror((0.0, quarter), -across, fold_errors[0], "P1", (baseline, 0.0, 0.0))
+    elements += fold_mirror((0.0, -quarter - theta / 2), lead, fold_errors[1], "P2")
+    elements += lens
+    elements.append(break_to(elements, image_frame, "to image plane"))
+    elements.append(Surface(name="image"))
+    return elements
+
+
+def _delay_length(delay: list[Element]) -> float:
+    """Axial advance of a delay line's elements (its gap), the last thickness excluded."""
+    return sum(
+        float(e.thickness) for e in delay[:-1] if isinstance(e, CoordinateBreak) and e.thickness > 0
+    )
+
+
+@dataclass(frozen=True)
+class IntermediateLayout(Layout):
+    """The intermediate layout; parameters as :class:`~configurations.fizeau.FizeauLayout`
+    plus the ``telephoto`` and the per-surface ``lens_transmission``."""
+
+    telescope: Telescope = None  # type: ignore[assignment]
+    baseline: float = 1.0
+    reference_radius: float = 0.025
+    wavelength: float = 632.8e-9
+    reflectivity: float = 0.97
+    lens_transmission: float = 0.995
+    telephoto: Telephoto = field(default_factory=Telephoto)
+    delay_line: DelayLine = field(default_factory=DelayLine)
+    delay_setting: float = 0.0
+
+    KIND: ClassVar[str] = "intermediate"
+    DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
+        **MAIN_DEGREES_OF_FREEDOM,
+        **DELAY_DEGREES_OF_FREEDOM,
+        "periscope_tilt_x": "tilt of the first periscope fold about x, rad",
+        "periscope_tilt_y": "tilt of the first periscope fold about y, rad",
+        "lens_decenter_x": "telephoto front group decenter along x, m",
+        "lens_decenter_y": "telephoto front group decenter along y, m",
+        "lens_despace": "telephoto group separation error, m",
+    }
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.telescope is None:
+            raise ValueError("a telescope is required")
+        check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+
+    def _build(self) -> TwoArms:
+        scope = self.telescope
+        main = main_arm(scope, self, self.wavelength)
+        focal = first_order(main).efl
+        lens = self.telephoto.solve(focal, self.reference_radius * 1.001, self.wavelength)
+        shift = (self.dof("lens_decenter_x"), self.dof("lens_decenter_y"), 0.0)
+        lens[0], lens[1] = (replace(s, decenter=shift) for s in lens[:2])
+        lens[1] = replace(lens[1], thickness=lens[1].thickness + self.dof("lens_despace"))
+        delay = self.delay_line.surfaces(
+            self.delay_setting + self.dof("delay_error"),
+            (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
+        )
+        image = Placement((0.0, 0.0, scope.back_focus))
+        elements = periscope_arm(
+            lens,
+            self.baseline,
+            focal,
+            image,
+            delay,
+            fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
+        )
+        reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))
+        return TwoArms(
+            main=main,
+            reference=reference,
+            reference_center=(self.baseline, 0.0),
+            geometry=Geometry(scope.radius, self.reference_radius, self.baseline),
+            main_support=scope.pupil_support(),
+            amplitude_ratio=amplitude_ratio(2, 6, self.reflectivity, self.lens_transmission**4),
+            wavelength=self.wavelength,
+            main_reflections=2,
+            reference_reflections=6,
+        )

@@ -1,0 +1,295 @@
+"""What every layout shares: the two ray-traced arms, their maps, C_A and the OPD between arms.
+
+A layout is an immutable design (:class:`Layout` subclasses in :mod:`fizeau`,
+:mod:`intermediate`, :mod:`michelson`) plus a perturbation: named degrees of freedom with
+their values (SI: metres, radians).  :meth:`Layout.perturbed` returns a new layout; the
+nominal one is never changed.  :meth:`Layout.arms` traces both arms into a :class:`TwoArms`.
+
+Both arms are referred to one point: the main arm's chief-ray image point ``P`` on the common
+image plane.  Each arm's OPD is its optical path to ``P`` (through a reference sphere centred
+on ``P`` and passing through that arm's exit pupil) minus the main chief ray's, so the main
+map is the telescope's WFE, and the reference map holds the reference arm's WFE, its tilt
+(a reference image off ``P``) and, as its piston, the OPD between the arms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Any, ClassVar
+
+import numpy as np
+
+from optics import zernike
+from optics.apertures import Aperture
+from optics.imaging import TwoArmPupil, two_arm_pupil
+from optics.raytrace.paraxial import first_order
+from optics.raytrace.system import OpticalSystem
+from optics.raytrace.wavefront import ReferenceSphere, launch, opd, reference_sphere
+from optics.sampling import Geometry
+
+
+@dataclass(frozen=True)
+class TwoArms:
+    """Both arms of a layout, traced, referred to the main arm's image point.
+
+    Attributes
+    ----------
+    main, reference : OpticalSystem
+        The arms; the reference is traced through entrance-pupil points
+        ``reference_center + (xi, eta)``.
+    reference_center : tuple of float
+        ``(x, y)`` of the reference pupil in the main entrance pupil's coordinates (``(B, 0)``).
+    geometry : Geometry
+        ``R``, ``r`` and ``B`` for the Fourier engine.
+    main_support : Aperture
+        Main pupil shape (obscuration, spiders, segments).
+    amplitude_ratio : float
+        ``C_A``.
+    reference_profile : callable, optional
+        Reference amplitude across its pupil relative to its centre (Gaussian for a fibre);
+        ``None`` for a uniform disk.
+    extra_reference_opd : float
+        Optical path the reference arm adds outside the traced optics (a fibre), metres.
+    wavelength : float
+        Metres.
+    main_reflections, reference_reflections : int
+        Mirrors met in each arm.
+    """
+
+    main: OpticalSystem
+    reference: OpticalSystem
+    reference_center: tuple[float, float]
+    geometry: Geometry
+    main_support: Aperture
+    amplitude_ratio: float
+    wavelength: float
+    main_reflections: int
+    reference_reflections: int
+    reference_profile: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    extra_reference_opd: float = 0.0
+    main_extra_opd: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+
+    @cached_property
+    def image_point(self) -> np.ndarray:
+        """Global position of the main chief ray on the image plane, metres."""
+        chief = launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
+        local = tuple(c[0] for c in chief.position)
+        return np.array(self.main.frames[-1].to_global(local), dtype=float)
+
+    @cached_property
+    def main_sphere(self) -> ReferenceSphere:
+        """The main arm's reference sphere (centre ``P``, chief OPD 0)."""
+        return reference_sphere(self.main, wavelength=self.wavelength)
+
+    @cached_property
+    def reference_sphere(self) -> ReferenceSphere:
+        """The reference arm's sphere: centre ``P``, OPD 0 on the main chief ray's path."""
+        chief = launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
+        return reference_sphere(
+            self.reference,
+            wavelength=self.wavelength,
+            center=tuple(self.image_point),
+            path_to_center=float(chief.opl[0]),
+            chief_at=self.reference_center,
+        )
+
+    def main_map(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Main-arm OPD (metres) and ray validity at entrance-pupil points inside ``R``."""
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        values, valid = self._traced(
+            self.main, self.main_sphere, x, y, (0.0, 0.0), self.geometry.pupil_radius
+        )
+        if self.main_extra_opd is not None:
+            values = np.where(valid, values + self.main_extra_opd(x, y), 0.0)
+        return values, valid
+
+    def reference_map(self, xi: np.ndarray, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reference-arm OPD (metres, piston included) and validity at ``(xi, eta)`` from its
+        pupil centre, inside ``r``."""
+        xi, eta = np.broadcast_arrays(np.asarray(xi, float), np.asarray(eta, float))
+        values, valid = self._traced(
+            self.reference,
+            self.reference_sphere,
+            xi,
+            eta,
+            self.reference_center,
+            self.geometry.reference_radius,
+        )
+        return np.where(valid, values + self.extra_reference_opd, 0.0), valid
+
+    def _traced(self, system, sphere, x, y, center, radius):
+        """OPD and validity of ``system`` at ``center + (x, y)`` inside ``radius``."""
+        # A hair beyond the radius so that grey edge pixels of the Fourier grid get a value.
+        inside = x**2 + y**2 <= (1.0001 * radius) ** 2
+        values, valid = np.zeros(x.shape), np.zeros(x.shape, dtype=bool)
+        if inside.any():
+            values[inside], valid[inside] = opd(
+                system,
+                x[inside] + center[0],
+                y[inside] + center[1],
+                wavelength=self.wavelength,
+                sphere=sphere,
+            )
+        return values, valid
+
+    @property
+    def opd_between_arms(self) -> float:
+        """Reference chief path minus main chief path to ``P``, metres.
+
+        Raises
+        ------
+        ValueError
+            If the reference chief ray is vignetted (the arm's apertures miss its beam).
+        """
+        values, valid = self.reference_map(np.zeros(1), np.zeros(1))
+        if not valid[0]:
+            raise ValueError("the reference arm's chief ray is vignetted: check its apertures")
+        return float(values[0])
+
+    def pupil(self, n: int, pupil_pixel: float, oversample: int = 1) -> TwoArmPupil:
+        """Both arms on the Fourier engine's ``n x n`` grid (pixel ``pupil_pixel``).
+
+        Pixels whose ray is vignetted in the ray model transmit nothing.
+        """
+        coordinates = (np.arange(n) - n // 2) * pupil_pixel
+        x, y = np.broadcast_arrays(coordinates[None, :], coordinates[:, None])
+        bx, by = self.geometry.baseline_vector
+        main_opd, main_valid = self.main_map(x, y)
+        reference_opd, reference_valid = self.reference_map(x - bx, y - by)
+        pupil = two_arm_pupil(
+            n,
+            pupil_pixel,
+            self.geometry,
+            main_opd=main_opd,
+            reference_opd=reference_opd,
+            main_aperture=self.main_support,
+            amplitude_ratio=self.amplitude_ratio,
+            oversample=oversample,
+        )
+        profile = reference_valid.astype(float)
+        if self.reference_profile is not None:
+            profile = profile * self.reference_profile(x - bx, y - by)
+        return replace(
+            pupil,
+            main=replace(pupil.main, amplitude=pupil.main.amplitude * main_valid),
+            reference=replace(pupil.reference, amplitude=pupil.reference.amplitude * profile),
+        )
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Base of the three layouts: a design plus a perturbation of named degrees of freedom.
+
+    Subclasses set :attr:`DEGREES_OF_FREEDOM` (name: one-line meaning with its unit) and
+    implement :meth:`_build`.
+    """
+
+    perturbation: Mapping[str, float] = field(default_factory=dict)
+    balance: float | None = None
+
+    DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {}
+    KIND: ClassVar[str] = ""
+    #: Fields that the nominal design (the one the path balance is taken on) resets.
+    SETTINGS: ClassVar[dict[str, float]] = {"delay_setting": 0.0}
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.perturbation) - set(self.DEGREES_OF_FREEDOM))
+        if unknown:
+            raise ValueError(
+                f"unknown degree(s) of freedom {unknown} for the {self.KIND} layout; "
+                f"known: {', '.join(sorted(self.DEGREES_OF_FREEDOM))}"
+            )
+        for name, value in self.perturbation.items():
+            if not np.isfinite(value):
+                raise ValueError(f"perturbation {name} must be finite, got {value}")
+        object.__setattr__(self, "perturbation", dict(self.perturbation))
+
+    def perturbed(self, **changes: float) -> Layout:
+        """A new layout with these degrees of freedom set (others kept); self is unchanged."""
+        return replace(
+            self, perturbation={**self.perturbation, **changes}, balance=self.path_balance
+        )
+
+    def with_settings(self, **settings: float) -> Layout:
+        """A new layout with actuator settings changed (e.g. ``delay_setting``)."""
+        unknown = sorted(set(settings) - set(self.SETTINGS))
+        if unknown:
+            raise ValueError(f"unknown setting(s) {unknown}; known: {sorted(self.SETTINGS)}")
+        return replace(self, balance=self.path_balance, **settings)
+
+    @cached_property
+    def path_balance(self) -> float:
+        """Fixed path the main arm adds (not traced) to balance the nominal design, metres.
+
+        The OPD between the arms of the nominal layout, at zero actuator settings: once it is
+        balanced, :attr:`TwoArms.opd_between_arms` shows what settings and errors add.  A
+        positive value means the reference arm is geometrically longer.
+        """
+        if self.balance is not None:
+            return self.balance
+        nominal = replace(self, perturbation={}, balance=0.0, **self.SETTINGS)
+        return nominal.arms.opd_between_arms
+
+    def dof(self, name: str) -> float:
+        """Current value of one degree of freedom (0 when not perturbed)."""
+        if name not in self.DEGREES_OF_FREEDOM:
+            raise KeyError(f"{name!r} is not a degree of freedom of the {self.KIND} layout")
+        return float(self.perturbation.get(name, 0.0))
+
+    @cached_property
+    def arms(self) -> TwoArms:
+        """Both arms traced and path-balanced (computed once per layout object)."""
+        arms = self._build()
+        return replace(arms, extra_reference_opd=arms.extra_reference_opd - self.path_balance)
+
+    def _build(self) -> TwoArms:  # pragma: no cover - every subclass overrides it
+        raise NotImplementedError
+
+    def summary(self, terms: int = 11, n: int = 64) -> dict[str, Any]:
+        """First-order data, WFE and Zernike terms of each arm, OPD and delay setting (SI)."""
+        arms = self.arms
+        result: dict[str, Any] = {
+            "layout": self.KIND,
+            "wavelength": arms.wavelength,
+            "baseline": arms.geometry.baseline,
+            "pupil_radius": arms.geometry.pupil_radius,
+            "reference_radius": arms.geometry.reference_radius,
+            "amplitude_ratio": arms.amplitude_ratio,
+            "main_reflections": arms.main_reflections,
+            "reference_reflections": arms.reference_reflections,
+            "opd_between_arms": arms.opd_between_arms,
+            "path_balance": self.path_balance,
+        }
+        data = first_order(arms.main, arms.wavelength)
+        result["main_first_order"] = {"efl": data.efl, "bfl": data.bfl, "f_number": data.f_number}
+        for name, function, radius in (
+            ("main", arms.main_map, arms.geometry.pupil_radius),
+            ("reference", arms.reference_map, arms.geometry.reference_radius),
+        ):
+            result[name] = arm_statistics(function, radius, arms.wavelength, terms, n)
+        return result
+
+
+def arm_statistics(function, radius: float, wavelength: float, terms: int, n: int) -> dict:
+    """RMS (piston removed; and piston + tilt removed) and Zernike terms of an arm's OPD map.
+
+    ``function(x, y)`` returns ``(opd, valid)``; only valid rays inside ``radius`` count.
+    """
+    coordinates = (np.arange(n) - n // 2) * (2 * radius / (n - 2))
+    x, y = coordinates[None, :], coordinates[:, None]
+    values, valid = function(np.broadcast_to(x, (n, n)), np.broadcast_to(y, (n, n)))
+    mask = valid & (x**2 + y**2 <= radius**2)
+    if not mask.any():
+        raise ValueError("every ray of this arm is vignetted")
+    js = list(range(1, terms + 1))
+    coefficients = zernike.fit(values, mask, x, y, radius, js)
+    inside = values[mask]
+    basis = zernike.zernike_basis((1, 2, 3), x, y, radius)[:, mask].T
+    tilt_free = inside - basis @ np.linalg.lstsq(basis, inside, rcond=None)[0]
+    return {
+        "rms_wfe": float(np.std(inside)),
+        "rms_wfe_tilt_removed": float(np.sqrt(np.mean(tilt_free**2))),
+        "zernike": {str(j): float(c) for j, c in zip(js, coefficients, strict=True)},
+    }
