@@ -9,6 +9,7 @@ the delay line's 4 mirrors, M1', M2' (6), hence ``C_A = reflectivity^2`` in ampl
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -80,6 +81,9 @@ class FizeauLayout(Layout):
     delay_line : DelayLine
     delay_setting : float
         Optical delay commanded to the line, metres.
+    pointing : tuple of float, optional
+        ``(x, y)`` tilt of the first delay-line mirror that puts the nominal reference image
+        on the main one; ``None`` (default) solves it (:attr:`reference_pointing`).
     perturbation : mapping
         Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`).
     """
@@ -91,6 +95,7 @@ class FizeauLayout(Layout):
     reflectivity: float = 0.97
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
+    pointing: tuple[float, float] | None = None
 
     KIND: ClassVar[str] = "fizeau"
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
@@ -107,6 +112,37 @@ class FizeauLayout(Layout):
         if self.telescope is None:
             raise ValueError("a telescope is required")
         check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+
+    def _nominal(self) -> dict:
+        return {**super()._nominal(), "pointing": self.reference_pointing}
+
+    @cached_property
+    def reference_pointing(self) -> tuple[float, float]:
+        """Tilt of the first delay-line mirror that lands the nominal reference image on ``P``.
+
+        The parent surfaces, used 2 to 4 pupil radii off axis, send the reference beam a
+        little off the main focus (their higher-order aberration); an aligned instrument
+        points the delay line's first mirror to correct it.  Newton's method on the chief
+        ray's landing point, with a finite-difference Jacobian.
+        """
+        if self.pointing is not None:
+            return self.pointing
+        tilt = np.zeros(2)
+        step = 1e-6
+        for _ in range(3):
+            miss = self._reference_miss(tilt)
+            jacobian = np.column_stack(
+                [(self._reference_miss(tilt + step * e) - miss) / step for e in np.eye(2)]
+            )
+            tilt = tilt - np.linalg.solve(jacobian, miss)
+        return float(tilt[0]), float(tilt[1])
+
+    def _reference_miss(self, tilt: np.ndarray) -> np.ndarray:
+        """``(x, y)`` of the nominal reference chief ray on the image plane minus ``P``."""
+        arms = self._nominal_copy(balance=0.0, pointing=(float(tilt[0]), float(tilt[1]))).arms
+        chief = launch(arms.reference, np.full(1, self.baseline), np.zeros(1), apertures=False)
+        landing = arms.reference.frames[-1].to_global(tuple(c[0] for c in chief.position))
+        return np.array(landing[:2]) - arms.image_point[:2]
 
     def _build(self) -> TwoArms:
         scope = self.telescope
@@ -126,9 +162,10 @@ class FizeauLayout(Layout):
             self.reference_radius,
         )
         mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=m2_section)
+        pointing = self.reference_pointing
         line = self.delay_line.surfaces(
             self.delay_setting + self.dof("delay_error"),
-            (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
+            (pointing[0] + self.dof("fold_tilt_x"), pointing[1] + self.dof("fold_tilt_y")),
         )
         # The line sits in the collimated beam, its last mirror half way between M2 and M1.
         start = -scope.separation / 2 - self.delay_line.gap

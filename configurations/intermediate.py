@@ -136,21 +136,31 @@ def periscope_arm(
     length = sum(float(s.thickness) for s in lens)
     reach = lead + length  # from the second fold to P, along the arriving beam
     x_fold2 = reach * math.sin(theta)
-    across = baseline - x_fold2
-    if not across > 0:
+    across = abs(baseline - x_fold2)
+    beam = 2 * max(float(s.aperture.semi_diameter) for s in lens if s.aperture is not None)
+    if not across > beam:
         raise ValueError(
-            f"baseline {baseline} m is too short for the periscope: the second fold would sit "
-            f"at x = {x_fold2:.4g} m; shorten the lens or its lead"
+            f"the periscope folds would sit {across:.4g} m apart, within the beam diameter "
+            f"{beam:.4g} m: change the lens lead ({lead} m) or the baseline"
         )
+    # The first fold sends the beam towards the axis when the second fold lies inside the
+    # baseline, outwards otherwise; the second turns it to arrive at theta from the axis.
+    inward = x_fold2 < baseline
+    quarter = math.radians(45.0)
+    first_tilt = quarter if inward else -quarter
+    second_tilt = (-quarter if inward else quarter) - theta / 2
     z_p = float(image_frame.origin[2])
     z_folds = z_p - reach * math.cos(theta)
     z_delay = z_folds - 0.3
-    quarter = math.radians(45.0)
     elements: list[Element] = [CoordinateBreak(thickness=z_delay, name="to delay line")]
     elements += delay
-    elements[-1] = replace(elements[-1], thickness=z_folds - z_delay - _delay_length(delay))
-    elements += fold_mirror((0.0, quarter), -across, fold_errors[0], "P1", (baseline, 0.0, 0.0))
-    elements += fold_mirror((0.0, -quarter - theta / 2), lead, fold_errors[1], "P2")
+    # The last element (the delay line's, or the leading break) reaches the first fold.
+    elements[-1] = replace(
+        elements[-1],
+        thickness=z_folds - z_delay - _delay_length(delay) + (0.0 if delay else z_delay),
+    )
+    elements += fold_mirror((0.0, first_tilt), -across, fold_errors[0], "P1", (baseline, 0, 0))
+    elements += fold_mirror((0.0, second_tilt), lead, fold_errors[1], "P2")
     elements += lens
     elements.append(break_to(elements, image_frame, "to image plane"))
     elements.append(Surface(name="image"))
@@ -167,7 +177,8 @@ def _delay_length(delay: list[Element]) -> float:
 @dataclass(frozen=True)
 class IntermediateLayout(Layout):
     """The intermediate layout; parameters as :class:`~configurations.fizeau.FizeauLayout`
-    plus the ``telephoto`` and the per-surface ``lens_transmission``."""
+    plus the ``telephoto``, its per-surface ``lens_transmission`` and ``periscope_lead``
+    (the distance from the second periscope fold to the lens, metres)."""
 
     telescope: Telescope = None  # type: ignore[assignment]
     baseline: float = 1.0
@@ -178,6 +189,7 @@ class IntermediateLayout(Layout):
     telephoto: Telephoto = field(default_factory=Telephoto)
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
+    periscope_lead: float = 0.2
 
     KIND: ClassVar[str] = "intermediate"
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
@@ -215,6 +227,7 @@ class IntermediateLayout(Layout):
             focal,
             image,
             delay,
+            self.periscope_lead,
             fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
         )
         reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))

@@ -208,16 +208,22 @@ class Layout:
 
     def perturbed(self, **changes: float) -> Layout:
         """A new layout with these degrees of freedom set (others kept); self is unchanged."""
-        return replace(
-            self, perturbation={**self.perturbation, **changes}, balance=self.path_balance
-        )
+        return replace(self, perturbation={**self.perturbation, **changes}, **self._nominal())
+
+    def _nominal(self) -> dict[str, Any]:
+        """What the nominal design fixes once (its path balance), carried to derived layouts."""
+        return {"balance": self.path_balance}
+
+    def _nominal_copy(self, **fixed: Any) -> Layout:
+        """The unperturbed design at zero settings, with ``fixed`` nominal quantities."""
+        return replace(self, perturbation={}, **self.SETTINGS, **fixed)
 
     def with_settings(self, **settings: float) -> Layout:
         """A new layout with actuator settings changed (e.g. ``delay_setting``)."""
         unknown = sorted(set(settings) - set(self.SETTINGS))
         if unknown:
             raise ValueError(f"unknown setting(s) {unknown}; known: {sorted(self.SETTINGS)}")
-        return replace(self, balance=self.path_balance, **settings)
+        return replace(self, **self._nominal(), **settings)
 
     @cached_property
     def path_balance(self) -> float:
@@ -229,8 +235,7 @@ class Layout:
         """
         if self.balance is not None:
             return self.balance
-        nominal = replace(self, perturbation={}, balance=0.0, **self.SETTINGS)
-        return nominal.arms.opd_between_arms
+        return self._nominal_copy(balance=0.0).arms.opd_between_arms
 
     def dof(self, name: str) -> float:
         """Current value of one degree of freedom (0 when not perturbed)."""

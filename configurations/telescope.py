@@ -134,9 +134,10 @@ class Telescope:
     def pupil_support(self) -> Aperture:
         """The main pupil support (obscuration, spiders, segments) for the Fourier engine."""
         if self.segment_rings:
-            # Segments sized so that the 2 rings + 1 segments across flats span the diameter.
-            flat = self.diameter / (2 * self.segment_rings + 1)
-            return HexSegmentedPupil(self.segment_rings, flat, self.segment_gap)
+            # The same construction `tiwfs retrieve` rebuilds from the SEGRINGS/SEGGAP cards.
+            return HexSegmentedPupil.inscribed(
+                self.radius, self.segment_rings, gap=self.segment_gap
+            )
         return CircularPupil(
             self.radius, self.obscuration * self.radius, self.spiders, self.spider_width
         )

@@ -53,9 +53,13 @@ class TomlDocument:
         """1-based line of ``key`` at the top level or in table ``index`` of array ``table``."""
         start, stop = 0, len(self.lines)
         if table is not None:
-            header = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]")
+            if index is None:  # a plain [table]
+                header = re.compile(rf"^\s*\[\s*{re.escape(table)}\s*\]")
+                index = 0
+            else:  # the index-th [[table]] of an array of tables
+                header = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]")
             starts = [i for i, line in enumerate(self.lines) if header.match(line)]
-            if index is None or index >= len(starts):
+            if index >= len(starts):
                 return None
             start = starts[index]
             later = [
@@ -79,8 +83,14 @@ class TomlDocument:
         """An :class:`InputError` naming the key, the value and its line."""
         line = self.line_of(key, table, index)
         where = f"{self.source}" + (f", line {line}" if line else "")
-        name = key if table is None else f"{table}[{index + 1}].{key}"
-        return InputError(f"{where}: {name} = {value!r}: {why}")
+        return InputError(f"{where}: {_name(key, table, index)} = {value!r}: {why}")
+
+
+def _name(key: str, table: str | None, index: int | None) -> str:
+    """Dotted name of a key: ``key``, ``table.key`` or ``table[k].key`` (k from 1)."""
+    if table is None:
+        return key
+    return f"{table}.{key}" if index is None else f"{table}[{index + 1}].{key}"
 
 
 class Section:
@@ -113,9 +123,8 @@ class Section:
         self.used.add(key)
         if key not in self.values:
             if required:
-                where = self.document.source
-                name = key if self.table is None else f"{self.table}[{self.index + 1}].{key}"
-                raise InputError(f"{where}: missing required key {name}")
+                name = _name(key, self.table, self.index)
+                raise InputError(f"{self.document.source}: missing required key {name}")
             return default
         return self.values[key]
 
@@ -182,6 +191,13 @@ class Section:
         if value is not None and value not in options:
             raise self.error(key, f"expected one of {', '.join(map(repr, options))}")
         return value
+
+    def subtable(self, key: str, required: bool = False) -> Section:
+        """A sub-table ``[key]`` of the top level as its own section (empty when absent)."""
+        values = self.raw(key, {}, required)
+        if not isinstance(values, dict):
+            raise self.error(key, f"expected a [{key}] table")
+        return Section(self.document, values, key)
 
     def reject_unknown(self) -> None:
         """Raise for the first key that no reader asked for (a typo, an unsupported option)."""
