@@ -1,7 +1,7 @@
 """The ``tiwfs`` command line.
 
 Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
-``trace``, ``bench``.
+``layout``, ``trace``, ``bench``.
 
 Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
 Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
@@ -97,7 +97,8 @@ def _wfe_from_file(path: str, n: int, pixel: float) -> np.ndarray:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from optics.fits_io import write_frame, write_frame_cube
+    if args.design:
+        return _simulate_design(args)
     from optics.frame import Frame
     from optics.imaging import polychromatic_psf, psf, two_arm_pupil
     from optics.phase_shift import PhaseShiftingRetriever
@@ -169,6 +170,13 @@ def _simulate(args: argparse.Namespace) -> int:
             extra={key: support[name] for name, key in SUPPORT_KEYWORDS.items() if support[name]},
         )
 
+    return _write_frames(args, frame_for, sampling, pixel, geometry, rng)
+
+
+def _write_frames(args, frame_for, sampling, pixel: float, geometry, rng) -> int:
+    """Expose and write one frame, or a phase-stepped cube, made by ``frame_for(step)``."""
+    from optics.fits_io import write_frame, write_frame_cube
+
     if args.phase_steps:
         frames = [_expose(frame_for(step), args, geometry, rng) for step in args.phase_steps]
         write_frame_cube(args.out, frames, args.phase_steps, overwrite=True)
@@ -181,6 +189,52 @@ def _simulate(args: argparse.Namespace) -> int:
         f"pupil pixel {pixel:.4g} m"
     )
     return 0
+
+
+def _simulate_design(args: argparse.Namespace) -> int:
+    """``tiwfs simulate DESIGN.toml``: the frame of a ray-traced layout (its own geometry)."""
+    from configurations.design_file import load_design
+    from optics.frame import Frame
+    from optics.imaging import polychromatic_psf, psf
+    from optics.raytrace.paraxial import first_order
+    from optics.sampling import Sampling
+
+    layout = load_design(args.design)
+    arms = layout.arms
+    geometry = arms.geometry
+    if not args.pupil_samples > 0:
+        raise ValueError(f"--pupil-samples must be > 0, got {args.pupil_samples}")
+    pixel = 2 * geometry.pupil_radius / args.pupil_samples
+    focal = first_order(arms.main, arms.wavelength).efl
+    sampling = Sampling.from_pupil_pixel(args.n, arms.wavelength, focal, pixel)
+    geometry.validate(sampling.pupil_pixel, sampling.n, args.allow_overlap)
+    name, current, _, _ = layout.actuator()
+    scope = layout.telescope
+    support = {
+        "OBSCUR": scope.obscuration, "NSPIDER": scope.spiders, "SPIDERW": scope.spider_width,
+        "SEGRINGS": scope.segment_rings, "SEGGAP": scope.segment_gap,
+    }  # fmt: skip
+    rng = np.random.default_rng(args.seed)
+
+    def frame_for(step: float) -> Frame:
+        """The design's frame with the path actuator moved by ``step`` radians."""
+        delay = step * arms.wavelength / (2 * np.pi)
+        stepped = layout.with_settings(**{name: current + delay}) if step else layout
+        pupil = stepped.arms.pupil(args.n, pixel, args.oversample)
+        if args.bandwidth > 0:
+            wavelengths = arms.wavelength + args.bandwidth * np.linspace(
+                -0.5, 0.5, args.spectral_samples
+            )
+            image = polychromatic_psf(pupil, sampling, wavelengths)
+        else:
+            image = psf(pupil, sampling)
+        return Frame(
+            image.astype(np.float32), sampling.wavelength, focal, sampling.pixel_pitch,
+            geometry, bandwidth=args.bandwidth,
+            extra={key: value for key, value in support.items() if value},
+        )  # fmt: skip
+
+    return _write_frames(args, frame_for, sampling, pixel, geometry, rng)
 
 
 def _expose(frame, args: argparse.Namespace, geometry, rng: np.random.Generator):
@@ -360,6 +414,61 @@ def _phase_shift_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _layout(args: argparse.Namespace) -> int:
+    from configurations.design_file import load_design
+
+    layout = load_design(args.design)
+    if args.terms < 1:
+        raise ValueError(f"--terms must be >= 1, got {args.terms}")
+    summary = layout.summary(terms=args.terms)
+    written = []
+    if args.render or args.export:
+        from configurations import geometry3d
+
+        if args.render:
+            written.append(geometry3d.render_layout(layout.arms, Path(args.render)))
+        if args.export:
+            written.append(geometry3d.export_layout(layout.arms, Path(args.export)))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_layout(summary))
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def format_layout(summary: dict) -> str:
+    """``tiwfs layout``'s text: SI values, with WFE and Zernike terms in waves."""
+    wavelength = summary["wavelength"]
+    first = summary["main_first_order"]
+    zeroing = summary["zeroing_setting"]
+    lines = [
+        f"{summary['layout']} layout at {wavelength * 1e9:.2f} nm",
+        f"  main arm: EFL {first['efl']:.6g} m, BFL {first['bfl']:.6g} m, "
+        f"f/{first['f_number']:.4g}",
+        f"  R = {summary['pupil_radius']:.6g} m, r = {summary['reference_radius']:.6g} m, "
+        f"B = {summary['baseline']:.6g} m",
+        f"  C_A = {summary['amplitude_ratio']:.4f} ({summary['main_reflections']} mirrors in "
+        f"the main arm, {summary['reference_reflections']} in the reference arm)",
+        f"  OPD between arms {summary['opd_between_arms']:.4g} m (path balance "
+        f"{summary['path_balance']:.6g} m); {zeroing['name']} to zero it: "
+        f"{zeroing['setting']:.4g} m, residual {zeroing['residual']:.2g} m"
+        + ("" if zeroing["in_range"] else "  OUT OF RANGE"),
+    ]
+    if "coupling_efficiency" in summary:
+        lines.append(f"  fibre coupling efficiency {summary['coupling_efficiency']:.4f}")
+    for arm in ("main", "reference"):
+        stats = summary[arm]
+        lines.append(
+            f"  {arm} arm WFE: {stats['rms_wfe'] / wavelength:.5f} waves RMS "
+            f"({stats['rms_wfe_tilt_removed'] / wavelength:.5f} with tilt removed)"
+        )
+        items = [f"Z{j:>2} {c / wavelength:+.5f}" for j, c in stats["zernike"].items()]
+        lines += ["    " + "  ".join(items[k : k + 6]) for k in range(0, len(items), 6)]
+    return "\n".join(lines)
+
+
 def _length(text: str) -> float:
     """A length from the command line: metres, or a number with its unit ("632.8 nm")."""
     import astropy.units as u
@@ -483,6 +592,12 @@ def build_parser() -> argparse.ArgumentParser:
     paper.set_defaults(run=_paper)
 
     simulate = commands.add_parser("simulate", help="simulate a detector frame (FITS)")
+    simulate.add_argument(
+        "design",
+        nargs="?",
+        help="layout design TOML: its traced arms and geometry replace the geometry and "
+        "WFE options (wavelength, focal length, diameters, baseline, Zernike terms, support)",
+    )
     simulate.add_argument("--out", required=True, help="FRAME.fits to write")
     simulate.add_argument("--n", type=int, default=1024, help="array size (even)")
     simulate.add_argument("--pupil-samples", type=float, default=129, help="pupil pixels across 2R")
@@ -572,6 +687,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument("--out", default="tiwfs-out", help="folder for the PNG and JSON")
     study.set_defaults(run=_phase_shift_study)
+
+    layout = commands.add_parser(
+        "layout", help="a layout design: first-order data, C_A, arm WFEs, OPD between arms"
+    )
+    layout.add_argument("design", help="layout design TOML")
+    layout.add_argument("--json", action="store_true", help="the summary as JSON (SI units)")
+    layout.add_argument("--terms", type=int, default=11, help="Noll Zernike terms (default 11)")
+    layout.add_argument("--render", metavar="PNG", help="3-D render of the layout and rays")
+    layout.add_argument("--export", metavar="GLB", help="3-D scene (GLB or STL by suffix)")
+    layout.set_defaults(run=_layout)
 
     trace = commands.add_parser(
         "trace", help="ray-trace a TOML prescription: first-order data, WFE, Zernike terms"

@@ -65,22 +65,6 @@ class DelayLine:
             elements += fold_mirror((tilt, 0.0), thickness, error, f"{name}{k + 1}")
         return elements
 
-    def setting_for(self, opd_between_arms: float) -> tuple[float, float, bool]:
-        """Actuator setting that zeroes an OPD between arms, its residual, and whether it fits.
-
-        Returns
-        -------
-        setting : float
-            Optical delay to command, metres, rounded to the actuator step.
-        residual : float
-            OPD left after that setting (the rounding), metres.
-        in_range : bool
-            False when the setting lies beyond +-stroke / 2.
-        """
-        wanted = -opd_between_arms
-        setting = round(wanted / self.step) * self.step
-        return setting, opd_between_arms + setting, abs(setting) <= self.stroke / 2
-
     @property
     def reflections(self) -> int:
         """Mirrors met by the beam."""

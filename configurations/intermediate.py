@@ -178,7 +178,9 @@ def _delay_length(delay: list[Element]) -> float:
 class IntermediateLayout(Layout):
     """The intermediate layout; parameters as :class:`~configurations.fizeau.FizeauLayout`
     plus the ``telephoto``, its per-surface ``lens_transmission`` and ``periscope_lead``
-    (the distance from the second periscope fold to the lens, metres)."""
+    (the distance from the second periscope fold to the lens, metres), and
+    ``design_wavelength`` (the lens is solved there; default ``wavelength``: see
+    :meth:`~configurations.layout.Layout.at_wavelength`)."""
 
     telescope: Telescope = None  # type: ignore[assignment]
     baseline: float = 1.0
@@ -190,6 +192,7 @@ class IntermediateLayout(Layout):
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
     periscope_lead: float = 0.2
+    design_wavelength: float | None = None
 
     KIND: ClassVar[str] = "intermediate"
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
@@ -212,7 +215,8 @@ class IntermediateLayout(Layout):
         scope = self.telescope
         main = main_arm(scope, self, self.wavelength)
         focal = first_order(main).efl
-        lens = self.telephoto.solve(focal, self.reference_radius * 1.001, self.wavelength)
+        design = self.design_wavelength or self.wavelength
+        lens = self.telephoto.solve(focal, self.reference_radius * 1.001, design)
         shift = (self.dof("lens_decenter_x"), self.dof("lens_decenter_y"), 0.0)
         lens[0], lens[1] = (replace(s, decenter=shift) for s in lens[:2])
         lens[1] = replace(lens[1], thickness=lens[1].thickness + self.dof("lens_despace"))

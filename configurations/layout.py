@@ -214,6 +214,13 @@ class Layout:
         """What the nominal design fixes once (its path balance), carried to derived layouts."""
         return {"balance": self.path_balance}
 
+    def at_wavelength(self, wavelength: float) -> Layout:
+        """The same built instrument seen at another wavelength (its lenses keep the shape
+        solved at the design wavelength, the path balance stays): for chromatic studies."""
+        design = getattr(self, "design_wavelength", None) or self.wavelength  # type: ignore
+        fixed = {"design_wavelength": design} if hasattr(self, "design_wavelength") else {}
+        return replace(self, wavelength=wavelength, **fixed, **self._nominal())
+
     def _nominal_copy(self, **fixed: Any) -> Layout:
         """The unperturbed design at zero settings, with ``fixed`` nominal quantities."""
         return replace(self, perturbation={}, **self.SETTINGS, **fixed)
@@ -252,6 +259,27 @@ class Layout:
     def _build(self) -> TwoArms:  # pragma: no cover - every subclass overrides it
         raise NotImplementedError
 
+    def actuator(self) -> tuple[str, float, float, float]:
+        """``(setting name, current value, stroke, step)`` of the path actuator, metres."""
+        line = self.delay_line  # type: ignore[attr-defined]
+        return "delay_setting", self.delay_setting, line.stroke, line.step  # type: ignore
+
+    def zeroing_setting(self) -> dict[str, Any]:
+        """The actuator setting that zeroes the OPD between arms, rounded to its step.
+
+        Returns ``name``, ``setting`` (m), ``residual`` (the OPD left, m) and ``in_range``
+        (within +-stroke / 2).
+        """
+        name, current, stroke, step = self.actuator()
+        wanted = current - self.arms.opd_between_arms
+        setting = round(wanted / step) * step if step > 0 else wanted
+        return {
+            "name": name,
+            "setting": setting,
+            "residual": self.arms.opd_between_arms + (setting - current),
+            "in_range": abs(setting) <= stroke / 2,
+        }
+
     def summary(self, terms: int = 11, n: int = 64) -> dict[str, Any]:
         """First-order data, WFE and Zernike terms of each arm, OPD and delay setting (SI)."""
         arms = self.arms
@@ -266,6 +294,7 @@ class Layout:
             "reference_reflections": arms.reference_reflections,
             "opd_between_arms": arms.opd_between_arms,
             "path_balance": self.path_balance,
+            "zeroing_setting": self.zeroing_setting(),
         }
         data = first_order(arms.main, arms.wavelength)
         result["main_first_order"] = {"efl": data.efl, "bfl": data.bfl, "f_number": data.f_number}

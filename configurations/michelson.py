@@ -89,6 +89,8 @@ class MichelsonLayout(Layout):
         Its full range, metres.
     periscope_lead : float
         Distance from the second injection fold to the lens, metres.
+    design_wavelength : float, optional
+        Wavelength the injection lens is solved at (default ``wavelength``).
     """
 
     telescope: Telescope = None  # type: ignore[assignment]
@@ -103,6 +105,7 @@ class MichelsonLayout(Layout):
     stretcher_setting: float = 0.0
     stretcher_stroke: float = 1e-3
     periscope_lead: float = 0.6
+    design_wavelength: float | None = None
 
     KIND: ClassVar[str] = "michelson"
     SETTINGS: ClassVar[dict[str, float]] = {"stretcher_setting": 0.0}
@@ -124,6 +127,14 @@ class MichelsonLayout(Layout):
         check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
         if not self.beam_ratio > 0:
             raise ValueError(f"beam_ratio must be > 0, got {self.beam_ratio}")
+
+    def actuator(self) -> tuple[str, float, float, float]:
+        """The fibre stretcher: continuous (no step)."""
+        return "stretcher_setting", self.stretcher_setting, self.stretcher_stroke, 0.0
+
+    def summary(self, terms: int = 11, n: int = 64) -> dict:
+        """As :meth:`Layout.summary`, plus the fibre coupling efficiency."""
+        return {**super().summary(terms, n), "coupling_efficiency": self.coupling}
 
     @property
     def coupling(self) -> float:
@@ -164,7 +175,8 @@ class MichelsonLayout(Layout):
         scope = self.telescope
         main = main_arm(scope, self, self.wavelength)
         focal = first_order(main).efl
-        lens = injection_lens(focal, self.reference_radius * 1.001, self.wavelength)
+        design = self.design_wavelength or self.wavelength
+        lens = injection_lens(focal, self.reference_radius * 1.001, design)
         image = Placement((0.0, 0.0, scope.back_focus))
         elements = periscope_arm(
             lens,

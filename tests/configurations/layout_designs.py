@@ -1,0 +1,22 @@
+"""The paper's 0.5 m F/10 Ritchey-Chretien with B = 1 m, in each layout."""
+
+from configurations.fizeau import FizeauLayout
+from configurations.intermediate import IntermediateLayout
+from configurations.michelson import MichelsonLayout
+from configurations.telescope import Telescope
+
+HENE = 632.8e-9
+SCOPE = Telescope.design(0.5, 5.0, 1.25, 0.25, obscuration=0.25)
+PAPER = {"telescope": SCOPE, "baseline": 1.0, "reference_radius": 0.025}
+
+
+def fizeau(**kwargs) -> FizeauLayout:
+    return FizeauLayout(**{**PAPER, **kwargs})
+
+
+def intermediate(**kwargs) -> IntermediateLayout:
+    return IntermediateLayout(**{**PAPER, **kwargs})
+
+
+def michelson(**kwargs) -> MichelsonLayout:
+    return MichelsonLayout(**{**PAPER, **kwargs})

@@ -1,0 +1,101 @@
+"""Design files: the shipped examples load, and every bad input names the key, value and line."""
+
+import glob
+import textwrap
+
+import pytest
+
+from configurations.design_file import load_design, parse_design
+from configurations.fizeau import FizeauLayout
+from configurations.michelson import MichelsonLayout
+from optics.toml_input import InputError, TomlDocument
+
+FIZEAU = """
+layout = "fizeau"
+wavelength = "632.8 nm"
+baseline = "1 m"
+reference_diameter = "50 mm"
+
+[telescope]
+diameter = "0.5 m"
+focal_length = "5 m"
+primary_focal_length = "1.25 m"
+back_focus = "0.25 m"
+obscuration = 0.25
+
+[delay_line]
+stroke = "100 um"
+
+[perturbation]
+m2_decenter_y = "20 um"
+fold_tilt_x = "1 arcsec"
+"""
+
+
+def parse(text):
+    return parse_design(TomlDocument(textwrap.dedent(text), "design.toml"))
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob("configurations/examples/*.toml")))
+def test_shipped_examples_load_and_trace(path):
+    layout = load_design(path)
+    summary = layout.summary(terms=4, n=32)
+    assert summary["main"]["rms_wfe"] / summary["wavelength"] < 1 / 50
+
+
+def test_units_and_perturbation_are_read_in_si():
+    layout = parse(FIZEAU)
+    assert isinstance(layout, FizeauLayout)
+    assert layout.reference_radius == pytest.approx(0.025)
+    assert layout.delay_line.stroke == pytest.approx(100e-6)
+    assert layout.perturbation["m2_decenter_y"] == pytest.approx(20e-6)
+    assert layout.perturbation["fold_tilt_x"] == pytest.approx(4.84813681e-6, rel=1e-8)
+
+
+def test_explicit_prescription_and_michelson_tables():
+    text = FIZEAU.replace(
+        'focal_length = "5 m"\nprimary_focal_length = "1.25 m"\n',
+        'm1_radius = "-2.5 m"\nm1_conic = -1.0\nm2_radius = "-0.8 m"\nm2_conic = -2.78\n'
+        'separation = "0.95 m"\n',
+    )
+    assert parse(text).telescope.m2_conic == -2.78
+    michelson = load_design("configurations/examples/michelson_8m.toml")
+    assert isinstance(michelson, MichelsonLayout)
+    assert michelson.fiber.dispersion == pytest.approx(20e-6)
+    assert michelson.auxiliary.wfe == {4: pytest.approx(50e-9), 8: pytest.approx(50e-9)}
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ('layout = "fizeau"', 'layout = "gregory"', r"line 2: layout = 'gregory': expected one of"),
+        ('baseline = "1 m"', 'baseline = "0.5 m"', "baseline 0.5 m must exceed 3R \\+ r"),
+        ('baseline = "1 m"', 'baseline = "1 kg"', r"line 4: baseline = '1 kg'.*not convertible"),
+        (
+            "obscuration = 0.25",
+            'obscuration = 0.25\ncolour = "blue"',
+            r"line 13: telescope.colour = 'blue': unknown key",
+        ),
+        ('stroke = "100 um"', 'stroke = "-1 um"', r"delay_line.stroke = '-1 um'.*must be > 0"),
+        (
+            'm2_decenter_y = "20 um"',
+            'm3_decenter = "20 um"',
+            r"perturbation.m3_decenter.*unknown degree of freedom",
+        ),
+        ('diameter = "0.5 m"\n', "", "missing required key telescope.diameter"),
+        ('back_focus = "0.25 m"', 'back_focus = "9 m"', r"telescope.focal_length.*back_focus 9.0"),
+        ('reference_diameter = "50 mm"\n', "", "missing required key reference_diameter"),
+    ],
+)
+def test_bad_design_input_is_named(old, new, message):
+    assert old in FIZEAU
+    with pytest.raises(InputError, match=message):
+        parse(FIZEAU.replace(old, new, 1))
+
+
+def test_missing_layout_and_bad_fiber_units():
+    with pytest.raises(InputError, match="missing required key layout"):
+        parse(FIZEAU.replace('layout = "fizeau"\n', ""))
+    text = open("configurations/examples/michelson_0p5m.toml").read()
+    with pytest.raises(InputError, match=r"fiber.attenuation = '12 m'.*not convertible"):
+        parse(text.replace('attenuation = "12 dB / km"', 'attenuation = "12 m"'))

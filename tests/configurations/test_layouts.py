@@ -1,0 +1,177 @@
+"""The three layouts: nominal image quality, perturbation physics, C_A, OPD between arms."""
+
+import math
+
+import numpy as np
+import pytest
+from layout_designs import HENE, fizeau, intermediate, michelson
+
+from optics import zernike
+from optics.imaging import psf
+from optics.raytrace.wavefront import pupil_map
+from optics.retrieval import Retriever
+from optics.sampling import Sampling
+
+LAYOUTS = {"fizeau": fizeau, "intermediate": intermediate, "michelson": michelson}
+
+
+def arm_rms_waves(layout, arm):
+    return layout.summary()[arm]["rms_wfe"] / HENE
+
+
+@pytest.mark.parametrize("kind", sorted(LAYOUTS))
+def test_nominal_arms_are_better_than_lambda_over_50(kind):
+    layout = LAYOUTS[kind]()
+    assert arm_rms_waves(layout, "main") < 1 / 50
+    assert arm_rms_waves(layout, "reference") < 1 / 50
+    # The nominal design is balanced: no OPD between arms at zero settings.
+    assert abs(layout.arms.opd_between_arms) < 1e-12
+
+
+def test_retrieval_of_a_nominal_fizeau_frame_is_flat():
+    layout = fizeau()
+    n, pixel = 1024, 0.5 / 129
+    arms = layout.arms
+    sampling = Sampling.from_pupil_pixel(n, HENE, 5.0, pixel)
+    frame = psf(arms.pupil(n, pixel), sampling)
+    retriever = Retriever(arms.geometry, sampling, unwrap="none", support=arms.main_support)
+    retrieval = retriever.retrieve(frame)
+    values = retrieval.wfe[retrieval.mask]
+    # Better than the paper's best plain-method accuracy (Table 1: lambda/88 RMS).
+    assert np.std(values) / HENE < 1 / 88
+
+
+def fitted_main_terms(layout, js=(2, 3, 7, 8)):
+    arms = layout.arms
+    n, radius = 64, arms.geometry.pupil_radius
+    coordinates = (np.arange(n) - n // 2) * (2 * radius / (n - 2))
+    x, y = np.meshgrid(coordinates, coordinates)
+    values, valid = arms.main_map(x, y)
+    mask = valid & (x**2 + y**2 <= radius**2)
+    return dict(zip(js, zernike.fit(values, mask, x, y, radius, list(js)), strict=True))
+
+
+def test_m2_decenter_coma_matches_the_engines_own_trace_and_is_linear():
+    nominal = fizeau()
+    small = nominal.perturbed(m2_decenter_y=50e-6)
+    double = nominal.perturbed(m2_decenter_y=100e-6)
+    coma = fitted_main_terms(small)[7]
+    assert coma != 0
+    assert fitted_main_terms(double)[7] == pytest.approx(2 * coma, rel=2e-3)
+    # The same prescription traced directly: M2 is surface 1 of the main arm.
+    direct = nominal.arms.main.replace_surface(1, decenter=(0.0, 50e-6, 0.0))
+    mask_map = pupil_map(direct, 64, wavelength=HENE)
+    assert mask_map.zernike((2, 3, 7, 8))[7] == pytest.approx(coma, rel=1e-9)
+    # Perturbing made a new layout; the nominal one is untouched.
+    assert nominal.perturbation == {} and fitted_main_terms(nominal)[7] == pytest.approx(
+        0, abs=1e-13
+    )
+
+
+def test_m2_tilt_gives_linear_coma():
+    one = fitted_main_terms(fizeau().perturbed(m2_tilt_x=1e-4))[7]
+    two = fitted_main_terms(fizeau().perturbed(m2_tilt_x=2e-4))[7]
+    assert two == pytest.approx(2 * one, rel=2e-3) and one != 0
+
+
+@pytest.mark.parametrize("kind", ["fizeau", "intermediate"])
+def test_delay_line_error_shifts_the_opd_between_arms_one_for_one(kind):
+    layout = LAYOUTS[kind]()
+    for error in (1e-6, -3.5e-6):
+        shifted = layout.perturbed(delay_error=error).arms.opd_between_arms
+        assert shifted == pytest.approx(error, rel=1e-9, abs=1e-15)
+
+
+def test_michelson_stretcher_error_shifts_the_opd_one_for_one():
+    assert michelson().perturbed(stretch_error=2e-6).arms.opd_between_arms == pytest.approx(2e-6)
+
+
+def reference_slope(layout):
+    """Least-squares (x, y) slope of the reference map, metres per metre."""
+    arms = layout.arms
+    r = arms.geometry.reference_radius
+    xi, eta = np.meshgrid(np.linspace(-r, r, 31), np.linspace(-r, r, 31))
+    inside = xi**2 + eta**2 <= r**2
+    values, valid = arms.reference_map(xi[inside], eta[inside])
+    design = np.stack([np.ones(valid.sum()), xi[inside][valid], eta[inside][valid]], axis=1)
+    return np.linalg.lstsq(design, values[valid], rcond=None)[0][1:]
+
+
+@pytest.mark.parametrize("kind", ["fizeau", "intermediate"])
+def test_fold_tilt_tilts_the_reference_wavefront_by_twice_the_angle(kind):
+    layout = LAYOUTS[kind]()
+    base = reference_slope(layout)
+    angle = 20e-6
+    tilted = reference_slope(layout.perturbed(fold_tilt_x=angle))
+    change = tilted - base
+    # A tilt about x turns the collimated beam in the y-z plane by twice the angle.
+    assert math.hypot(*change) == pytest.approx(2 * angle, rel=1e-3)
+    assert abs(change[0]) < 1e-3 * abs(change[1])
+
+
+def test_amplitude_ratio_counts_the_extra_reflections():
+    layout = fizeau(reflectivity=0.9)
+    assert layout.arms.amplitude_ratio == pytest.approx(0.9**2)  # 4 more mirrors, amplitude
+    assert intermediate(reflectivity=0.9, lens_transmission=0.99).arms.amplitude_ratio == (
+        pytest.approx(0.9**2 * 0.99**2)
+    )
+
+
+def test_michelson_coupling_and_amplitude_ratio_above_one_with_a_large_auxiliary():
+    from dataclasses import replace
+
+    from configurations.fiber import AuxiliaryTelescope
+
+    layout = michelson()
+    clear = replace(layout.auxiliary, obscuration=0.0)
+    clear = replace(clear, focal_length=clear.best_focal_length(layout.fiber, HENE))
+    tuned = replace(layout, auxiliary=clear)
+    assert tuned.coupling == pytest.approx(0.8145, rel=0.01)
+    small = replace(
+        tuned, auxiliary=replace(clear, diameter=0.05, focal_length=clear.focal_length / 4)
+    )
+    large = replace(tuned, auxiliary=AuxiliaryTelescope(0.4, clear.focal_length * 2))
+    assert small.amplitude_ratio < 1 < large.amplitude_ratio
+    # C_A^2 grows as the collecting area at fixed coupling.
+    assert large.amplitude_ratio**2 / small.amplitude_ratio**2 == pytest.approx(
+        large.auxiliary.area / small.auxiliary.area * large.coupling / small.coupling, rel=1e-9
+    )
+
+
+def test_michelson_reference_profile_is_the_truncated_gaussian_with_unit_rms():
+    layout = michelson()
+    r = layout.reference_radius
+    x, y = np.meshgrid(np.linspace(-r, r, 401), np.linspace(-r, r, 401))
+    inside = x**2 + y**2 <= r**2
+    profile = layout.reference_profile(x, y)
+    assert np.sqrt(np.mean(profile[inside] ** 2)) == pytest.approx(1.0, rel=2e-3)
+    w = layout.beam_ratio * r
+    assert profile[200, 200] / profile[200, 400] == pytest.approx(math.exp(r**2 / w**2), rel=1e-9)
+
+
+def test_intermediate_opd_against_wavelength_follows_the_glass_dispersion():
+    layout = intermediate()
+    from optics.raytrace.materials import glass
+
+    bk7 = glass("N-BK7")
+    thickness = layout.telephoto.front_thickness + layout.telephoto.rear_thickness
+    for wavelength in (486.1e-9, 656.3e-9):
+        shift = layout.at_wavelength(wavelength).arms.opd_between_arms
+        expected = thickness * float(bk7.index(wavelength) - bk7.index(HENE))
+        assert shift == pytest.approx(expected, rel=0.05)
+
+
+def test_unknown_degree_of_freedom_is_named():
+    with pytest.raises(ValueError, match=r"unknown degree\(s\) of freedom \['m3_tilt'\]"):
+        fizeau().perturbed(m3_tilt=1.0)
+    with pytest.raises(ValueError, match="baseline 0.7 m must exceed 3R \\+ r = 0.775"):
+        fizeau(baseline=0.7)
+
+
+def test_zeroing_setting_cancels_a_delay_error():
+    layout = fizeau().perturbed(delay_error=3.3e-6)
+    zeroing = layout.zeroing_setting()
+    assert zeroing["setting"] == pytest.approx(-3.3e-6, abs=1e-9)
+    assert zeroing["in_range"] and abs(zeroing["residual"]) <= layout.delay_line.step
+    fixed = layout.with_settings(delay_setting=zeroing["setting"])
+    assert abs(fixed.arms.opd_between_arms) <= layout.delay_line.step
