@@ -153,8 +153,15 @@ class Section:
         return self.quantity(key, u.m, default, required)
 
     def angle(self, key: str, default: Any = None, required: bool = False) -> float | None:
-        """An angle in radians; a bare number is read as degrees."""
+        """An angle in radians; a bare number (or a string without a unit) is in degrees."""
         value = self.raw(key, default, required)
+        if isinstance(value, str):
+            try:
+                bare = u.Quantity(value).unit == u.dimensionless_unscaled
+            except (ValueError, TypeError):
+                bare = False  # quantity() below names the error
+            if bare:
+                value = float(u.Quantity(value).value)
         if isinstance(value, int | float) and not isinstance(value, bool):
             return float(u.Quantity(value, u.deg).to_value(u.rad))
         return self.quantity(key, u.rad, default, required)

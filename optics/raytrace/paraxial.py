@@ -33,7 +33,8 @@ class FirstOrder:
     f_number : float
         ``efl / entrance_pupil_diameter``.
     entrance_pupil_position : float
-        Axial position of the entrance pupil from surface 0's vertex, along ``+z``.
+        Axial position of the entrance pupil along ``+z`` from the object-space origin (surface
+        0's vertex, unless coordinate breaks precede it and move it).
     entrance_pupil_diameter : float
         As given to the system.
     exit_pupil_position : float
@@ -65,6 +66,16 @@ def _gaps(system: OpticalSystem) -> list[float]:
         elif gaps:
             gaps[-1] += float(element.thickness)
     return gaps
+
+
+def _lead(system: OpticalSystem) -> float:
+    """Axial distance from the object-space origin to surface 0 (leading coordinate breaks)."""
+    lead = 0.0
+    for element in system.elements:
+        if isinstance(element, Surface):
+            return lead
+        lead += float(element.thickness)
+    return lead
 
 
 def _trace(system: OpticalSystem, wavelength: float, y: float, u: float) -> list[tuple]:
@@ -118,7 +129,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
     stop_height_a, stop_height_b = height(unit_height, stop), height(unit_slope, stop)
     if stop_height_a == 0:
         raise ValueError("the paraxial marginal ray crosses the axis at the stop")
-    entrance = stop_height_b / stop_height_a
+    entrance = stop_height_b / stop_height_a  # from surface 0's vertex
     # Chief ray: slope 1 in object space, through the stop centre.
     start = -entrance
     chief_y = start * unit_height[-1][0] + unit_slope[-1][0]
@@ -134,7 +145,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         bfl=image_distance * travel,
         image_distance=image_distance,
         f_number=efl / system.entrance_pupil_diameter,
-        entrance_pupil_position=entrance,
+        entrance_pupil_position=entrance + _lead(system),
         entrance_pupil_diameter=system.entrance_pupil_diameter,
         exit_pupil_position=exit_position,
         exit_pupil_diameter=exit_diameter,

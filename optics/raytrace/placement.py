@@ -17,8 +17,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from optics.raytrace.namespace import NUMPY, ArrayNamespace
-
 Matrix = tuple[tuple[Any, Any, Any], tuple[Any, Any, Any], tuple[Any, Any, Any]]
 
 IDENTITY: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
@@ -41,13 +39,25 @@ def apply(a: Matrix, v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     return tuple(a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2] for i in range(3))
 
 
-def rotation(tilt: tuple[Any, Any, Any], ns: ArrayNamespace = NUMPY) -> Matrix:
-    """``Rx(tilt_x) Ry(tilt_y) Rz(tilt_z)``: intrinsic rotations about x, then y, then z."""
+def _cos_sin(angle: Any) -> tuple[Any, Any]:
+    """Cosine and sine of a number (math) or of a casadi symbol (casadi, imported on demand)."""
+    if isinstance(angle, int | float):
+        return math.cos(angle), math.sin(angle)
+    import casadi
+
+    return casadi.cos(angle), casadi.sin(angle)
+
+
+def rotation(tilt: tuple[Any, Any, Any]) -> Matrix:
+    """``Rx(tilt_x) Ry(tilt_y) Rz(tilt_z)``: intrinsic rotations about x, then y, then z.
+
+    Angles may be numbers or casadi symbols (a design variable of an optimisation).
+    """
     result = IDENTITY
     for axis, angle in enumerate(tilt):
         if isinstance(angle, int | float) and angle == 0:
             continue
-        c, s = ns.cos(angle), ns.sin(angle)
+        c, s = _cos_sin(angle)
         i, j = [(1, 2), (2, 0), (0, 1)][axis]
         rows = [[1.0 if r == q else 0.0 for q in range(3)] for r in range(3)]
         rows[i][i], rows[i][j], rows[j][i], rows[j][j] = c, -s, s, c
@@ -85,9 +95,9 @@ class Placement:
         shift = apply(self.matrix, offset)
         return Placement(tuple(o + s for o, s in zip(self.origin, shift, strict=True)), self.matrix)
 
-    def rotated(self, tilt: tuple[Any, Any, Any], ns: ArrayNamespace = NUMPY) -> Placement:
+    def rotated(self, tilt: tuple[Any, Any, Any]) -> Placement:
         """The frame rotated about its own axes by ``tilt`` (see :func:`rotation`)."""
-        return Placement(self.origin, matmul(self.matrix, rotation(tilt, ns)))
+        return Placement(self.origin, matmul(self.matrix, rotation(tilt)))
 
     def to_global(self, p: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
         """Global coordinates of the local point ``p``."""

@@ -28,6 +28,9 @@ NEWTON_STEPS = 5
 Each step squares the relative error of the previous one; five take a conic start within a
 micrometre to rounding for any sensible asphere."""
 
+ASPHERE_TOLERANCE = 1e-10
+"""Largest sag residual (metres) of an aspheric intersection counted as a hit."""
+
 
 def _check_length(name: str, value: float, allow_zero: bool = True) -> None:
     """Raise if a length that must be non-negative (or positive) is not."""
@@ -198,8 +201,10 @@ class Shape:
                 residual = t1 * w - self.sag(hx, hy, ns)
                 t1 = t1 - residual / (w - 2.0 * slope * (hx * u + hy * v))
             hx, hy = x + t1 * u, y + t1 * v
-            # The conic term is real only where 1 - (1 + k) c^2 rho >= 0.
-            hit = 1.0 - (1.0 + k) * c * c * (hx * hx + hy * hy) >= 0.0
+            # The conic term is real only where 1 - (1 + k) c^2 rho >= 0, and a ray whose
+            # Newton steps have not met the surface (a grazing ray on a steep asphere) misses.
+            converged = ns.fabs(t1 * w - self.sag(hx, hy, ns)) <= ASPHERE_TOLERANCE
+            hit = ns.logical_and(1.0 - (1.0 + k) * c * c * (hx * hx + hy * hy) >= 0.0, converged)
         else:
             hit = self._on_sheet(t1 * w, ns)
         t = t0 + t1

@@ -147,8 +147,8 @@ def reference_sphere(
     )
     if not chief.valid[0]:
         raise ValueError(
-            f"the chief ray of field {field} rad through {chief_at} m fails at surface {int(chief.failed_at[0])}: "
-            f"{FAILURE_NAMES[int(chief.failure[0])]}"
+            f"the chief ray of field {field} rad through {chief_at} m fails at surface "
+            f"{int(chief.failed_at[0])}: {FAILURE_NAMES[int(chief.failure[0])]}"
         )
     landing = np.array([c[0] for c in chief.position])
     direction = np.array([d[0] for d in chief.direction])

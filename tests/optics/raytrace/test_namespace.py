@@ -60,3 +60,19 @@ def test_symbolic_curvature_and_glass_give_exact_derivatives():
     assert slope == pytest.approx(
         (numeric(20.0 + step) - numeric(20.0 - step)) / (2 * step), rel=1e-6
     )
+
+
+def test_symbolic_tilt_builds_frames_without_warnings():
+    import warnings
+
+    system = load_prescription("optics/raytrace/examples/hubble.toml")
+    angle = casadi.SX.sym("a")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tilted = system.replace_surface(1, tilt=(angle, 0.0, 0.0))
+        ray = tilted.trace((0.5, 0.0, 0.0), (0.0, 0.0, 1.0), ns=casadi_namespace())
+    value = casadi.Function("y", [angle], [ray.position[1]])(1e-5)
+    numeric = system.replace_surface(1, tilt=(1e-5, 0.0, 0.0)).trace(
+        (np.array([0.5]), np.zeros(1), np.zeros(1)), (np.zeros(1), np.zeros(1), np.ones(1))
+    )
+    assert float(value) == pytest.approx(float(numeric.position[1][0]), rel=1e-12, abs=1e-15)

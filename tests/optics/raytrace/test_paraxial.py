@@ -71,3 +71,16 @@ def test_afocal_system_is_reported():
     flat = OpticalSystem((Surface(Shape(), 0.1, stop=True), Surface()), 0.01)
     with pytest.raises(ValueError, match="afocal"):
         first_order(flat)
+
+
+def test_leading_coordinate_break_moves_the_entrance_pupil_with_the_stop():
+    # A stop 0.5 m further along the axis: its pupil moves with it, and an off-axis chief
+    # ray aimed at it crosses the stop at its centre.
+    from optics.raytrace.system import CoordinateBreak
+    from optics.raytrace.wavefront import launch
+
+    mirror_stop = Surface(Shape.from_radius(-2.0, -1.0), -1.0, mirror=True, stop=True)
+    moved = OpticalSystem((CoordinateBreak(thickness=0.5), mirror_stop, Surface()), 0.2)
+    assert first_order(moved).entrance_pupil_position == pytest.approx(0.5)
+    chief = launch(moved, [0.0], [0.0], (0.0, 0.0174533), record=True)
+    assert abs(chief.path[0][1][0]) < 1e-12

@@ -108,6 +108,12 @@ def test_bad_input_names_the_key_value_and_line(old, new, message):
         parse(SINGLET.replace(old, new, 1))
 
 
+def test_angles_without_a_unit_are_degrees_number_or_string():
+    text = SINGLET.replace('radius = "inf"\n', 'radius = "inf"\ntilt_x = "2"\ntilt_y = 2\n', 1)
+    back = parse(text).surfaces[1]
+    assert back.tilt[:2] == pytest.approx((math.radians(2), math.radians(2)))
+
+
 def test_not_toml_and_missing_file():
     with pytest.raises(InputError, match="not valid TOML"):
         parse("radius = = 3")

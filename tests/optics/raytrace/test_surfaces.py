@@ -184,3 +184,18 @@ def test_apertures_and_bad_sizes():
         CircularAperture(-1.0)
     with pytest.raises(ValueError, match="inner_radius 1.0 m must be smaller"):
         CircularAperture(1.0, 1.0)
+
+
+def test_unconverged_asphere_intersections_are_misses_not_wrong_hits():
+    # A steep r^4 term met by rays at 0.3 rad: Newton from the (flat) conic root does not
+    # reach the surface in its fixed steps for the outer rays; those must be flagged.
+    shape = Shape(0.0, 0.0, (0.0, 2e3))
+    y = np.linspace(0.04, 0.1, 7)
+    angle = 0.3
+    p = (np.zeros_like(y), y, np.full_like(y, -0.05))
+    d = (np.zeros_like(y), np.full_like(y, np.sin(angle)), np.full_like(y, np.cos(angle)))
+    t, hit = shape.intersect(p, d)
+    point = tuple(p[i] + t * d[i] for i in range(3))
+    residual = np.abs(implicit(shape, point))
+    assert (residual[hit] <= 1e-10).all()
+    assert not hit.all()
