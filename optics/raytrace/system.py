@@ -157,6 +157,7 @@ class OpticalSystem:
     field_angles: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
     name: str = ""
     _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
+    _steps: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "elements", tuple(self.elements))
@@ -180,7 +181,14 @@ class OpticalSystem:
             )
         if not self.wavelengths or any(not w > 0 for w in self.wavelengths):
             raise ValueError(f"wavelengths must be > 0 m, got {self.wavelengths}")
-        object.__setattr__(self, "_frames", tuple(_surface_frames(self.elements)))
+        frames = tuple(_surface_frames(self.elements))
+        object.__setattr__(self, "_frames", frames)
+        # Frame-to-frame transforms, computed once: every trace walks them.
+        steps, previous = [], Placement()
+        for frame in frames:
+            steps.append(previous.relative_to(frame))
+            previous = frame
+        object.__setattr__(self, "_steps", tuple(steps))
 
     @property
     def surfaces(self) -> tuple[Surface, ...]:
@@ -295,12 +303,10 @@ class OpticalSystem:
         else:
             valid, failure, failed_at = True, None, None
         path = [] if record else None
-        previous = Placement()
-        for index, (surface, frame, (n_before, n_after)) in enumerate(
-            zip(self.surfaces, self._frames, media, strict=True)
+        for index, (surface, frame, step, (n_before, n_after)) in enumerate(
+            zip(self.surfaces, self._frames, self._steps, media, strict=True)
         ):
-            p, d = _to_frame(previous.relative_to(frame), p, d)
-            previous = frame
+            p, d = _to_frame(step, p, d)
             t, hit = surface.shape.intersect(p, d, ns)
             p = (p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2])
             opl = opl + n_before * t

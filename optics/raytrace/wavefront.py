@@ -162,7 +162,7 @@ def reference_sphere(
     exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
     offset = sphere_center - exit_point
     # Positive when the exit pupil precedes the centre along the light (a real image).
-    radius = float(np.copysign(np.linalg.norm(offset), offset @ direction))
+    radius = math.copysign(math.sqrt(float(offset @ offset)), float(offset @ direction))
     n_image = system.media(wavelength)[-1][1]
     if path_to_center is None:
         path_to_center = float(chief.opl[0]) + n_image * float(
