@@ -52,8 +52,13 @@ class Settings:
     reference_aberration : mapping of int to float
         The WFE to be measured, added to the main arm: Noll index to unit-RMS coefficient
         over the main pupil, metres.
+    reference_arm_aberration : mapping of int to float
+        An error of the reference arm itself (Noll over the reference disk, metres), for
+        the paper's reference image-quality question.
     remove_tilt : bool
         Judge the error with tilt removed as well as piston.
+    allow_overlap : bool
+        Accept ``B <= 3R + r`` (lobe overlap) with a warning, for baseline sweeps.
     photons : float, optional
         Photons per frame reaching the detector; ``None`` for a noiseless frame.
     read_noise : float
@@ -72,7 +77,9 @@ class Settings:
     pupil_samples: float = 129.0
     method: str = "plain"
     reference_aberration: Mapping[int, float] = field(default_factory=dict)
+    reference_arm_aberration: Mapping[int, float] = field(default_factory=dict)
     remove_tilt: bool = False
+    allow_overlap: bool = False
     photons: float | None = None
     read_noise: float = 0.0
     bandwidth: float = 0.0
@@ -132,7 +139,7 @@ class Evaluator:
         n = settings.n
         focal = first_order(arms.main, self.wavelength).efl
         self.sampling = Sampling.from_pupil_pixel(n, self.wavelength, focal, pixel)
-        geometry.validate(self.sampling.pupil_pixel, n)
+        geometry.validate(self.sampling.pupil_pixel, n, settings.allow_overlap)
         coordinates = (np.arange(n) - n // 2) * pixel
         x, y = coordinates[None, :], coordinates[:, None]
         bx, by = geometry.baseline_vector
@@ -152,6 +159,12 @@ class Evaluator:
         self.aberration = (
             zernike.synthesize(terms, self.x, self.y, geometry.pupil_radius) if terms else 0.0
         )
+        terms = dict(settings.reference_arm_aberration)
+        self.reference_error = (
+            zernike.synthesize(terms, self.x - bx, self.y - by, geometry.reference_radius)
+            if terms
+            else 0.0
+        )
         self.wavelengths = self._wavelengths()
         self.propagators = [
             FocalPropagator((n, n), pixel, w, focal, (n, n), self.sampling.pixel_pitch, None,
@@ -163,12 +176,17 @@ class Evaluator:
         )
         retriever = DeconvolvingRetriever if settings.method == "deconvolve" else Retriever
         self.retriever = retriever(
-            geometry, self.sampling, support=arms.main_support, unwrap="auto"
+            geometry,
+            self.sampling,
+            support=arms.main_support,
+            unwrap="auto",
+            allow_overlap=settings.allow_overlap,
         )
         self.detector = None
         if settings.photons is not None:
             self.detector = Detector.ideal(shot_noise=True, read_noise=settings.read_noise)
-        nominal = self._frame(layout, self.maps(layout), None)
+        # Visibility is judged against the nominal design seen monochromatically from a point.
+        nominal = self._frame(layout, self.maps(layout), None, broadband=False)
         self._nominal_lobe = float(np.sum(np.abs(self.retriever.lobe(nominal))))
 
     def _wavelengths(self) -> np.ndarray:
@@ -192,26 +210,39 @@ class Evaluator:
         reference[r], reference_valid = arms.reference_map(self.x[r] - bx, self.y[r] - by)
         if not reference_valid.all():
             raise ValueError("rays of the reference arm are vignetted in this layout")
+        reference = reference + np.where(r, self.reference_error, 0.0)
         return main, reference, valid
 
-    def _frame(self, layout: Layout, maps, rng: np.random.Generator | None) -> np.ndarray:
-        """The detector frame of a layout's ``maps`` (noise drawn from ``rng`` if photons)."""
+    def _frame(
+        self, layout: Layout, maps, rng: np.random.Generator | None, broadband: bool = True
+    ) -> np.ndarray:
+        """The detector frame of a layout's ``maps`` (noise drawn from ``rng`` if photons).
+
+        ``broadband=False`` makes the noiseless monochromatic point-source frame instead.
+        """
         main, reference, valid = maps
         amplitude = self.main_amplitude * valid + layout.arms.amplitude_ratio * (
             self.reference_amplitude
         )
         opd = main + reference
         image = 0.0
-        for wavelength, propagator in zip(self.wavelengths, self.propagators, strict=True):
+        spectrum = zip(self.wavelengths, self.propagators, strict=True)
+        sources = zip(self.sources, self.source_weights, strict=True)
+        if not broadband:
+            spectrum = [(self.wavelength, self.propagators[len(self.propagators) // 2])]
+            sources = [((0.0, 0.0), 1.0)]
+        sources = list(sources)
+        spectrum = list(spectrum)
+        for wavelength, propagator in spectrum:
             k = 2 * np.pi / wavelength
-            for (ax, ay), weight in zip(self.sources, self.source_weights, strict=True):
+            for (ax, ay), weight in sources:
                 phase = opd if ax == ay == 0 else opd + ax * self.x + ay * self.y
                 field = amplitude * np.exp(1j * k * phase)
-                image = image + weight / len(self.wavelengths) * propagator.intensity(field)
+                image = image + weight / len(spectrum) * propagator.intensity(field)
         image = np.asarray(image, dtype=np.float32)
-        if self.detector is not None:
+        if self.detector is not None and broadband:
             exposure = self.detector.expose(image, self.settings.photons, rng)
-            image = self.detector.to_electrons(exposure.adu).astype(np.float32)
+            image = self.detector.to_electrons(exposure.data).astype(np.float32)
         return image
 
     def evaluate(self, layout: Layout, rng: np.random.Generator | None = None) -> dict:

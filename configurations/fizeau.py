@@ -8,6 +8,7 @@ the delay line's 4 mirrors, M1', M2' (6), hence ``C_A = reflectivity^2`` in ampl
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import ClassVar
@@ -111,7 +112,9 @@ class FizeauLayout(Layout):
         super().__post_init__()
         if self.telescope is None:
             raise ValueError("a telescope is required")
-        check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+        check_two_arm_geometry(
+            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
+        )
 
     def _nominal(self) -> dict:
         return {**super()._nominal(), "pointing": self.reference_pointing}
@@ -147,10 +150,11 @@ class FizeauLayout(Layout):
     def _build(self) -> TwoArms:
         scope = self.telescope
         main = main_arm(scope, self, self.wavelength)
-        # Reference sections: M1' is the disk of radius r at (B, 0); M2' is centred where the
+        # Reference sections: M1' is a disk around (B, 0); M2' is centred where the
         # reference chief ray meets the parent M2, sized from the marginal rays with a margin.
         b = self.baseline
-        m1_section = CircularAperture(self.reference_radius * 1.001, 0.0, (b, 0.0))
+        # 5 % oversize: the pointing tilt walks the beam a little across the section.
+        m1_section = CircularAperture(self.reference_radius * 1.05, 0.0, (b, 0.0))
         m2 = {
             "decenter": (self.dof("ref_m2_decenter_x"), self.dof("ref_m2_decenter_y"), 0.0),
             "tilt": (self.dof("ref_m2_tilt_x"), self.dof("ref_m2_tilt_y"), 0.0),
@@ -219,8 +223,13 @@ def _moved_to(line: list, start: float, to_next: float) -> list:
     ]
 
 
-def check_two_arm_geometry(pupil_radius: float, reference_radius: float, baseline: float) -> None:
-    """Reject sizes the Fourier engine can't use, naming the value and the limit."""
+def check_two_arm_geometry(
+    pupil_radius: float, reference_radius: float, baseline: float, allow_overlap: bool = False
+) -> None:
+    """Reject sizes the Fourier engine can't use, naming the value and the limit.
+
+    ``allow_overlap`` turns the lobe-separation error into a warning (baseline sweeps).
+    """
     if not reference_radius > 0:
         raise ValueError(f"reference_radius must be > 0 m, got {reference_radius}")
     if not reference_radius < pupil_radius:
@@ -230,8 +239,11 @@ def check_two_arm_geometry(pupil_radius: float, reference_radius: float, baselin
         )
     minimum = 3 * pupil_radius + reference_radius
     if not baseline > minimum:
-        raise ValueError(
+        message = (
             f"baseline {baseline} m must exceed 3R + r = {minimum:g} m (lobe separation, eq. 14)"
         )
+        if not allow_overlap:
+            raise ValueError(message)
+        warnings.warn(message + ": the lobes overlap", RuntimeWarning, stacklevel=3)
     if not np.isfinite(baseline):
         raise ValueError(f"baseline must be finite, got {baseline}")

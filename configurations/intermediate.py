@@ -209,7 +209,9 @@ class IntermediateLayout(Layout):
         super().__post_init__()
         if self.telescope is None:
             raise ValueError("a telescope is required")
-        check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+        check_two_arm_geometry(
+            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
+        )
 
     def _build(self) -> TwoArms:
         scope = self.telescope

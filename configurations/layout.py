@@ -188,6 +188,7 @@ class Layout:
 
     perturbation: Mapping[str, float] = field(default_factory=dict)
     balance: float | None = None
+    allow_overlap: bool = False
 
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {}
     KIND: ClassVar[str] = ""

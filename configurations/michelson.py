@@ -124,7 +124,9 @@ class MichelsonLayout(Layout):
         super().__post_init__()
         if self.telescope is None:
             raise ValueError("a telescope is required")
-        check_two_arm_geometry(self.telescope.radius, self.reference_radius, self.baseline)
+        check_two_arm_geometry(
+            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
+        )
         if not self.beam_ratio > 0:
             raise ValueError(f"beam_ratio must be > 0, got {self.beam_ratio}")
 
