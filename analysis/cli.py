@@ -1,7 +1,7 @@
 """The ``tiwfs`` command line.
 
 Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
-``layout``, ``trace``, ``bench``.
+``tolerance``, ``layout``, ``trace``, ``bench``.
 
 Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
 Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
@@ -469,6 +469,23 @@ def format_layout(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _tolerance(args: argparse.Namespace) -> int:
+    from analysis.runner import runner_options
+    from analysis.study import load_study
+    from analysis.tolerance_run import run_study
+
+    study = load_study(args.study)
+    paths, results = run_study(study, args.out, **runner_options(args))
+    print(f"wrote {paths['report.html']} and {paths['results.json']}")
+    if "monte_carlo" in results:
+        stats = results["monte_carlo"]["statistics"]
+        print(
+            f"Monte Carlo: {stats['trials']} trials, mean {stats['mean'] * 1e9:.4g} nm, "
+            f"{stats['trials_per_second']:.3g} trials/s in this run"
+        )
+    return 0
+
+
 def _length(text: str) -> float:
     """A length from the command line: metres, or a number with its unit ("632.8 nm")."""
     import astropy.units as u
@@ -572,6 +589,8 @@ def _support_options(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``tiwfs``."""
+    from analysis.runner import add_runner_options
+
     parser = argparse.ArgumentParser(
         prog="tiwfs", description="Telescope-interferometer wavefront sensing (Henault 2005)."
     )
@@ -687,6 +706,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument("--out", default="tiwfs-out", help="folder for the PNG and JSON")
     study.set_defaults(run=_phase_shift_study)
+
+    tolerance = commands.add_parser(
+        "tolerance", help="run a tolerance study (TOML) and write its HTML report"
+    )
+    tolerance.add_argument("study", help="study TOML (see analysis/examples/)")
+    tolerance.add_argument("--out", required=True, help="folder for report.html, results.json")
+    add_runner_options(tolerance)
+    tolerance.set_defaults(run=_tolerance)
 
     layout = commands.add_parser(
         "layout", help="a layout design: first-order data, C_A, arm WFEs, OPD between arms"
