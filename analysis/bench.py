@@ -15,6 +15,7 @@ import numpy as np
 import scipy
 
 from analysis.bench_raytrace import raytrace_bench
+from analysis.bench_tolerance import monte_carlo_bench
 from analysis.paper import CASES, build_input
 from optics.deconvolution import DeconvolvingRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
@@ -87,6 +88,7 @@ def run_bench(repeats: int = 50) -> dict:
     }
     retrieval_ms = rows["retrieval, no unwrapping"]
     trace = raytrace_bench(repeats=max(1, min(repeats // 10, 5)))
+    monte_carlo = monte_carlo_bench(trials=max(20, 4 * repeats))
     rows["ray trace, Hubble, 1e6 rays x 3 surfaces"] = trace["seconds"] * 1e3
     return {
         "frame": f"{sampling.n} x {sampling.n} float32",
@@ -94,6 +96,7 @@ def run_bench(repeats: int = 50) -> dict:
         "frames_per_second_no_unwrap": 1e3 / retrieval_ms,
         "deconvolution_iterations": deconvolve.last_iterations,
         "raytrace": trace,
+        "monte_carlo": monte_carlo,
         "machine": {
             "cpu_count": os.cpu_count(),
             "usable_cores": len(os.sched_getaffinity(0))
@@ -139,4 +142,11 @@ def format_bench(report: dict) -> str:
         )
     else:
         lines.append("no established tracer (Optiland) installed to compare with")
+    if "monte_carlo" in report:
+        mc = report["monte_carlo"]
+        lines.append(
+            f"Monte Carlo (Fizeau, ray-traced maps, {report['frame']} frame, retrieval, 3 "
+            f"compensators): {mc['trials_per_second']:.1f} trials/s over {mc['trials']} trials "
+            f"on {mc['workers']} workers, {mc['steady_trials_per_second']:.1f} once started"
+        )
     return "\n".join(lines)

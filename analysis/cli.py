@@ -753,6 +753,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as error:
         print(f"tiwfs {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(
+            f"tiwfs {args.command}: interrupted; finished trials are kept: rerun with --resume",
+            file=sys.stderr,
+        )
+        return 130
 
 
 if __name__ == "__main__":

@@ -42,13 +42,13 @@ def _defocus(layout: Layout, n: int = 24) -> float:
 
 
 def refocus(layout: Layout, step: float = 1e-5) -> Layout:
-    """Move the image plane (``focus``) to null the main arm's defocus (two secant steps)."""
+    """Move the image plane (``focus``) to null the main arm's defocus (a secant step)."""
+    # Defocus is linear in the image-plane shift to far better than the retrieval's accuracy
+    # over the tolerance range, so one secant step suffices.
     focus = layout.dof("focus")
-    for _ in range(2):
-        here = _defocus(layout.perturbed(focus=focus))
-        slope = (_defocus(layout.perturbed(focus=focus + step)) - here) / step
-        focus -= here / slope
-    return layout.perturbed(focus=focus)
+    here = _defocus(layout)
+    slope = (_defocus(layout.perturbed(focus=focus + step)) - here) / step
+    return layout.perturbed(focus=focus - here / slope)
 
 
 def _reference_miss(layout: Layout) -> np.ndarray:
@@ -60,11 +60,15 @@ def _reference_miss(layout: Layout) -> np.ndarray:
     return np.array(landing[:2]) - arms.image_point[:2]
 
 
-def repoint(layout: Layout, step: float = 1e-6) -> Layout:
-    """Steer the reference image onto the main one with the layout's pointing tilts (Newton)."""
+def repoint(layout: Layout, step: float = 1e-6, iterations: int = 1) -> Layout:
+    """Steer the reference image onto the main one with the layout's pointing tilts (Newton).
+
+    The landing point is linear in small pointing tilts, so one step (the default) leaves a
+    residual second order in the error; more ``iterations`` refine it.
+    """
     names = POINTING[layout.KIND]
     tilt = np.array([layout.dof(name) for name in names])
-    for _ in range(2):
+    for _ in range(iterations):
         here = _reference_miss(layout.perturbed(**dict(zip(names, tilt, strict=True))))
         jacobian = np.column_stack([
             (_reference_miss(layout.perturbed(**dict(zip(names, tilt + step * e, strict=True))))
@@ -87,3 +91,82 @@ def compensate(layout: Layout, which: Sequence[str]) -> Layout:
     if "delay" in which:
         layout = rezero_delay(layout)
     return layout
+
+
+def _measure(layout: Layout, which: Sequence[str]) -> np.ndarray:
+    """What the compensators null: defocus, reference landing offset, OPD between arms."""
+    values = []
+    if "focus" in which:
+        values.append(_defocus(layout))
+    if "pointing" in which:
+        values.extend(_reference_miss(layout))
+    if "delay" in which:
+        values.append(layout.arms.opd_between_arms)
+    return np.array(values)
+
+
+def _knobs(layout: Layout, which: Sequence[str]) -> list[tuple[str, str]]:
+    """``(kind, name)`` of each compensating variable: a degree of freedom or a setting."""
+    knobs = []
+    if "focus" in which:
+        knobs.append(("dof", "focus"))
+    if "pointing" in which:
+        knobs.extend(("dof", name) for name in POINTING[layout.KIND])
+    if "delay" in which:
+        knobs.append(("setting", layout.actuator()[0]))
+    return knobs
+
+
+def _moved(layout: Layout, knobs, values) -> Layout:
+    """The layout with each knob moved by its value (degrees of freedom add, settings add)."""
+    dofs = {n: layout.dof(n) + v for (kind, n), v in zip(knobs, values, strict=True)
+            if kind == "dof"}  # fmt: skip
+    settings = {n: getattr(layout, n) + v for (kind, n), v in zip(knobs, values, strict=True)
+                if kind == "setting"}  # fmt: skip
+    moved = layout.perturbed(**dofs) if dofs else layout
+    return moved.with_settings(**settings) if settings else moved
+
+
+class LinearCompensators:
+    """Compensators solved in one linear step with the nominal design's response matrix.
+
+    The response of defocus, reference landing and OPD between arms to the compensating
+    variables (refocus, pointing tilts, delay setting) is measured once on the nominal layout
+    by finite differences; each trial then measures its own errors once and moves every
+    compensator at once: ``u = -J^-1 m``.  For the small errors of a tolerance run the
+    residual is second order (see the tests); :func:`compensate` iterates exactly instead.
+    The delay setting is then rounded to the actuator step.
+    """
+
+    def __init__(self, nominal: Layout, which: Sequence[str]) -> None:
+        unknown = sorted(set(which) - set(NAMES))
+        if unknown:
+            raise ValueError(f"unknown compensator(s) {unknown}; known: {', '.join(NAMES)}")
+        self.which = tuple(w for w in NAMES if w in which)
+        self.knobs = _knobs(nominal, self.which)
+        steps = {"focus": 1e-5, "setting": 1e-8}
+        base = _measure(nominal, self.which)
+        columns = []
+        for k, (kind, name) in enumerate(self.knobs):
+            step = (
+                steps["focus"]
+                if name == "focus"
+                else steps["setting"]
+                if kind == "setting"
+                else 1e-6
+            )
+            delta = np.zeros(len(self.knobs))
+            delta[k] = step
+            columns.append((_measure(_moved(nominal, self.knobs, delta), self.which) - base) / step)
+        self.response = np.column_stack(columns) if columns else np.zeros((0, 0))
+
+    def apply(self, layout: Layout) -> Layout:
+        """The layout with every compensator moved to null its measured errors."""
+        if not self.knobs:
+            return layout
+        values = -np.linalg.solve(self.response, _measure(layout, self.which))
+        moved = _moved(layout, self.knobs, values)
+        if "delay" in self.which:
+            zeroing = moved.zeroing_setting()
+            moved = moved.with_settings(**{zeroing["name"]: zeroing["setting"]})
+        return moved

@@ -124,9 +124,11 @@ class Evaluator:
         The nominal layout; only its geometry, wavelength, amplitudes and focal length are
         used at set-up, each evaluated layout bringing its own traced arms.
     settings : Settings
+    workers : int
+        FFT threads (-1: all cores; 1 in each process of a parallel Monte Carlo run).
     """
 
-    def __init__(self, layout: Layout, settings: Settings = Settings()) -> None:
+    def __init__(self, layout: Layout, settings: Settings = Settings(), workers: int = -1) -> None:
         self.settings = settings
         arms = layout.arms
         self.geometry = geometry = arms.geometry
@@ -168,7 +170,7 @@ class Evaluator:
         self.wavelengths = self._wavelengths()
         self.propagators = [
             FocalPropagator((n, n), pixel, w, focal, (n, n), self.sampling.pixel_pitch, None,
-                            region)
+                            region, workers)
             for w in self.wavelengths
         ]  # fmt: skip
         self.sources, self.source_weights = _source_points(
@@ -181,6 +183,7 @@ class Evaluator:
             support=arms.main_support,
             unwrap="auto",
             allow_overlap=settings.allow_overlap,
+            workers=workers,
         )
         self.detector = None
         if settings.photons is not None:

@@ -137,7 +137,7 @@ def baseline_sweep(layout: Layout, settings: Settings, ratios=None) -> Sweep:
 
 def _reset(layout: Layout) -> dict:
     """Fields that a layout solves from its nominal design (re-solved when it changes)."""
-    return {"pointing": None} if hasattr(layout, "pointing") else {}
+    return {"pointing": None, "m2_section": None} if hasattr(layout, "pointing") else {}
 
 
 def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) -> Sweep:
@@ -185,7 +185,7 @@ def _visibility(layout: Layout, settings: Settings, delay: float) -> float:
 
 
 def delay_sweep(layout: Layout, settings: Settings, fractions=None, drop: float = 0.9) -> Sweep:
-    """Delay-line tolerance against bandwidth: the OPD at which visibility falls to ``drop``.
+    """Delay-line tolerance against bandwidth: the OPD at which visibility falls by ``drop``.
 
     A top-hat band of width ``dl`` gives fringes whose visibility at an OPD ``d`` is
     ``|sinc(d dl / lambda^2)|``: the tolerance scales as the coherence length
@@ -200,8 +200,11 @@ def delay_sweep(layout: Layout, settings: Settings, fractions=None, drop: float 
     for fraction in fractions:
         band = replace(settings, bandwidth=float(fraction * wavelength), spectral_samples=15)
         coherence = wavelength / fraction  # lambda^2 / dl
+        # Relative to the same band at zero OPD: the band's own radial smearing of the lobe
+        # is not the delay line's doing.
+        zero = _visibility(layout, band, 0.0)
         tolerance = brentq(
-            lambda d, b=band: _visibility(layout, b, d) - drop,
+            lambda d, b=band, z=zero: _visibility(layout, b, d) - drop * z,
             0.0,
             0.8 * coherence,
             xtol=coherence * 1e-4,

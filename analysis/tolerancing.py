@@ -19,13 +19,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
 
-from analysis.compensators import compensate
+from analysis.compensators import NAMES as COMPENSATORS
+from analysis.compensators import LinearCompensators
 from analysis.criterion import Evaluator, Settings
 from configurations.layout import Layout
 
@@ -112,9 +114,9 @@ class Study:
                     f"unknown tolerance {tolerance.name!r} for the {self.layout.KIND} layout; "
                     f"known: {', '.join(sorted(known))}"
                 )
-        unknown = sorted(set(self.compensators) - {"delay", "focus", "pointing"})
+        unknown = sorted(set(self.compensators) - set(COMPENSATORS))
         if unknown:
-            raise ValueError(f"unknown compensator(s) {unknown}; known: delay, focus, pointing")
+            raise ValueError(f"unknown compensator(s) {unknown}; known: {', '.join(COMPENSATORS)}")
 
     @property
     def key(self) -> str:
@@ -138,7 +140,9 @@ def evaluator_for(study: Study) -> Evaluator:
     key = repr(study.layout) + repr(study.settings)
     if key not in _EVALUATORS:
         _EVALUATORS.clear()
-        _EVALUATORS[key] = Evaluator(study.layout, study.settings)
+        # A worker of a parallel run shares the cores with its siblings: one FFT thread.
+        workers = 1 if multiprocessing.parent_process() is not None else -1
+        _EVALUATORS[key] = Evaluator(study.layout, study.settings, workers)
     return _EVALUATORS[key]
 
 
@@ -149,9 +153,21 @@ def _noise_generator(study: Study, stream: int) -> np.random.Generator | None:
     return np.random.default_rng([study.seed, stream])
 
 
+_COMPENSATORS: dict[str, LinearCompensators] = {}
+
+
+def compensators_for(study: Study) -> LinearCompensators:
+    """The study's linear compensator model, built once per process."""
+    key = repr(study.layout) + repr(study.compensators)
+    if key not in _COMPENSATORS:
+        _COMPENSATORS.clear()
+        _COMPENSATORS[key] = LinearCompensators(study.layout, study.compensators)
+    return _COMPENSATORS[key]
+
+
 def evaluate(study: Study, perturbation: dict[str, float], stream: int = 0) -> dict:
     """All metrics of the layout with ``perturbation`` applied and compensators solved."""
-    layout = compensate(study.layout.perturbed(**perturbation), study.compensators)
+    layout = compensators_for(study).apply(study.layout.perturbed(**perturbation))
     return evaluator_for(study).evaluate(layout, _noise_generator(study, stream))
 
 

@@ -85,6 +85,9 @@ class FizeauLayout(Layout):
     pointing : tuple of float, optional
         ``(x, y)`` tilt of the first delay-line mirror that puts the nominal reference image
         on the main one; ``None`` (default) solves it (:attr:`reference_pointing`).
+    m2_section : CircularAperture, optional
+        The M2' section; ``None`` (default) cuts it around the nominal reference beam
+        (:attr:`reference_section`).
     perturbation : mapping
         Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`).
     """
@@ -97,6 +100,7 @@ class FizeauLayout(Layout):
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
     pointing: tuple[float, float] | None = None
+    m2_section: CircularAperture | None = None
 
     KIND: ClassVar[str] = "fizeau"
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
@@ -117,7 +121,24 @@ class FizeauLayout(Layout):
         )
 
     def _nominal(self) -> dict:
-        return {**super()._nominal(), "pointing": self.reference_pointing}
+        return {
+            **super()._nominal(),
+            "pointing": self.reference_pointing,
+            "m2_section": self.reference_section,
+        }
+
+    @cached_property
+    def reference_section(self) -> CircularAperture:
+        """The M2' off-axis section, cut around the nominal reference beam.
+
+        Solved once on the nominal design (a mirror is cut once) and kept by every perturbed
+        layout derived from it, so that a misaligned beam can walk off it.
+        """
+        if self.m2_section is not None:
+            return self.m2_section
+        mirrors = self.telescope.mirrors()
+        system = OpticalSystem((*mirrors, Surface()), 2 * self.reference_radius)
+        return section_on(system, 1, (self.baseline, 0.0), self.reference_radius)
 
     @cached_property
     def reference_pointing(self) -> tuple[float, float]:
@@ -159,13 +180,7 @@ class FizeauLayout(Layout):
             "decenter": (self.dof("ref_m2_decenter_x"), self.dof("ref_m2_decenter_y"), 0.0),
             "tilt": (self.dof("ref_m2_tilt_x"), self.dof("ref_m2_tilt_y"), 0.0),
         }
-        m2_section = section_on(
-            OpticalSystem((*scope.mirrors(m2=m2), Surface()), 2 * self.reference_radius),
-            1,
-            (b, 0.0),
-            self.reference_radius,
-        )
-        mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=m2_section)
+        mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=self.reference_section)
         pointing = self.reference_pointing
         line = self.delay_line.surfaces(
             self.delay_setting + self.dof("delay_error"),

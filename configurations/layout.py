@@ -72,10 +72,14 @@ class TwoArms:
     main_extra_opd: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
     @cached_property
+    def _main_chief(self):
+        """The main arm's chief ray, traced once (image point and both spheres need it)."""
+        return launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
+
+    @cached_property
     def image_point(self) -> np.ndarray:
         """Global position of the main chief ray on the image plane, metres."""
-        chief = launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
-        local = tuple(c[0] for c in chief.position)
+        local = tuple(c[0] for c in self._main_chief.position)
         return np.array(self.main.frames[-1].to_global(local), dtype=float)
 
     @cached_property
@@ -86,12 +90,11 @@ class TwoArms:
     @cached_property
     def reference_sphere(self) -> ReferenceSphere:
         """The reference arm's sphere: centre ``P``, OPD 0 on the main chief ray's path."""
-        chief = launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
         return reference_sphere(
             self.reference,
             wavelength=self.wavelength,
             center=tuple(self.image_point),
-            path_to_center=float(chief.opl[0]),
+            path_to_center=float(self._main_chief.opl[0]),
             chief_at=self.reference_center,
         )
 

@@ -23,9 +23,15 @@ IDENTITY: Matrix = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 def matmul(a: Matrix, b: Matrix) -> Matrix:
-    """3 x 3 matrix product of nested tuples."""
+    """3 x 3 matrix product of nested tuples (unrolled: layouts build thousands per trial)."""
+    (a0, a1, a2), (b0, b1, b2) = a, b
     return tuple(
-        tuple(sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)) for i in range(3)
+        (
+            row[0] * b0[0] + row[1] * b1[0] + row[2] * b2[0],
+            row[0] * b0[1] + row[1] * b1[1] + row[2] * b2[1],
+            row[0] * b0[2] + row[1] * b1[2] + row[2] * b2[2],
+        )
+        for row in (a0, a1, a2)
     )
 
 
@@ -36,7 +42,8 @@ def transpose(a: Matrix) -> Matrix:
 
 def apply(a: Matrix, v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     """Matrix times a vector of arrays (or symbols)."""
-    return tuple(a[i][0] * v[0] + a[i][1] * v[1] + a[i][2] * v[2] for i in range(3))
+    x, y, z = v
+    return tuple(row[0] * x + row[1] * y + row[2] * z for row in a)
 
 
 def _cos_sin(angle: Any) -> tuple[Any, Any]:

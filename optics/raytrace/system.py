@@ -190,6 +190,17 @@ class OpticalSystem:
             previous = frame
         object.__setattr__(self, "_steps", tuple(steps))
 
+    def paraxial(self, wavelength: float | None = None):
+        """First-order data at ``wavelength`` (:func:`~optics.raytrace.paraxial.first_order`),
+        computed once per wavelength: every launch of rays needs the entrance pupil."""
+        from optics.raytrace.paraxial import first_order
+
+        wavelength = self.wavelengths[0] if wavelength is None else wavelength
+        cache = self.__dict__.setdefault("_paraxial", {})
+        if wavelength not in cache:
+            cache[wavelength] = first_order(self, wavelength)
+        return cache[wavelength]
+
     @property
     def surfaces(self) -> tuple[Surface, ...]:
         """The traced surfaces, coordinate breaks left out."""

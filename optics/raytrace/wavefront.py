@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from optics import zernike
-from optics.raytrace.paraxial import first_order
 from optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 
 
@@ -66,7 +65,7 @@ def launch(
         Keep the global intersection points (for layout plots).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    z_pupil = first_order(system, wavelength).entrance_pupil_position
+    z_pupil = system.paraxial(wavelength).entrance_pupil_position
     dx, dy, dz = field_direction(field)
     z = np.full(x.shape, z_pupil)
     # Optical path from the plane wavefront through the origin, perpendicular to the beam.
@@ -158,7 +157,7 @@ def reference_sphere(
         sphere_center = np.array(system.frames[-1].inverse().to_global(center), dtype=float)
     travel = 1.0 if direction[2] > 0 else -1.0
     # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
-    z_exit = -travel * first_order(system, wavelength).exit_pupil_position
+    z_exit = -travel * system.paraxial(wavelength).exit_pupil_position
     exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
     offset = sphere_center - exit_point
     # Positive when the exit pupil precedes the centre along the light (a real image).

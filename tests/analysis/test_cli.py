@@ -380,6 +380,8 @@ def test_bench_json(capsys):
     }
     assert set(report["timings_ms"]) == stages
     assert report["raytrace"]["rays"] == 1_000_000
+    assert report["monte_carlo"]["trials"] == 20
+    assert report["monte_carlo"]["steady_trials_per_second"] > 0
     # Timings are measured by the benchmark, never tested against a threshold.
     assert all(value > 0 for value in report["timings_ms"].values())
     assert report["frames_per_second_no_unwrap"] > 0
