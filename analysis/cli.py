@@ -1,7 +1,7 @@
 """The ``tiwfs`` command line.
 
 Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
-``tolerance``, ``layout``, ``trace``, ``bench``.
+``tolerance``, ``trade``, ``layout``, ``trace``, ``bench``.
 
 Lengths are in metres; ``--baseline-angle`` is in degrees, ``--phase-steps`` in radians,
 Zernike terms in ``--zernike-unit`` (waves by default) and the detector in electrons.
@@ -486,6 +486,16 @@ def _tolerance(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trade(args: argparse.Namespace) -> int:
+    from analysis.criterion import Settings
+    from analysis.trades import run_trade
+
+    settings = Settings(n=args.n, pupil_samples=args.pupil_samples)
+    paths = run_trade(args.designs, args.out, settings)
+    print(f"wrote {paths['report.html']} and {paths['results.json']}")
+    return 0
+
+
 def _length(text: str) -> float:
     """A length from the command line: metres, or a number with its unit ("632.8 nm")."""
     import astropy.units as u
@@ -714,6 +724,13 @@ def build_parser() -> argparse.ArgumentParser:
     tolerance.add_argument("--out", required=True, help="folder for report.html, results.json")
     add_runner_options(tolerance)
     tolerance.set_defaults(run=_tolerance)
+
+    trade = commands.add_parser("trade", help="compare layout designs side by side (report)")
+    trade.add_argument("designs", nargs="+", help="layout design TOML files")
+    trade.add_argument("--out", required=True, help="folder for report.html, results.json")
+    trade.add_argument("--n", type=int, default=512, help="frame size (default 512)")
+    trade.add_argument("--pupil-samples", type=float, default=64, help="pupil pixels across 2R")
+    trade.set_defaults(run=_trade)
 
     layout = commands.add_parser(
         "layout", help="a layout design: first-order data, C_A, arm WFEs, OPD between arms"

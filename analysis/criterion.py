@@ -199,8 +199,8 @@ class Evaluator:
         return self.wavelength + s.bandwidth * np.linspace(-0.5, 0.5, s.spectral_samples)
 
     def maps(self, layout: Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Main OPD (with the reference aberration), reference OPD and main validity, on the
-        cropped grid."""
+        """Main OPD (with the reference aberration), reference OPD and ray validity (both
+        arms; a vignetted pixel transmits nothing), on the cropped grid."""
         arms = layout.arms
         main = np.zeros(self.x.shape)
         reference = np.zeros(self.x.shape)
@@ -210,9 +210,9 @@ class Evaluator:
         main = main + np.where(m, self.aberration, 0.0)
         r = self.reference_pixels
         bx, by = self.geometry.baseline_vector
-        reference[r], reference_valid = arms.reference_map(self.x[r] - bx, self.y[r] - by)
-        if not reference_valid.all():
-            raise ValueError("rays of the reference arm are vignetted in this layout")
+        reference[r], valid[r] = arms.reference_map(self.x[r] - bx, self.y[r] - by)
+        if not valid[r].any():
+            raise ValueError("every ray of the reference arm is vignetted in this layout")
         reference = reference + np.where(r, self.reference_error, 0.0)
         return main, reference, valid
 
@@ -224,9 +224,9 @@ class Evaluator:
         ``broadband=False`` makes the noiseless monochromatic point-source frame instead.
         """
         main, reference, valid = maps
-        amplitude = self.main_amplitude * valid + layout.arms.amplitude_ratio * (
-            self.reference_amplitude
-        )
+        amplitude = (
+            self.main_amplitude + layout.arms.amplitude_ratio * self.reference_amplitude
+        ) * valid
         opd = main + reference
         image = 0.0
         spectrum = zip(self.wavelengths, self.propagators, strict=True)

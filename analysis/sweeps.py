@@ -93,7 +93,7 @@ wavefront would hide some errors (a real central term overlapping the lobe does 
 zero phase)."""
 
 
-def _probed(settings: Settings, wavelength: float) -> Settings:
+def probed(settings: Settings, wavelength: float) -> Settings:
     """The settings with the probe aberration when they measure none."""
     if settings.reference_aberration:
         return settings
@@ -105,7 +105,7 @@ def baseline_sweep(layout: Layout, settings: Settings, ratios=None) -> Sweep:
     geometry = layout.arms.geometry
     big_r, small_r = geometry.pupil_radius, geometry.reference_radius
     ratios = np.linspace(2.6, 4.6, 9) if ratios is None else np.asarray(ratios)
-    loose = replace(_probed(settings, layout.arms.wavelength), allow_overlap=True)
+    loose = replace(probed(settings, layout.arms.wavelength), allow_overlap=True)
     errors = []
     for ratio in ratios:
         moved = replace(
@@ -148,7 +148,7 @@ def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) 
     """
     wavelength = layout.arms.wavelength
     ptv_waves = np.linspace(0, 0.5, 5) if ptv_waves is None else np.asarray(ptv_waves)
-    settings = _probed(settings, wavelength)
+    settings = probed(settings, wavelength)
     # Noll Z2 = 2 rho cos: PTV 4 c; Z4 = sqrt(3) (2 rho^2 - 1): PTV 2 sqrt(3) c.
     per_ptv = {"tilt": (2, 1 / 4), "defocus": (4, 1 / (2 * math.sqrt(3)))}
     curves = {}
@@ -231,7 +231,7 @@ def bandwidth_sweep(layout: Layout, settings: Settings, fractions=None) -> Sweep
     """Retrieval error against the full spectral bandwidth (top hat, balanced arms)."""
     wavelength = layout.arms.wavelength
     fractions = np.array([0.0, 0.01, 0.02, 0.05, 0.1]) if fractions is None else fractions
-    settings = _probed(settings, wavelength)
+    settings = probed(settings, wavelength)
     errors = []
     for fraction in fractions:
         band = replace(settings, bandwidth=float(fraction * wavelength), spectral_samples=9)
@@ -271,7 +271,7 @@ def noise_sweep(layout: Layout, settings: Settings, photons=None, seed: int = 0)
     """Retrieval error against photons per frame (photon noise and the read noise set)."""
     wavelength = layout.arms.wavelength
     photons = np.logspace(6, 9, 4) if photons is None else np.asarray(photons)
-    settings = _probed(settings, wavelength)
+    settings = probed(settings, wavelength)
     errors = []
     for count in photons:
         noisy = replace(settings, photons=float(count))
@@ -299,7 +299,7 @@ def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
         finest = 2 * g.pupil_radius * (settings.n / 2 - 1) / (g.baseline + g.lobe_radius)
         samples = np.floor(finest * np.array([0.4, 0.6, 0.8, 0.98]))
     samples = np.asarray(samples)
-    settings = _probed(settings, wavelength)
+    settings = probed(settings, wavelength)
     errors = [
         Evaluator(layout, replace(settings, pupil_samples=float(s))).evaluate(layout)["rms"]
         for s in samples

@@ -218,7 +218,7 @@ class IntermediateLayout(Layout):
         main = main_arm(scope, self, self.wavelength)
         focal = first_order(main).efl
         design = self.design_wavelength or self.wavelength
-        lens = self.telephoto.solve(focal, self.reference_radius * 1.001, design)
+        lens = self.telephoto.solve(focal, self.reference_radius * 1.05, design)
         shift = (self.dof("lens_decenter_x"), self.dof("lens_decenter_y"), 0.0)
         lens[0], lens[1] = (replace(s, decenter=shift) for s in lens[:2])
         lens[1] = replace(lens[1], thickness=lens[1].thickness + self.dof("lens_despace"))

@@ -178,7 +178,7 @@ class MichelsonLayout(Layout):
         main = main_arm(scope, self, self.wavelength)
         focal = first_order(main).efl
         design = self.design_wavelength or self.wavelength
-        lens = injection_lens(focal, self.reference_radius * 1.001, design)
+        lens = injection_lens(focal, self.reference_radius * 1.05, design)
         image = Placement((0.0, 0.0, scope.back_focus))
         elements = periscope_arm(
             lens,
