@@ -69,3 +69,21 @@ def test_bad_studies_are_named():
         Tolerance("m2_tilt_x", 0.0)
     with pytest.raises(ValueError, match="needs a budget"):
         inverse_sensitivity(replace(study, budget=None))
+
+
+def test_the_same_study_on_local_processes_and_a_local_cluster(tmp_path):
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    study = small_study(trials=4)
+    key = study_key(k=study.key)
+    with TrialStore.in_directory(tmp_path / "local", key) as store:
+        local = run_trials(monte_carlo_trial, 4, store, context=study, seed=study.seed,
+                           workers=2, progress=False)  # fmt: skip
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.WARNING) as cluster:  # fmt: skip
+        with TrialStore.in_directory(tmp_path / "dask", key) as store:
+            remote = run_trials(monte_carlo_trial, 4, store, context=study, seed=study.seed,
+                                scheduler=cluster.scheduler_address, progress=False)  # fmt: skip
+    assert list(remote) == list(local)
