@@ -34,12 +34,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import astropy.units as u
-
 from analysis.criterion import Settings
 from analysis.sweeps import SWEEPS
 from analysis.tolerancing import CRITERIA, DISTRIBUTIONS, Study, Tolerance
-from configurations.design_file import load_design
+from configurations.design_file import load_design, read_dof
 from optics.toml_input import InputError, Section, TomlDocument
 
 ANALYSES = ("sensitivity", "inverse", "monte_carlo", *SWEEPS)
@@ -55,15 +53,6 @@ class StudyFile:
     text: str
     source: str
     design_text: str
-
-
-def _unit_for(meaning: str):
-    """The SI unit of a degree of freedom from its description (``", m"``, ``", rad"``)."""
-    if meaning.endswith("rad"):
-        return u.rad
-    if meaning.endswith(" m") or meaning.endswith("m RMS"):
-        return u.m
-    return None
 
 
 def load_study(path: str | Path) -> StudyFile:
@@ -158,8 +147,7 @@ def _tolerances(top: Section, layout) -> list[Tolerance]:
                 f"the {distribution} distribution needs its width: "
                 "add value = '...' (the +- tolerance)",
             )
-        unit = _unit_for(layout.DEGREES_OF_FREEDOM[name])
-        value = section.quantity("value", unit) if unit else section.number("value")
+        value = read_dof(section, "value", layout.DEGREES_OF_FREEDOM[name])
         if not value > 0:
             raise section.error("value", "must be > 0")
         sigmas = section.number("sigmas", 2.0, minimum=0, strict=True)

@@ -256,6 +256,7 @@ def source_size_sweep(layout: Layout, settings: Settings, x_values=None) -> Swee
         disk = replace(settings, source_diameter=float(x / scale), source_samples=6)
         measured.append(Evaluator(layout, disk).evaluate(layout)["visibility"])
     expected = [abs(2 * j1(x) / x) for x in x_values]
+    worst = max(abs(m - e) for m, e in zip(measured, expected, strict=True))
     sweep = Sweep(
         "source_size",
         "Fringe visibility against source size",
@@ -264,6 +265,7 @@ def source_size_sweep(layout: Layout, settings: Settings, x_values=None) -> Swee
         {"visibility": measured},
         {"|2 J1(x) / x|": expected},
     )
+    sweep.finding = f"visibility follows |2 J1(x) / x| to within {worst:.3f}"
     return _plot(sweep, "visibility")
 
 

@@ -120,6 +120,9 @@ def _monte_carlo_section(stats: dict, results, criterion: str) -> report.Section
     rows += [[f"{p} % of trials below", v * NM, "nm"] for p, v in stats["percentiles"].items()]
     if "yield" in stats:
         rows.append([f"yield (<= {stats['spec'] * NM:.4g} nm)", 100 * stats["yield"], "%"])
+    if "delay_out_of_range" in stats:
+        rows.append(["trials whose OPD exceeded the delay stroke", stats["delay_out_of_range"],
+                     ""])  # fmt: skip
     rows.append(["throughput of this run", results.trials_per_second, "trials/s"])
     table = report.Table("Monte Carlo statistics", ["statistic", "value", "unit"], rows)
     text = (

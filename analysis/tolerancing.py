@@ -166,9 +166,16 @@ def compensators_for(study: Study) -> LinearCompensators:
 
 
 def evaluate(study: Study, perturbation: dict[str, float], stream: int = 0) -> dict:
-    """All metrics of the layout with ``perturbation`` applied and compensators solved."""
+    """All metrics of the layout with ``perturbation`` applied and compensators solved.
+
+    ``delay_in_range`` says whether the path actuator could zero the OPD between arms within
+    its stroke (beyond it the setting stops at the end and the OPD remains).
+    """
     layout = compensators_for(study).apply(study.layout.perturbed(**perturbation))
-    return evaluator_for(study).evaluate(layout, _noise_generator(study, stream))
+    metrics = evaluator_for(study).evaluate(layout, _noise_generator(study, stream))
+    if "delay" in study.compensators:
+        metrics["delay_in_range"] = bool(layout.zeroing_setting()["in_range"])
+    return metrics
 
 
 def sensitivity(study: Study) -> dict:
@@ -250,6 +257,9 @@ def summarize(results: Sequence[dict], criterion: str, spec: float | None) -> di
         "cdf": {"value": values.tolist(), "fraction": ((np.arange(count) + 1) / count).tolist()},
     }
     summary["standard_error"] = summary["std"] / math.sqrt(count)
+    flags = [r["delay_in_range"] for r in results if "delay_in_range" in r]
+    if flags:
+        summary["delay_out_of_range"] = int(sum(not f for f in flags))
     if spec is not None:
         summary["yield"] = float(np.mean(values <= spec))
         summary["spec"] = spec

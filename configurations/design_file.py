@@ -19,7 +19,7 @@ from configurations.elements import DelayLine
 from configurations.fiber import AuxiliaryTelescope, SingleModeFiber
 from configurations.fizeau import FizeauLayout
 from configurations.intermediate import IntermediateLayout, Telephoto
-from configurations.layout import Layout
+from configurations.layout import Layout, dof_unit
 from configurations.michelson import MichelsonLayout
 from configurations.telescope import Telescope
 from optics.raytrace.materials import glass
@@ -167,10 +167,19 @@ def _perturbation(section: Section, layout_class: type[Layout]) -> dict[str, flo
         if key not in layout_class.DEGREES_OF_FREEDOM:
             known = ", ".join(sorted(layout_class.DEGREES_OF_FREEDOM))
             raise section.error(key, f"unknown degree of freedom; known: {known}")
-        meaning = layout_class.DEGREES_OF_FREEDOM[key]
-        unit = u.rad if meaning.endswith("rad") else u.m if meaning.endswith(" m") else None
-        values[key] = section.quantity(key, unit) if unit is not None else section.number(key)
+        values[key] = read_dof(section, key, layout_class.DEGREES_OF_FREEDOM[key])
     return values
+
+
+def read_dof(section: Section, key: str, meaning: str) -> float:
+    """A degree of freedom's value in its SI unit (angles: a bare number is in degrees, as
+    everywhere in tiwfs input files)."""
+    unit = dof_unit(meaning)
+    if unit == "rad":
+        return section.angle(key)
+    if unit == "m":
+        return section.length(key)
+    return section.number(key)
 
 
 def parse_design(document: TomlDocument) -> Layout:

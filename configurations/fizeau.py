@@ -8,15 +8,13 @@ the delay line's 4 mirrors, M1', M2' (6), hence ``C_A = reflectivity^2`` in ampl
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
-from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
 
 from configurations.elements import DelayLine, amplitude_ratio
-from configurations.layout import Layout, TwoArms
+from configurations.layout import Layout, TwoArms, cached_property
 from configurations.telescope import Telescope
 from optics.raytrace.surfaces import CircularAperture
 from optics.raytrace.system import OpticalSystem, Surface
@@ -33,7 +31,7 @@ MAIN_DEGREES_OF_FREEDOM = {
     "m1_conic_error": "M1 conic error",
     "m2_radius_error": "M2 radius error, m",
     "m2_conic_error": "M2 conic error",
-    "focus": "image plane moved along the light, m (refocus compensator)",
+    "focus": "common image plane (the detector) moved along the light, m",
 }
 DELAY_DEGREES_OF_FREEDOM = {
     "delay_error": "optical delay error of the delay line, m",
@@ -58,7 +56,7 @@ def main_arm(telescope: Telescope, layout: Layout, wavelength: float) -> Optical
 
 
 def _refocused(surface: Surface, focus: float) -> Surface:
-    """The last mirror with the image plane moved ``focus`` further along the light."""
+    """The last mirror with the image plane (the detector) ``focus`` further along the light."""
     from dataclasses import replace
 
     return replace(surface, thickness=surface.thickness + focus)
@@ -92,11 +90,6 @@ class FizeauLayout(Layout):
         Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`).
     """
 
-    telescope: Telescope = None  # type: ignore[assignment]
-    baseline: float = 1.0
-    reference_radius: float = 0.025
-    wavelength: float = 632.8e-9
-    reflectivity: float = 0.97
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
     pointing: tuple[float, float] | None = None
@@ -111,14 +104,6 @@ class FizeauLayout(Layout):
         "ref_m2_tilt_x": "reference M2' section tilt about x (about the parent vertex), rad",
         "ref_m2_tilt_y": "reference M2' section tilt about y (about the parent vertex), rad",
     }
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.telescope is None:
-            raise ValueError("a telescope is required")
-        check_two_arm_geometry(
-            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
-        )
 
     def _nominal(self) -> dict:
         return {
@@ -181,6 +166,8 @@ class FizeauLayout(Layout):
             "tilt": (self.dof("ref_m2_tilt_x"), self.dof("ref_m2_tilt_y"), 0.0),
         }
         mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=self.reference_section)
+        # The detector is common to both arms: a refocus moves it for the reference too.
+        mirrors[-1] = _refocused(mirrors[-1], self.dof("focus"))
         pointing = self.reference_pointing
         line = self.delay_line.surfaces(
             self.delay_setting + self.dof("delay_error"),
@@ -236,29 +223,3 @@ def _moved_to(line: list, start: float, to_next: float) -> list:
         *line[:-1],
         replace(last, thickness=to_next),
     ]
-
-
-def check_two_arm_geometry(
-    pupil_radius: float, reference_radius: float, baseline: float, allow_overlap: bool = False
-) -> None:
-    """Reject sizes the Fourier engine can't use, naming the value and the limit.
-
-    ``allow_overlap`` turns the lobe-separation error into a warning (baseline sweeps).
-    """
-    if not reference_radius > 0:
-        raise ValueError(f"reference_radius must be > 0 m, got {reference_radius}")
-    if not reference_radius < pupil_radius:
-        raise ValueError(
-            f"reference_radius {reference_radius} m must be smaller than the pupil radius "
-            f"{pupil_radius} m"
-        )
-    minimum = 3 * pupil_radius + reference_radius
-    if not baseline > minimum:
-        message = (
-            f"baseline {baseline} m must exceed 3R + r = {minimum:g} m (lobe separation, eq. 14)"
-        )
-        if not allow_overlap:
-            raise ValueError(message)
-        warnings.warn(message + ": the lobes overlap", RuntimeWarning, stacklevel=3)
-    if not np.isfinite(baseline):
-        raise ValueError(f"baseline must be finite, got {baseline}")

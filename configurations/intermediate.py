@@ -24,11 +24,9 @@ from configurations.elements import DelayLine, amplitude_ratio, fold_mirror
 from configurations.fizeau import (
     DELAY_DEGREES_OF_FREEDOM,
     MAIN_DEGREES_OF_FREEDOM,
-    check_two_arm_geometry,
     main_arm,
 )
 from configurations.layout import Layout, TwoArms
-from configurations.telescope import Telescope
 from optics.raytrace.materials import glass
 from optics.raytrace.paraxial import first_order
 from optics.raytrace.placement import Placement
@@ -126,11 +124,14 @@ def periscope_arm(
     delay: list[Element],
     lead: float = 0.2,
     fold_errors: tuple[tuple[float, float], tuple[float, float]] = ((0, 0), (0, 0)),
+    detector: Placement | None = None,
 ) -> list[Element]:
     """Delay line, periscope folds and a lens focusing on the origin of ``image_frame``.
 
     ``lens`` ends with its image distance as the last thickness; ``lead`` is the distance
-    from the second fold to the lens.  Raises if the baseline is too short for the folds.
+    from the second fold to the lens; ``detector`` (default ``image_frame``) is where the
+    image surface actually sits (a refocused detector: the arm stays built for
+    ``image_frame``).  Raises if the baseline is too short for the folds.
     """
     theta = math.asin(baseline / focal_length)
     length = sum(float(s.thickness) for s in lens)
@@ -162,7 +163,7 @@ def periscope_arm(
     elements += fold_mirror((0.0, first_tilt), -across, fold_errors[0], "P1", (baseline, 0, 0))
     elements += fold_mirror((0.0, second_tilt), lead, fold_errors[1], "P2")
     elements += lens
-    elements.append(break_to(elements, image_frame, "to image plane"))
+    elements.append(break_to(elements, detector or image_frame, "to image plane"))
     elements.append(Surface(name="image"))
     return elements
 
@@ -182,11 +183,6 @@ class IntermediateLayout(Layout):
     ``design_wavelength`` (the lens is solved there; default ``wavelength``: see
     :meth:`~configurations.layout.Layout.at_wavelength`)."""
 
-    telescope: Telescope = None  # type: ignore[assignment]
-    baseline: float = 1.0
-    reference_radius: float = 0.025
-    wavelength: float = 632.8e-9
-    reflectivity: float = 0.97
     lens_transmission: float = 0.995
     telephoto: Telephoto = field(default_factory=Telephoto)
     delay_line: DelayLine = field(default_factory=DelayLine)
@@ -205,14 +201,6 @@ class IntermediateLayout(Layout):
         "lens_despace": "telephoto group separation error, m",
     }
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.telescope is None:
-            raise ValueError("a telescope is required")
-        check_two_arm_geometry(
-            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
-        )
-
     def _build(self) -> TwoArms:
         scope = self.telescope
         main = main_arm(scope, self, self.wavelength)
@@ -227,6 +215,8 @@ class IntermediateLayout(Layout):
             (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
         )
         image = Placement((0.0, 0.0, scope.back_focus))
+        # The common detector, moved by a refocus as in the main arm (light along +z there).
+        detector = Placement((0.0, 0.0, scope.back_focus + self.dof("focus")))
         elements = periscope_arm(
             lens,
             self.baseline,
@@ -235,6 +225,7 @@ class IntermediateLayout(Layout):
             delay,
             self.periscope_lead,
             fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
+            detector=detector,
         )
         reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))
         return TwoArms(

@@ -14,13 +14,14 @@ map is the telescope's WFE, and the reference map holds the reference arm's WFE,
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from functools import cached_property
 from typing import Any, ClassVar
 
 import numpy as np
 
+from configurations.telescope import Telescope
 from optics import zernike
 from optics.apertures import Aperture
 from optics.imaging import TwoArmPupil, two_arm_pupil
@@ -28,6 +29,30 @@ from optics.raytrace.paraxial import first_order
 from optics.raytrace.system import OpticalSystem
 from optics.raytrace.wavefront import ReferenceSphere, launch, opd, reference_sphere
 from optics.sampling import Geometry
+
+
+class cached_property:
+    """A computed-once attribute, like :func:`functools.cached_property` but without its lock.
+
+    Before Python 3.12 the functools version holds one lock per property for *all*
+    instances, so two threads (dask workers of one process) computing nested cached values
+    of different layouts deadlock.  Layout values are deterministic: a race just computes
+    one twice.
+    """
+
+    def __init__(self, function) -> None:
+        self.function = function
+        self.__doc__ = function.__doc__
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance, owner=None):
+        if instance is None:
+            return self
+        value = self.function(instance)
+        instance.__dict__[self.name] = value
+        return value
 
 
 @dataclass(frozen=True)
@@ -181,9 +206,39 @@ class TwoArms:
         )
 
 
+def dof_unit(meaning: str) -> str:
+    """The SI unit of a degree of freedom from its description: ``"m"``, ``"rad"`` or ``""``.
+
+    Every description ends with its unit after a comma (``"..., m"``, ``"..., m RMS"``,
+    ``"..., rad"``); conic errors have none.
+    """
+    unit = meaning.rsplit(",", 1)[-1].strip() if "," in meaning else ""
+    return {"m": "m", "m RMS": "m", "rad": "rad"}.get(unit, "")
+
+
 @dataclass(frozen=True)
 class Layout:
     """Base of the three layouts: a design plus a perturbation of named degrees of freedom.
+
+    Parameters
+    ----------
+    perturbation : mapping
+        Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`) and their values, SI.
+    balance : float, optional
+        The nominal design's path balance; ``None`` (default) solves it
+        (:attr:`path_balance`).
+    allow_overlap : bool
+        Accept ``B <= 3R + r`` with a warning (baseline sweeps).
+    telescope : Telescope
+        The main telescope (required).
+    baseline : float
+        ``B``, metres, along ``+x``.
+    reference_radius : float
+        ``r``, metres.
+    wavelength : float
+        Metres.
+    reflectivity : float
+        Intensity reflectance of every mirror.
 
     Subclasses set :attr:`DEGREES_OF_FREEDOM` (name: one-line meaning with its unit) and
     implement :meth:`_build`.
@@ -192,6 +247,11 @@ class Layout:
     perturbation: Mapping[str, float] = field(default_factory=dict)
     balance: float | None = None
     allow_overlap: bool = False
+    telescope: Telescope | None = None
+    baseline: float = 1.0
+    reference_radius: float = 0.025
+    wavelength: float = 632.8e-9
+    reflectivity: float = 0.97
 
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {}
     KIND: ClassVar[str] = ""
@@ -209,6 +269,13 @@ class Layout:
             if not np.isfinite(value):
                 raise ValueError(f"perturbation {name} must be finite, got {value}")
         object.__setattr__(self, "perturbation", dict(self.perturbation))
+        if self.telescope is None:
+            raise ValueError("a telescope is required")
+        check_two_arm_geometry(
+            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
+        )
+        if not 0 < self.reflectivity <= 1:
+            raise ValueError(f"reflectivity must be in (0, 1], got {self.reflectivity}")
 
     def perturbed(self, **changes: float) -> Layout:
         """A new layout with these degrees of freedom set (others kept); self is unchanged."""
@@ -271,17 +338,20 @@ class Layout:
     def zeroing_setting(self) -> dict[str, Any]:
         """The actuator setting that zeroes the OPD between arms, rounded to its step.
 
-        Returns ``name``, ``setting`` (m), ``residual`` (the OPD left, m) and ``in_range``
-        (within +-stroke / 2).
+        Returns ``name``, ``setting`` (m; clamped to +-stroke / 2), ``residual`` (the OPD
+        left, m) and ``in_range`` (whether the wanted setting lay within the stroke).
         """
         name, current, stroke, step = self.actuator()
         wanted = current - self.arms.opd_between_arms
         setting = round(wanted / step) * step if step > 0 else wanted
+        in_range = abs(setting) <= stroke / 2
+        # An actuator stops at the end of its stroke: what it can't reach stays as OPD.
+        setting = min(max(setting, -stroke / 2), stroke / 2)
         return {
             "name": name,
             "setting": setting,
             "residual": self.arms.opd_between_arms + (setting - current),
-            "in_range": abs(setting) <= stroke / 2,
+            "in_range": in_range,
         }
 
     def summary(self, terms: int = 11, n: int = 64) -> dict[str, Any]:
@@ -331,3 +401,29 @@ def arm_statistics(function, radius: float, wavelength: float, terms: int, n: in
         "rms_wfe_tilt_removed": float(np.sqrt(np.mean(tilt_free**2))),
         "zernike": {str(j): float(c) for j, c in zip(js, coefficients, strict=True)},
     }
+
+
+def check_two_arm_geometry(
+    pupil_radius: float, reference_radius: float, baseline: float, allow_overlap: bool = False
+) -> None:
+    """Reject sizes the Fourier engine can't use, naming the value and the limit.
+
+    ``allow_overlap`` turns the lobe-separation error into a warning (baseline sweeps).
+    """
+    if not reference_radius > 0:
+        raise ValueError(f"reference_radius must be > 0 m, got {reference_radius}")
+    if not reference_radius < pupil_radius:
+        raise ValueError(
+            f"reference_radius {reference_radius} m must be smaller than the pupil radius "
+            f"{pupil_radius} m"
+        )
+    minimum = 3 * pupil_radius + reference_radius
+    if not baseline > minimum:
+        message = (
+            f"baseline {baseline} m must exceed 3R + r = {minimum:g} m (lobe separation, eq. 14)"
+        )
+        if not allow_overlap:
+            raise ValueError(message)
+        warnings.warn(message + ": the lobes overlap", RuntimeWarning, stacklevel=4)
+    if not np.isfinite(baseline):
+        raise ValueError(f"baseline must be finite, got {baseline}")

@@ -28,10 +28,9 @@ from typing import ClassVar
 import numpy as np
 
 from configurations.fiber import AuxiliaryTelescope, SingleModeFiber
-from configurations.fizeau import MAIN_DEGREES_OF_FREEDOM, check_two_arm_geometry, main_arm
+from configurations.fizeau import MAIN_DEGREES_OF_FREEDOM, main_arm
 from configurations.intermediate import periscope_arm
 from configurations.layout import Layout, TwoArms
-from configurations.telescope import Telescope
 from optics.raytrace.materials import glass
 from optics.raytrace.paraxial import first_order
 from optics.raytrace.placement import Placement
@@ -93,13 +92,8 @@ class MichelsonLayout(Layout):
         Wavelength the injection lens is solved at (default ``wavelength``).
     """
 
-    telescope: Telescope = None  # type: ignore[assignment]
     auxiliary: AuxiliaryTelescope = field(default_factory=AuxiliaryTelescope)
     fiber: SingleModeFiber = field(default_factory=SingleModeFiber)
-    baseline: float = 1.0
-    reference_radius: float = 0.025
-    wavelength: float = 632.8e-9
-    reflectivity: float = 0.97
     beam_ratio: float = 1.0 / 1.1209
     lens_transmission: float = 0.995
     stretcher_setting: float = 0.0
@@ -122,11 +116,6 @@ class MichelsonLayout(Layout):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.telescope is None:
-            raise ValueError("a telescope is required")
-        check_two_arm_geometry(
-            self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
-        )
         if not self.beam_ratio > 0:
             raise ValueError(f"beam_ratio must be > 0, got {self.beam_ratio}")
 
@@ -180,6 +169,8 @@ class MichelsonLayout(Layout):
         design = self.design_wavelength or self.wavelength
         lens = injection_lens(focal, self.reference_radius * 1.05, design)
         image = Placement((0.0, 0.0, scope.back_focus))
+        # The common detector, moved by a refocus as in the main arm (light along +z there).
+        detector = Placement((0.0, 0.0, scope.back_focus + self.dof("focus")))
         elements = periscope_arm(
             lens,
             self.baseline,
@@ -188,6 +179,7 @@ class MichelsonLayout(Layout):
             [],
             self.periscope_lead,
             fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
+            detector=detector,
         )
         reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))
         delay = (

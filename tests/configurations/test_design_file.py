@@ -99,3 +99,14 @@ def test_missing_layout_and_bad_fiber_units():
     text = open("configurations/examples/michelson_0p5m.toml").read()
     with pytest.raises(InputError, match=r"fiber.attenuation = '12 m'.*not convertible"):
         parse(text.replace('attenuation = "12 dB / km"', 'attenuation = "12 m"'))
+
+
+def test_perturbation_units_follow_each_degree_of_freedom():
+    text = FIZEAU.replace('fold_tilt_x = "1 arcsec"', 'fold_tilt_x = 0.001\nfocus = "1 mm"')
+    perturbation = parse(text).perturbation
+    assert perturbation["focus"] == pytest.approx(1e-3)
+    # A bare angle is in degrees, as everywhere in tiwfs input files.
+    assert perturbation["fold_tilt_x"] == pytest.approx(1.745329e-5, rel=1e-6)
+    michelson = open("configurations/examples/michelson_0p5m.toml").read()
+    michelson += '\n[perturbation]\naux_defocus = "50 nm"\n'
+    assert parse(michelson).perturbation["aux_defocus"] == pytest.approx(50e-9)

@@ -175,3 +175,27 @@ def test_zeroing_setting_cancels_a_delay_error():
     assert zeroing["in_range"] and abs(zeroing["residual"]) <= layout.delay_line.step
     fixed = layout.with_settings(delay_setting=zeroing["setting"])
     assert abs(fixed.arms.opd_between_arms) <= layout.delay_line.step
+
+
+def test_refocus_moves_the_common_detector_for_both_arms():
+    from analysis.compensators import _reference_miss
+
+    for kind in ("fizeau", "intermediate", "michelson"):
+        layout = LAYOUTS[kind]().perturbed(focus=1e-3)
+        frames = layout.arms.main.frames[-1], layout.arms.reference.frames[-1]
+        np.testing.assert_allclose(frames[0].origin, frames[1].origin, atol=1e-12)
+        assert frames[0].origin[2] == pytest.approx(0.25 + 1e-3)
+        # The reference beam arrives at sin(theta) = B / F: 1 mm past focus its chief ray has
+        # walked 1 mm x tan(theta) across the detector (the main one arrives on axis).
+        theta = np.arcsin(1.0 / 5.0)
+        miss = _reference_miss(layout)
+        assert abs(miss[0]) == pytest.approx(1e-3 * np.tan(theta), rel=2e-3)
+        assert abs(miss[1]) < 1e-8
+
+
+def test_the_delay_actuator_stops_at_the_end_of_its_stroke():
+    layout = fizeau().perturbed(delay_error=80e-6)  # beyond the +-50 um of the line
+    zeroing = layout.zeroing_setting()
+    assert not zeroing["in_range"]
+    assert zeroing["setting"] == pytest.approx(-50e-6)
+    assert zeroing["residual"] == pytest.approx(30e-6, rel=1e-6)
