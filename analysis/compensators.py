@@ -135,7 +135,7 @@ class LinearCompensators:
     by finite differences; each trial then measures its own errors once and moves every
     compensator at once: ``u = -J^-1 m``.  For the small errors of a tolerance run the
     residual is second order (see the tests); :func:`compensate` iterates exactly instead.
-    The delay setting is then rounded to the actuator step.
+    The delay setting is rounded to the actuator step and clamped to its stroke.
     """
 
     def __init__(self, nominal: Layout, which: Sequence[str]) -> None:
@@ -165,8 +165,10 @@ class LinearCompensators:
         if not self.knobs:
             return layout
         values = -np.linalg.solve(self.response, _measure(layout, self.which))
-        moved = _moved(layout, self.knobs, values)
         if "delay" in self.which:
-            zeroing = moved.zeroing_setting()
-            moved = moved.with_settings(**{zeroing["name"]: zeroing["setting"]})
-        return moved
+            # The actuator moves in whole steps and stops at the end of its stroke.
+            name, current, stroke, step = layout.actuator()
+            wanted = current + values[-1]
+            setting = round(wanted / step) * step if step > 0 else wanted
+            values[-1] = min(max(setting, -stroke / 2), stroke / 2) - current
+        return _moved(layout, self.knobs, values)

@@ -90,6 +90,11 @@ def is_identity(a: Matrix) -> bool:
         return False
 
 
+def _zero(values: tuple[Any, Any, Any]) -> bool:
+    """True when every entry is the number 0 (a symbol never is): nothing to move or turn."""
+    return all(isinstance(v, int | float) and v == 0 for v in values)
+
+
 @dataclass(frozen=True)
 class Placement:
     """A frame: ``origin`` (global metres) and ``matrix`` (its axes as columns)."""
@@ -99,11 +104,15 @@ class Placement:
 
     def moved(self, offset: tuple[Any, Any, Any]) -> Placement:
         """The frame translated by ``offset`` given in its own axes."""
+        if _zero(offset):
+            return self
         shift = apply(self.matrix, offset)
         return Placement(tuple(o + s for o, s in zip(self.origin, shift, strict=True)), self.matrix)
 
     def rotated(self, tilt: tuple[Any, Any, Any]) -> Placement:
         """The frame rotated about its own axes by ``tilt`` (see :func:`rotation`)."""
+        if _zero(tilt):
+            return self
         return Placement(self.origin, matmul(self.matrix, rotation(tilt)))
 
     def to_global(self, p: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:

@@ -13,12 +13,14 @@ def test_linear_and_iterative_compensators_null_the_errors(kind):
     which = ["focus", "pointing", "delay"]
     perturbed = nominal.perturbed(m2_decenter_y=5e-6, m2_tilt_x=2e-5, m2_despace=10e-6)
     before = _measure(perturbed, which)
-    for compensated in (LinearCompensators(nominal, which).apply(perturbed),
-                        compensate(perturbed, which)):  # fmt: skip
+    # The exact solve leaves the OPD within the 1 nm actuator step; the linear one adds the
+    # second-order path change of refocus and pointing (a few nm of piston).
+    for compensated, opd_limit in ((LinearCompensators(nominal, which).apply(perturbed), 5e-9),
+                                   (compensate(perturbed, which), 1e-9)):  # fmt: skip
         after = _measure(compensated, which)
-        # Defocus and landing fall by more than 1e3; the OPD to the actuator's step.
+        # Defocus and landing fall by more than 1e3.
         assert np.all(np.abs(after[:3]) < 1e-3 * np.abs(before[:3]).max())
-        assert abs(after[3]) <= 1e-9
+        assert abs(after[3]) <= opd_limit
 
 
 def test_unknown_compensator_is_named():
