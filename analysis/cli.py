@@ -755,7 +755,9 @@ def build_parser() -> argparse.ArgumentParser:
     trace.add_argument("--plot", metavar="DIR", help="write layout, spot and OPD map PNGs")
     trace.set_defaults(run=_trace)
 
-    bench = commands.add_parser("bench", help="time the forward model, retrieval, unwrapping")
+    bench = commands.add_parser(
+        "bench", help="time the forward model, retrieval, unwrapping, ray trace, Monte Carlo"
+    )
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--repeats", type=int, default=50)
     bench.set_defaults(run=_bench)

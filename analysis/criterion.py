@@ -264,13 +264,10 @@ class Evaluator:
         maps = self.maps(layout)
         main, _, valid = maps
         frame = self._frame(layout, maps, rng)
-        lobe = self.retriever.lobe(frame)
-        # The plain phase comes straight from this lobe; the deconvolution starts from the
-        # frame again (it also estimates the noise from the spectrum).
-        if self.settings.method == "plain":
-            retrieval = self.retriever.finish(lobe)
-        else:
-            retrieval = self.retriever.retrieve(frame)
+        # One spectrum serves the retrieval and the visibility (the lobe's strength).
+        spectrum, total = self.retriever.spectrum(frame)
+        lobe = self.retriever.lobe_from_spectrum(spectrum, total)
+        retrieval = self.retriever.retrieve_lobe(spectrum, total, lobe)
         full = np.zeros((self.settings.n, self.settings.n))
         full[self.region] = main
         truth = on_retrieval_grid(full, self.pixel, retrieval)

@@ -68,15 +68,9 @@ class FizeauLayout(Layout):
 
     Parameters
     ----------
-    telescope : Telescope
-    baseline : float
-        ``B``, metres, along ``+x``.
-    reference_radius : float
-        ``r``, metres.
-    wavelength : float
-        Metres.
-    reflectivity : float
-        Intensity reflectance of every mirror.
+    perturbation, balance, allow_overlap, telescope, baseline, reference_radius, wavelength,
+    reflectivity
+        As for :class:`~configurations.layout.Layout`.
     delay_line : DelayLine
     delay_setting : float
         Optical delay commanded to the line, metres.
@@ -86,8 +80,6 @@ class FizeauLayout(Layout):
     m2_section : CircularAperture, optional
         The M2' section; ``None`` (default) cuts it around the nominal reference beam
         (:attr:`reference_section`).
-    perturbation : mapping
-        Degrees of freedom (:attr:`DEGREES_OF_FREEDOM`).
     """
 
     delay_line: DelayLine = field(default_factory=DelayLine)

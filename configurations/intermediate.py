@@ -168,6 +168,29 @@ def periscope_arm(
     return elements
 
 
+def lens_reference_arm(
+    layout: Layout, lens: list[Surface], focal_length: float, delay: list[Element]
+) -> OpticalSystem:
+    """A layout's reference arm: ``delay``, periscope and ``lens`` onto the main focus.
+
+    The arm is built for the nominal focus (``back_focus`` behind M1); the detector sits
+    where the layout's ``focus`` degree of freedom moved it, as in the main arm (light
+    along ``+z`` there).  The first periscope fold carries the ``periscope_tilt_*`` errors.
+    """
+    back_focus = layout.telescope.back_focus
+    elements = periscope_arm(
+        lens,
+        layout.baseline,
+        focal_length,
+        Placement((0.0, 0.0, back_focus)),
+        delay,
+        layout.periscope_lead,
+        fold_errors=((layout.dof("periscope_tilt_x"), layout.dof("periscope_tilt_y")), (0, 0)),
+        detector=Placement((0.0, 0.0, back_focus + layout.dof("focus"))),
+    )
+    return OpticalSystem(tuple(elements), 2 * layout.reference_radius, (layout.wavelength,))
+
+
 def _delay_length(delay: list[Element]) -> float:
     """Axial advance of a delay line's elements (its gap), the last thickness excluded."""
     return sum(
@@ -214,20 +237,7 @@ class IntermediateLayout(Layout):
             self.delay_setting + self.dof("delay_error"),
             (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
         )
-        image = Placement((0.0, 0.0, scope.back_focus))
-        # The common detector, moved by a refocus as in the main arm (light along +z there).
-        detector = Placement((0.0, 0.0, scope.back_focus + self.dof("focus")))
-        elements = periscope_arm(
-            lens,
-            self.baseline,
-            focal,
-            image,
-            delay,
-            self.periscope_lead,
-            fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
-            detector=detector,
-        )
-        reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))
+        reference = lens_reference_arm(self, lens, focal, delay)
         return TwoArms(
             main=main,
             reference=reference,

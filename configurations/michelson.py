@@ -29,11 +29,10 @@ import numpy as np
 
 from configurations.fiber import AuxiliaryTelescope, SingleModeFiber
 from configurations.fizeau import MAIN_DEGREES_OF_FREEDOM, main_arm
-from configurations.intermediate import periscope_arm
+from configurations.intermediate import lens_reference_arm
 from configurations.layout import Layout, TwoArms
 from optics.raytrace.materials import glass
 from optics.raytrace.paraxial import first_order
-from optics.raytrace.placement import Placement
 from optics.raytrace.surfaces import CircularAperture, Shape
 from optics.raytrace.system import OpticalSystem, Surface
 from optics.sampling import Geometry
@@ -72,12 +71,11 @@ class MichelsonLayout(Layout):
 
     Parameters
     ----------
-    telescope : Telescope
-        The main telescope.
+    perturbation, balance, allow_overlap, telescope, baseline, reference_radius, wavelength,
+    reflectivity
+        As for :class:`~configurations.layout.Layout`.
     auxiliary : AuxiliaryTelescope
     fiber : SingleModeFiber
-    baseline, reference_radius, wavelength, reflectivity
-        As for :class:`~configurations.fizeau.FizeauLayout`.
     beam_ratio : float
         Gaussian radius ``w`` of the injected beam over ``r``.
     lens_transmission : float
@@ -168,20 +166,7 @@ class MichelsonLayout(Layout):
         focal = first_order(main).efl
         design = self.design_wavelength or self.wavelength
         lens = injection_lens(focal, self.reference_radius * 1.05, design)
-        image = Placement((0.0, 0.0, scope.back_focus))
-        # The common detector, moved by a refocus as in the main arm (light along +z there).
-        detector = Placement((0.0, 0.0, scope.back_focus + self.dof("focus")))
-        elements = periscope_arm(
-            lens,
-            self.baseline,
-            focal,
-            image,
-            [],
-            self.periscope_lead,
-            fold_errors=((self.dof("periscope_tilt_x"), self.dof("periscope_tilt_y")), (0, 0)),
-            detector=detector,
-        )
-        reference = OpticalSystem(tuple(elements), 2 * self.reference_radius, (self.wavelength,))
+        reference = lens_reference_arm(self, lens, focal, [])
         delay = (
             self.fiber.optical_path(self.wavelength, self.wavelength)
             + self.stretcher_setting

@@ -338,10 +338,9 @@ class DeconvolvingRetriever(Retriever):
         error = math.sqrt(recent / half) / (1 - rho)
         return error <= self.tolerance * math.sqrt(_inner(field, field))
 
-    def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:
-        """Retrieve one frame: lobe (as the plain method), deconvolution, phase, unwrapping."""
-        spectrum, total = self.spectrum(frame)
-        lobe = self.lobe_from_spectrum(spectrum, total)
+    def retrieve_lobe(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> Retrieval:
+        """Deconvolve a frame's lobe (the Wiener weight measured on its ``spectrum``), then
+        phase and unwrapping; :meth:`retrieve` runs it on a frame."""
         if self.regularization == "auto":
             tau = self.wiener_weight(spectrum, total, lobe)
         else:

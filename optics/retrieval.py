@@ -235,7 +235,13 @@ class Retriever:
 
     def retrieve(self, frame: Frame | np.ndarray) -> Retrieval:
         """Retrieve the WFE of one frame (eqs. 15-17, then unwrapping and piston removal)."""
-        return self.finish(self.lobe(frame))
+        spectrum, total = self.spectrum(frame)
+        return self.retrieve_lobe(spectrum, total, self.lobe_from_spectrum(spectrum, total))
+
+    def retrieve_lobe(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> Retrieval:
+        """Finish a retrieval from a frame's :meth:`spectrum` and its lobe, both computed once
+        (a caller that also needs the lobe, e.g. for the fringe visibility, pays one FFT)."""
+        return self.finish(lobe)
 
     def finish(self, lobe: np.ndarray) -> Retrieval:
         """Phase of a lobe -> unwrapped, piston-free WFE map in metres."""
