@@ -16,7 +16,8 @@ import scipy
 
 from analysis.bench_raytrace import raytrace_bench
 from analysis.bench_tolerance import monte_carlo_bench
-from analysis.paper import CASES, build_input
+from analysis.paper import CASES, build_input, simulate_case
+from optics import fft_plans
 from optics.deconvolution import DeconvolvingRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
 from optics.phase_shift import PhaseShiftingRetriever
@@ -66,6 +67,16 @@ def run_bench(repeats: int = 50) -> dict:
     truth_phase = 2 * np.pi * (3.0 * (xx**2 + yy**2) + 1.5 * xx * yy + 0.8 * xx**3)
     wrapped = np.where(mask, np.angle(np.exp(1j * truth_phase)), 0.0)
 
+    # The deconvolution's cost follows its iteration count, which depends on the pupil: the
+    # other Table 1 cases (segments, turbulence) converge more slowly than the bench frame.
+    deconvolution_cases = {}
+    for other in CASES[1:]:
+        other_truth, _, other_frame = simulate_case(other)
+        solver = DeconvolvingRetriever.for_frame(
+            other_frame, support=other_truth.aperture, unwrap="none"
+        )
+        deconvolution_cases[other.number] = (other_frame, solver)
+
     rows = {
         "forward model, per frame (prebuilt propagator)": median_ms(
             lambda: prop.intensity(pupil.field(sampling.wavelength, pupil.support)), repeats
@@ -76,6 +87,13 @@ def run_bench(repeats: int = 50) -> dict:
         "deconvolved retrieval, no unwrapping": median_ms(
             lambda: deconvolve.retrieve(frame), max(1, repeats // 5)
         ),
+        **{
+            f"deconvolved retrieval, case {number} frame": median_ms(
+                lambda frame=other_frame, solver=solver: solver.retrieve(frame),
+                max(1, repeats // 5),
+            )
+            for number, (other_frame, solver) in deconvolution_cases.items()
+        },
         "phase-shifting retrieval, 4 frames, no unwrapping": median_ms(
             lambda: shifter.retrieve(stepped), max(1, repeats // 5)
         ),
@@ -94,7 +112,13 @@ def run_bench(repeats: int = 50) -> dict:
         "frame": f"{sampling.n} x {sampling.n} float32",
         "timings_ms": rows,
         "frames_per_second_no_unwrap": 1e3 / retrieval_ms,
-        "deconvolution_iterations": deconvolve.last_iterations,
+        "deconvolution_iterations": {
+            1: deconvolve.last_iterations,
+            **{
+                number: solved.last_iterations
+                for number, (_, solved) in deconvolution_cases.items()
+            },
+        },
         "raytrace": trace,
         "monte_carlo": monte_carlo,
         "machine": {
@@ -106,7 +130,12 @@ def run_bench(repeats: int = 50) -> dict:
             "python": platform.python_version(),
             "numpy": np.__version__,
             "scipy": scipy.__version__,
-            "fft_backend": "scipy.fft (pocketfft), workers=-1",
+            "fft_backend": "scipy.fft (pocketfft), workers=-1; deconvolution filters: "
+            + (
+                f"FFTW (pyFFTW {fft_plans.pyfftw.__version__}), 1 thread"
+                if deconvolve.filters.backend == "fftw"
+                else "scipy.fft, 1 thread"
+            ),
         },
         "repeats": repeats,
     }
@@ -130,6 +159,10 @@ def format_bench(report: dict) -> str:
         f"retrieval without unwrapping: {report['frames_per_second_no_unwrap']:.0f} frames/s "
         "(the paper aims at 100 Hz)"
     )
+    iterations = ", ".join(
+        f"case {number}: {count}" for number, count in report["deconvolution_iterations"].items()
+    )
+    lines.append(f"deconvolution PCG iterations ({iterations}); case 1 is the bench frame")
     trace = report["raytrace"]
     lines.append(
         f"ray trace: {trace['intersections_per_second'] / 1e6:.1f} million ray-surface "

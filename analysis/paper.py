@@ -250,12 +250,8 @@ def compare_to_truth(reference: np.ndarray, retrieval: Retrieval) -> Comparison:
     return compare(reference, aligned, retrieval.mask)
 
 
-def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) -> CaseResult:
-    """Simulate one case, retrieve it from its frame and compare with the truth.
-
-    With ``deconvolve`` the same frame is also retrieved by the deconvolving retriever
-    (:mod:`optics.deconvolution`) and compared in ``CaseResult.deconvolved``.
-    """
+def simulate_case(case: PaperCase) -> tuple[CaseInput, TwoArmPupil, Frame]:
+    """A case's reference WFE, its two-arm pupil and the noiseless frame it gives."""
     truth = build_input(case)
     pupil = two_arm_pupil(
         ARRAY_SIZE,
@@ -273,6 +269,16 @@ def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) ->
         sampling.pixel_pitch,
         case.geometry,
     )
+    return truth, pupil, frame
+
+
+def run_case(case: PaperCase, unwrap: str = "auto", deconvolve: bool = False) -> CaseResult:
+    """Simulate one case, retrieve it from its frame and compare with the truth.
+
+    With ``deconvolve`` the same frame is also retrieved by the deconvolving retriever
+    (:mod:`optics.deconvolution`) and compared in ``CaseResult.deconvolved``.
+    """
+    truth, pupil, frame = simulate_case(case)
     # The retriever gets the frame and the known pupil support, never the truth.
     retrieval = Retriever.for_frame(frame, support=truth.aperture, unwrap=unwrap).retrieve(frame)
     reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, retrieval)

@@ -37,6 +37,7 @@ import scipy.fft as sfft
 from scipy.optimize import minimize
 
 from optics.apertures import Aperture, CircularPupil, transmission
+from optics.fft_plans import CirculantFilter, fast_length
 from optics.frame import Frame
 from optics.retrieval import Retrieval, Retriever, field_to_retrieval
 from optics.sampling import Geometry, Sampling
@@ -89,7 +90,8 @@ class DeconvolvingRetriever(Retriever):
         The estimate extrapolates the geometric decay of the PCG steps over the last
         ``error_window`` iterations (:meth:`solve`).  With a uniform amplitude a relative field
         error ``e`` is a phase error of about ``e / (2 pi sqrt 2)`` waves RMS: the default
-        ``4e-3`` aims at about lambda/2200.
+        ``2.5e-3`` aims at about lambda/3500; the estimate is optimistic on slowly converging
+        frames (lambda/1800 measured on the paper's turbulence case, docs/methods.md §2.4).
     max_iterations : int
         Hard cap on the iterations.
     reference_tilt : tuple of float
@@ -100,6 +102,9 @@ class DeconvolvingRetriever(Retriever):
         Pixels of margin kept around the reference kernel instead of trimming it to its
         bounding box (for :func:`optics.calibration.calibrate_reference`, which moves and
         resizes the kernel).
+    fft_backend : {"auto", "fftw", "scipy"}
+        Transforms of the solver's filters (:class:`~optics.fft_plans.CirculantFilter`):
+        ``"auto"`` uses FFTW plans where pyFFTW is installed, 2-3x faster than ``scipy.fft``.
     """
 
     method = "deconvolve"
@@ -125,10 +130,11 @@ class DeconvolvingRetriever(Retriever):
         reference: Aperture | None = None,
         oversample: int | str = 1,
         regularization: float | str = "auto",
-        tolerance: float = 4e-3,
+        tolerance: float = 2.5e-3,
         max_iterations: int = 80,
         reference_tilt: tuple[float, float] = (0.0, 0.0),
         kernel_margin: float = 0.0,
+        fft_backend: str = "auto",
     ) -> None:
         super().__init__(
             geometry, sampling, optical_axis, support, unwrap, allow_overlap, workers, apodization
@@ -182,13 +188,17 @@ class DeconvolvingRetriever(Retriever):
 
         # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
         # grid, lag m sits at index m + n_last - q_first (per axis), with no wrap-around.
-        shape = tuple(sfft.next_fast_len(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
+        shape = tuple(fast_length(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
         self.shape = shape
-        self._set_kernel(kernel)
         # The support mask and the filter responses are stored as complex64 although they are
         # real: numpy multiplies complex64 by complex64 twice as fast as by float32.
         self.unknown = np.zeros(shape, dtype=np.complex64)
         self.unknown[: qy.size, : qx.size] = touched
+        # One thread: two FFTW threads were 10-20 % faster on a quiet 2-core machine, but up
+        # to 9x slower while other processes loaded its cores (each transform waits for a
+        # descheduled thread).
+        self.filters = CirculantFilter(shape, self.unknown, threads=1, backend=fft_backend)
+        self._set_kernel(kernel)
         self.regularization = regularization
         # Rows of the lobe's spectrum columns that hold only noise: away from the lobe rows.
         lobe_rows = np.unique(self.gather // (self.columns.stop - self.columns.start))
@@ -229,6 +239,7 @@ class DeconvolvingRetriever(Retriever):
         spectrum = sfft.fft2(flipped, workers=1)
         self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
         self.matched = spectrum.conj().astype(np.complex64)
+        self.matched_response = self.filters.response(self.matched)
 
     def with_reference(self, reference: Aperture) -> DeconvolvingRetriever:
         """A copy whose kernel samples another reference aperture in the same kernel box."""
@@ -258,18 +269,6 @@ class DeconvolvingRetriever(Retriever):
         grid[target] = lobe[source]
         return grid
 
-    def _filter(self, field: np.ndarray, response: np.ndarray) -> np.ndarray:
-        """``P_S IFFT(response FFT(field))``: a circulant filter restricted to the support.
-
-        One thread: on grids of ~150^2 the thread start-up of ``workers=2`` was measured to
-        make each transform 3x slower.
-        """
-        spectrum = sfft.fft2(field, workers=1)
-        spectrum *= response
-        filtered = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
-        filtered *= self.unknown
-        return filtered
-
     def wiener_weight(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> float:
         """``tau = noise power / signal power`` of one frame's lobe (per lag sample)."""
         if self.noise_rows.size == 0:
@@ -295,13 +294,16 @@ class DeconvolvingRetriever(Retriever):
         lambda/700 in another.
         """
         # P_S (|K|^2 + tau) P_S is one filter: tau U stays on the support.
-        gain = self.gain + np.float32(tau)
-        inverse_gain = 1 / (gain + np.float32(self.preconditioner_floor))
-        rhs = self._filter(self._place(lobe, self.data_slices), self.matched)
+        plain_gain = self.gain + np.float32(tau)
+        gain = self.filters.response(plain_gain)
+        floor = np.float32(self.preconditioner_floor)
+        inverse_gain = self.filters.response(1 / (plain_gain + floor))
+        apply = self.filters.apply
+        rhs = apply(self._place(lobe, self.data_slices), self.matched_response)
         field = self._place(lobe, self.start_slices)
         field *= self.unknown
-        residual = rhs - self._filter(field, gain)
-        preconditioned = self._filter(residual, inverse_gain)
+        residual = rhs - apply(field, gain)
+        preconditioned = apply(residual, inverse_gain)
         direction = preconditioned.copy()
         rz = _inner(residual, preconditioned)
         half = self.error_window // 2
@@ -311,14 +313,14 @@ class DeconvolvingRetriever(Retriever):
         # rz = 0 only for an exact solution (e.g. an empty lobe): nothing left to do.
         while iterations < self.max_iterations and rz > 0:
             iterations += 1
-            image = self._filter(direction, gain)
+            image = apply(direction, gain)
             step = rz / _inner(direction, image)
             field += np.multiply(direction, step, out=scratch)
             residual -= np.multiply(image, step, out=scratch)
             steps.append(step * step * _inner(direction, direction))
             if len(steps) == steps.maxlen and self._converged(steps, half, field):
                 break
-            preconditioned = self._filter(residual, inverse_gain)
+            preconditioned = apply(residual, inverse_gain)
             rz_next = _inner(residual, preconditioned)
             direction *= rz_next / rz
             direction += preconditioned

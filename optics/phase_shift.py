@@ -157,6 +157,10 @@ class PhaseShiftingRetriever(Retriever):
         divided by their mean flux.
     max_condition : float
         Largest accepted design-matrix condition number (see :func:`phase_shift_weights`).
+    apodization : float
+        Tukey taper fraction of the combined frame (0 = none), as for
+        :class:`~optics.retrieval.Retriever`: a detector that truncates the PSF wings spreads
+        the truncation's ringing over the lobe, and the taper confines it.
     """
 
     method = "phase-shift"
@@ -172,11 +176,20 @@ class PhaseShiftingRetriever(Retriever):
         workers: int = -1,
         normalise_flux: bool = True,
         max_condition: float = MAX_CONDITION,
+        apodization: float = 0.0,
     ) -> None:
         self.weights = phase_shift_weights(steps, max_condition)
         self.steps = np.asarray(steps, dtype=float)
         self.normalise_flux = bool(normalise_flux)
-        super().__init__(geometry, sampling, optical_axis, support, unwrap, workers=workers)
+        super().__init__(
+            geometry,
+            sampling,
+            optical_axis,
+            support,
+            unwrap,
+            workers=workers,
+            apodization=apodization,
+        )
         # Rows and columns of the full complex OTF that the lobe's lags read.
         n = sampling.n
         self.otf_rows = self.lag_y % n
@@ -248,8 +261,13 @@ class PhaseShiftingRetriever(Retriever):
         columns only.
         """
         combined = self.combine(frames)
+        if self.window is not None:
+            # The taper is separable: along x on the frame, along y on the lobe's columns only.
+            combined *= self.window.astype(combined.real.dtype)
         rows = sfft.ifft(combined, axis=1, norm="forward", workers=self.workers)
         columns = rows[:, self.otf_columns]
+        if self.window is not None:
+            columns *= self.window[:, None].astype(columns.real.dtype)
         spectrum = sfft.ifft(columns, axis=0, norm="forward", workers=self.workers)
         return spectrum[self.otf_rows] * self.ramp
 

@@ -49,6 +49,7 @@ def test_format_bench_lists_every_stage():
             "fft_backend": "scipy.fft",
         },
         "repeats": 7,
+        "deconvolution_iterations": {1: 18, 2: 14},
         "raytrace": {"rays": 1000, "surfaces": 3, "seconds": 1e-4, "intersections_per_second": 3e7},
     }
     text = format_bench(report)
@@ -58,6 +59,7 @@ def test_format_bench_lists_every_stage():
         line = next(line for line in text.splitlines() if line.startswith(name))
         assert line.split()[-1] == f"{value:.2f}"
     assert "250 frames/s" in text
+    assert "iterations (case 1: 18, case 2: 14)" in text
     assert "30.0 million ray-surface intersections/s" in text
     assert "no established tracer" in text
     report["raytrace"].update(optiland_seconds=5e-4, speed_ratio=5.0)

@@ -110,6 +110,21 @@ def test_retrieve_unwrap_option(defocus, capsys, unwrap):
     assert summary["rms_waves"] == pytest.approx(0.05, rel=0.05)
 
 
+@pytest.mark.parametrize("method", ["plain", "deconvolve"])
+def test_retrieve_apodization_option(defocus, capsys, method):
+    bare = retrieve_json(capsys, defocus, "--method", method)
+    tapered = retrieve_json(capsys, defocus, "--method", method, "--apodization", "0.5")
+    # The taper reaches the retriever (the map changes) and, on a frame that holds the whole
+    # PSF, only blurs the lobe slightly.
+    assert tapered["rms_waves"] != bare["rms_waves"]
+    assert tapered["rms_waves"] == pytest.approx(0.05, rel=0.1)
+
+
+def test_retrieve_rejects_apodization_outside_zero_one(defocus, capsys):
+    err = fails(capsys, ["retrieve", str(defocus), "--apodization", "1.5"])
+    assert "apodization must lie in [0, 1], got 1.5" in err
+
+
 def test_large_defocus_is_unwrapped_by_auto(tmp_path, capsys):
     path = simulate(tmp_path / "big.fits", "--zernike", "4=0.4")  # ~1.4 waves PTV
     summary = retrieve_json(capsys, path)
@@ -373,6 +388,9 @@ def test_bench_json(capsys):
         "retrieval, no unwrapping",
         "retrieval, unwrap=auto",
         "deconvolved retrieval, no unwrapping",
+        "deconvolved retrieval, case 2 frame",
+        "deconvolved retrieval, case 3 frame",
+        "deconvolved retrieval, case 4 frame",
         "phase-shifting retrieval, 4 frames, no unwrapping",
         "unwrap quality-guided, 129 px pupil",
         "unwrap least-squares, 129 px pupil",
@@ -385,6 +403,9 @@ def test_bench_json(capsys):
     # Timings are measured by the benchmark, never tested against a threshold.
     assert all(value > 0 for value in report["timings_ms"].values())
     assert report["frames_per_second_no_unwrap"] > 0
+    iterations = report["deconvolution_iterations"]
+    assert sorted(iterations) == ["1", "2", "3", "4"]
+    assert all(1 <= count <= 80 for count in iterations.values())
     assert report["repeats"] == 1
     assert report["frame"] == "1024 x 1024 float32"
     assert {"cpu_count", "usable_cores", "python", "numpy", "scipy"} <= set(report["machine"])
@@ -406,6 +427,8 @@ def test_phase_shifting_cube_round_trip_below_the_plain_baseline_limit(tmp_path,
     summary = json.loads(capsys.readouterr().out)
     assert summary["method"] == "phase-shift"
     assert summary["rms_waves"] == pytest.approx(0.05, rel=0.1)
+    tapered = retrieve_json(capsys, cube, "--method", "phase-shift", "--apodization", "0.5")
+    assert tapered["rms_waves"] == pytest.approx(summary["rms_waves"], rel=0.05)
     err = fails(capsys, ["simulate", "--out", str(tmp_path / "f.fits"), *short])
     assert "3R + r" in err
 

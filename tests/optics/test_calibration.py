@@ -1,5 +1,7 @@
 """Reference-arm calibration: the fitted centre, radius and tilt against the simulated truth."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -25,10 +27,10 @@ def _error(result):
     return float(np.std(diff - diff.mean())) / WAVELENGTH
 
 
-@pytest.fixture(scope="module")
-def mismatched():
+def mismatched_frame() -> tuple[Frame, Geometry, float]:
     """A frame whose true reference is 2 % larger, 0.3 / 0.14 px off and tilted, with a
-    header that states the nominal reference."""
+    header that states the nominal reference; its true geometry and reference slope
+    (``benchmarks/calibration_noise.py`` measures the same frame under noise)."""
     sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
     nominal = Geometry(RADIUS, REF_RADIUS, 0.7)
     truth = Geometry(RADIUS, REF_RADIUS * 1.02, 0.7 + 0.3 * PIXEL, 0.002)
@@ -42,7 +44,13 @@ def mismatched():
         oversample="exact",
     )
     data = psf(pupil, sampling).astype(np.float64)
-    frame = Frame(data, WAVELENGTH, FOCAL, sampling.pixel_pitch, nominal)
+    return Frame(data, WAVELENGTH, FOCAL, sampling.pixel_pitch, nominal), truth, slope
+
+
+@pytest.fixture(scope="module")
+def mismatched():
+    """:func:`mismatched_frame` and its calibration."""
+    frame, truth, slope = mismatched_frame()
     return frame, truth, slope, calibrate_reference(frame)
 
 
@@ -64,3 +72,26 @@ def test_calibration_restores_the_deconvolution_accuracy(mismatched):
     assert _error(nominal) > 1 / 200  # the mismatch alone costs more than lambda/200
     assert _error(calibrated) < 1 / 1000
     assert _error(calibrated) < _error(plain) / 20
+
+
+def test_calibration_under_photon_noise_reaches_the_true_references_accuracy(mismatched):
+    # 1e9 photons in the frame: the noise, not the reference model, now limits the retrieval.
+    frame, truth, slope, _ = mismatched
+    rng = np.random.default_rng(1)
+    counts = rng.poisson(frame.data / frame.data.sum() * 1e9).astype(np.float64)
+    noisy = replace(frame, data=counts)
+    calibration = calibrate_reference(noisy)
+    offset = np.subtract(calibration.geometry.baseline_vector, truth.baseline_vector)
+    # Measured over 3 seeds: centre within 0.009 px, radius 3e-4, slope 1.4 %.
+    assert np.abs(offset).max() < 0.03 * PIXEL
+    assert calibration.geometry.reference_radius == pytest.approx(truth.reference_radius, rel=1e-3)
+    np.testing.assert_allclose(calibration.reference_tilt, (slope, 0.0), atol=0.05 * slope)
+    calibrated = _error(calibration.retriever(noisy).retrieve(noisy))
+    oracle = _error(
+        DeconvolvingRetriever(
+            truth, noisy.sampling, oversample="exact", reference_tilt=(slope, 0.0)
+        ).retrieve(noisy)
+    )
+    nominal = _error(DeconvolvingRetriever.for_frame(noisy, oversample="exact").retrieve(noisy))
+    assert calibrated < 1.1 * oracle  # as good as knowing the true reference
+    assert calibrated < nominal / 5

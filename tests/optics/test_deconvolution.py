@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from optics import fft_plans
 from optics.apertures import HexSegmentedPupil
 from optics.deconvolution import DeconvolvingRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
@@ -95,6 +96,20 @@ def test_bad_solver_options_raise(option, value):
     sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
     with pytest.raises(ValueError, match=option):
         DeconvolvingRetriever(geometry, sampling, **{option: value})
+
+
+@pytest.mark.skipif(fft_plans.pyfftw is None, reason="pyFFTW not installed")
+def test_fftw_and_scipy_transforms_give_the_same_retrieval():
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    results = [
+        DeconvolvingRetriever(geometry, sampling, fft_backend=backend).retrieve(frame)
+        for backend in ("fftw", "scipy")
+    ]
+    # Both run single precision; their rounding differs at ~1e-7 of the field, so the solves
+    # may stop one iteration apart: far below the lambda/1000 accuracy.
+    difference = results[0].wfe[results[0].mask] - results[1].wfe[results[1].mask]
+    assert np.std(difference) < WAVELENGTH / 1e4
 
 
 def _frame_on(detector_sampling, pupil, optical_axis=None):
@@ -206,10 +221,10 @@ def test_the_error_estimate_stops_before_the_cap_and_tracks_the_true_error():
     geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
     sampling, frame = _frame(geometry)
     errors = []
-    for tolerance in (3e-2, 4e-3):
+    for tolerance in (3e-2, 2.5e-3):
         solver = DeconvolvingRetriever(geometry, sampling, tolerance=tolerance)
         errors.append(_rms_error(solver.retrieve(frame), _aberration))
         assert solver.last_iterations < solver.max_iterations
     assert errors[1] < errors[0]
     # A relative field error e is a phase error of about e / (2 pi sqrt 2) waves RMS.
-    assert errors[1] < 4e-3 / (2 * math.pi * math.sqrt(2)) * WAVELENGTH
+    assert errors[1] < 2.5e-3 / (2 * math.pi * math.sqrt(2)) * WAVELENGTH

@@ -279,6 +279,42 @@ def test_intensity_change_is_harmless_when_the_lobes_are_isolated():
     assert abs(error_rms(raw) - ideal) < 1e-6 * LAM
 
 
+def test_apodization_halves_the_error_of_a_detector_that_truncates_the_psf():
+    # Frames that are the central quarter of frames twice as wide (same pitch, pupil sampled
+    # 2x finer): the detector loses the PSF wings instead of wrapping them.  Their retrieval
+    # is compared with the whole frames' on the common points, so the r-blur that both share
+    # cancels and only the truncation's error is left.
+    wide = Sampling.from_pupil_pixel(2 * N, LAM, FOCAL, PIX / 2)
+    whole, cropped = [], []
+    for step in FOUR:
+        piston = np.full((2 * N, 2 * N), step * LAM / (2 * np.pi))
+        pupil = two_arm_pupil(2 * N, PIX / 2, NARROW, main_opd=main_opd, reference_opd=piston)
+        frame = psf(pupil, wide)
+        whole.append(frame.astype(np.float32))
+        cropped.append(frame[N // 2 : N + N // 2, N // 2 : N + N // 2].astype(np.float32))
+    assert 0.98 < cropped[0].sum() / whole[0].sum() < 0.995  # the wings really are cut
+    reference = PhaseShiftingRetriever(NARROW, wide, FOUR).retrieve(np.stack(whole))
+
+    def truncation_error(apodization):
+        retriever = PhaseShiftingRetriever(NARROW, SAMPLING, FOUR, apodization=apodization)
+        result = retriever.retrieve(np.stack(cropped))
+        # The cropped frame's map pixels are every other pixel of the whole frame's map.
+        rows = np.searchsorted(np.round(reference.y / PIX, 6), np.round(result.y / PIX, 6))
+        cols = np.searchsorted(np.round(reference.x / PIX, 6), np.round(result.x / PIX, 6))
+        np.testing.assert_allclose(reference.x[cols], result.x, atol=1e-12)
+        np.testing.assert_allclose(reference.y[rows], result.y, atol=1e-12)
+        difference = result.wfe - reference.wfe[np.ix_(rows, cols)]
+        x, y = result.x[None, :], result.y[:, None]
+        inner = result.mask & (x**2 + y**2 <= (R - 2 * r) ** 2)
+        return float(np.std(difference[inner]))
+
+    bare, tapered = truncation_error(0.0), truncation_error(0.5)
+    # Measured: lambda/8300 bare, lambda/16400 tapered (the combination removes the central
+    # term, so its truncation ringing is gone; what is left is the lobe's own ringing).
+    assert tapered < 0.7 * bare
+    assert bare < LAM / 2000  # small beside the r-blur floor (~lambda/600 here)
+
+
 # --- (g) FITS cube -------------------------------------------------------------------------
 
 

@@ -1,0 +1,128 @@
+"""Circulant filters ``IFFT(H FFT(x))`` applied many times on one small fixed grid.
+
+The deconvolution's conjugate gradients apply two such filters per iteration on a grid of about
+``2(R + r)`` pixels (~150^2), some tens of times per frame, so the transform speed sets the
+frame rate.  FFTW plans (through pyFFTW), made once per grid on preallocated aligned buffers,
+run these transforms 2-3x faster than ``scipy.fft`` (pocketfft) in single precision: 50-110 us
+against 160-250 us per 128^2-144^2 complex64 transform on the 2-core reference machine.
+``scipy.fft`` remains the fallback where pyFFTW is not installed, with the same results to
+single-precision rounding.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import scipy.fft as sfft
+
+try:
+    import pyfftw
+except ImportError:  # pragma: no cover - exercised where pyFFTW is not installed
+    pyfftw = None
+
+BACKENDS = ("auto", "fftw", "scipy")
+
+
+def fast_length(n: int) -> int:
+    """The smallest ``2^a 3^b >= n``: the sizes both FFTW and pocketfft transform fastest
+    (a measured 155 us for 135^2 against 100 us for 144^2 with FFTW)."""
+    if n < 1:
+        raise ValueError(f"transform length must be >= 1, got {n}")
+    best, power_of_three = 2 * n, 1
+    while power_of_three < 2 * n:
+        size = power_of_three
+        while size < n:
+            size *= 2
+        best = min(best, size)
+        power_of_three *= 3
+    return best
+
+
+class CirculantFilter:
+    """Applies ``P IFFT(H FFT(x))`` on one complex64 grid, ``P`` a fixed elementwise mask.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        Grid shape.
+    mask : ndarray
+        Elementwise factor applied to every filtered output (e.g. a support projection), of
+        ``shape``.
+    threads : int
+        Threads per transform (FFTW only; scipy's ``workers`` start threads per call, which
+        was measured to make transforms of this size 3x slower).
+    backend : {"auto", "fftw", "scipy"}
+        ``"auto"`` takes FFTW where pyFFTW is installed.
+    """
+
+    def __init__(
+        self, shape: tuple[int, int], mask: np.ndarray, threads: int = 1, backend: str = "auto"
+    ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "fftw" and pyfftw is None:
+            raise ValueError("backend 'fftw' needs pyFFTW, which is not installed")
+        if threads < 1:
+            raise ValueError(f"threads must be >= 1, got {threads}")
+        self.shape = tuple(shape)
+        if mask.shape != self.shape:
+            raise ValueError(f"mask shape {mask.shape} differs from the grid's {self.shape}")
+        self.mask = mask.astype(np.complex64)
+        self.threads = threads
+        self.backend = "scipy" if backend == "scipy" or pyfftw is None else "fftw"
+        self._local = threading.local()
+        if self.backend == "fftw":
+            self._plans()  # plan now, not inside the first timed frame
+
+    def __getstate__(self) -> dict:
+        # Plans and buffers are per process and per thread: rebuilt where the filter lands.
+        state = self.__dict__.copy()
+        del state["_local"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._local = threading.local()
+
+    def _plans(self):
+        """This thread's buffers and plans ``(space, spectrum, forward, backward)``: each
+        thread gets its own, so that one filter serves a thread pool."""
+        plans = getattr(self._local, "plans", None)
+        if plans is None:
+            space = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
+            spectrum = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
+            # FFTW_MEASURE times candidate algorithms once per shape (0.1-0.2 s); the wisdom
+            # stays in the process, so later plans of the same shape are made at once.
+            options = dict(axes=(0, 1), flags=("FFTW_MEASURE",), threads=self.threads)
+            forward = pyfftw.FFTW(space, spectrum, **options)
+            backward = pyfftw.FFTW(spectrum, space, direction="FFTW_BACKWARD", **options)
+            plans = self._local.plans = (space, spectrum, forward, backward)
+        return plans
+
+    def response(self, transfer: np.ndarray) -> np.ndarray:
+        """The transfer function ``H`` in the form :meth:`apply` takes (complex64, with the
+        inverse transform's ``1/N`` folded in where the backend leaves it out)."""
+        if transfer.shape != self.shape:
+            raise ValueError(
+                f"transfer shape {transfer.shape} differs from the grid's {self.shape}"
+            )
+        if self.backend == "fftw":
+            transfer = transfer / transfer.size
+        return np.asarray(transfer, dtype=np.complex64)
+
+    def apply(self, field: np.ndarray, response: np.ndarray) -> np.ndarray:
+        """``mask * IFFT(response * FFT(field))``, a new array; ``response`` from
+        :meth:`response`."""
+        if self.backend == "scipy":
+            spectrum = sfft.fft2(field, workers=1)
+            spectrum *= response
+            filtered = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
+            filtered *= self.mask
+            return filtered
+        space, spectrum, forward, backward = self._plans()
+        np.copyto(space, field)
+        forward.execute()
+        spectrum *= response
+        backward.execute()
+        return np.multiply(space, self.mask)
