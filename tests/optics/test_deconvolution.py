@@ -1,6 +1,7 @@
 """Deconvolved retrieval (eq. 15 solved) against the true wavefront of noiseless frames."""
 
 import math
+import pickle
 
 import numpy as np
 import pytest
@@ -110,6 +111,16 @@ def test_fftw_and_scipy_transforms_give_the_same_retrieval():
     # may stop one iteration apart: far below the lambda/1000 accuracy.
     difference = results[0].wfe[results[0].mask] - results[1].wfe[results[1].mask]
     assert np.std(difference) < WAVELENGTH / 1e4
+
+
+def test_a_pickled_retriever_gives_the_same_retrieval():
+    # Monte Carlo workers receive pickled evaluators: the FFTW plans must be rebuilt there.
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    solver = DeconvolvingRetriever(geometry, sampling)
+    expected = solver.retrieve(frame)
+    restored = pickle.loads(pickle.dumps(solver)).retrieve(frame)
+    np.testing.assert_array_equal(restored.wfe, expected.wfe)
 
 
 def _frame_on(detector_sampling, pupil, optical_axis=None):
