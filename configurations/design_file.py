@@ -1,9 +1,10 @@
 """Layout designs in TOML: a telescope, a reference arm, and optionally a perturbation.
 
 Top-level keys: ``layout`` (``"fizeau"``, ``"intermediate"`` or ``"michelson"``), ``name``,
-``wavelength``, ``baseline``, ``reference_diameter``, ``reflectivity``; tables
-``[telescope]``, ``[delay_line]`` (Fizeau, intermediate), ``[telephoto]`` (intermediate),
-``[auxiliary_telescope]``, ``[fiber]`` and ``[injection]`` (Michelson), ``[perturbation]``.
+``wavelength``, ``baseline``, ``reference_diameter``, ``reflectivity``, ``monolithic``
+(Fizeau); tables ``[telescope]``, ``[delay_line]`` (Fizeau, intermediate), ``[telephoto]``
+(intermediate), ``[auxiliary_telescope]``, ``[fiber]`` and ``[injection]`` (Michelson),
+``[perturbation]``.
 Lengths and angles carry units (``"0.5 m"``, ``"100 um"``); docs/configurations.md lists
 every key.  Unknown keys and bad values raise :class:`~optics.toml_input.InputError` naming
 the key, the value and the line.
@@ -203,6 +204,8 @@ def parse_design(document: TomlDocument) -> Layout:
         raise top.error("reflectivity", "must be <= 1")
     if kind in ("fizeau", "intermediate"):
         common["delay_line"], common["delay_setting"] = _delay_line(top.subtable("delay_line"))
+    if kind == "fizeau":
+        common["monolithic"] = top.boolean("monolithic", True)
     if kind == "intermediate":
         section = top.subtable("telephoto")
         common["lens_transmission"] = section.number("lens_transmission", 0.995, minimum=0.0)

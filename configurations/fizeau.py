@@ -80,12 +80,19 @@ class FizeauLayout(Layout):
     m2_section : CircularAperture, optional
         The M2' section; ``None`` (default) cuts it around the nominal reference beam
         (:attr:`reference_section`).
+    monolithic : bool
+        ``True`` (default, the paper's off-axis extensions): M1' and M2' are parts of the M1
+        and M2 substrates, so every main-mirror error (M2 decenter, tilt and despace, the
+        radius and conic errors) moves or deforms them too, and ``ref_m2_*`` adds the
+        section's own error on top (tilts add to first order).  ``False``: separate mirrors
+        that only ``ref_m2_*`` moves.
     """
 
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
     pointing: tuple[float, float] | None = None
     m2_section: CircularAperture | None = None
+    monolithic: bool = True
 
     KIND: ClassVar[str] = "fizeau"
     DEGREES_OF_FREEDOM: ClassVar[dict[str, str]] = {
@@ -153,11 +160,35 @@ class FizeauLayout(Layout):
         b = self.baseline
         # 5 % oversize: the pointing tilt walks the beam a little across the section.
         m1_section = CircularAperture(self.reference_radius * 1.05, 0.0, (b, 0.0))
+        # A section cut from its parent's substrate follows the parent's errors; its own
+        # ref_m2_* error comes on top.
+        parent = 1.0 if self.monolithic else 0.0
         m2 = {
-            "decenter": (self.dof("ref_m2_decenter_x"), self.dof("ref_m2_decenter_y"), 0.0),
-            "tilt": (self.dof("ref_m2_tilt_x"), self.dof("ref_m2_tilt_y"), 0.0),
+            "decenter": tuple(
+                parent * self.dof(f"m2_decenter_{axis}") + self.dof(f"ref_m2_decenter_{axis}")
+                for axis in "xy"
+            )
+            + (0.0,),
+            "tilt": tuple(
+                parent * self.dof(f"m2_tilt_{axis}") + self.dof(f"ref_m2_tilt_{axis}")
+                for axis in "xy"
+            )
+            + (0.0,),
         }
-        mirrors = scope.mirrors(m2=m2, m1_aperture=m1_section, m2_aperture=self.reference_section)
+        mirrors = scope.mirrors(
+            m2=m2,
+            m1_aperture=m1_section,
+            m2_aperture=self.reference_section,
+            despace=parent * self.dof("m2_despace"),
+            radius_errors=(
+                parent * self.dof("m1_radius_error"),
+                parent * self.dof("m2_radius_error"),
+            ),
+            conic_errors=(
+                parent * self.dof("m1_conic_error"),
+                parent * self.dof("m2_conic_error"),
+            ),
+        )
         # The detector is common to both arms: a refocus moves it for the reference too.
         mirrors[-1] = _refocused(mirrors[-1], self.dof("focus"))
         pointing = self.reference_pointing

@@ -21,10 +21,24 @@ def test_nominal_error_is_small_and_grows_with_a_misalignment(layout):
     nominal = evaluator.evaluate(layout)
     assert nominal["rms"] < 632.8e-9 / 88  # better than the paper's plain-method accuracy
     assert nominal["visibility"] == pytest.approx(1.0, abs=1e-6)
-    # An uncompensated M2 decenter moves the main image off the reference one.
-    moved = evaluator.evaluate(layout.perturbed(m2_decenter_y=20e-6))
+    # An uncompensated decenter of the M2' section alone moves the reference image off the
+    # main one.
+    moved = evaluator.evaluate(layout.perturbed(ref_m2_decenter_y=20e-6))
     assert moved["rms"] > 3 * nominal["rms"]
     assert moved["visibility"] < 0.9
+
+
+def test_a_common_m2_decenter_moves_both_images_when_the_sections_are_monolithic(layout):
+    # M2' is part of M2: both images move, and the fringes stay far more visible than with
+    # a separate M2' (measured: visibility 0.96 against 0.26, 6.7 nm against 29 nm).
+    results = {}
+    for monolithic in (True, False):
+        design = replace(layout, monolithic=monolithic)
+        results[monolithic] = Evaluator(design, SMALL).evaluate(
+            design.perturbed(m2_decenter_y=20e-6)
+        )
+    assert results[True]["visibility"] > 0.9 > results[False]["visibility"]
+    assert results[True]["rms"] < results[False]["rms"] / 2
 
 
 def test_strehl_of_the_measured_aberration_follows_marechal(layout):

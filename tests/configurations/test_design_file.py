@@ -50,6 +50,9 @@ def test_units_and_perturbation_are_read_in_si():
     assert layout.delay_line.stroke == pytest.approx(100e-6)
     assert layout.perturbation["m2_decenter_y"] == pytest.approx(20e-6)
     assert layout.perturbation["fold_tilt_x"] == pytest.approx(4.84813681e-6, rel=1e-8)
+    assert layout.monolithic  # the paper's off-axis extensions unless the file says otherwise
+    separate = parse(FIZEAU.replace('layout = "fizeau"', 'layout = "fizeau"\nmonolithic = false'))
+    assert not separate.monolithic
 
 
 def test_explicit_prescription_and_michelson_tables():
@@ -85,6 +88,11 @@ def test_explicit_prescription_and_michelson_tables():
         ('diameter = "0.5 m"\n', "", "missing required key telescope.diameter"),
         ('back_focus = "0.25 m"', 'back_focus = "9 m"', r"telescope.focal_length.*back_focus 9.0"),
         ('reference_diameter = "50 mm"\n', "", "missing required key reference_diameter"),
+        (
+            'layout = "fizeau"',
+            'layout = "fizeau"\nmonolithic = "yes"',
+            r"line 3: monolithic.*true or false",
+        ),
     ],
 )
 def test_bad_design_input_is_named(old, new, message):

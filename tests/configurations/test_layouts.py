@@ -4,11 +4,12 @@ import math
 
 import numpy as np
 import pytest
-from layout_designs import HENE, fizeau, intermediate, michelson
+from layout_designs import HENE, PAPER, fizeau, intermediate, michelson
 
+from configurations.fizeau import main_arm
 from optics import zernike
 from optics.imaging import psf
-from optics.raytrace.wavefront import pupil_map
+from optics.raytrace.wavefront import opd, pupil_map
 from optics.retrieval import Retriever
 from optics.sampling import Sampling
 
@@ -65,6 +66,70 @@ def test_m2_decenter_coma_matches_the_engines_own_trace_and_is_linear():
     # Perturbing made a new layout; the nominal one is untouched.
     assert nominal.perturbation == {} and fitted_main_terms(nominal)[7] == pytest.approx(
         0, abs=1e-13
+    )
+
+
+def _reference_change(dofs, monolithic):
+    """Tilt-free change of the Fizeau reference map, and of the parent telescope's OPD at the
+    same off-axis pupil points (against the same reference sphere), for a perturbation."""
+    n, r = 48, PAPER["reference_radius"]
+    coordinates = (np.arange(n) - n // 2) * (2 * r / (n - 2))
+    xi, eta = np.meshgrid(coordinates, coordinates)
+    inside = xi**2 + eta**2 <= r**2
+    nominal = fizeau(monolithic=monolithic)
+    maps = []
+    for layout in (nominal, nominal.perturbed(**dofs)):
+        arms = layout.arms
+        # The main arm is the whole parent telescope; traced at the baseline, unvignetted.
+        parent, _ = opd(
+            main_arm(layout.telescope, layout, HENE),
+            xi + layout.baseline,
+            eta,
+            wavelength=HENE,
+            sphere=arms.reference_sphere,
+        )
+        maps.append((arms.reference_map(xi, eta)[0], parent))
+
+    def tilt_free(change):
+        tilt = zernike.fit(change, inside, xi, eta, r, [1, 2, 3])
+        return (change - zernike.synthesize(dict(zip((1, 2, 3), tilt, strict=True)), xi, eta, r))[
+            inside
+        ]
+
+    return [tilt_free(after - before) for before, after in zip(*maps, strict=True)]
+
+
+@pytest.mark.parametrize(
+    "dofs",
+    [
+        {"m2_despace": 20e-6},
+        {"m2_decenter_x": 30e-6},
+        {"m2_tilt_y": 1e-4},
+        {"m2_radius_error": 1e-3},
+        {"m1_conic_error": 1e-4},
+    ],
+)
+def test_monolithic_fizeau_sections_follow_their_parent_mirrors(dofs):
+    # M1' and M2' are parts of M1 and M2: a main-mirror error changes the reference arm as
+    # it changes the bare telescope traced at the baseline (measured to 1e-4 relative; the
+    # delay line's pointing tilt is the only difference).
+    reference, parent = _reference_change(dofs, monolithic=True)
+    assert np.std(reference) > 5e-10
+    assert np.std(reference - parent) < 1e-3 * np.std(reference)
+    # As separate mirrors, the sections ignore it (only P, the sphere centre, may move).
+    separate, _ = _reference_change(dofs, monolithic=False)
+    assert np.std(separate) < 0.05 * np.std(reference)
+
+
+def test_a_section_error_adds_to_its_parents_error():
+    x = np.linspace(-0.02, 0.02, 9)
+    monolithic = fizeau().perturbed(m2_decenter_x=20e-6, ref_m2_decenter_x=5e-6)
+    separate = fizeau(monolithic=False).perturbed(m2_decenter_x=20e-6, ref_m2_decenter_x=25e-6)
+    np.testing.assert_array_equal(
+        monolithic.arms.reference_map(x, 0 * x)[0], separate.arms.reference_map(x, 0 * x)[0]
+    )
+    np.testing.assert_array_equal(
+        monolithic.arms.main_map(x, 0 * x)[0], separate.arms.main_map(x, 0 * x)[0]
     )
 
 
