@@ -302,6 +302,7 @@ OVERRIDES = {
 def _retrieve(args: argparse.Namespace) -> int:
     from analysis.metrics import ptv, rms
     from optics.deconvolution import DeconvolvingRetriever
+    from optics.deconvolved_phase_shift import DeconvolvingPhaseShiftRetriever
     from optics.fits_io import read_frame, read_frame_cube, write_wfe
     from optics.phase_shift import PhaseShiftingRetriever
     from optics.retrieval import Retriever
@@ -310,7 +311,8 @@ def _retrieve(args: argparse.Namespace) -> int:
     overrides = {key: value for key, value in overrides.items() if value is not None}
     if args.crpix is not None:
         overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
-    if args.method == "phase-shift":
+    stepped = args.method in ("phase-shift", "phase-shift-deconvolve")
+    if stepped:
         frames, steps = read_frame_cube(args.frame, overrides)
         frame = frames[0]
     else:
@@ -331,8 +333,13 @@ def _retrieve(args: argparse.Namespace) -> int:
         unwrap=args.unwrap,
         apodization=args.apodization,
     )
-    if args.method == "phase-shift":
-        result = PhaseShiftingRetriever.for_frames(frames, steps, **options).retrieve(frames)
+    if stepped:
+        kind = (
+            PhaseShiftingRetriever
+            if args.method == "phase-shift"
+            else DeconvolvingPhaseShiftRetriever
+        )
+        result = kind.for_frames(frames, steps, **options).retrieve(frames)
     else:
         kind = DeconvolvingRetriever if args.method == "deconvolve" else Retriever
         retriever = kind.for_frame(frame, allow_overlap=args.allow_overlap, **options)
@@ -694,9 +701,10 @@ def build_parser() -> argparse.ArgumentParser:
     retrieve.add_argument(
         "--method",
         default="plain",
-        choices=("plain", "deconvolve", "phase-shift"),
+        choices=("plain", "deconvolve", "phase-shift", "phase-shift-deconvolve"),
         help="plain: eq. 17; deconvolve: solve eq. 15 on the known pupil support; "
-        "phase-shift: a cube of reference-arm phase steps (tiwfs simulate --phase-steps)",
+        "phase-shift: a cube of reference-arm phase steps (tiwfs simulate --phase-steps); "
+        "phase-shift-deconvolve: both, rim-free down to B > R + r",
     )
     retrieve.add_argument(
         "--apodization",

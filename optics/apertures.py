@@ -31,10 +31,18 @@ class Aperture(Protocol):
         ...  # pragma: no cover - protocol
 
 
+#: Relative distance within which a point on an edge counts as inside.  Pixel centres often
+#: lie exactly on an edge (a radius of a whole number of pixels), and the same pupil pixel
+#: computed two ways (set, or as lambda F / (n p)) differs by rounding: without the margin
+#: such pixels flip between the simulated frame and the retriever's support (measured: 12
+#: edge pixels of a 20-pixel radius, which cost the deconvolution a factor 50 in accuracy).
+EDGE_TOLERANCE = 1e-12
+
+
 def circle(x: np.ndarray, y: np.ndarray, radius: float, center=(0.0, 0.0)) -> np.ndarray:
     """True inside the disk of ``radius`` metres centred on ``center = (x0, y0)``."""
     require_positive(radius=radius)
-    return (x - center[0]) ** 2 + (y - center[1]) ** 2 <= radius**2
+    return (x - center[0]) ** 2 + (y - center[1]) ** 2 <= radius**2 * (1 + 2 * EDGE_TOLERANCE)
 
 
 def spider_clear(
@@ -49,7 +57,7 @@ def spider_clear(
         phi = angle + 2 * math.pi * k / vanes
         along = x * math.cos(phi) + y * math.sin(phi)
         across = -x * math.sin(phi) + y * math.cos(phi)
-        clear &= ~((along >= 0) & (np.abs(across) <= width / 2))
+        clear &= ~((along >= 0) & (np.abs(across) <= width / 2 * (1 - EDGE_TOLERANCE)))
     return clear
 
 
@@ -60,7 +68,9 @@ def hexagon(
     inside = np.ones(np.broadcast_shapes(np.shape(x), np.shape(y)), dtype=bool)
     dx, dy = x - center[0], y - center[1]
     for normal in _HEX_NORMAL_ANGLES + rotation:
-        inside &= np.abs(dx * math.cos(normal) + dy * math.sin(normal)) <= flat_to_flat / 2
+        inside &= np.abs(dx * math.cos(normal) + dy * math.sin(normal)) <= flat_to_flat / 2 * (
+            1 + EDGE_TOLERANCE
+        )
     return inside
 
 

@@ -102,9 +102,11 @@ class DeconvolvingRetriever(Retriever):
         Pixels of margin kept around the reference kernel instead of trimming it to its
         bounding box (for :func:`optics.calibration.calibrate_reference`, which moves and
         resizes the kernel).
-    fft_backend : {"auto", "fftw", "scipy"}
+    fft_backend : {"auto", "fftw", "fftw-measure", "scipy"}
         Transforms of the solver's filters (:class:`~optics.fft_plans.CirculantFilter`):
-        ``"auto"`` uses FFTW plans where pyFFTW is installed, 2-3x faster than ``scipy.fft``.
+        ``"auto"`` uses estimated FFTW plans where pyFFTW is installed (1.2-1.4x faster than
+        ``scipy.fft`` per frame, and repeatable bit for bit); ``"fftw-measure"`` is up to 30 %
+        faster still, with rounding that may differ between processes.
     """
 
     method = "deconvolve"
@@ -202,11 +204,7 @@ class DeconvolvingRetriever(Retriever):
         self.regularization = regularization
         # Rows of the lobe's spectrum columns that hold only noise: away from the lobe rows.
         lobe_rows = np.unique(self.gather // (self.columns.stop - self.columns.start))
-        margin = int(math.ceil(r / pixel)) + 2
-        near = np.zeros(sampling.n, dtype=bool)
-        for row in lobe_rows:
-            near[np.arange(row - margin, row + margin + 1) % sampling.n] = True
-        self.noise_rows = np.flatnonzero(~near)
+        self.noise_rows = self.rows_away_from(lobe_rows)
         offset = (ky[-1] - qy[0], kx[-1] - qx[0])
         self.data_slices = self._placement(offset, shape)
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
@@ -216,6 +214,16 @@ class DeconvolvingRetriever(Retriever):
         self.tilt_ramps = (
             None if self.reference_tilt == (0.0, 0.0) else self._tilt_ramps(self.reference_tilt)
         )
+
+    def rows_away_from(self, lobe_rows: np.ndarray) -> np.ndarray:
+        """Spectrum rows more than ``r`` (plus 2 pixels) from every row of ``lobe_rows``
+        (modulo ``n``): the lobe's columns hold only noise there."""
+        n = self.sampling.n
+        margin = int(math.ceil(self.geometry.reference_radius / self.sampling.pupil_pixel)) + 2
+        near = np.zeros(n, dtype=bool)
+        for row in lobe_rows:
+            near[np.arange(row - margin, row + margin + 1) % n] = True
+        return np.flatnonzero(~near)
 
     def _sample_kernel(self, aperture: Aperture, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
         """The reference transmission on pupil-grid pixels, normalised to unit sum so that U
@@ -269,11 +277,22 @@ class DeconvolvingRetriever(Retriever):
         grid[target] = lobe[source]
         return grid
 
-    def wiener_weight(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> float:
-        """``tau = noise power / signal power`` of one frame's lobe (per lag sample)."""
-        if self.noise_rows.size == 0:
+    def wiener_weight(
+        self,
+        spectrum: np.ndarray,
+        total: float,
+        lobe: np.ndarray,
+        noise_rows: np.ndarray | None = None,
+    ) -> float:
+        """``tau = noise power / signal power`` of one frame's lobe (per lag sample).
+
+        ``noise_rows`` are the rows of ``spectrum`` that hold only noise; default those of
+        :meth:`spectrum`'s layout.
+        """
+        noise_rows = self.noise_rows if noise_rows is None else noise_rows
+        if noise_rows.size == 0:
             return 0.0
-        noise = spectrum[self.noise_rows]
+        noise = spectrum[noise_rows]
         noise_power = float(np.mean(noise.real**2 + noise.imag**2)) / total**2
         signal_power = float(np.mean(np.abs(lobe[self.cut]) ** 2)) - noise_power
         return noise_power / max(signal_power, noise_power)

@@ -3,8 +3,8 @@
 The deconvolution's conjugate gradients apply two such filters per iteration on a grid of about
 ``2(R + r)`` pixels (~150^2), some tens of times per frame, so the transform speed sets the
 frame rate.  FFTW plans (through pyFFTW), made once per grid on preallocated aligned buffers,
-run these transforms 2-3x faster than ``scipy.fft`` (pocketfft) in single precision: 50-110 us
-against 160-250 us per 128^2-144^2 complex64 transform on the 2-core reference machine.
+run these filters about 2x faster than ``scipy.fft`` (pocketfft) in single precision: 170-290
+us against 420-560 us per 128^2-144^2 complex64 filter on the 2-core reference machine.
 ``scipy.fft`` remains the fallback where pyFFTW is not installed, with the same results to
 single-precision rounding.
 """
@@ -21,21 +21,26 @@ try:
 except ImportError:  # pragma: no cover - exercised where pyFFTW is not installed
     pyfftw = None
 
-BACKENDS = ("auto", "fftw", "scipy")
+BACKENDS = ("auto", "fftw", "fftw-measure", "scipy")
+
+
+#: Odd parts ``m`` of the transform sizes ``2^a m`` used: FFTW's estimated plans (and
+#: pocketfft) run these at 12-16 ns per pixel for a filter on 96^2-192^2 grids, against 18-28
+#: for odd parts with 3^3, 3^4, 5^3 or 7 (108^2, 162^2, 125^2, 135^2, 105^2), measured on the
+#: 2-core reference machine.
+FAST_ODD_PARTS = (1, 3, 5, 9, 15)
 
 
 def fast_length(n: int) -> int:
-    """The smallest ``2^a 3^b >= n``: the sizes both FFTW and pocketfft transform fastest
-    (a measured 155 us for 135^2 against 100 us for 144^2 with FFTW)."""
+    """The smallest ``2^a m >= n`` with ``m`` in :data:`FAST_ODD_PARTS`."""
     if n < 1:
         raise ValueError(f"transform length must be >= 1, got {n}")
-    best, power_of_three = 2 * n, 1
-    while power_of_three < 2 * n:
-        size = power_of_three
+    best = None
+    for odd in FAST_ODD_PARTS:
+        size = odd
         while size < n:
             size *= 2
-        best = min(best, size)
-        power_of_three *= 3
+        best = size if best is None else min(best, size)
     return best
 
 
@@ -52,8 +57,12 @@ class CirculantFilter:
     threads : int
         Threads per transform (FFTW only; scipy's ``workers`` start threads per call, which
         was measured to make transforms of this size 3x slower).
-    backend : {"auto", "fftw", "scipy"}
-        ``"auto"`` takes FFTW where pyFFTW is installed.
+    backend : {"auto", "fftw", "fftw-measure", "scipy"}
+        ``"fftw"``: estimated FFTW plans, made at once and the same in every process, so
+        results repeat bit for bit.  ``"fftw-measure"``: plans FFTW times on this machine
+        (0.1-0.2 s per grid, once per process), 0-30 % faster for a whole deconvolution,
+        but the chosen algorithm, hence the rounding (~1e-7), may differ between processes.
+        ``"auto"`` is ``"fftw"`` where pyFFTW is installed, else ``"scipy"``.
     """
 
     def __init__(
@@ -61,8 +70,8 @@ class CirculantFilter:
     ) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if backend == "fftw" and pyfftw is None:
-            raise ValueError("backend 'fftw' needs pyFFTW, which is not installed")
+        if backend.startswith("fftw") and pyfftw is None:
+            raise ValueError(f"backend {backend!r} needs pyFFTW, which is not installed")
         if threads < 1:
             raise ValueError(f"threads must be >= 1, got {threads}")
         self.shape = tuple(shape)
@@ -71,6 +80,7 @@ class CirculantFilter:
         self.mask = mask.astype(np.complex64)
         self.threads = threads
         self.backend = "scipy" if backend == "scipy" or pyfftw is None else "fftw"
+        self.planner = "FFTW_MEASURE" if backend == "fftw-measure" else "FFTW_ESTIMATE"
         self._local = threading.local()
         if self.backend == "fftw":
             self._plans()  # plan now, not inside the first timed frame
@@ -92,9 +102,10 @@ class CirculantFilter:
         if plans is None:
             space = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
             spectrum = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
-            # FFTW_MEASURE times candidate algorithms once per shape (0.1-0.2 s); the wisdom
-            # stays in the process, so later plans of the same shape are made at once.
-            options = dict(axes=(0, 1), flags=("FFTW_MEASURE",), threads=self.threads)
+            # Estimated plans by default: the same algorithm in every process, hence the same
+            # rounding and iterations (measured plans differ between runs, which moved a
+            # solve's stopping iteration by up to 4).
+            options = dict(axes=(0, 1), flags=(self.planner,), threads=self.threads)
             forward = pyfftw.FFTW(space, spectrum, **options)
             backward = pyfftw.FFTW(spectrum, space, direction="FFTW_BACKWARD", **options)
             plans = self._local.plans = (space, spectrum, forward, backward)

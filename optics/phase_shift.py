@@ -252,8 +252,9 @@ class PhaseShiftingRetriever(Retriever):
         combined.real, combined.imag = parts
         return combined
 
-    def lobe(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:
-        """Crossed OTF lobe ``X`` of a phase-shifted set on the map grid.
+    def spectrum(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:
+        """OTF of the combined frame on the lobe's columns (all rows), normalised like the
+        plain OTF (1 at the origin).
 
         The combined frame is complex, so the Hermitian shortcut of the plain retriever does
         not apply: the OTF ``sum_k J[k] exp(+i 2 pi k m / n)`` is an unscaled inverse FFT along
@@ -268,8 +269,11 @@ class PhaseShiftingRetriever(Retriever):
         columns = rows[:, self.otf_columns]
         if self.window is not None:
             columns *= self.window[:, None].astype(columns.real.dtype)
-        spectrum = sfft.ifft(columns, axis=0, norm="forward", workers=self.workers)
-        return spectrum[self.otf_rows] * self.ramp
+        return sfft.ifft(columns, axis=0, norm="forward", workers=self.workers)
+
+    def lobe(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:
+        """Crossed OTF lobe ``X`` of a phase-shifted set on the map grid."""
+        return self.spectrum(frames)[self.otf_rows] * self.ramp
 
     def retrieve(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> Retrieval:
         """Retrieve the main-pupil WFE from a ``(K, n, n)`` cube or K frames, in step order."""

@@ -54,15 +54,34 @@ def test_grey_edges_give_the_area_much_better(radius):
 
 
 def test_circle_is_inclusive_and_centred():
-    assert circle(np.array([1.0, 1.0 + 1e-12]), np.array([0.0, 0.0]), 1.0).tolist() == [
-        True,
-        False,
-    ]
+    # On the rim (to 1e-12 relative) is inside; a nanometre beyond a metre is outside.
+    x = np.array([1.0, 1.0 + 5e-13, 1.0 + 1e-9])
+    assert circle(x, np.zeros(3), 1.0).tolist() == [True, True, False]
     inside = circle(X, Y, 0.5, center=(0.3, -0.2))
     iy, ix = np.nonzero(inside)
     # Centroid of the sampled disk, index -> metres: [y, x] indexing, origin at n // 2.
     assert (ix.mean() - N // 2) * PIXEL == pytest.approx(0.3, abs=1e-3)
     assert (iy.mean() - N // 2) * PIXEL == pytest.approx(-0.2, abs=1e-3)
+
+
+def test_a_rim_pixel_stays_inside_when_the_pixel_is_rounded():
+    # A 20-pixel radius puts pixel centres on the rim; lambda F / (n p) gives the pupil pixel
+    # back only to rounding (here 0.010000000000000002 for 0.01), which must not move them.
+    k = np.arange(-25, 26)
+    rounded = 1e-6 * 20.0 / (256 * (1e-6 * 20.0 / (256 * 0.01)))
+    assert rounded != 0.01
+    for pixel in (0.01, rounded):
+        x, y = k[None, :] * pixel, k[:, None] * pixel
+        disk = CircularPupil(20 * 0.01).inside(x, y)
+        hexes = hexagon(x, y, 40 * 0.01)
+        clear = spider_clear(x, y, 4, 2 * pixel)
+        if pixel == 0.01:
+            expected = disk, hexes, clear
+        else:
+            for got, want in zip((disk, hexes, clear), expected, strict=True):
+                np.testing.assert_array_equal(got, want)
+    # The rim pixels themselves, (+-20, 0), (0, +-20), (+-12, +-16), (+-16, +-12), are in.
+    assert disk.sum() == np.sum(k[None, :] ** 2 + k[:, None] ** 2 <= 400)
 
 
 def test_annulus_area():

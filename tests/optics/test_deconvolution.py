@@ -1,6 +1,7 @@
 """Deconvolved retrieval (eq. 15 solved) against the true wavefront of noiseless frames."""
 
 import math
+import multiprocessing
 import pickle
 
 import numpy as np
@@ -111,6 +112,20 @@ def test_fftw_and_scipy_transforms_give_the_same_retrieval():
     # may stop one iteration apart: far below the lambda/1000 accuracy.
     difference = results[0].wfe[results[0].mask] - results[1].wfe[results[1].mask]
     assert np.std(difference) < WAVELENGTH / 1e4
+
+
+def _retrieved_map(_=None):
+    geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
+    sampling, frame = _frame(geometry)
+    return DeconvolvingRetriever(geometry, sampling).retrieve(frame).wfe
+
+
+def test_the_default_transforms_repeat_bit_for_bit_in_another_process():
+    # Estimated FFTW plans are the same in every process (measured ones are not).
+    here = _retrieved_map()
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        there = pool.map(_retrieved_map, [None])[0]
+    np.testing.assert_array_equal(there, here)
 
 
 def test_a_pickled_retriever_gives_the_same_retrieval():

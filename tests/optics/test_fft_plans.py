@@ -10,7 +10,7 @@ from optics import fft_plans
 from optics.fft_plans import CirculantFilter, fast_length
 
 SHAPE = (24, 36)
-BACKENDS = ["scipy"] + (["fftw"] if fft_plans.pyfftw is not None else [])
+BACKENDS = ["scipy"] + (["fftw", "fftw-measure"] if fft_plans.pyfftw is not None else [])
 
 
 def _inputs(seed=0):
@@ -26,16 +26,16 @@ def _direct(field, transfer, mask):
     return mask * np.fft.ifft2(transfer * np.fft.fft2(field.astype(np.complex128)))
 
 
-def test_fast_length_is_the_smallest_2_3_smooth_size():
-    def smooth(m):
-        for p in (2, 3):
-            while m % p == 0:
-                m //= p
-        return m == 1
+def test_fast_length_is_the_smallest_size_with_a_fast_odd_part():
+    def odd_part(m):
+        while m % 2 == 0:
+            m //= 2
+        return m
 
     for n in range(1, 400):
-        expected = next(m for m in range(n, 2 * n + 1) if smooth(m))
+        expected = next(m for m in range(n, 2 * n + 1) if odd_part(m) in (1, 3, 5, 9, 15))
         assert fast_length(n) == expected, n
+    assert [fast_length(n) for n in (100, 130, 137, 150)] == [120, 144, 144, 160]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

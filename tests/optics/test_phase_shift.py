@@ -154,7 +154,7 @@ def test_short_baseline_retrieves_with_uniform_steps(count):
     ps_error = error_rms(retriever.retrieve(frames))
     plain_error = error_rms(plain(NARROW, frames[0]))
     assert ps_error < TOL
-    # The central term biases the plain lobe: measured 0.036 waves against 0.0017.
+    # The central term biases the plain lobe: measured 0.038 waves against 0.0015.
     assert plain_error > 5 * ps_error
     assert plain_error > TOL
 
@@ -266,8 +266,8 @@ def test_normalised_flux_makes_an_intensity_change_harmless(narrow_four, ideal_e
     normalised = PhaseShiftingRetriever(NARROW, SAMPLING, FOUR).retrieve(brighter)
     assert abs(error_rms(normalised) - ideal_error) < 1e-6 * LAM
     raw = PhaseShiftingRetriever(NARROW, SAMPLING, FOUR, normalise_flux=False).retrieve(brighter)
-    # Without it T0 leaks with weight 0.05 w_1 where it overlaps the lobe: measured 0.021 waves,
-    # bounded but far above the 0.0017-wave floor.
+    # Without it T0 leaks with weight 0.05 w_1 where it overlaps the lobe: measured 0.019 waves,
+    # bounded but far above the 0.0015-wave floor.
     assert 5 * ideal_error < error_rms(raw) < 0.05 * LAM
 
 
@@ -309,7 +309,7 @@ def test_apodization_halves_the_error_of_a_detector_that_truncates_the_psf():
         return float(np.std(difference[inner]))
 
     bare, tapered = truncation_error(0.0), truncation_error(0.5)
-    # Measured: lambda/8300 bare, lambda/16400 tapered (the combination removes the central
+    # Measured: lambda/8900 bare, lambda/16700 tapered (the combination removes the central
     # term, so its truncation ringing is gone; what is left is the lobe's own ringing).
     assert tapered < 0.7 * bare
     assert bare < LAM / 2000  # small beside the r-blur floor (~lambda/600 here)
