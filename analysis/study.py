@@ -135,8 +135,8 @@ def _tolerances(top: Section, layout) -> list[Tolerance]:
     for index, table in enumerate(tables):
         section = Section(top.document, table, "tolerance", index)
         name = section.raw("name", required=True)
-        if name not in layout.DEGREES_OF_FREEDOM:
-            known = ", ".join(sorted(layout.DEGREES_OF_FREEDOM))
+        if name not in layout.degrees_of_freedom:
+            known = ", ".join(sorted(layout.degrees_of_freedom))
             raise section.error(
                 "name", f"unknown tolerance for the {layout.KIND} layout; known: {known}"
             )
@@ -147,7 +147,7 @@ def _tolerances(top: Section, layout) -> list[Tolerance]:
                 f"the {distribution} distribution needs its width: "
                 "add value = '...' (the +- tolerance)",
             )
-        value = read_dof(section, "value", layout.DEGREES_OF_FREEDOM[name])
+        value = read_dof(section, "value", layout.degrees_of_freedom[name])
         if not value > 0:
             raise section.error("value", "must be > 0")
         sigmas = section.number("sigmas", 2.0, minimum=0, strict=True)

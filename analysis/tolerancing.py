@@ -107,7 +107,7 @@ class Study:
             raise ValueError(f"criterion must be one of {CRITERIA}, got {self.criterion!r}")
         if self.trials < 1:
             raise ValueError(f"trials must be >= 1, got {self.trials}")
-        known = self.layout.DEGREES_OF_FREEDOM
+        known = self.layout.degrees_of_freedom
         for tolerance in self.tolerances:
             if tolerance.name not in known:
                 raise ValueError(

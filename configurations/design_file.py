@@ -162,13 +162,16 @@ def _fiber(section: Section) -> SingleModeFiber:
     return fiber
 
 
-def _perturbation(section: Section, layout_class: type[Layout]) -> dict[str, float]:
+def _perturbation(
+    section: Section, layout_class: type[Layout], telescope: Telescope
+) -> dict[str, float]:
+    known = {**layout_class.DEGREES_OF_FREEDOM, **telescope.segment_degrees_of_freedom}
     values = {}
     for key in list(section.values):
-        if key not in layout_class.DEGREES_OF_FREEDOM:
-            known = ", ".join(sorted(layout_class.DEGREES_OF_FREEDOM))
-            raise section.error(key, f"unknown degree of freedom; known: {known}")
-        values[key] = read_dof(section, key, layout_class.DEGREES_OF_FREEDOM[key])
+        if key not in known:
+            names = ", ".join(sorted(known))
+            raise section.error(key, f"unknown degree of freedom; known: {names}")
+        values[key] = read_dof(section, key, known[key])
     return values
 
 
@@ -221,7 +224,9 @@ def parse_design(document: TomlDocument) -> Layout:
         common["stretcher_setting"] = section.length("stretcher_setting", 0.0)
         common["stretcher_stroke"] = section.length("stretcher_stroke", 1e-3)
         section.reject_unknown()
-    common["perturbation"] = _perturbation(top.subtable("perturbation"), layout_class)
+    common["perturbation"] = _perturbation(
+        top.subtable("perturbation"), layout_class, common["telescope"]
+    )
     top.reject_unknown()
     try:
         return layout_class(**common)

@@ -259,18 +259,18 @@ class Layout:
     SETTINGS: ClassVar[dict[str, float]] = {"delay_setting": 0.0}
 
     def __post_init__(self) -> None:
-        unknown = sorted(set(self.perturbation) - set(self.DEGREES_OF_FREEDOM))
+        if self.telescope is None:
+            raise ValueError("a telescope is required")
+        unknown = sorted(set(self.perturbation) - set(self.degrees_of_freedom))
         if unknown:
             raise ValueError(
                 f"unknown degree(s) of freedom {unknown} for the {self.KIND} layout; "
-                f"known: {', '.join(sorted(self.DEGREES_OF_FREEDOM))}"
+                f"known: {', '.join(sorted(self.degrees_of_freedom))}"
             )
         for name, value in self.perturbation.items():
             if not np.isfinite(value):
                 raise ValueError(f"perturbation {name} must be finite, got {value}")
         object.__setattr__(self, "perturbation", dict(self.perturbation))
-        if self.telescope is None:
-            raise ValueError("a telescope is required")
         check_two_arm_geometry(
             self.telescope.radius, self.reference_radius, self.baseline, self.allow_overlap
         )
@@ -315,9 +315,15 @@ class Layout:
             return self.balance
         return self._nominal_copy(balance=0.0).arms.opd_between_arms
 
+    @property
+    def degrees_of_freedom(self) -> dict[str, str]:
+        """This layout's degrees of freedom: its kind's (:attr:`DEGREES_OF_FREEDOM`) and, for
+        a segmented M1, one piston per segment (``segment_piston_k``)."""
+        return {**self.DEGREES_OF_FREEDOM, **self.telescope.segment_degrees_of_freedom}
+
     def dof(self, name: str) -> float:
         """Current value of one degree of freedom (0 when not perturbed)."""
-        if name not in self.DEGREES_OF_FREEDOM:
+        if name not in self.degrees_of_freedom:
             raise KeyError(f"{name!r} is not a degree of freedom of the {self.KIND} layout")
         return float(self.perturbation.get(name, 0.0))
 
@@ -325,6 +331,17 @@ class Layout:
     def arms(self) -> TwoArms:
         """Both arms traced and path-balanced (computed once per layout object)."""
         arms = self._build()
+        pistons = [
+            self.perturbation.get(name, 0.0) for name in self.telescope.segment_degrees_of_freedom
+        ]
+        if any(pistons):
+            # Segment pistons only add to the main arm's OPD: the reference arm never crosses
+            # the segmented part of M1.
+            segments = self.telescope.pupil_support()
+            arms = replace(
+                arms,
+                main_extra_opd=lambda x, y: segments.segment_opd(x, y, np.asarray(pistons)),
+            )
         return replace(arms, extra_reference_opd=arms.extra_reference_opd - self.path_balance)
 
     def _build(self) -> TwoArms:  # pragma: no cover - every subclass overrides it

@@ -131,6 +131,19 @@ class Telescope:
             / (self.primary_focal_length)
         )
 
+    @property
+    def segment_degrees_of_freedom(self) -> dict[str, str]:
+        """One piston per M1 segment, ``segment_piston_k`` (``k`` as in
+        :class:`~optics.apertures.HexSegmentedPupil`: 0 is the centre); none if monolithic."""
+        if not self.segment_rings:
+            return {}
+        count = 1 + 3 * self.segment_rings * (self.segment_rings + 1)  # hexagonal rings
+        return {
+            f"segment_piston_{k}": f"wavefront OPD piston of M1 segment {k} (a mirror piston p "
+            "gives 2p), m"
+            for k in range(count)
+        }
+
     def pupil_support(self) -> Aperture:
         """The main pupil support (obscuration, spiders, segments) for the Fourier engine."""
         if self.segment_rings:

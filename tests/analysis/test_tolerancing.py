@@ -16,6 +16,7 @@ from analysis.tolerancing import (
     sensitivity,
     summarize,
 )
+from configurations.telescope import Telescope
 
 
 def test_distributions_have_the_documented_widths():
@@ -87,3 +88,27 @@ def test_the_same_study_on_local_processes_and_a_local_cluster(tmp_path):
             remote = run_trials(monte_carlo_trial, 4, store, context=study, seed=study.seed,
                                 scheduler=cluster.scheduler_address, progress=False)  # fmt: skip
     assert list(remote) == list(local)
+
+
+def test_segment_pistons_of_a_segmented_primary_can_be_toleranced():
+    telescope = Telescope.design(0.5, 5.0, 1.25, 0.25, segment_rings=1, segment_gap=0.004)
+    study = small_study()
+    study = replace(
+        study,
+        layout=replace(study.layout, telescope=telescope),
+        tolerances=(Tolerance("segment_piston_1", 20e-9), Tolerance("segment_piston_4", 20e-9)),
+        compensators=(),
+    )
+    result = sensitivity(study)
+    assert {row["name"] for row in result["rows"]} == {"segment_piston_1", "segment_piston_4"}
+    # The piston is part of the truth; what it costs the plain method is the blur of the
+    # steps it makes at the segment edges, which grows with the step (measured: +0.45 nm on
+    # a 1.95 nm nominal at 20 nm).
+    larger = sensitivity(
+        replace(study, tolerances=tuple(replace(t, value=40e-9) for t in study.tolerances))
+    )
+    change = {row["name"]: row["change"] for row in result["rows"]}
+    for row in larger["rows"]:
+        assert 0 < change[row["name"]] < row["change"]
+    with pytest.raises(ValueError, match="unknown tolerance 'segment_piston_7'"):
+        replace(study, tolerances=(Tolerance("segment_piston_7", 1e-8),))

@@ -118,3 +118,11 @@ def test_perturbation_units_follow_each_degree_of_freedom():
     michelson = open("configurations/examples/michelson_0p5m.toml").read()
     michelson += '\n[perturbation]\naux_defocus = "50 nm"\n'
     assert parse(michelson).perturbation["aux_defocus"] == pytest.approx(50e-9)
+
+
+def test_segment_pistons_are_read_for_a_segmented_primary_only():
+    segmented = FIZEAU.replace("obscuration = 0.25", 'segment_rings = 1\nsegment_gap = "4 mm"')
+    layout = parse(segmented + 'segment_piston_2 = "30 nm"\n')
+    assert layout.perturbation["segment_piston_2"] == pytest.approx(30e-9)
+    with pytest.raises(InputError, match="segment_piston_2.*unknown degree of freedom"):
+        parse(FIZEAU + 'segment_piston_2 = "30 nm"\n')

@@ -7,6 +7,7 @@ import pytest
 from layout_designs import HENE, PAPER, fizeau, intermediate, michelson
 
 from configurations.fizeau import main_arm
+from configurations.telescope import Telescope
 from optics import zernike
 from optics.imaging import psf
 from optics.raytrace.wavefront import opd, pupil_map
@@ -29,14 +30,17 @@ def test_nominal_arms_are_better_than_lambda_over_50(kind):
     assert abs(layout.arms.opd_between_arms) < 1e-12
 
 
-def test_retrieval_of_a_nominal_fizeau_frame_is_flat():
-    layout = fizeau()
-    n, pixel = 1024, 0.5 / 129
+def retrieved(layout, n, pixel):
+    """Plain retrieval (no unwrapping) of a layout's simulated frame on its main support."""
     arms = layout.arms
     sampling = Sampling.from_pupil_pixel(n, HENE, 5.0, pixel)
     frame = psf(arms.pupil(n, pixel), sampling)
     retriever = Retriever(arms.geometry, sampling, unwrap="none", support=arms.main_support)
-    retrieval = retriever.retrieve(frame)
+    return retriever.retrieve(frame)
+
+
+def test_retrieval_of_a_nominal_fizeau_frame_is_flat():
+    retrieval = retrieved(fizeau(), 1024, 0.5 / 129)
     values = retrieval.wfe[retrieval.mask]
     # Better than the paper's best plain-method accuracy (Table 1: lambda/88 RMS).
     assert np.std(values) / HENE < 1 / 88
@@ -264,3 +268,44 @@ def test_the_delay_actuator_stops_at_the_end_of_its_stroke():
     assert not zeroing["in_range"]
     assert zeroing["setting"] == pytest.approx(-50e-6)
     assert zeroing["residual"] == pytest.approx(30e-6, rel=1e-6)
+
+
+SEGMENTED = Telescope.design(0.5, 5.0, 1.25, 0.25, segment_rings=1, segment_gap=0.004)
+
+
+def test_segment_pistons_move_only_their_segment_of_the_main_arm():
+    nominal = fizeau(telescope=SEGMENTED)
+    segments = SEGMENTED.pupil_support()
+    names = sorted(nominal.degrees_of_freedom)
+    assert [n for n in names if n.startswith("segment_piston_")] == [
+        f"segment_piston_{k}" for k in range(len(segments.centres))
+    ]
+    moved = nominal.perturbed(segment_piston_3=40e-9)
+    x, y = segments.centres[:, 0] * 0.8, segments.centres[:, 1] * 0.8  # inside each segment
+    before, _ = nominal.arms.main_map(x, y)
+    after, valid = moved.arms.main_map(x, y)
+    assert valid.all()
+    np.testing.assert_allclose(after - before, np.where(np.arange(7) == 3, 40e-9, 0.0), atol=1e-15)
+    xi = np.linspace(-0.02, 0.02, 5)
+    np.testing.assert_array_equal(
+        moved.arms.reference_map(xi, 0 * xi)[0], nominal.arms.reference_map(xi, 0 * xi)[0]
+    )
+
+
+def test_a_retrieved_segment_piston_matches_the_applied_one():
+    layout = fizeau(telescope=SEGMENTED).perturbed(segment_piston_5=60e-9)
+    result = retrieved(layout, 512, 0.5 / 64)
+    labels = layout.arms.main_support.labels(*np.meshgrid(result.x, result.y))
+    inside = result.mask & (labels >= 0)
+    medians = [np.median(result.wfe[inside & (labels == k)]) for k in range(7)]
+    others = np.median([m for k, m in enumerate(medians) if k != 5])
+    # The plain method blurs the segment edges; the segment's median sees the piston
+    # (measured: 59.95 nm).
+    assert medians[5] - others == pytest.approx(60e-9, rel=0.05)
+
+
+def test_segment_pistons_need_a_segmented_primary():
+    with pytest.raises(ValueError, match="segment_piston_0"):
+        fizeau().perturbed(segment_piston_0=1e-8)
+    with pytest.raises(ValueError, match="segment_piston_7"):
+        fizeau(telescope=SEGMENTED).perturbed(segment_piston_7=1e-8)
