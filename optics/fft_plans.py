@@ -59,7 +59,8 @@ class CirculantFilter:
         was measured to make transforms of this size 3x slower).
     backend : {"auto", "fftw", "fftw-measure", "scipy"}
         ``"fftw"``: estimated FFTW plans, made at once and the same in every process, so
-        results repeat bit for bit.  ``"fftw-measure"``: plans FFTW times on this machine
+        results repeat bit for bit (unless this process made measured plans of the same
+        size, whose wisdom FFTW then reuses).  ``"fftw-measure"``: plans FFTW times on this machine
         (0.1-0.2 s per grid, once per process), 0-30 % faster for a whole deconvolution,
         but the chosen algorithm, hence the rounding (~1e-7), may differ between processes.
         ``"auto"`` is ``"fftw"`` where pyFFTW is installed, else ``"scipy"``.
