@@ -19,6 +19,7 @@ from analysis.bench_tolerance import monte_carlo_bench
 from analysis.paper import CASES, build_input, simulate_case
 from optics import fft_plans
 from optics.deconvolution import DeconvolvingRetriever
+from optics.deconvolved_phase_shift import DeconvolvingPhaseShiftRetriever
 from optics.imaging import propagator, psf, two_arm_pupil
 from optics.phase_shift import PhaseShiftingRetriever
 from optics.retrieval import Retriever
@@ -52,6 +53,7 @@ def run_bench(repeats: int = 50) -> dict:
     deconvolve = DeconvolvingRetriever(case.geometry, sampling, unwrap="none")
     steps = np.arange(4) * np.pi / 2
     shifter = PhaseShiftingRetriever(case.geometry, sampling, steps, unwrap="none")
+    shift_solver = DeconvolvingPhaseShiftRetriever(case.geometry, sampling, steps, unwrap="none")
     stepped = []
     for step in steps:
         piston = np.full(pupil.shape, step * sampling.wavelength / (2 * np.pi))
@@ -96,6 +98,9 @@ def run_bench(repeats: int = 50) -> dict:
         },
         "phase-shifting retrieval, 4 frames, no unwrapping": median_ms(
             lambda: shifter.retrieve(stepped), max(1, repeats // 5)
+        ),
+        "phase shifting + deconvolution, 4 frames": median_ms(
+            lambda: shift_solver.retrieve(stepped), max(1, repeats // 5)
         ),
         "unwrap quality-guided, 129 px pupil": median_ms(
             lambda: unwrap_quality(wrapped, mask), repeats

@@ -393,6 +393,7 @@ def test_bench_json(capsys):
         "deconvolved retrieval, case 3 frame",
         "deconvolved retrieval, case 4 frame",
         "phase-shifting retrieval, 4 frames, no unwrapping",
+        "phase shifting + deconvolution, 4 frames",
         "unwrap quality-guided, 129 px pupil",
         "unwrap least-squares, 129 px pupil",
         "ray trace, Hubble, 1e6 rays x 3 surfaces",
