@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import platform
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -17,6 +16,7 @@ import scipy
 from analysis.bench_raytrace import raytrace_bench
 from analysis.bench_tolerance import monte_carlo_bench
 from analysis.paper import CASES, build_input, simulate_case
+from analysis.timing import call_seconds
 from optics import fft_plans
 from optics.deconvolution import DeconvolvingRetriever
 from optics.deconvolved_phase_shift import DeconvolvingPhaseShiftRetriever
@@ -28,14 +28,7 @@ from optics.unwrap import unwrap_least_squares, unwrap_quality
 
 def median_ms(function: Callable[[], object], repeats: int, warmup: int = 3) -> float:
     """Median wall time of ``function()`` in milliseconds after ``warmup`` calls."""
-    for _ in range(warmup):
-        function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times) * 1e3)
+    return float(np.median(call_seconds(function, repeats, warmup)) * 1e3)
 
 
 def run_bench(repeats: int = 50) -> dict:

@@ -6,12 +6,12 @@ traced with the same rays in the same run, and the ratio is reported.
 
 from __future__ import annotations
 
-import time
 import warnings
 from importlib.resources import files
 
 import numpy as np
 
+from analysis.timing import call_seconds
 from optics.raytrace.prescription import load_prescription
 from optics.raytrace.system import OpticalSystem
 from optics.raytrace.wavefront import launch
@@ -30,13 +30,7 @@ def _pupil_points(system: OpticalSystem, count: int, seed: int = 0) -> np.ndarra
 
 def _best_seconds(function, repeats: int) -> float:
     """Fastest of ``repeats`` timed calls after one warm-up (least disturbed by other load)."""
-    function()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
+    return min(call_seconds(function, repeats, warmup=1))
 
 
 def _optiland_seconds(system: OpticalSystem, points: np.ndarray, repeats: int) -> float | None:

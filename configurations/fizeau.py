@@ -19,7 +19,6 @@ from configurations.telescope import Telescope
 from optics.raytrace.surfaces import CircularAperture
 from optics.raytrace.system import OpticalSystem, Surface
 from optics.raytrace.wavefront import launch
-from optics.sampling import Geometry
 
 MAIN_DEGREES_OF_FREEDOM = {
     "m2_decenter_x": "M2 decenter along x, m",
@@ -202,17 +201,7 @@ class FizeauLayout(Layout):
         reference = OpticalSystem(
             (*lead, *mirrors, Surface(name="image")), 2 * self.reference_radius, (self.wavelength,)
         )
-        return TwoArms(
-            main=main,
-            reference=reference,
-            reference_center=(b, 0.0),
-            geometry=Geometry(scope.radius, self.reference_radius, b),
-            main_support=scope.pupil_support(),
-            amplitude_ratio=amplitude_ratio(2, 6, self.reflectivity),
-            wavelength=self.wavelength,
-            main_reflections=2,
-            reference_reflections=6,
-        )
+        return self._two_arms(main, reference, amplitude_ratio(2, 6, self.reflectivity), 6)
 
 
 def section_on(

@@ -32,7 +32,6 @@ from optics.raytrace.paraxial import first_order
 from optics.raytrace.placement import Placement
 from optics.raytrace.surfaces import CircularAperture, Shape
 from optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface, break_to
-from optics.sampling import Geometry
 
 
 @dataclass(frozen=True)
@@ -238,14 +237,5 @@ class IntermediateLayout(Layout):
             (self.dof("fold_tilt_x"), self.dof("fold_tilt_y")),
         )
         reference = lens_reference_arm(self, lens, focal, delay)
-        return TwoArms(
-            main=main,
-            reference=reference,
-            reference_center=(self.baseline, 0.0),
-            geometry=Geometry(scope.radius, self.reference_radius, self.baseline),
-            main_support=scope.pupil_support(),
-            amplitude_ratio=amplitude_ratio(2, 6, self.reflectivity, self.lens_transmission**4),
-            wavelength=self.wavelength,
-            main_reflections=2,
-            reference_reflections=6,
-        )
+        ratio = amplitude_ratio(2, 6, self.reflectivity, self.lens_transmission**4)
+        return self._two_arms(main, reference, ratio, 6)

@@ -347,6 +347,29 @@ class Layout:
     def _build(self) -> TwoArms:  # pragma: no cover - every subclass overrides it
         raise NotImplementedError
 
+    def _two_arms(
+        self,
+        main: OpticalSystem,
+        reference: OpticalSystem,
+        amplitude_ratio: float,
+        reference_reflections: int,
+        **extra: Any,
+    ) -> TwoArms:
+        """The arms of :meth:`_build`, with what every layout shares: the reference pupil at
+        ``(B, 0)``, the telescope's geometry and support, two main-arm reflections."""
+        return TwoArms(
+            main=main,
+            reference=reference,
+            reference_center=(self.baseline, 0.0),
+            geometry=Geometry(self.telescope.radius, self.reference_radius, self.baseline),
+            main_support=self.telescope.pupil_support(),
+            amplitude_ratio=amplitude_ratio,
+            wavelength=self.wavelength,
+            main_reflections=2,
+            reference_reflections=reference_reflections,
+            **extra,
+        )
+
     def actuator(self) -> tuple[str, float, float, float]:
         """``(setting name, current value, stroke, step)`` of the path actuator, metres."""
         line = self.delay_line  # type: ignore[attr-defined]

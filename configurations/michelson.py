@@ -35,7 +35,6 @@ from optics.raytrace.materials import glass
 from optics.raytrace.paraxial import first_order
 from optics.raytrace.surfaces import CircularAperture, Shape
 from optics.raytrace.system import OpticalSystem, Surface
-from optics.sampling import Geometry
 
 
 def injection_lens(
@@ -172,16 +171,11 @@ class MichelsonLayout(Layout):
             + self.stretcher_setting
             + self.dof("stretch_error")
         )
-        return TwoArms(
-            main=main,
-            reference=reference,
-            reference_center=(self.baseline, 0.0),
-            geometry=Geometry(scope.radius, self.reference_radius, self.baseline),
-            main_support=scope.pupil_support(),
-            amplitude_ratio=self.amplitude_ratio,
-            wavelength=self.wavelength,
-            main_reflections=2,
-            reference_reflections=self.auxiliary.reflections + 2,
+        return self._two_arms(
+            main,
+            reference,
+            self.amplitude_ratio,
+            self.auxiliary.reflections + 2,
             reference_profile=self.reference_profile,
             extra_reference_opd=delay,
         )

@@ -277,22 +277,12 @@ class DeconvolvingRetriever(Retriever):
         grid[target] = lobe[source]
         return grid
 
-    def wiener_weight(
-        self,
-        spectrum: np.ndarray,
-        total: float,
-        lobe: np.ndarray,
-        noise_rows: np.ndarray | None = None,
-    ) -> float:
-        """``tau = noise power / signal power`` of one frame's lobe (per lag sample).
-
-        ``noise_rows`` are the rows of ``spectrum`` that hold only noise; default those of
-        :meth:`spectrum`'s layout.
-        """
-        noise_rows = self.noise_rows if noise_rows is None else noise_rows
-        if noise_rows.size == 0:
+    def wiener_weight(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> float:
+        """``tau = noise power / signal power`` of one frame's lobe (per lag sample), the noise
+        measured on the :attr:`noise_rows` of ``spectrum``."""
+        if self.noise_rows.size == 0:
             return 0.0
-        noise = spectrum[noise_rows]
+        noise = spectrum[self.noise_rows]
         noise_power = float(np.mean(noise.real**2 + noise.imag**2)) / total**2
         signal_power = float(np.mean(np.abs(lobe[self.cut]) ** 2)) - noise_power
         return noise_power / max(signal_power, noise_power)

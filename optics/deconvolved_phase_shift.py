@@ -18,16 +18,22 @@ from collections.abc import Sequence
 import numpy as np
 
 from optics.deconvolution import DeconvolvingRetriever
-from optics.frame import Frame
 from optics.phase_shift import PhaseShiftingRetriever
-from optics.retrieval import Retrieval, field_to_retrieval
+from optics.retrieval import Retrieval
 from optics.sampling import Geometry, Sampling
 
 
 class _PhaseShiftedLobeSolver(DeconvolvingRetriever):
-    """The deconvolution's solver for a phase-shifted lobe: only ``B > R + r`` is needed."""
+    """The deconvolution's solver for a phase-shifted lobe: only ``B > R + r`` is needed, and
+    the noise-only rows are those of :meth:`PhaseShiftingRetriever.spectrum`'s layout."""
 
+    method = "phase-shift-deconvolve"
     check_geometry = staticmethod(PhaseShiftingRetriever.check_geometry)
+
+    def __init__(self, geometry: Geometry, sampling: Sampling, **options) -> None:
+        super().__init__(geometry, sampling, **options)
+        # That spectrum holds every row of the lobe's columns unflipped: lobe rows lag_y mod n.
+        self.noise_rows = self.rows_away_from(np.unique(self.lag_y % sampling.n))
 
 
 #: Options that only the deconvolution's solver takes.
@@ -76,27 +82,17 @@ class DeconvolvingPhaseShiftRetriever(PhaseShiftingRetriever):
         # Same geometry, sampling and margin: the lobe lands on the solver's own lag grid.
         assert np.array_equal(self.lag_x, self.solver.lag_x)
         assert np.array_equal(self.lag_y, self.solver.lag_y)
-        # Noise-only rows of this spectrum's layout (the lobe's rows, lag_y modulo n).
-        self.noise_rows = self.solver.rows_away_from(np.unique(self.otf_rows))
 
-    def retrieve(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> Retrieval:
-        """Retrieve the WFE from a ``(K, n, n)`` cube or K frames, in step order."""
-        spectrum = self.spectrum(frames)
-        lobe = (spectrum[self.otf_rows] * self.ramp).astype(np.complex64)
-        solver = self.solver
-        if solver.regularization == "auto":
-            # The combination is normalised to an OTF of 1 at the origin: unit total flux.
-            tau = solver.wiener_weight(spectrum, 1.0, lobe, self.noise_rows)
-        else:
-            tau = float(solver.regularization)
-        self.last_regularization = tau
-        field, self.last_iterations = solver.solve_tilted(lobe, tau, solver.tilt_ramps)
-        return field_to_retrieval(
-            field,
-            solver.mask,
-            solver.x,
-            solver.y,
-            self.sampling.wavelength,
-            self.method,
-            self.unwrap,
-        )
+    @property
+    def last_iterations(self) -> int:
+        """PCG iterations of the last retrieval."""
+        return self.solver.last_iterations
+
+    @property
+    def last_regularization(self) -> float:
+        """Wiener weight of the last retrieval."""
+        return self.solver.last_regularization
+
+    def retrieve_lobe(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> Retrieval:
+        """The deconvolution of the phase-shifted lobe; :meth:`retrieve` runs it on a set."""
+        return self.solver.retrieve_lobe(spectrum, total, lobe)

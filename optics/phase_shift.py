@@ -29,7 +29,7 @@ import scipy.fft as sfft
 
 from optics.apertures import Aperture
 from optics.frame import Frame, check_finite_image
-from optics.retrieval import Retrieval, Retriever
+from optics.retrieval import Retriever
 from optics.sampling import Geometry, Sampling
 
 #: Default limit on the design matrix condition number: the noise on ``X`` grows with it, and
@@ -130,9 +130,12 @@ def _check_frames_agree(frames: Sequence[Frame]) -> None:
 class PhaseShiftingRetriever(Retriever):
     """Crossed-OTF retrieval from K frames with known reference-arm phase steps.
 
-    The lag window, map grid, masks, optical-axis ramp and the phase-to-WFE step are the
+    The lag window, map grid, masks, optical-axis ramp, the phase-to-WFE step and
+    :meth:`~optics.retrieval.Retriever.retrieve` are the
     :class:`~optics.retrieval.Retriever`'s; only the geometry check (``B > R + r``) and the
-    lobe extraction (one complex frame combination and one complex 2-D transform) differ.
+    lobe extraction (:meth:`spectrum`: one complex frame combination and one complex 2-D
+    transform) differ.  ``retrieve`` and ``lobe`` take a ``(K, n, n)`` cube or K frames, in
+    step order.
 
     Parameters
     ----------
@@ -252,14 +255,17 @@ class PhaseShiftingRetriever(Retriever):
         combined.real, combined.imag = parts
         return combined
 
-    def spectrum(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:
-        """OTF of the combined frame on the lobe's columns (all rows), normalised like the
-        plain OTF (1 at the origin).
+    def spectrum(
+        self, frames: np.ndarray | Sequence[Frame | np.ndarray]
+    ) -> tuple[np.ndarray, float]:
+        """OTF of the combined frame on the lobe's columns (all rows), and its value at the
+        origin: 1, since :meth:`combine` already normalises the flux.
 
         The combined frame is complex, so the Hermitian shortcut of the plain retriever does
         not apply: the OTF ``sum_k J[k] exp(+i 2 pi k m / n)`` is an unscaled inverse FFT along
         x of every row (the contiguous axis, the faster one), then along y of the lobe's
-        columns only.
+        columns only.  With :meth:`lobe_from_spectrum` it takes the place of the plain
+        retriever's steps, so :meth:`~optics.retrieval.Retriever.retrieve` runs unchanged.
         """
         combined = self.combine(frames)
         if self.window is not None:
@@ -269,12 +275,11 @@ class PhaseShiftingRetriever(Retriever):
         columns = rows[:, self.otf_columns]
         if self.window is not None:
             columns *= self.window[:, None].astype(columns.real.dtype)
-        return sfft.ifft(columns, axis=0, norm="forward", workers=self.workers)
+        return sfft.ifft(columns, axis=0, norm="forward", workers=self.workers), 1.0
 
-    def lobe(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:
-        """Crossed OTF lobe ``X`` of a phase-shifted set on the map grid."""
-        return self.spectrum(frames)[self.otf_rows] * self.ramp
-
-    def retrieve(self, frames: np.ndarray | Sequence[Frame | np.ndarray]) -> Retrieval:
-        """Retrieve the main-pupil WFE from a ``(K, n, n)`` cube or K frames, in step order."""
-        return self.finish(self.lobe(frames))
+    def lobe_from_spectrum(self, spectrum: np.ndarray, total: float) -> np.ndarray:
+        """The crossed lobe ``X`` read from :meth:`spectrum`'s output, on the map grid."""
+        lobe = spectrum[self.otf_rows]
+        lobe *= self.ramp_single if lobe.dtype == np.complex64 else self.ramp
+        lobe *= 1 / total
+        return lobe
