@@ -1,0 +1,159 @@
+"""The deconvolution's transforms, stopping tolerance and phase-shifted use (a script, not a test).
+
+Run from the repository root::
+
+    python benchmarks/bench_deconvolution.py
+
+Three tables, quoted by docs/methods.md §2.4, §3.6 and §2.8:
+
+1. Iterations and whole-pupil difference RMS against the stopping ``tolerance``, on the four
+   cases and on the grey-edged frame of ``tests/optics/test_deconvolution.py``.
+2. Phase shifting alone and with the deconvolution at B = 1.75 R (the set-up of
+   ``tests/optics/test_deconvolved_phase_shift.py``), noiseless, segmented and with photon
+   noise.
+3. Time per 1024^2 frame of ``tiwfs paper``'s four cases (no unwrapping) for each FFT
+   back-end of the solver, the back-ends interleaved frame by frame so that a change in the
+   host's speed hits them alike; median of the last 12 of 14 frames each.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from analysis.paper import CASES, compare_to_truth, on_retrieval_grid, simulate_case  # noqa: E402
+from analysis.timing import call_seconds  # noqa: E402
+from optics import fft_plans  # noqa: E402
+from optics.apertures import HexSegmentedPupil  # noqa: E402
+from optics.deconvolution import DeconvolvingRetriever  # noqa: E402
+from optics.deconvolved_phase_shift import DeconvolvingPhaseShiftRetriever  # noqa: E402
+from optics.imaging import propagator, psf, two_arm_pupil  # noqa: E402
+from optics.phase_shift import PhaseShiftingRetriever  # noqa: E402
+from optics.sampling import Geometry, Sampling  # noqa: E402
+from optics.zernike import synthesize  # noqa: E402
+
+TOLERANCES = (4e-3, 3e-3, 2.5e-3, 2e-3)
+
+
+def backend_table() -> None:
+    backends = ["fftw", "fftw-measure", "scipy"] if fft_plans.pyfftw else ["scipy"]
+    print("\n3. ms per frame (median), iterations; back-ends interleaved")
+    print(f"{'case':>4} {'grid':>10} " + " ".join(f"{name:>16}" for name in backends))
+    for case in CASES:
+        truth, _, frame = simulate_case(case)
+        solvers = {
+            name: DeconvolvingRetriever.for_frame(
+                frame, support=truth.aperture, unwrap="none", fft_backend=name
+            )
+            for name in backends
+        }
+        times = {name: [] for name in backends}
+        for _ in range(14):
+            for name, solver in solvers.items():
+                times[name] += call_seconds(lambda s=solver, f=frame: s.retrieve(f), 1, 0)
+        cells = [
+            f"{np.median(times[name][2:]) * 1e3:9.1f} ({solvers[name].last_iterations:3d})"
+            for name in backends
+        ]
+        shape = "x".join(str(v) for v in solvers[backends[0]].shape)
+        print(f"{case.number:>4} {shape:>10} " + " ".join(f"{c:>16}" for c in cells))
+
+
+def _grey_edged_frame():
+    """The grey-edged frame of the deconvolution tests: 40-px pupil, 4x sub-pixel edges."""
+    radius, pixel, wavelength, n = 0.2, 0.01, 633e-9, 256
+    geometry = Geometry(radius, 0.04, 0.7)
+    sampling = Sampling.from_pupil_pixel(n, wavelength, 5.0, pixel)
+
+    def opd(x, y):
+        return synthesize({5: 40e-9, 8: 60e-9, 11: 30e-9}, x, y, radius)
+
+    pupil = two_arm_pupil(n, pixel, geometry, main_opd=opd, oversample=4)
+    frame = propagator(pupil, sampling).intensity(pupil.field(wavelength, pupil.support))
+    return geometry, sampling, frame.astype(np.float64), opd
+
+
+def tolerance_table() -> None:
+    print("1. iterations, whole-pupil difference RMS (lambda/x) against tolerance")
+    cases = [(case, *simulate_case(case)[::2]) for case in CASES]
+    geometry, sampling, grey, opd = _grey_edged_frame()
+    print(f"{'tolerance':>9} " + " ".join(f"{'case ' + str(c.number):>13}" for c, _, _ in cases)
+          + f" {'grey-edged':>13}")  # fmt: skip
+    for tolerance in TOLERANCES:
+        cells = []
+        for case, truth, frame in cases:
+            solver = DeconvolvingRetriever.for_frame(
+                frame, support=truth.aperture, tolerance=tolerance
+            )
+            result = solver.retrieve(frame)
+            reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, result)
+            error = compare_to_truth(reference, result).difference_rms / case.wavelength
+            cells.append(f"{solver.last_iterations:3d}, l/{1 / error:5.0f}")
+        solver = DeconvolvingRetriever(geometry, sampling, oversample=4, tolerance=tolerance)
+        result = solver.retrieve(grey)
+        x, y = np.meshgrid(result.x, result.y)
+        difference = result.wfe[result.mask] - opd(x, y)[result.mask]
+        error = np.std(difference - difference.mean()) / sampling.wavelength
+        cells.append(f"{solver.last_iterations:3d}, l/{1 / error:5.0f}")
+        print(f"{tolerance:>9.1e} " + " ".join(f"{c:>13}" for c in cells))
+
+
+def phase_shift_table() -> None:
+    print("\n2. B = 1.75 R, 4 steps: whole-pupil RMS (lambda/x), iterations")
+    n, pixel, wavelength = 256, 0.01, 1.0e-6
+    sampling = Sampling.from_pupil_pixel(n, wavelength, 20.0, pixel)
+    radius = 20 * pixel
+    geometry = Geometry(radius, 2.5 * pixel, 35 * pixel)
+    steps = np.arange(4) * np.pi / 2
+    segmented = HexSegmentedPupil.inscribed(radius, rings=1, gap=pixel)
+    pistons = wavelength * np.array([0.0, 0.3, 0.15, -0.2, -0.35, -0.1, 0.25])
+
+    def zernike_opd(x, y):
+        return synthesize({4: 0.06e-6, 6: -0.04e-6, 7: 0.03e-6, 11: 0.02e-6}, x, y, radius)
+
+    def segment_opd(x, y):
+        return segmented.segment_opd(x, y, pistons)
+
+    def cube(opd, aperture):
+        planes = []
+        for step in steps:
+            piston = np.full((n, n), step * wavelength / (2 * np.pi))
+            pupil = two_arm_pupil(
+                n, pixel, geometry, main_opd=opd, reference_opd=piston, main_aperture=aperture
+            )
+            planes.append(psf(pupil, sampling).astype(np.float32))
+        return np.stack(planes)
+
+    def error(result, opd):
+        x, y = np.meshgrid(result.x, result.y)
+        difference = result.wfe[result.mask] - opd(x, y)[result.mask]
+        return np.std(difference - difference.mean()) / wavelength
+
+    rng = np.random.default_rng(5)
+    clean = cube(zernike_opd, None)
+    rows = [("noiseless", clean, zernike_opd, None), ("7 segments", cube(segment_opd, segmented),
+            segment_opd, segmented)]  # fmt: skip
+    for photons in (1e8, 1e10):
+        noisy = np.stack([rng.poisson(f / f.sum() * photons) for f in clean]).astype(np.float32)
+        rows.append((f"{photons:.0e} photons/frame", noisy, zernike_opd, None))
+    print(f"{'frames':>22} {'phase shifting':>15} {'+ deconvolution':>16} {'iterations':>10}")
+    for name, frames, opd, support in rows:
+        shifted = PhaseShiftingRetriever(geometry, sampling, steps, support=support)
+        solved = DeconvolvingPhaseShiftRetriever(geometry, sampling, steps, support=support)
+        result = solved.retrieve(frames)
+        print(
+            f"{name:>22} {1 / error(shifted.retrieve(frames), opd):>15.0f} "
+            f"{1 / error(result, opd):>16.0f} {solved.last_iterations:>10d}"
+        )
+
+
+if __name__ == "__main__":
+    # The back-end table last: its measured plans leave FFTW wisdom that the estimated plans
+    # of later solvers of the same size would reuse, which changes their rounding.
+    tolerance_table()
+    phase_shift_table()
+    backend_table()
