@@ -104,9 +104,10 @@ class DeconvolvingRetriever(Retriever):
         resizes the kernel).
     fft_backend : {"auto", "fftw", "fftw-measure", "scipy"}
         Transforms of the solver's filters (:class:`~optics.fft_plans.CirculantFilter`):
-        ``"auto"`` uses estimated FFTW plans where pyFFTW is installed (1.2-1.4x faster than
-        ``scipy.fft`` per frame, and repeatable bit for bit); ``"fftw-measure"`` is up to 30 %
-        faster still, with rounding that may differ between processes.
+        ``"auto"`` uses estimated FFTW plans where pyFFTW is installed (1.05-1.6x faster than
+        ``scipy.fft`` per frame in benchmarks/bench_deconvolution.py, and repeatable bit for
+        bit); ``"fftw-measure"`` is faster on some grids, with rounding that may differ
+        between processes.
     """
 
     method = "deconvolve"

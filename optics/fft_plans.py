@@ -3,8 +3,10 @@
 The deconvolution's conjugate gradients apply two such filters per iteration on a grid of about
 ``2(R + r)`` pixels (~150^2), some tens of times per frame, so the transform speed sets the
 frame rate.  FFTW plans (through pyFFTW), made once per grid on preallocated aligned buffers,
-run these filters about 2x faster than ``scipy.fft`` (pocketfft) in single precision: 170-290
-us against 420-560 us per 128^2-144^2 complex64 filter on the 2-core reference machine.
+run these filters about 2x faster than ``scipy.fft`` (pocketfft) in single precision (about
+170-290 us against 420-560 us per 128^2-144^2 complex64 filter on the 2-core reference
+machine, timed by hand); a whole deconvolution, which also does other work, gains 1.05-1.6x
+(benchmarks/bench_deconvolution.py).
 ``scipy.fft`` remains the fallback where pyFFTW is not installed, with the same results to
 single-precision rounding.
 """
@@ -61,8 +63,9 @@ class CirculantFilter:
         ``"fftw"``: estimated FFTW plans, made at once and the same in every process, so
         results repeat bit for bit (unless this process made measured plans of the same
         size, whose wisdom FFTW then reuses).  ``"fftw-measure"``: plans FFTW times on this machine
-        (0.1-0.2 s per grid, once per process), 0-30 % faster for a whole deconvolution,
-        but the chosen algorithm, hence the rounding (~1e-7), may differ between processes.
+        (0.1-0.2 s per grid, once per process): up to 29 % faster for a whole deconvolution on
+        some grids, slower on others (benchmarks/bench_deconvolution.py), and the chosen
+        algorithm, hence the rounding (~1e-7), may differ between processes.
         ``"auto"`` is ``"fftw"`` where pyFFTW is installed, else ``"scipy"``.
     """
 
@@ -104,8 +107,7 @@ class CirculantFilter:
             space = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
             spectrum = pyfftw.empty_aligned(self.shape, dtype=np.complex64)
             # Estimated plans by default: the same algorithm in every process, hence the same
-            # rounding and iterations (measured plans differ between runs, which moved a
-            # solve's stopping iteration by up to 4).
+            # rounding and iterations (measured plans moved case 3's stop from 69 to 65).
             options = dict(axes=(0, 1), flags=(self.planner,), threads=self.threads)
             forward = pyfftw.FFTW(space, spectrum, **options)
             backward = pyfftw.FFTW(spectrum, space, direction="FFTW_BACKWARD", **options)
