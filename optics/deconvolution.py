@@ -42,6 +42,14 @@ import scipy.fft as sfft
 
 from tiwfs.optics.apertures import Aperture, CircularPupil, transmission
 from tiwfs.optics.fft_plans import CirculantFilter, fast_length
+from tiwfs.optics.instrument_model import (
+    EDGE_SAMPLES,
+    SAMPLINGS,
+    KernelModel,
+    blur_kernel,
+    taper_blur,
+    with_edge_ring,
+)
 from tiwfs.optics.lobe_sources import LobeGrid, lobe_powers
 from tiwfs.optics.retrieval_options import RetrievalOptions
 
@@ -97,107 +105,160 @@ class DeconvolutionSolver:
     #: Iterations over which the decay rate of the PCG steps is measured (two halves compared):
     #: fewer let the steps' jitter fake a fast decay, more delay the stop.
     error_window = 6
+    #: PCG iterations each candidate model runs before ``oversample="auto"`` compares their
+    #: data residuals (the mismatched model's residual stalls 10-30x above the other's).
+    trial_iterations = 8
+    #: ``oversample="auto"`` chooses on the first frame and keeps the model (frames of one
+    #: instrument share it) until a frame's misfit exceeds this multiple of the chooser's.
+    redecide_factor = 3.0
+    #: The guard (:meth:`distrust`): waves of phase error per unit of relative data residual
+    #: left by a model mismatch.  Measured 5 to 18 (reference 2 % too large and 0.2 pixel
+    #: off; grey edges; finite detectors; the ray-traced Fizeau layout): the median.
+    misfit_gain = 10.0
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid = grid
-        self.oversample = options.oversample
         self.regularization = options.regularization
         self.tolerance, self.max_iterations = options.tolerance, options.max_iterations
         self.reference_tilt = options.reference_tilt
         geometry = grid.geometry
-        kernel, ky, kx = self._reference_kernel(options.reference, options.kernel_margin)
-        self.kernel_x, self.kernel_y = kx, ky
         support = options.support or CircularPupil(geometry.pupil_radius)
-        touched, qy, qx = self._unknown_pixels(support)
-        # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
-        # grid, lag m sits at index m + n_last - q_first (per axis), with no wrap-around.
-        shape = tuple(fast_length(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
-        self.shape = shape
-        # The support mask and the filter responses are stored as complex64 although they are
-        # real: numpy multiplies complex64 by complex64 twice as fast as by float32.
-        self.unknown = np.zeros(shape, dtype=np.complex64)
-        self.unknown[: qy.size, : qx.size] = touched
-        # One thread: two FFTW threads were 10-20 % faster on a quiet 2-core machine, but up
-        # to 9x slower while other processes loaded its cores (each transform waits for a
-        # descheduled thread).
-        self.filters = CirculantFilter(shape, self.unknown, threads=1, backend=options.fft_backend)
-        self._set_kernel(kernel)
+        reference = options.reference or CircularPupil(
+            geometry.reference_radius, center=geometry.baseline_vector
+        )
+        samplings = SAMPLINGS if options.oversample == "auto" else (options.oversample,)
+        margin = options.edge_margin if "exact" in samplings else 0.0
+        # The output grid covers every candidate's unknowns (the edge ring included); each
+        # model trims its own unknowns and kernel and pads its own grid.
+        qy, qx = self._unknown_box(margin)
+        # A taper of the frame blurs the lobe by the taper's spectrum: fold it into the kernel.
+        self.taper_blur = taper_blur(grid)
+        reach = 0 if self.taper_blur is None else (self.taper_blur[0].size - 1) // 2
+        ky, kx = self._kernel_box(max(options.kernel_margin, reach))
+        self.kernel_x, self.kernel_y = kx, ky
+        self.trim_kernel = options.kernel_margin == 0
         pixel = grid.sampling.pupil_pixel
-        bx, by = geometry.baseline_vector
-        self.data_slices = self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape)
-        # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
-        shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
-        self.start_slices = self._placement(shift, shape)
+        self.x, self.y = qx * pixel, qy * pixel
+        self.mask = support.inside(self.x[None, :], self.y[:, None])
+        if not self.mask.any():
+            raise ValueError("the main pupil support is empty on the deconvolution grid")
+        self.models = [
+            self._model(sampling, support, reference, margin, options.fft_backend)
+            for sampling in samplings
+        ]
+        self.model = self.models[0]
         # The known reference tilt's ramps, built once: per frame they are two multiplies.
         self.tilt_ramps = (
             None if self.reference_tilt == (0.0, 0.0) else self._tilt_ramps(self.reference_tilt)
         )
         self.last_iterations, self.last_regularization = 0, 0.0
+        self.last_residual = self.last_plain_residual = math.nan
+        self.last_noise_residual = self.last_difference = 0.0
+        # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
+        self.decided: float | None = None if len(self.models) > 1 else math.inf
 
-    def _reference_kernel(self, reference: Aperture | None, margin: float):
-        """The reference kernel on the pupil-grid pixels ``n`` around ``B`` and its (row,
-        column) indices.  Trimmed to its bounding box for speed, unless a ``margin`` (pixels)
-        is asked for: calibration moves and resizes the kernel inside a fixed box."""
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The current model's padded grid."""
+        return self.model.filters.shape
+
+    @property
+    def filters(self) -> CirculantFilter:
+        """The current model's circulant filters (their ``backend`` names the transforms)."""
+        return self.model.filters
+
+    def _unknown_box(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column pupil-pixel indices of the unknown field's box: the support's
+        bounding disk of radius ``R`` plus ``margin`` pixels (and one for grey edges)."""
+        reach = self.grid.geometry.pupil_radius / self.grid.sampling.pupil_pixel + margin
+        q = _index_range(-reach, reach)
+        return q, q
+
+    def _kernel_box(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """Row and column pupil-pixel indices ``n`` of the reference kernel's box around
+        ``B``, ``margin`` pixels wider than the disk (calibration moves the kernel in it)."""
         geometry, pixel = self.grid.geometry, self.grid.sampling.pupil_pixel
         bx, by = geometry.baseline_vector
         reach = geometry.reference_radius + margin * pixel
         kx = _index_range((bx - reach) / pixel, (bx + reach) / pixel)
         ky = _index_range((by - reach) / pixel, (by + reach) / pixel)
-        aperture = reference or CircularPupil(geometry.reference_radius, center=(bx, by))
-        kernel = self._sample_kernel(aperture, kx, ky)
-        return (kernel, ky, kx) if margin else _trim(kernel, ky, kx)
+        return ky, kx
 
-    def _unknown_pixels(self, support: Aperture):
-        """The pupil-grid pixels ``q`` of the unknown field: every pixel the support touches
-        when sampled like the reference (grey edge pixels whose centre lies just outside still
-        carry light), trimmed to their bounding box, and their (row, column) indices.  Sets
-        the output map's pixel-centre :attr:`mask` and coordinates."""
-        pixel, big_r = self.grid.sampling.pupil_pixel, self.grid.geometry.pupil_radius
-        q = _index_range(-big_r / pixel, big_r / pixel)
-        x, y = q[None, :] * pixel, q[:, None] * pixel
-        if not support.inside(x, y).any():
-            raise ValueError("the main pupil support is empty on the deconvolution grid")
-        touched = transmission(support, x, y, pixel, self.oversample)
-        touched, qy, qx = _trim(touched > 0, q, q)
-        self.mask = support.inside(qx[None, :] * pixel, qy[:, None] * pixel)
-        self.x, self.y = qx * pixel, qy * pixel
-        return touched, qy, qx
-
-    def _sample_kernel(self, aperture: Aperture, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
-        """The reference transmission on pupil-grid pixels, normalised to unit sum so that U
-        keeps the scale of the lobe."""
+    def _model(self, sampling, support, reference, margin, backend) -> KernelModel:
+        """One candidate model of the instrument: the kernel of ``reference`` sampled by
+        ``sampling`` and the unknown pixels of ``support`` (with the edge ring of free field
+        for the continuous model)."""
         pixel = self.grid.sampling.pupil_pixel
-        kernel = transmission(
-            aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, self.oversample
+        x, y = self.x[None, :], self.y[:, None]
+        # Which pixels an edge touches needs no exact area: 8 x 8 sub-pixels serve any shape
+        # (the edge ring covers what they miss).
+        touched = (
+            transmission(support, x, y, pixel, EDGE_SAMPLES if sampling == "exact" else sampling)
+            > 0
         )
+        if sampling == "exact":
+            touched = with_edge_ring(touched, margin)
+        touched, qy, qx = _trim(touched, np.arange(self.y.size), np.arange(self.x.size))
+        kernel = self._sample_kernel(reference, sampling, self.kernel_y, self.kernel_x)
+        ky, kx = self.kernel_y, self.kernel_x
+        if self.trim_kernel:  # calibration moves the kernel in its box: keep it whole
+            kernel, ky, kx = _trim(kernel, ky, kx)
+        origin = (qy[0], qx[0])  # the model's box in the output grid
+        qy, qx = qy + round(self.y[0] / pixel), qx + round(self.x[0] / pixel)
+        # L[m] = sum_n U[m + n] k[n] is a convolution of U with the flipped kernel; on a padded
+        # grid, lag m sits at index m + n_last - q_first (per axis), with no wrap-around.
+        shape = tuple(fast_length(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
+        unknown = np.zeros(shape, dtype=np.complex64)
+        unknown[: touched.shape[0], : touched.shape[1]] = touched
+        # One thread: two FFTW threads were 10-20 % faster on a quiet 2-core machine, but up
+        # to 9x slower while other processes loaded its cores (each transform waits for a
+        # descheduled thread).
+        filters = CirculantFilter(shape, unknown, threads=1, backend=backend)
+        bx, by = self.grid.geometry.baseline_vector
+        # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
+        shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
+        model = KernelModel(
+            sampling,
+            unknown,
+            filters,
+            origin,
+            touched.shape,
+            (ky, kx),
+            self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape),
+            self._placement(shift, shape),
+        )
+        model.set_kernel(kernel, shape)
+        return model
+
+    def _sample_kernel(
+        self, aperture: Aperture, sampling: int | str, ky: np.ndarray, kx: np.ndarray
+    ) -> np.ndarray:
+        """The reference transmission on the kernel box's pupil-grid pixels ``(ky, kx)``,
+        sampled by ``sampling`` and normalised to unit sum so that U keeps the scale of the
+        lobe."""
+        pixel = self.grid.sampling.pupil_pixel
+        kernel = transmission(aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, sampling)
         if kernel.sum() <= 0:
             raise ValueError("the reference aperture covers no pupil pixel")
-        return kernel / kernel.sum()
-
-    def _set_kernel(self, kernel: np.ndarray) -> None:
-        """Spectra of the flipped kernel on the padded grid.
-
-        The lobe is zero outside the R + r cut, and so is the true U * k there: the whole
-        padded grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
-        """
-        flipped = np.zeros(self.shape)
-        flipped[: kernel.shape[0], : kernel.shape[1]] = kernel[::-1, ::-1]
-        spectrum = sfft.fft2(flipped, workers=1)
-        self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
-        self.matched = spectrum.conj().astype(np.complex64)
-        self.matched_response = self.filters.response(self.matched)
+        kernel = kernel / kernel.sum()
+        return kernel if self.taper_blur is None else blur_kernel(kernel, self.taper_blur)
 
     def with_reference(self, reference: Aperture) -> DeconvolutionSolver:
         """A copy whose kernel samples another reference aperture in the same kernel box."""
         other = copy.copy(self)
-        other._set_kernel(self._sample_kernel(reference, self.kernel_x, self.kernel_y))
+        other.model = copy.copy(self.model)
+        ky, kx = self.model.kernel_box
+        kernel = self._sample_kernel(reference, self.model.sampling, ky, kx)
+        other.model.set_kernel(kernel, self.model.filters.shape)
+        other.models = [other.model]
         return other
 
-    def predict(self, field: np.ndarray) -> np.ndarray:
+    def predict(self, field: np.ndarray, model: KernelModel | None = None) -> np.ndarray:
         """The model lobe ``A U`` of a pupil field, on the padded grid."""
-        grid = np.zeros(self.shape, dtype=np.complex64)
+        model = model or self.model
+        grid = np.zeros(model.filters.shape, dtype=np.complex64)
         grid[: field.shape[0], : field.shape[1]] = field
-        return sfft.ifft2(sfft.fft2(grid, workers=1) * self.matched.conj(), workers=1)
+        return sfft.ifft2(sfft.fft2(grid, workers=1) * model.matched.conj(), workers=1)
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
@@ -211,8 +272,8 @@ class DeconvolutionSolver:
             target.append(slice(low, high))
         return tuple(source), tuple(target)
 
-    def _place(self, lobe: np.ndarray, slices) -> np.ndarray:
-        grid = np.zeros(self.shape, dtype=np.complex64)
+    def _place(self, lobe: np.ndarray, slices, shape: tuple[int, int]) -> np.ndarray:
+        grid = np.zeros(shape, dtype=np.complex64)
         source, target = slices
         grid[target] = lobe[source]
         return grid
@@ -232,17 +293,118 @@ class DeconvolutionSolver:
         self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
     ) -> np.ndarray:
         """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) measured
-        on the ``noise_rows`` of its source's ``spectrum``."""
+        on the ``noise_rows`` of its source's ``spectrum``.
+
+        With several candidate models (``oversample="auto"``) the first frame lets them
+        compete (:meth:`_solve_chosen`) and the winner, recorded in :attr:`model`, is kept for
+        later frames unless one fits it :attr:`redecide_factor` times worse than the first
+        did.  :attr:`last_residual` and :attr:`last_plain_residual` are the relative data
+        residuals of the solution and of the plain estimate in that model; :attr:`last_iterations`
+        counts the kept model's iterations (the trials not included).
+        """
+        if noise_rows.size:
+            lobe_power, noise_power = lobe_powers(spectrum, total, lobe, self.grid.cut, noise_rows)
+            self.last_noise_residual = math.sqrt(noise_power / lobe_power)
+        else:
+            self.last_noise_residual = 0.0
         if self.regularization == "auto":
             tau = self.wiener_weight(spectrum, total, lobe, noise_rows)
         else:
             tau = float(self.regularization)
         self.last_regularization = tau
-        field, self.last_iterations = self.solve_tilted(lobe, tau, self.tilt_ramps)
-        return field
+        if self.tilt_ramps is not None:
+            lobe = lobe * self.tilt_ramps[0]
+        field, self.last_iterations = self._solve_chosen(lobe, tau, self.decided is None)
+        if self._misfit() > self.redecide_factor * max(self.decided, 1e-6):
+            # This frame fits the kept model worse than the frame that chose it: choose again.
+            field, self.last_iterations = self._solve_chosen(lobe, tau, True)
+        model = self.model
+        plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
+        self.last_plain_residual = self.relative_residual(lobe, plain, model)
+        self.last_difference = self._difference(field, plain)
+        # The model's box of unknowns into the output grid.
+        (oy, ox), (ny, nx) = model.origin, model.size
+        output = np.zeros(self.mask.shape, dtype=np.complex64)
+        output[oy : oy + ny, ox : ox + nx] = field
+        field = output
+        return field if self.tilt_ramps is None else field * self.tilt_ramps[1]
 
-    def solve(self, lobe: np.ndarray, tau: float = 0.0) -> tuple[np.ndarray, int]:
+    def _solve_chosen(self, lobe: np.ndarray, tau: float, choose: bool) -> tuple[np.ndarray, int]:
+        """Solve in the kept model, or first let the candidate models compete (``choose``):
+        each runs :attr:`trial_iterations` and the best fit is kept, with its misfit.  The
+        kept model then solves from the plain estimate, as on every later frame, so that a
+        frame's map does not depend on the frames before it."""
+        if choose and len(self.models) > 1:
+            misfits = []
+            for model in self.models:
+                trial, _ = self.solve(lobe, tau, model, max_iterations=self.trial_iterations)
+                misfits.append(self.relative_residual(lobe, trial, model))
+            self.model = self.models[int(np.argmin(misfits))]
+        field, iterations = self.solve(lobe, tau, self.model)
+        self.last_residual = self.relative_residual(lobe, field, self.model)
+        if choose:
+            self.decided = self._misfit()
+        return field, iterations
+
+    def _misfit(self) -> float:
+        """The part of the last relative residual the frame's noise does not explain."""
+        return math.sqrt(max(self.last_residual**2 - self.last_noise_residual**2, 0.0))
+
+    def distrust(self) -> str | None:
+        """Why the last :meth:`field` should not replace the plain estimate, or ``None``.
+
+        The rule, from the data alone: the deconvolved field must fit the lobe better than
+        the plain estimate does in the same model, and the phase error its misfit predicts
+        must be smaller than its difference from the plain estimate.  The misfit is the part
+        of the relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
+        (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample); a model
+        that is not the instrument (a reference of another size or place, an aberrated
+        reference arm) turns it into about ``misfit_gain`` times as many waves of error.
+        Where that exceeds the difference (waves RMS over the support) the plain estimate
+        is the better bet.
+        """
+        residual, plain = self.last_residual, self.last_plain_residual
+        if not residual < plain:
+            return (
+                f"it fits the data no better than the plain estimate (relative residual "
+                f"{residual:.3g} >= {plain:.3g})"
+            )
+        misfit = self._misfit()
+        predicted = self.misfit_gain * misfit
+        if predicted > self.last_difference:
+            return (
+                f"its data misfit {misfit:.3g} predicts {predicted:.3g} waves RMS of error, more "
+                f"than its {self.last_difference:.3g} waves of difference from the plain "
+                "estimate: the model of the reference does not fit this frame; calibrate it "
+                "(tiwfs.optics.calibration.calibrate_reference)"
+            )
+        return None
+
+    def _difference(self, field: np.ndarray, plain: np.ndarray) -> float:
+        """RMS phase difference (waves, piston removed) of two fields over the support."""
+        (oy, ox), (ny, nx) = self.model.origin, self.model.size
+        mask = self.mask[oy : oy + ny, ox : ox + nx]
+        delta = np.angle(field[:ny, :nx][mask] * plain[:ny, :nx][mask].conj())
+        return float(np.std(delta) / (2 * np.pi))
+
+    def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
+        """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid
+        (the whole grid is data: the lobe is zero outside its cut)."""
+        data = self._place(lobe, model.data_slices, model.filters.shape)
+        misfit = self.predict(field, model) - data
+        return float(np.sqrt(_inner(misfit, misfit) / _inner(data, data)))
+
+    def solve(
+        self,
+        lobe: np.ndarray,
+        tau: float = 0.0,
+        model: KernelModel | None = None,
+        max_iterations: int | None = None,
+    ) -> tuple[np.ndarray, int]:
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
+
+        ``model`` defaults to the current :attr:`model`, ``max_iterations`` to the option's;
+        the start is the plain estimate.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
 
@@ -257,14 +419,17 @@ class DeconvolutionSolver:
         lambda/700 in another.
         """
         # P_S (|K|^2 + tau) P_S is one filter: tau U stays on the support.
-        plain_gain = self.gain + np.float32(tau)
-        gain = self.filters.response(plain_gain)
+        model = model or self.model
+        cap = self.max_iterations if max_iterations is None else max_iterations
+        plain_gain = model.gain + np.float32(tau)
+        gain = model.filters.response(plain_gain)
         floor = np.float32(self.preconditioner_floor)
-        inverse_gain = self.filters.response(1 / (plain_gain + floor))
-        apply = self.filters.apply
-        rhs = apply(self._place(lobe, self.data_slices), self.matched_response)
-        field = self._place(lobe, self.start_slices)
-        field *= self.unknown
+        inverse_gain = model.filters.response(1 / (plain_gain + floor))
+        apply = model.filters.apply
+        shape = model.filters.shape
+        rhs = apply(self._place(lobe, model.data_slices, shape), model.matched_response)
+        field = self._place(lobe, model.start_slices, shape)
+        field *= model.unknown
         residual = rhs - apply(field, gain)
         preconditioned = apply(residual, inverse_gain)
         direction = preconditioned.copy()
@@ -274,7 +439,7 @@ class DeconvolutionSolver:
         scratch = np.empty_like(field)  # the scaled updates, without a temporary per update
         iterations = 0
         # rz = 0 only for an exact solution (e.g. an empty lobe): nothing left to do.
-        while iterations < self.max_iterations and rz > 0:
+        while iterations < cap and rz > 0:
             iterations += 1
             image = apply(direction, gain)
             step = rz / _inner(direction, image)
@@ -288,7 +453,7 @@ class DeconvolutionSolver:
             direction *= rz_next / rz
             direction += preconditioned
             rz = rz_next
-        ny, nx = self.mask.shape
+        ny, nx = model.size
         return field[:ny, :nx], iterations
 
     def _converged(self, steps: deque, half: int, field: np.ndarray) -> bool:
@@ -312,21 +477,6 @@ class DeconvolutionSolver:
         pupil_ramp = np.exp(1j * k * (sx * self.x[None, :] + sy * self.y[:, None]))
         return lobe_ramp.astype(np.complex64), pupil_ramp.astype(np.complex64)
 
-    def solve_tilted(
-        self, lobe: np.ndarray, tau: float, ramps: tuple[np.ndarray, np.ndarray] | None
-    ) -> tuple[np.ndarray, int]:
-        """Solve eq. 15 for a tilted reference arm, given its ramps from :meth:`_tilt_ramps`.
-
-        A reference tilt ``t`` turns the lobe into ``exp(i k t.x) ((U exp(-i k t.q)) * k)``:
-        demodulating the lobe restores the untilted model, and the solution is remodulated.
-        ``ramps=None`` is a flat reference.
-        """
-        if ramps is None:
-            return self.solve(lobe, tau)
-        lobe_ramp, pupil_ramp = ramps
-        field, iterations = self.solve(lobe * lobe_ramp, tau)
-        return field * pupil_ramp, iterations
-
     def data_residual(
         self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0
     ) -> np.ndarray:
@@ -339,7 +489,7 @@ class DeconvolutionSolver:
         lobe_ramp, _ = self._tilt_ramps(tilt)
         demodulated = lobe * lobe_ramp
         field, _ = self.solve(demodulated, tau)
-        data = self._place(demodulated, self.data_slices)
+        data = self._place(demodulated, self.model.data_slices, self.model.filters.shape)
         return (self.predict(field) - data) / np.linalg.norm(data)
 
     def data_misfit(self, lobe: np.ndarray, tilt: tuple[float, float], tau: float = 0.0) -> float:

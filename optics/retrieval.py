@@ -22,6 +22,7 @@ geometry, the phase steps and the main pupil support.  The true wavefront never 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -84,6 +85,14 @@ class Retrieval:
         Retrieval method, one of :data:`METHODS` (``"plain"``: eq. 17).
     unwrap : str
         Unwrapping actually applied (``"none"``, ``"quality"`` or ``"least-squares"``).
+    data_residual, plain_residual : float or None
+        Deconvolving methods: the relative data residual ``||A U - L|| / ||L||`` of the
+        deconvolved field and of the plain estimate, in the solver's chosen model of the
+        instrument; ``None`` for the plain methods.
+    fell_back : bool
+        True when the deconvolution was not kept (it fitted the data no better than the plain
+        estimate, or worse than the frame's noise allows): the map, mask and coordinates are
+        then the plain method's, and a :class:`DeconvolutionWarning` was issued.
     """
 
     wfe: np.ndarray
@@ -94,6 +103,9 @@ class Retrieval:
     wavelength: float
     method: str
     unwrap: str
+    data_residual: float | None = None
+    plain_residual: float | None = None
+    fell_back: bool = False
 
     @property
     def pixel(self) -> float:
@@ -111,6 +123,12 @@ class Retrieval:
         phase; for "deconvolve", the retrieved pupil amplitude)."""
         modulus = np.abs(self.field)
         return modulus / modulus.max()
+
+
+class DeconvolutionWarning(UserWarning):
+    """The deconvolved map was not kept: it fitted the data no better than the plain
+    estimate, or worse than the frame's noise allows (see
+    :meth:`~tiwfs.optics.deconvolution.DeconvolutionSolver.distrust`)."""
 
 
 class PlainSolver:
@@ -230,6 +248,8 @@ class Retriever:
             self.source = FrameLobe(grid, options.workers)
         self.solver = solver_type(grid, options)
         self.fringe_check = FringeCheck(grid, self.source.noise_rows)
+        # The guard's fallback: the plain map on the same lobe grid.
+        self.fallback = None if solver_type is PlainSolver else PlainSolver(grid, options)
         self.geometry, self.sampling = geometry, sampling
         self.method, self.options = method, options
         self.optical_axis = grid.optical_axis
@@ -296,12 +316,31 @@ class Retriever:
         Raises ``ValueError`` when the lobe is noise alone (no measurable fringes, see
         :class:`~tiwfs.optics.lobe_sources.FringeCheck`)."""
         self.fringe_check(spectrum, total, lobe)
-        field = self.solver.field(spectrum, total, lobe, self.source.noise_rows)
+        # The Wiener weight reads the rows of noise alone: the source's noise rows also cross
+        # the central term and the twin lobe when the baseline lies mostly along y.
+        field = self.solver.field(spectrum, total, lobe, self.fringe_check.rows)
+        if self.fallback is None:
+            return self._finish(field, self.solver)
+        residual, plain = self.solver.last_residual, self.solver.last_plain_residual
+        reason = self.solver.distrust()
+        if reason is None:
+            result = self._finish(field, self.solver)
+        else:
+            warnings.warn(
+                f"deconvolution not kept: {reason}; returning the plain map",
+                DeconvolutionWarning,
+                stacklevel=2,
+            )
+            result = replace(self._finish(lobe, self.fallback), fell_back=True)
+        return replace(result, data_residual=residual, plain_residual=plain)
+
+    def _finish(self, field: np.ndarray, solver) -> Retrieval:
+        """The retrieval of a complex map on ``solver``'s grid."""
         return field_to_retrieval(
             field,
-            self.mask,
-            self.x,
-            self.y,
+            solver.mask,
+            solver.x,
+            solver.y,
             self.sampling.wavelength,
             self.method,
             self.options.unwrap,

@@ -43,12 +43,21 @@ class RetrievalOptions:
     reference : Aperture, optional
         Deconvolution: reference aperture in pupil coordinates (centred on the baseline
         vector); default a disk of radius ``r`` at ``B``.
-    oversample : int or "exact"
-        Deconvolution: sub-pixel factor used to integrate the reference transmission (and to
-        find the pixels the main support touches) over each pixel (1 = pixel-centre sampling,
-        hard edges, as :func:`~tiwfs.optics.imaging.two_arm_pupil` samples it by default).  The
-        kernel must match the reference as it was sampled: a one-pixel difference along its
-        edge was measured to cost more than the plain method's error (docs/deconvolution.md).
+    oversample : "auto", int or "exact"
+        Deconvolution: how the solver's model samples the reference (and finds the pixels the
+        main support touches).  ``"exact"``: the continuous reference disk integrated over
+        each pupil pixel (exact area fractions), with the main field free on a ring of
+        ``edge_margin`` pixels around the support, the model of an instrument (docs/methods.md
+        §2.5).  ``1``: pixel-centre sampling, the hard edges a simulator draws on its grid
+        (:func:`~tiwfs.optics.imaging.two_arm_pupil`'s default); ``k > 1``: a ``k x k``
+        sub-pixel grid (a simulator's grey edges).  ``"auto"`` (the default) tries ``1`` and
+        ``"exact"`` on each frame and keeps the one whose prediction fits the lobe better;
+        the kernel must match the frame: a one-pixel difference along its edge costs more than
+        the plain method's error.
+    edge_margin : float
+        Deconvolution, ``"exact"`` model only: pixels around the support where the main
+        field stays free (a finite detector band-limits the pupil, whose field then rings
+        past its edge).
     regularization : float or "auto"
         Deconvolution: Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero
         frequency.  ``"auto"`` sets it per frame to the Wiener ratio ``tau = noise power /
@@ -101,7 +110,8 @@ class RetrievalOptions:
     workers: int = -1
     allow_overlap: bool = False
     reference: Aperture | None = None
-    oversample: int | str = 1
+    oversample: int | str = "auto"
+    edge_margin: float = 2.0
     regularization: float | str = "auto"
     tolerance: float = 2.5e-3
     max_iterations: int = 80
@@ -133,6 +143,14 @@ class RetrievalOptions:
                 f"reference_tilt must be two finite slopes, got {self.reference_tilt!r}"
             )
         object.__setattr__(self, "reference_tilt", tilt)
+        if self.oversample not in ("auto", "exact") and not (
+            isinstance(self.oversample, int) and self.oversample >= 1
+        ):
+            raise ValueError(
+                f"oversample must be 'auto', 'exact' or an integer >= 1, got {self.oversample!r}"
+            )
+        if not 0 <= self.edge_margin <= 10:
+            raise ValueError(f"edge_margin must lie in [0, 10] pixels, got {self.edge_margin!r}")
         if not 0 <= self.kernel_margin < math.inf:
             raise ValueError(
                 f"kernel_margin must be a finite number >= 0, got {self.kernel_margin!r}"

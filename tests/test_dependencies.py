@@ -74,6 +74,7 @@ RETRIEVERS = (
     "retrieval",
     "lobe_sources",
     "deconvolution",
+    "instrument_model",
     "phase_shift",
     "retrieval_options",
     "calibration",

@@ -227,7 +227,8 @@ def test_the_error_estimate_stops_before_the_cap_and_tracks_the_true_error():
     sampling, frame = _frame(geometry)
     errors = []
     for tolerance in (3e-2, 2.5e-3):
-        solver = Retriever(geometry, sampling, "deconvolve", tolerance=tolerance)
+        # One model (the frame's pixel-centre one): "auto" restarts PCG after its trials.
+        solver = Retriever(geometry, sampling, "deconvolve", tolerance=tolerance, oversample=1)
         errors.append(_rms_error(solver.retrieve(frame), _aberration))
         assert solver.solver.last_iterations < solver.solver.max_iterations
     assert errors[1] < errors[0]
