@@ -38,7 +38,6 @@ import math
 from collections import deque
 
 import numpy as np
-import scipy.fft as sfft
 
 from tiwfs.optics.apertures import Aperture, CircularPupil, transmission
 from tiwfs.optics.fft_plans import CirculantFilter, fast_length
@@ -214,6 +213,8 @@ class DeconvolutionSolver:
         # to 9x slower while other processes loaded its cores (each transform waits for a
         # descheduled thread).
         filters = CirculantFilter(shape, unknown, threads=1, backend=backend)
+        # The prediction A U for the data residuals: the same transforms, no projection.
+        predictor = CirculantFilter(shape, np.ones(shape), threads=1, backend=backend)
         bx, by = self.grid.geometry.baseline_vector
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
         shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
@@ -226,6 +227,7 @@ class DeconvolutionSolver:
             (ky, kx),
             self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape),
             self._placement(shift, shape),
+            predictor,
         )
         model.set_kernel(kernel, shape)
         return model
@@ -258,7 +260,7 @@ class DeconvolutionSolver:
         model = model or self.model
         grid = np.zeros(model.filters.shape, dtype=np.complex64)
         grid[: field.shape[0], : field.shape[1]] = field
-        return sfft.ifft2(sfft.fft2(grid, workers=1) * model.matched.conj(), workers=1)
+        return model.predictor.apply(grid, model.prediction)
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
@@ -278,16 +280,11 @@ class DeconvolutionSolver:
         grid[target] = lobe[source]
         return grid
 
-    def wiener_weight(
-        self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
-    ) -> float:
-        """``tau = noise power / signal power`` of one lobe (per lag sample), the noise measured
-        on the ``noise_rows`` of its source's ``spectrum``."""
-        if noise_rows.size == 0:
-            return 0.0
-        lobe_power, noise_power = lobe_powers(spectrum, total, lobe, self.grid.cut, noise_rows)
-        signal_power = lobe_power - noise_power
-        return noise_power / max(signal_power, noise_power)
+    @staticmethod
+    def wiener_weight(lobe_power: float, noise_power: float) -> float:
+        """``tau = noise power / signal power`` of one lobe (per lag sample), the signal being
+        the lobe's power less the noise's."""
+        return noise_power / max(lobe_power - noise_power, noise_power)
 
     def field(
         self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
@@ -302,13 +299,12 @@ class DeconvolutionSolver:
         residuals of the solution and of the plain estimate in that model; :attr:`last_iterations`
         counts the kept model's iterations (the trials not included).
         """
+        lobe_power, noise_power = 1.0, 0.0
         if noise_rows.size:
             lobe_power, noise_power = lobe_powers(spectrum, total, lobe, self.grid.cut, noise_rows)
-            self.last_noise_residual = math.sqrt(noise_power / lobe_power)
-        else:
-            self.last_noise_residual = 0.0
+        self.last_noise_residual = math.sqrt(noise_power / lobe_power)
         if self.regularization == "auto":
-            tau = self.wiener_weight(spectrum, total, lobe, noise_rows)
+            tau = self.wiener_weight(lobe_power, noise_power)
         else:
             tau = float(self.regularization)
         self.last_regularization = tau
