@@ -8,14 +8,24 @@ Subpackages: :mod:`~tiwfs.analysis.paper` (Table 1, the noise curve, the phase-s
 :mod:`~tiwfs.analysis.reporting` (HTML reports), :mod:`~tiwfs.analysis.bench` (engine
 timings) and :mod:`~tiwfs.analysis.cli` (the ``tiwfs`` command); :mod:`~tiwfs.analysis.json_values`
 is the one conversion of results to JSON (NaN and inf become ``null``) that the trial store
-and the reports share.
+and the reports share.  :mod:`~tiwfs.analysis.comparison` sets the sensor beside
+Shack-Hartmann and focal-plane phase retrieval (``tiwfs compare``).
 
 ``tiwfs`` itself is a namespace package without attributes, so the installed version is
 ``tiwfs.analysis.__version__``, the same as ``importlib.metadata.version("tiwfs")`` (read on
 first use) and ``tiwfs --version``.
 """
 
-__all__ = ["bench", "cli", "execution", "json_values", "paper", "reporting", "tolerancing"]
+__all__ = [
+    "bench",
+    "cli",
+    "comparison",
+    "execution",
+    "json_values",
+    "paper",
+    "reporting",
+    "tolerancing",
+]
 
 
 def __getattr__(name: str) -> str:
