@@ -17,6 +17,8 @@ One job: frames from pupils and frames back to wavefront errors, in SI units.
   :mod:`~tiwfs.optics.deconvolution`) under one :mod:`~tiwfs.optics.retrieval_options`;
   :mod:`~tiwfs.optics.unwrap`, :mod:`~tiwfs.optics.calibration` (the reference fitted to a
   frame) and :mod:`~tiwfs.optics.two_wavelength` (segment pistons beyond half a wave).
+- Focal-plane sensing of a single pupil, for comparison: :mod:`~tiwfs.optics.focal_plane` (its
+  image) and :mod:`~tiwfs.optics.phase_retrieval` (Gerchberg-Saxton, phase diversity).
 - Evaluation against a known truth (never used by a retriever): :mod:`~tiwfs.optics.metrics`
   and :mod:`~tiwfs.optics.truth`.
 - Files: :mod:`~tiwfs.optics.fits_io` (frames, cubes, WFE maps; cards in
@@ -50,12 +52,14 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "write_frame_cube",
             "write_wfe",
         ],
+        "focal_plane": ["FocalPlane", "defocus_phase", "focal_image"],
         "forward": ["CroppedPupil", "ForwardModel"],
         "frame": ["Frame"],
         "grid": ["PupilGrid"],
         "imaging": ["TwoArmPupil", "polychromatic_psf", "propagator", "psf", "two_arm_pupil"],
         "metrics": ["Comparison", "compare", "ptv", "remove_piston", "remove_tilt", "rms"],
         "lobe_sources": ["FrameLobe", "LobeGrid", "PhaseSteppedLobe"],
+        "phase_retrieval": ["FocalRetrieval", "error_reduction", "phase_diversity"],
         "phase_shift": ["design_matrix", "phase_shift_weights"],
         "retrieval": ["METHODS", "PlainSolver", "Retrieval", "Retriever"],
         "retrieval_options": ["RetrievalOptions"],

@@ -79,6 +79,7 @@ RETRIEVERS = (
     "calibration",
     "two_wavelength",
     "unwrap",
+    "phase_retrieval",
 )
 SIMULATION = ("imaging", "forward", "detector", "source", "spectrum", "screens", "truth")
 

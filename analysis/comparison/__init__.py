@@ -3,7 +3,11 @@
 :mod:`~tiwfs.analysis.comparison.cases` builds the wavefronts every sensor measures (Table 1's
 four cases, an 18-segment pupil, a defocus ramp); :mod:`~tiwfs.analysis.comparison.sensors`
 is the interface a sensor implements (``measure(case, photons, rng) -> SensorResult``), the
-shared detector and the photon budget.
+shared detector and the photon budget; :mod:`~tiwfs.analysis.comparison.tiwfs_sensors` and
+:mod:`~tiwfs.analysis.comparison.focal_plane_sensors` are the tiwfs rows and the
+Gerchberg-Saxton and phase-diversity rows; :mod:`~tiwfs.analysis.comparison.harness` runs and
+scores them and :mod:`~tiwfs.analysis.comparison.report` writes what ``tiwfs compare`` prints
+and saves.
 """
 
-__all__ = ["cases", "sensors"]
+__all__ = ["cases", "focal_plane_sensors", "harness", "report", "sensors", "tiwfs_sensors"]

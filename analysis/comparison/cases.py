@@ -54,7 +54,7 @@ DEFAULT_CASES = (
     "defocus-16.0",
     "defocus-32.0",
 )
-QUICK_CASES = ("table1-case1", "table1-case3", "segments-0.5", "defocus-8.0")
+QUICK_CASES = ("table1-case1", "segments-2.0")
 
 
 @dataclass(frozen=True)

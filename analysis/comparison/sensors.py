@@ -27,6 +27,7 @@ import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.optics.detector import Detector
+from tiwfs.optics.sampling import require_positive
 
 #: The detector every sensor reads its frames out with: QE 1, 1 e- RMS read noise per pixel
 #: per frame, photon noise, no dark current, no pixel MTF, no ADC.  It has no full well: a
@@ -93,13 +94,12 @@ def photon_density(case: ComparisonCase, photons: float) -> float:
     Raises
     ------
     ValueError
-        If ``photons`` is not a finite number > 0.
+        If ``photons`` is not a finite positive number.
     """
-    if not (math.isfinite(photons) and photons > 0):
-        raise ValueError(f"photons must be a finite number > 0, got {photons!r}")
+    require_positive(photons=photons)
     return photons / case.transmitted_area
 
 
 def read_out(image: np.ndarray, photons: float, rng: np.random.Generator) -> np.ndarray:
     """One frame of :data:`DETECTOR`: the noiseless ``image`` receiving ``photons``, in e-."""
-    return DETECTOR.to_electrons(DETECTOR.expose(image, photons, rng).adu)
+    return DETECTOR.to_electrons(DETECTOR.expose(image, photons, rng).data)

@@ -1,0 +1,87 @@
+"""``tiwfs compare``: every sensor on the same wavefronts and the same photon budget."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shlex
+import sys
+import time
+
+#: The largest photon budget accepted: beyond it the Poisson draws lose integer precision.
+MAX_PHOTONS = 1e15
+#: The photon budgets of the default run and of ``--quick``.
+DEFAULT_PHOTONS = (1e5, 1e6, 1e7, 1e8)
+QUICK_PHOTONS = (1e6, 1e8)
+
+
+def photon_count(text: str) -> float:
+    """A photon budget: a finite number in ``(0, MAX_PHOTONS]``."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of photons, got {text!r}") from None
+    if not (math.isfinite(value) and 0 < value <= MAX_PHOTONS):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is outside the photon range (0, {MAX_PHOTONS:g}]"
+        )
+    return value
+
+
+def register(commands) -> None:
+    """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
+    compare = commands.add_parser(
+        "compare",
+        help="tiwfs beside Shack-Hartmann, Gerchberg-Saxton and phase diversity",
+        description="Run every sensor on the same wavefronts (Table 1's cases, an 18-segment "
+        "pupil, a defocus ramp) and photon budgets; print a table and write DIR/results.json "
+        "and DIR/report.html.",
+    )
+    compare.add_argument("--out", required=True, help="output folder (made if missing)")
+    compare.add_argument(
+        "--cases",
+        nargs="+",
+        help="case names: table1-case1..4, segments-A (A waves of piston), defocus-W (W waves "
+        "PTV); default every case of the default run (or of --quick)",
+    )
+    compare.add_argument(
+        "--photons",
+        nargs="+",
+        type=photon_count,
+        help="photon budgets through the main pupil per measurement (default "
+        f"{' '.join(f'{p:g}' for p in DEFAULT_PHOTONS)}; --quick "
+        f"{' '.join(f'{p:g}' for p in QUICK_PHOTONS)})",
+    )
+    compare.add_argument(
+        "--quick", action="store_true", help="a subset of cases and budgets (under a minute)"
+    )
+    compare.add_argument("--seed", type=int, default=15, help="noise seed of the whole run")
+    compare.add_argument(
+        "--json", action="store_true", help="print results.json instead of the table"
+    )
+    compare.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the comparison, write its files, print the table (or the JSON)."""
+    import json
+
+    from tiwfs.analysis.comparison.cases import DEFAULT_CASES, QUICK_CASES
+    from tiwfs.analysis.comparison.harness import run_comparison
+    from tiwfs.analysis.comparison.report import format_table, results_json, write_comparison
+    from tiwfs.analysis.json_values import json_value
+
+    cases = args.cases or (QUICK_CASES if args.quick else DEFAULT_CASES)
+    photons = args.photons or (QUICK_PHOTONS if args.quick else DEFAULT_PHOTONS)
+    start = time.perf_counter()
+    built, measurements = run_comparison(cases, photons, seed=args.seed)
+    command = "tiwfs " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "tiwfs compare"
+    paths = write_comparison(args.out, built, measurements, args.seed, command)
+    if args.json:
+        print(json.dumps(json_value(results_json(built, measurements, args.seed)), indent=2))
+    else:
+        print(format_table(built, measurements))
+        elapsed = time.perf_counter() - start
+        print(f"{len(measurements)} measurements in {elapsed:.0f} s; wrote "
+              f"{paths['report.html']} and {paths['results.json']}")  # fmt: skip
+    return 0

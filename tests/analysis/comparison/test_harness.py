@@ -1,0 +1,96 @@
+"""The scores against known errors, and ``tiwfs compare --quick`` end to end (under a minute)."""
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from tiwfs.analysis.cli import main
+from tiwfs.analysis.comparison.cases import QUICK_CASES, build_case
+from tiwfs.analysis.comparison.harness import score
+
+
+@pytest.fixture(scope="module")
+def segments():
+    return build_case("segments-0.5")
+
+
+def test_a_perfect_map_or_one_off_by_a_constant_scores_zero(segments):
+    for offset in (0.0, 1.3):
+        phase = np.where(segments.support, segments.phase + offset, np.nan)
+        scores = score(segments, phase)
+        assert scores["rms_waves"] == pytest.approx(0, abs=1e-12)
+        assert scores["piston_rms_waves"] == pytest.approx(0, abs=1e-12)
+        assert scores["coverage"] == 1.0
+
+
+def test_a_segment_off_by_one_wave_is_aligned_but_its_piston_error_is_reported(segments):
+    x, y = segments.grid.coordinates()
+    one = segments.segments.labels(x, y) == 3
+    phase = np.where(segments.support, segments.phase + 2 * math.pi * one, np.nan)
+    scores = score(segments, phase)
+    assert scores["rms_waves"] == pytest.approx(0, abs=1e-12)  # whole waves aligned
+    # One of 18 pistons off by one wave: RMS over segments sqrt(17) / 18.
+    assert scores["piston_rms_waves"] == pytest.approx(math.sqrt(17) / 18, rel=1e-9)
+    assert scores["raw_rms_waves"] > 0.2
+
+
+def test_half_the_pupil_covered_and_no_map():
+    case = build_case("defocus-2.0")
+    phase = np.where(case.support, case.phase, np.nan)
+    phase[:, : case.grid.n // 2] = np.nan
+    assert score(case, phase)["coverage"] == pytest.approx(0.5, abs=0.02)
+    assert score(case, None)["rms_waves"] is None
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    start = time.perf_counter()
+    assert main(["compare", "--quick", "--out", str(out)]) == 0
+    return out, time.perf_counter() - start
+
+
+def test_quick_comparison_runs_in_under_a_minute_and_writes_its_files(quick):
+    out, seconds = quick
+    assert seconds < 60
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64") >= 2  # error-photons and piston figures
+    results = json.loads((out / "results.json").read_text())
+    rows = results["results"]["measurements"]
+    assert {r["case"] for r in rows} == set(QUICK_CASES)
+    for case in QUICK_CASES:  # the same budgets for every sensor of each case
+        budgets = {}
+        for r in rows:
+            if r["case"] == case:
+                budgets.setdefault(r["sensor"], set()).add(r["photons"])
+        assert len({frozenset(b) for b in budgets.values()}) == 1
+
+
+def test_shack_hartmann_cannot_see_segment_pistons_and_two_wavelengths_can(quick):
+    rows = json.loads((quick[0] / "results.json").read_text())["results"]["measurements"]
+    top = {r["sensor"]: r for r in rows if r["case"] == "segments-2.0" and r["photons"] == 1e8}
+    slope_sensors = [name for name in top if name.startswith("Shack-Hartmann")]
+    if not slope_sensors:
+        pytest.skip("the Shack-Hartmann adapter (helper C1's) is not in this tree")
+    # Pistons uniform in +-2 waves have an RMS of ~1.2 waves: a slope sensor returns ~all of it.
+    for name in slope_sensors:
+        assert top[name]["piston_rms_waves"] > 0.8, name
+    assert top["tiwfs two-wavelength"]["piston_rms_waves"] < 0.05
+
+
+def test_a_bad_photon_budget_exits_2_naming_the_option_and_the_limit(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["compare", "--out", str(tmp_path), "--photons", "-5"])
+    assert exit_.value.code == 2
+    error = capsys.readouterr().err
+    assert "argument --photons: '-5' is outside the photon range (0, 1e+15]" in error
+
+
+def test_an_unknown_case_exits_2_with_one_line(tmp_path, capsys):
+    assert main(["compare", "--out", str(tmp_path), "--cases", "table1-case9"]) == 2
+    error = capsys.readouterr().err
+    assert error.startswith("tiwfs compare: error: case 'table1-case9' is none of")
+    assert error.count("\n") == 1
