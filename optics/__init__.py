@@ -17,6 +17,10 @@ One job: frames from pupils and frames back to wavefront errors, in SI units.
   :mod:`~tiwfs.optics.deconvolution`) under one :mod:`~tiwfs.optics.retrieval_options`;
   :mod:`~tiwfs.optics.unwrap`, :mod:`~tiwfs.optics.calibration` (the reference fitted to a
   frame) and :mod:`~tiwfs.optics.two_wavelength` (segment pistons beyond half a wave).
+- The Shack-Hartmann sensor it is compared with: :mod:`~tiwfs.optics.shack_hartmann` (lenslet
+  array and geometry), :mod:`~tiwfs.optics.shack_hartmann_spots` (spots through the detector),
+  :mod:`~tiwfs.optics.centroiding` and :mod:`~tiwfs.optics.slope_reconstruction` (zonal and
+  modal).
 - Evaluation against a known truth (never used by a retriever): :mod:`~tiwfs.optics.metrics`
   and :mod:`~tiwfs.optics.truth`.
 - Files: :mod:`~tiwfs.optics.fits_io` (frames, cubes, WFE maps; cards in
@@ -38,6 +42,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "apertures": ["Aperture", "CircularPupil", "HexSegmentedPupil"],
         "atomic_files": ["replace_atomically", "write_text_atomically"],
         "calibration": ["ReferenceCalibration", "calibrate_reference", "estimate_reference_tilt"],
+        "centroiding": ["Slopes", "measure_slopes"],
         "deconvolution": ["DeconvolutionSolver"],
         "detector": ["Detector", "Exposure"],
         "fits_io": [
@@ -61,6 +66,9 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "retrieval_options": ["RetrievalOptions"],
         "sampling": ["Geometry", "Sampling"],
         "screens": ["phase_screen"],
+        "shack_hartmann": ["LensletArray", "LensletGeometry"],
+        "shack_hartmann_spots": ["expose_spots"],
+        "slope_reconstruction": ["SouthwellReconstructor", "ZernikeReconstructor"],
         "source": ["BANDS", "UniformDisk", "photon_rate", "photons_per_frame"],
         "spectrum": ["Spectrum"],
         "support": ["PupilSupport"],

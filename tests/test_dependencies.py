@@ -79,6 +79,9 @@ RETRIEVERS = (
     "calibration",
     "two_wavelength",
     "unwrap",
+    "shack_hartmann",
+    "centroiding",
+    "slope_reconstruction",
 )
 SIMULATION = ("imaging", "forward", "detector", "source", "spectrum", "screens", "truth")
 

@@ -6,4 +6,4 @@ is the interface a sensor implements (``measure(case, photons, rng) -> SensorRes
 shared detector and the photon budget.
 """
 
-__all__ = ["cases", "sensors"]
+__all__ = ["cases", "sensors", "shack_hartmann_sensor"]

@@ -1,0 +1,170 @@
+"""The Shack-Hartmann row of the comparison: the optics modules behind the Sensor interface.
+
+Simulation: :func:`tiwfs.optics.shack_hartmann_spots.expose_spots` (the case's field through
+the lenslets, read out by the comparison's shared detector).  Reconstruction, which sees the
+frame and the known pupil only: :func:`tiwfs.optics.centroiding.measure_slopes` and a
+:mod:`tiwfs.optics.slope_reconstruction` reconstructor.  The default configuration, and how
+it was chosen, is in docs/comparison_shack_hartmann.md:
+
+* 16 x 16 lenslets across the pupil (8 pupil samples per lenslet on Table 1's 99- and
+  129-sample pupils; about 200 lenslets lit);
+* spots Nyquist-sampled at the case's wavelength (2 pixels per ``lambda f / d``), 12 x 12
+  pixels per lenslet: a linear range of about +-2.2 ``lambda f / d``, which holds the defocus
+  ramp's middle (8 waves PTV moves the edge spots by 1.9 ``lambda f / d``);
+* lenslets used when lit to half a full lenslet's light; centroids by centre of gravity of
+  the pixels above 5 % of the lenslet's peak within 3 pixels of its brightest pixel;
+* zonal (Southwell) or modal (Zernike up to radial order ``subapertures // 2``)
+  reconstruction.
+
+The photon budget: every photon the main pupil transmits enters the lenslet array, so the
+frame receives exactly the budget (``SensorResult.photons``); the sinc^2 wings that fall past
+the detector's edge are lost there, as on a real sensor.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tiwfs.analysis.comparison.cases import ComparisonCase
+from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult
+from tiwfs.optics.centroiding import centroid_offsets, slopes_from_offsets
+from tiwfs.optics.detector import Detector
+from tiwfs.optics.shack_hartmann import LensletArray, LensletGeometry
+from tiwfs.optics.shack_hartmann_spots import expose_spots
+from tiwfs.optics.slope_reconstruction import SouthwellReconstructor, ZernikeReconstructor
+
+#: The reconstructor names :class:`ShackHartmannSensor` accepts.
+RECONSTRUCTORS = ("zonal", "modal")
+#: Fraction of the used lenslets whose spot may sit past the linear range before the
+#: measurement is called a failure (out of dynamic range).
+OUT_OF_RANGE_LIMIT = 0.05
+
+
+@dataclass
+class ShackHartmannSensor:
+    """A Shack-Hartmann wavefront sensor, designed for each case's wavelength and pupil.
+
+    Parameters
+    ----------
+    subapertures : int
+        Lenslets across the pupil.
+    pixels : int
+        Detector pixels across one lenslet.
+    sampling : float
+        Pixels per ``lambda f / d`` at the case's wavelength (2: Nyquist); sets ``f``.
+    threshold : float
+        Illumination threshold of a partial lenslet (fraction of a full lenslet's light).
+    centroid_threshold : float
+        Fraction of each lenslet's peak subtracted before the centre of gravity.
+    reconstructor : {"zonal", "modal"}
+        Southwell least squares, or Zernike modes up to ``radial_order``.
+    radial_order : int or None
+        Highest Zernike radial order of the modal reconstruction (None: ``subapertures // 2``).
+    detector : Detector
+        The read-out (the comparison's shared :data:`~tiwfs.analysis.comparison.sensors.DETECTOR`).
+    """
+
+    subapertures: int = 16
+    pixels: int = 12
+    sampling: float = 2.0
+    threshold: float = 0.5
+    centroid_threshold: float = 0.05
+    centroid_window: int | None = 3
+    reconstructor: str = "zonal"
+    radial_order: int | None = None
+    detector: Detector = DETECTOR
+    _built: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.reconstructor not in RECONSTRUCTORS:
+            raise ValueError(
+                f"reconstructor must be one of {', '.join(RECONSTRUCTORS)}, "
+                f"got {self.reconstructor!r}"
+            )
+        if self.radial_order is None:
+            self.radial_order = self.subapertures // 2
+        # Check the design now (any wavelength will do) rather than at the first case.
+        LensletArray.designed(self.subapertures, self.pixels, 1e-6, self.sampling)
+        if not 0 <= self.centroid_threshold < 1:
+            raise ValueError(
+                f"centroid_threshold must lie in [0, 1), got {self.centroid_threshold!r}"
+            )
+
+    @property
+    def name(self) -> str:
+        """Table row label, e.g. ``Shack-Hartmann 16x16 zonal``."""
+        n = self.subapertures
+        return f"Shack-Hartmann {n}x{n} {self.reconstructor}"
+
+    def geometry(self, case: ComparisonCase) -> tuple[LensletGeometry, object]:
+        """The lenslets and the reconstructor for ``case``'s wavelength and pupil (built once
+        per pupil and wavelength: the instrument's set-up, not timed per frame)."""
+        key = (case.wavelength, case.grid, case.amplitude.tobytes())
+        if key not in self._built:
+            array = LensletArray.designed(
+                self.subapertures, self.pixels, case.wavelength, self.sampling,
+                threshold=self.threshold,
+            )  # fmt: skip
+            geometry = LensletGeometry.on(array, case.grid, case.amplitude)
+            if self.reconstructor == "zonal":
+                solver = SouthwellReconstructor(geometry)
+            else:
+                solver = ZernikeReconstructor(geometry, self.radial_order)
+            self._built = {key: (geometry, solver)}  # one case at a time: keep the last
+        return self._built[key]
+
+    def measure(
+        self, case: ComparisonCase, photons: float, rng: np.random.Generator
+    ) -> SensorResult:
+        """One frame of ``case`` with ``photons`` through the main pupil, and its wavefront."""
+        if not (math.isfinite(photons) and photons > 0):
+            raise ValueError(f"photons must be a finite number > 0, got {photons!r}")
+        geometry, solver = self.geometry(case)
+        exposure = expose_spots(
+            geometry, case.phase, case.wavelength, photons, self.detector, rng
+        )  # simulation
+        start = time.perf_counter()
+        electrons = self.detector.to_electrons(exposure.data)
+        electrons -= self.detector.dark_current * self.detector.exposure
+        dx, dy = centroid_offsets(
+            geometry, electrons, self.centroid_threshold, self.centroid_window
+        )
+        slopes = slopes_from_offsets(geometry, dx, dy)
+        failure = self._failure(geometry, dx, dy, slopes.used)
+        phase = None
+        if slopes.used.any():
+            phase = solver.opd(slopes) * (2 * math.pi / case.wavelength)
+        seconds = time.perf_counter() - start
+        return SensorResult(
+            phase=phase,
+            pixels=geometry.array.detector_pixels,
+            photons=float(photons),
+            seconds=seconds,
+            failure=failure,
+            notes=(
+                f"{int(slopes.used.sum())} of {int(geometry.valid.sum())} lenslets used; "
+                f"{solver.name}; {geometry.nyquist_note(case.wavelength)}"
+                + ("; saturated pixels" if exposure.any_saturated else "")
+            ),
+        )
+
+    def _failure(
+        self, geometry: LensletGeometry, dx: np.ndarray, dy: np.ndarray, used: np.ndarray
+    ) -> str | None:
+        """A sentence when too many spots sit past the linear range (out of dynamic range)."""
+        if not used.any():
+            return "no lenslet received light above the centroid threshold"
+        # The thresholded centre of gravity stays linear to about 1 lambda f / d short of the
+        # window's edge (measured: +-2.2 of +-3 lambda f / d for 12 Nyquist pixels).
+        limit = geometry.array.pixels / 2 - self.sampling
+        beyond = used & (np.maximum(np.abs(dx), np.abs(dy)) > limit)
+        if beyond.sum() > OUT_OF_RANGE_LIMIT * used.sum():
+            return (
+                f"out of dynamic range: {int(beyond.sum())} of {int(used.sum())} spots lie "
+                f"past +-{limit / self.sampling:.3g} lambda f/d of their lenslet's centre"
+            )
+        return None

@@ -1,0 +1,169 @@
+r"""Shack-Hartmann spots: the pupil field through the lenslets onto the detector, and read out.
+
+Each lenslet's focal field is the Fraunhofer transform of its samples of the pupil field
+``a exp(i phi)``, evaluated at the detector pixel centres by a matrix Fourier transform (no
+FFT period to alias into the window)::
+
+    E_ij(u, v) = sum_n a_n exp(i phi_n) exp(-2 i pi (x_n u + y_n v) / (lambda f))
+
+with ``(x_n, y_n)`` the sample's offset from the lenslet centre at the lenslet plane (pupil
+offset over ``M``) and ``(u, v)`` the pixel centre's offset from the lenslet's axis.  The
+intensity is scaled by ``(delta p / (lambda f))^2`` (``delta`` the sample side at the lenslet
+plane) so that one fully transmitting pupil sample carries one unit of energy, as in
+:mod:`tiwfs.optics.fourier`.
+
+The pupil samples are first split ``k x k`` (:func:`refinement`, the phase interpolated
+bilinearly) so that the transform's period stays outside the window and a steep tilt is
+resolved.  The samples are points: a fully lit square lenslet of ``K`` samples across gives
+the Dirichlet kernel ``sin^2(pi t) / (K sin(pi t / K))^2`` per axis (``t = u d / lambda f``)
+rather than the continuous aperture's ``sinc^2(t)``, 5 % brighter at ``t = 3`` for
+``K = 24`` where both are below 1 % of the peak; a tilt moves it intact.
+
+Each spot is computed over a window of three lenslets' pixels (its own and one neighbour on
+every side) and added into the detector image there: light that a strong slope pushes into
+a neighbour's pixels is cross-talk in that neighbour, as on a real sensor; light beyond the
+neighbours or off the detector is lost.  The detector image then goes through
+:meth:`tiwfs.optics.detector.Detector.expose` (pixel MTF, QE, Poisson, read noise, full well,
+ADC), the same model as the tiwfs frames.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.ndimage import map_coordinates
+
+from tiwfs.optics.detector import Detector, Exposure
+from tiwfs.optics.sampling import require_positive
+from tiwfs.optics.shack_hartmann import LensletGeometry
+
+#: Lenslets' pixels each spot is computed over, per axis: its own and one neighbour each side.
+GUARD = 3
+
+
+def refinement(geometry: LensletGeometry, wavelength: float) -> int:
+    """Pupil-sample split factor that keeps the transform's period past the guarded window.
+
+    The matrix Fourier transform of samples ``delta`` apart repeats every
+    ``lambda f / delta`` at the detector, i.e. every ``q m`` pixels for ``m`` samples across a
+    lenslet: the spot's copies must stay out of its ``3 n_w``-pixel window with a lenslet's
+    margin, so ``q m k >= 4 n_w``.  A split sample also resolves a steep tilt, which a few
+    samples per lenslet would alias.
+    """
+    array = geometry.array
+    across = geometry.size / geometry.grid.pixel
+    period = array.spot_sampling(wavelength) * across
+    return max(1, math.ceil((GUARD + 1) * array.pixels / period))
+
+
+def refined_phase(geometry: LensletGeometry, phase: np.ndarray, factor: int) -> np.ndarray:
+    """``phase`` (rad) interpolated bilinearly onto the grid ``factor`` times finer.
+
+    Only transmitting samples enter (a normalised interpolation), so that a pupil edge does
+    not mix in the values outside the support.
+    """
+    if factor == 1:
+        return phase
+    n = geometry.grid.n
+    index = (np.arange(n * factor) + 0.5) / factor - 0.5
+    rows, cols = np.meshgrid(index, index, indexing="ij")
+    inside = (geometry.amplitude > 0).astype(float)
+
+    def bilinear(values: np.ndarray) -> np.ndarray:
+        return map_coordinates(values, (rows, cols), order=1, mode="nearest")
+
+    weight = bilinear(inside)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        fine = bilinear(np.where(inside > 0, phase, 0.0)) / weight
+    return np.where(weight > 0, fine, 0.0)
+
+
+def spot_windows(geometry: LensletGeometry, phase: np.ndarray, wavelength: float) -> np.ndarray:
+    """Each lenslet's spot intensity over its guarded window.
+
+    Parameters
+    ----------
+    geometry : LensletGeometry
+        The lenslets on the pupil grid; its amplitude is the pupil transmission.
+    phase : ndarray, shape (n, n)
+        Pupil phase (rad) on the geometry's grid (unwrapped: it is interpolated).
+    wavelength : float
+        Wavelength (m).
+
+    Returns
+    -------
+    ndarray, shape (N, N, W, W)
+        Energy per pixel (``W = 3 n_w``; pixel ``(W - 1) / 2`` on each axis is the lenslet's
+        axis), indexed ``[i, j, y, x]``; a whole period of the transform holds the lenslet's
+        ``sum |a|^2`` (in coarse pupil samples).
+    """
+    require_positive(wavelength=wavelength)
+    phase = np.asarray(phase, dtype=float)
+    if phase.shape != geometry.grid.shape:
+        raise ValueError(f"phase shape {phase.shape} differs from the grid {geometry.grid.shape}")
+    if not np.all(np.isfinite(phase[geometry.amplitude > 0])):
+        raise ValueError("phase must be finite wherever the pupil transmits")
+    factor = refinement(geometry, wavelength)
+    fine = geometry.refined(factor)
+    field = fine.amplitude * np.exp(1j * refined_phase(geometry, phase, factor))
+    array = geometry.array
+    width = GUARD * array.pixels
+    u = (np.arange(width) - (width - 1) / 2) * array.pixel_pitch
+    scale = 2 * np.pi / (wavelength * array.focal_length * geometry.magnification)
+    dx, dy = fine.offsets()
+    mft_y = np.exp(-1j * scale * u[None, :, None] * dy[:, None, :])  # (N, W, m)
+    mft_x = np.exp(-1j * scale * dx[:, :, None] * u[None, None, :])  # (N, m, W)
+    focal = mft_y[:, None] @ fine.blocks(field) @ mft_x[None, :]
+    sample = fine.grid.pixel / geometry.magnification
+    # A coarse sample of unit transmission carries unit energy, shared by factor^2 fine ones.
+    norm = (sample * array.pixel_pitch / (wavelength * array.focal_length)) ** 2 / factor**2
+    return (focal.real**2 + focal.imag**2) * norm
+
+
+def detector_image(geometry: LensletGeometry, windows: np.ndarray) -> np.ndarray:
+    """The ``(N n_w) x (N n_w)`` detector image: every guarded spot window added in place.
+
+    Lenslet ``(i, j)`` owns rows ``i n_w .. (i + 1) n_w - 1`` and the same columns in ``j``.
+    """
+    count, pixels = geometry.array.subapertures, geometry.array.pixels
+    pieces = windows.reshape(count, count, GUARD, pixels, GUARD, pixels)
+    tiles = np.zeros((count + GUARD - 1, count + GUARD - 1, pixels, pixels))
+    for a in range(GUARD):
+        for b in range(GUARD):
+            tiles[a : a + count, b : b + count] += pieces[:, :, a, :, b, :]
+    edge = GUARD // 2
+    inner = tiles[edge : edge + count, edge : edge + count]
+    return inner.transpose(0, 2, 1, 3).reshape(count * pixels, count * pixels)
+
+
+def expose_spots(
+    geometry: LensletGeometry,
+    phase: np.ndarray,
+    wavelength: float,
+    photons: float,
+    detector: Detector,
+    rng: np.random.Generator | int,
+) -> Exposure:
+    """One Shack-Hartmann frame: the spots of ``field`` read out by ``detector``.
+
+    Parameters
+    ----------
+    geometry, phase, wavelength
+        As in :func:`spot_windows`.
+    photons : float
+        Expected photons entering the lenslet array, i.e. carried by the pupil's whole
+        energy ``sum |a|^2`` (>= 0); light lost off the detector is lost from it.
+    detector : Detector
+        The detector model.
+    rng : numpy.random.Generator or int
+        Random source; the same seed gives the same frame.
+    """
+    if not (np.isfinite(photons) and photons >= 0):
+        raise ValueError(f"photons must be a finite number >= 0, got {photons!r}")
+    image = detector_image(geometry, spot_windows(geometry, phase, wavelength))
+    energy = float(np.sum(geometry.amplitude**2))
+    image *= photons / energy
+    # expose() normalises the image to the photon count it is given: give it the image's own
+    # total so that the light lost off the detector stays lost.
+    return detector.expose(image, float(image.sum()), rng)
