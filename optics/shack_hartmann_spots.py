@@ -79,6 +79,21 @@ def refined_phase(geometry: LensletGeometry, phase: np.ndarray, factor: int) -> 
     return np.where(weight > 0, fine, 0.0)
 
 
+def _separable_transform(blocks: np.ndarray, mft_y: np.ndarray, mft_x: np.ndarray) -> np.ndarray:
+    """``mft_y[i] @ blocks[i, j] @ mft_x[j]`` for every lenslet ``(i, j)``, shape (N, N, W, W).
+
+    Written as one matrix product per lenslet column, then one per lenslet row (2 N large
+    products rather than 2 N^2 small ones, which a threaded BLAS runs 20 to 50 times slower on
+    a loaded machine: measured 2.3 s against 0.1 s for 16 x 16 lenslets).
+    """
+    count, width, samples = mft_y.shape
+    columns = blocks.transpose(1, 0, 2, 3).reshape(count, count * samples, samples)
+    half = (columns @ mft_x).reshape(count, count, samples, width)  # [j, i, row, w]
+    rows = half.transpose(1, 2, 0, 3).reshape(count, samples, count * width)
+    full = (mft_y @ rows).reshape(count, width, count, width)  # [i, v, j, w]
+    return full.transpose(0, 2, 1, 3)
+
+
 def spot_windows(geometry: LensletGeometry, phase: np.ndarray, wavelength: float) -> np.ndarray:
     """Each lenslet's spot intensity over its guarded window.
 
@@ -112,13 +127,14 @@ def spot_windows(geometry: LensletGeometry, phase: np.ndarray, wavelength: float
     u = (np.arange(width) - (width - 1) / 2) * array.pixel_pitch
     scale = 2 * np.pi / (wavelength * array.focal_length * geometry.magnification)
     dx, dy = fine.offsets()
-    mft_y = np.exp(-1j * scale * u[None, :, None] * dy[:, None, :])  # (N, W, m)
-    mft_x = np.exp(-1j * scale * dx[:, :, None] * u[None, None, :])  # (N, m, W)
-    focal = mft_y[:, None] @ fine.blocks(field) @ mft_x[None, :]
+    # Single precision: its rounding (1e-7 of the peak) is far below any photon noise.
+    mft_y = np.exp(-1j * scale * u[None, :, None] * dy[:, None, :]).astype(np.complex64)
+    mft_x = np.exp(-1j * scale * dx[:, :, None] * u[None, None, :]).astype(np.complex64)
+    focal = _separable_transform(fine.blocks(field).astype(np.complex64), mft_y, mft_x)
     sample = fine.grid.pixel / geometry.magnification
     # A coarse sample of unit transmission carries unit energy, shared by factor^2 fine ones.
     norm = (sample * array.pixel_pitch / (wavelength * array.focal_length)) ** 2 / factor**2
-    return (focal.real**2 + focal.imag**2) * norm
+    return (focal.real.astype(float) ** 2 + focal.imag.astype(float) ** 2) * norm
 
 
 def detector_image(geometry: LensletGeometry, windows: np.ndarray) -> np.ndarray:
