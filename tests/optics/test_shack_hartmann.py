@@ -216,3 +216,45 @@ def test_too_many_lenslets_for_the_pupil_sampling_is_refused():
         match="subapertures = 12 gives 1.25 pupil samples per lenslet across a 15-sample pupil",
     ):
         LensletGeometry.on(LensletArray.designed(12, 8, WAVELENGTH), grid, amplitude)
+
+
+def test_a_dark_lenslet_is_left_out_and_its_pupil_takes_a_neighbours_plane():
+    grid, amplitude = disk_pupil()
+    array = LensletArray.designed(8, 12, WAVELENGTH)
+    geometry = LensletGeometry.on(array, grid, amplitude)
+    x, y = grid.mesh()
+    tilt = 0.8 * WAVELENGTH / geometry.size
+    image = detector_image(
+        geometry, spot_windows(geometry, 2 * np.pi * tilt * x / WAVELENGTH, WAVELENGTH)
+    )
+    image[3 * 12 : 4 * 12, 4 * 12 : 5 * 12] = 0.0  # lenslet (3, 4) reads nothing
+    slopes = measure_slopes(geometry, image, window=3)
+    assert not slopes.used[3, 4] and np.isnan(slopes.x[3, 4])
+    assert slopes.used.sum() == geometry.valid.sum() - 1
+    for reconstructor in (SouthwellReconstructor(geometry), ZernikeReconstructor(geometry, 3)):
+        opd = reconstructor.opd(slopes)
+        support = amplitude > 0
+        residual = (opd - tilt * x)[support]
+        assert np.all(np.isfinite(residual))
+        assert np.std(residual) / WAVELENGTH < 0.01, reconstructor.name
+
+
+def test_the_centroid_window_leaves_a_clean_spot_where_it_is_and_is_checked():
+    grid, amplitude = disk_pupil()
+    geometry = LensletGeometry.on(LensletArray.designed(8, 12, WAVELENGTH), grid, amplitude)
+    x, y = grid.mesh()
+    unit = WAVELENGTH / geometry.size
+    image = detector_image(
+        geometry,
+        spot_windows(geometry, 2 * np.pi * unit * (1.1 * x - 0.6 * y) / WAVELENGTH, WAVELENGTH),
+    )
+    whole = measure_slopes(geometry, image)
+    windowed = measure_slopes(geometry, image, window=3)
+    full = geometry.illumination > 1 - 1e-9
+    assert np.abs(whole.x - windowed.x)[full].max() / unit < 2e-3
+    with pytest.raises(
+        ValueError, match="centroid window must be None or in \\[1, 12\\] pixels, got 0"
+    ):
+        measure_slopes(geometry, image, window=0)
+    with pytest.raises(ValueError, match="centroid threshold must lie in \\[0, 1\\), got 1.0"):
+        measure_slopes(geometry, image, threshold=1.0)
