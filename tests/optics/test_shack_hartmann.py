@@ -24,9 +24,9 @@ from tiwfs.optics.slope_reconstruction import SouthwellReconstructor, ZernikeRec
 WAVELENGTH = 0.6328e-6
 DIAMETER = 0.5
 #: Largest centroid error allowed, in lambda f / d: the thresholded centre of gravity of a
-#: Nyquist-sampled spot "pixel-locks" by up to 0.021 lambda f / d in these tests (measured;
-#: see docs/comparison_shack_hartmann.md).
-CENTROID_TOLERANCE = 0.025
+#: Nyquist-sampled spot "pixel-locks" (measured here: 0.007 for the tilts, 0.013 for the
+#: defocus; see docs/comparison_shack_hartmann.md).
+CENTROID_TOLERANCE = 0.02
 
 
 def disk_pupil(samples: int = 64, n: int = 96) -> tuple[PupilGrid, np.ndarray]:
@@ -68,8 +68,8 @@ def test_a_tilt_moves_every_spot_by_f_times_the_slope(shift):
         error = np.abs(measured * spot - want) / spot_unit
         assert error[full].max() < CENTROID_TOLERANCE
         # A partial lenslet's spot is wider and lopsided: the threshold and the window bias
-        # its centre of gravity more (measured up to 0.055 lambda f / d).
-        assert error[partial].max() < 0.08
+        # its centre of gravity more (measured up to 0.045 lambda f / d).
+        assert error[partial].max() < 0.06
 
 
 def test_a_defocus_moves_each_spot_in_proportion_to_its_lenslet_position():
