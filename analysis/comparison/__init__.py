@@ -7,7 +7,15 @@ shared detector and the photon budget; :mod:`~tiwfs.analysis.comparison.tiwfs_se
 :mod:`~tiwfs.analysis.comparison.focal_plane_sensors` are the tiwfs rows and the
 Gerchberg-Saxton and phase-diversity rows; :mod:`~tiwfs.analysis.comparison.harness` runs and
 scores them and :mod:`~tiwfs.analysis.comparison.report` writes what ``tiwfs compare`` prints
-and saves.
+and saves; :mod:`~tiwfs.analysis.comparison.shack_hartmann_sensor` is the Shack-Hartmann row.
 """
 
-__all__ = ["cases", "focal_plane_sensors", "harness", "report", "sensors", "tiwfs_sensors"]
+__all__ = [
+    "cases",
+    "focal_plane_sensors",
+    "harness",
+    "report",
+    "sensors",
+    "shack_hartmann_sensor",
+    "tiwfs_sensors",
+]

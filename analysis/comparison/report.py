@@ -104,9 +104,24 @@ def _legend(figure, axes) -> None:
     figure.legend(labelled.values(), labelled.keys(), loc="outside right upper", fontsize=8)
 
 
-def _plot_lines(axis, xs, ys, label) -> None:
-    ys = [np.nan if y is None else min(y, LOST_WAVES) for y in ys]
-    axis.plot(xs, ys, marker="o", label=label)
+#: One marker per sensor (its colour is the sensor's place in the run, ``C0``, ``C1``...).
+MARKERS = "osv^DPX*<>"
+
+
+def _plot_lines(axis, xs, points: list[Measurement | None], rank: int) -> None:
+    """A sensor's errors against ``xs``; a measurement its sensor reported failed is circled."""
+    ys = [
+        np.nan if m is None or m.scores["rms_waves"] is None
+        else min(m.scores["rms_waves"], LOST_WAVES)
+        for m in points
+    ]  # fmt: skip
+    label = next(m.sensor for m in points if m is not None)
+    style = dict(color=f"C{rank % 10}", marker=MARKERS[rank % len(MARKERS)])
+    axis.plot(xs, ys, label=label, markersize=5, **style)
+    failed = [(x, y) for x, y, m in zip(xs, ys, points, strict=True) if m and m.result.failure]
+    if failed:
+        axis.plot(*zip(*failed, strict=True), linestyle="none", marker="o", markersize=11,
+                  markerfacecolor="none", markeredgecolor=style["color"])  # fmt: skip
 
 
 def _photon_figure(cases, measurements) -> Figure | None:
@@ -119,11 +134,10 @@ def _photon_figure(cases, measurements) -> Figure | None:
     figure = agg_figure(figsize=(4.2 * columns, 3.4 * rows), layout="constrained")
     axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False)).ravel()
     for axis, case in zip(axes, shown, strict=False):
-        for sensor in _sensors(measurements):
+        for rank, sensor in enumerate(_sensors(measurements)):
             points = [m for m in measurements if m.sensor == sensor and m.case == case.name]
             if points:
-                _plot_lines(axis, [m.photons for m in points],
-                            [m.scores["rms_waves"] for m in points], sensor)  # fmt: skip
+                _plot_lines(axis, [m.photons for m in points], points, rank)
         axis.set(xscale="log", yscale="log", title=case.name, xlabel="photons (main pupil)",
                  ylabel="error RMS (waves)")  # fmt: skip
         axis.grid(True, which="both", alpha=0.3)
@@ -135,7 +149,7 @@ def _photon_figure(cases, measurements) -> Figure | None:
         figure,
         f"Retrieval error RMS (waves, whole waves aligned per isolated region) against the "
         f"photon budget, per sensor and case; errors above {LOST_WAVES:g} wave are drawn at "
-        f"{LOST_WAVES:g}.",
+        f"{LOST_WAVES:g}; a circled point is a measurement its sensor reported as failed.",
     )
 
 
@@ -175,12 +189,10 @@ def _defocus_figure(cases, measurements, budget) -> Figure | None:
     figure = agg_figure(figsize=(8, 4), layout="constrained")
     axis = figure.subplots()
     amplitudes = [float(c.name.split("-", 1)[1]) for c in ramp]
-    for sensor in _sensors(measurements):
+    for rank, sensor in enumerate(_sensors(measurements)):
         index = {m.case: m for m in measurements if m.sensor == sensor and m.photons == budget}
         if any(c.name in index for c in ramp):
-            _plot_lines(axis, amplitudes,
-                        [index[c.name].scores["rms_waves"] if c.name in index else None
-                         for c in ramp], sensor)  # fmt: skip
+            _plot_lines(axis, amplitudes, [index.get(c.name) for c in ramp], rank)
     axis.set(xscale="log", yscale="log", xlabel="defocus (waves PTV)",
              ylabel="error RMS (waves)")  # fmt: skip
     axis.grid(True, which="both", alpha=0.3)
@@ -189,7 +201,8 @@ def _defocus_figure(cases, measurements, budget) -> Figure | None:
         "Dynamic range",
         figure,
         f"Retrieval error RMS against the defocus of the ramp at {budget:.3g} photons; errors "
-        f"above {LOST_WAVES:g} wave are drawn at {LOST_WAVES:g}.",
+        f"above {LOST_WAVES:g} wave are drawn at {LOST_WAVES:g}; a circled point is a "
+        "measurement its sensor reported as failed.",
     )
 
 
