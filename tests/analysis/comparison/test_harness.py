@@ -94,3 +94,13 @@ def test_an_unknown_case_exits_2_with_one_line(tmp_path, capsys):
     error = capsys.readouterr().err
     assert error.startswith("tiwfs compare: error: case 'table1-case9' is none of")
     assert error.count("\n") == 1
+
+
+def test_json_output_is_the_results_file(tmp_path, capsys):
+    options = ["--cases", "table1-case1", "--photons", "1e8", "--json"]
+    assert main(["compare", "--out", str(tmp_path), *options]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads((tmp_path / "results.json").read_text())["results"]
+    assert printed == saved
+    rows = printed["measurements"]
+    assert {r["photons"] for r in rows} == {1e8} and all(r["pixels"] > 0 for r in rows)
