@@ -26,6 +26,8 @@ Nothing here imports the forward model: a reconstructor sees the geometry and th
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
@@ -38,6 +40,8 @@ DERIVATIVE_STEP = 1e-6
 #: Ridge on the zonal normal equations, relative to their mean diagonal: it only fixes the
 #: pistons (of each connected group of lenslets) that slopes leave free, at no visible cost.
 PISTON_RIDGE = 1e-9
+#: Set-ups kept for frames that lost lenslets (faint frames lose different ones each time).
+KEPT_SETS = 8
 
 
 def _least_squares(matrix: np.ndarray, ridge: bool) -> np.ndarray:
@@ -59,25 +63,32 @@ def _least_squares(matrix: np.ndarray, ridge: bool) -> np.ndarray:
     return cho_solve(factor, matrix.T)
 
 
-class _CachedByUsedSet:
-    """One set-up per set of used lenslets (a frame may lose a dark lenslet)."""
+class _CachedByUsedSet(ABC):
+    """One set-up per set of used lenslets (a frame may lose a dark lenslet); the full set
+    and the :data:`KEPT_SETS` most recent others are kept."""
 
     def __init__(self, geometry: LensletGeometry) -> None:
         self.geometry = geometry
         self.support = geometry.amplitude > 0
-        self._built: dict[bytes, object] = {}
-        self.matrix(geometry.valid)
+        self._full = self._build(geometry.valid)
+        self._others: dict[bytes, object] = {}
 
     def matrix(self, used: np.ndarray):
+        """The set-up for the lenslets ``used`` (a subset of the valid ones)."""
+        if np.array_equal(used, self.geometry.valid):
+            return self._full
+        if not used.any():
+            raise ValueError("no lenslet has a measured slope: nothing to reconstruct")
         key = np.packbits(used).tobytes()
-        if key not in self._built:
-            if not used.any():
-                raise ValueError("no lenslet has a measured slope: nothing to reconstruct")
-            self._built[key] = self._build(used)
-        return self._built[key]
+        if key not in self._others:
+            if len(self._others) >= KEPT_SETS:
+                del self._others[next(iter(self._others))]  # the oldest
+            self._others[key] = self._build(used)
+        return self._others[key]
 
-    def _build(self, used: np.ndarray):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def _build(self, used: np.ndarray):
+        """The matrices of the reconstruction from the slopes of the lenslets ``used``."""
 
     def opd(self, slopes: Slopes) -> np.ndarray:
         """OPD map (m) on the pupil grid, NaN outside the pupil support."""
@@ -92,8 +103,9 @@ class _CachedByUsedSet:
         out[self.support] = self._evaluate(self.matrix(used), measured)
         return out
 
-    def _evaluate(self, built, measured: np.ndarray) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
+    @abstractmethod
+    def _evaluate(self, built, measured: np.ndarray) -> np.ndarray:
+        """The OPD on the support samples from the slopes ``measured`` (x then y)."""
 
 
 def _neighbour_equations(used: np.ndarray, size: float) -> tuple[np.ndarray, np.ndarray]:

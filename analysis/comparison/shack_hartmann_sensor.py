@@ -60,6 +60,9 @@ class ShackHartmannSensor:
         Illumination threshold of a partial lenslet (fraction of a full lenslet's light).
     centroid_threshold : float
         Fraction of each lenslet's peak subtracted before the centre of gravity.
+    centroid_window : int or None
+        Half-width (pixels) of the centroid window around each lenslet's brightest pixel;
+        None uses the lenslet's whole footprint.
     reconstructor : {"zonal", "modal"}
         Southwell least squares, or Zernike modes up to ``radial_order``.
     radial_order : int or None
@@ -88,10 +91,17 @@ class ShackHartmannSensor:
         if self.radial_order is None:
             self.radial_order = self.subapertures // 2
         # Check the design now (any wavelength will do) rather than at the first case.
-        LensletArray.designed(self.subapertures, self.pixels, 1e-6, self.sampling)
+        LensletArray.designed(
+            self.subapertures, self.pixels, 1e-6, self.sampling, threshold=self.threshold
+        )
         if not 0 <= self.centroid_threshold < 1:
             raise ValueError(
                 f"centroid_threshold must lie in [0, 1), got {self.centroid_threshold!r}"
+            )
+        window = self.centroid_window
+        if window is not None and (isinstance(window, bool) or not 1 <= window <= self.pixels):
+            raise ValueError(
+                f"centroid_window must be None or in [1, {self.pixels}] pixels, got {window!r}"
             )
 
     @property

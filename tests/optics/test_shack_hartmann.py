@@ -19,7 +19,11 @@ from tiwfs.optics.shack_hartmann_spots import (
     refinement,
     spot_windows,
 )
-from tiwfs.optics.slope_reconstruction import SouthwellReconstructor, ZernikeReconstructor
+from tiwfs.optics.slope_reconstruction import (
+    KEPT_SETS,
+    SouthwellReconstructor,
+    ZernikeReconstructor,
+)
 
 WAVELENGTH = 0.6328e-6
 DIAMETER = 0.5
@@ -258,3 +262,18 @@ def test_the_centroid_window_leaves_a_clean_spot_where_it_is_and_is_checked():
         measure_slopes(geometry, image, window=0)
     with pytest.raises(ValueError, match="centroid threshold must lie in \\[0, 1\\), got 1.0"):
         measure_slopes(geometry, image, threshold=1.0)
+
+
+def test_set_ups_for_frames_that_lost_lenslets_are_bounded():
+    grid, amplitude = disk_pupil()
+    geometry = LensletGeometry.on(LensletArray.designed(8, 8, WAVELENGTH), grid, amplitude)
+    reconstructor = SouthwellReconstructor(geometry)
+    zero = np.zeros(geometry.valid.shape)
+    for lost in np.argwhere(geometry.valid)[:12]:
+        used = geometry.valid.copy()
+        used[tuple(lost)] = False
+        opd = reconstructor.opd(
+            Slopes(np.where(used, zero, np.nan), np.where(used, zero, np.nan), used)
+        )
+        np.testing.assert_allclose(opd[amplitude > 0], 0.0, atol=1e-15)  # flat stays flat
+    assert len(reconstructor._others) == KEPT_SETS  # the full set is kept apart

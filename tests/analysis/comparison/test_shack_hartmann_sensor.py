@@ -82,5 +82,9 @@ def test_a_bad_configuration_is_refused_naming_it():
         ShackHartmannSensor(reconstructor="fried")
     with pytest.raises(ValueError, match="subapertures must lie in \\[2, 128\\], got 200"):
         ShackHartmannSensor(subapertures=200)
+    with pytest.raises(
+        ValueError, match="centroid_window must be None or in \\[1, 12\\] pixels, got 0"
+    ):
+        ShackHartmannSensor(centroid_window=0)
     with pytest.raises(ValueError, match="photons must be a finite number > 0, got -1.0"):
         ShackHartmannSensor().measure(build_case("defocus-2.0"), -1.0, np.random.default_rng(0))
