@@ -80,6 +80,10 @@ RETRIEVERS = (
     "calibration",
     "two_wavelength",
     "unwrap",
+    "phase_retrieval",
+    "shack_hartmann",
+    "centroiding",
+    "slope_reconstruction",
 )
 SIMULATION = ("imaging", "forward", "detector", "source", "spectrum", "screens", "truth")
 
