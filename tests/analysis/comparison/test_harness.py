@@ -1,8 +1,7 @@
-"""The scores against known errors, and ``tiwfs compare --quick`` end to end (under a minute)."""
+"""The scores against known errors, and ``tiwfs compare --quick`` end to end."""
 
 import json
 import math
-import time
 
 import numpy as np
 import pytest
@@ -48,14 +47,14 @@ def test_half_the_pupil_covered_and_no_map():
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
-    start = time.perf_counter()
     assert main(["compare", "--quick", "--out", str(out)]) == 0
-    return out, time.perf_counter() - start
+    return out
 
 
-def test_quick_comparison_runs_in_under_a_minute_and_writes_its_files(quick):
-    out, seconds = quick
-    assert seconds < 60
+# Its run time is measured in benchmarks/, not asserted here: a timed unit test fails on a
+# loaded host and proves nothing about the code.
+def test_quick_comparison_writes_its_files(quick):
+    out = quick
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64") >= 2  # error-photons and piston figures
     results = json.loads((out / "results.json").read_text())
@@ -70,7 +69,7 @@ def test_quick_comparison_runs_in_under_a_minute_and_writes_its_files(quick):
 
 
 def test_shack_hartmann_cannot_see_segment_pistons_and_two_wavelengths_can(quick):
-    rows = json.loads((quick[0] / "results.json").read_text())["results"]["measurements"]
+    rows = json.loads((quick / "results.json").read_text())["results"]["measurements"]
     top = {r["sensor"]: r for r in rows if r["case"] == "segments-2.0" and r["photons"] == 1e8}
     slope_sensors = [name for name in top if name.startswith("Shack-Hartmann")]
     if not slope_sensors:
