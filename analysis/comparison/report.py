@@ -171,8 +171,10 @@ def _piston_figure(cases, measurements, budget) -> Figure | None:
         axis.bar(np.arange(len(sensors)) + (k - (len(segmented) - 1) / 2) * width, values,
                  width, label=name)  # fmt: skip
     axis.set_xticks(np.arange(len(sensors)), sensors, rotation=25, ha="right", fontsize=8)
-    axis.set(ylabel="segment piston error RMS (waves)", yscale="log")
-    axis.legend(fontsize=8)
+    axis.set(ylabel="segment piston error RMS (waves)", yscale="log",
+             title=f"Per-segment piston error at {budget:.3g} photons")  # fmt: skip
+    # Outside the axes: inside, the legend hides the tops of the tallest bars.
+    axis.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="case")
     axis.grid(True, axis="y", which="both", alpha=0.3)
     return Figure(
         "Segment-piston recovery",
