@@ -24,6 +24,7 @@ nav:
       - Architecture: architecture.md
       - The paper's cases: paper.md
       - Deconvolution: deconvolution.md
+      - Design optimisation: optimization.md
   - Tutorials:
       - A layout trade: tutorials/trade.md
       - A tolerance study: tutorials/tolerance.md

@@ -5,6 +5,7 @@ and :mod:`tiwfs.configurations` (the ray-traced layouts), which never import thi
 Subpackages: :mod:`~tiwfs.analysis.paper` (Table 1, the noise curve, the phase-shift study),
 :mod:`~tiwfs.analysis.tolerancing` (tolerance studies and layout trades),
 :mod:`~tiwfs.analysis.execution` (the Monte Carlo trial runner),
+:mod:`~tiwfs.analysis.optimization` (design optimisation, ``tiwfs optimize``),
 :mod:`~tiwfs.analysis.reporting` (HTML reports), :mod:`~tiwfs.analysis.bench` (engine
 timings) and :mod:`~tiwfs.analysis.cli` (the ``tiwfs`` command); :mod:`~tiwfs.analysis.json_values`
 is the one conversion of results to JSON (NaN and inf become ``null``) that the trial store
@@ -15,7 +16,16 @@ and the reports share.
 first use) and ``tiwfs --version``.
 """
 
-__all__ = ["bench", "cli", "execution", "json_values", "paper", "reporting", "tolerancing"]
+__all__ = [
+    "bench",
+    "cli",
+    "execution",
+    "json_values",
+    "optimization",
+    "paper",
+    "reporting",
+    "tolerancing",
+]
 
 
 def __getattr__(name: str) -> str:

@@ -9,6 +9,7 @@ Modules, each with one job:
 * :mod:`~tiwfs.optics.raytrace.system` - the sequential system and its real-ray trace;
 * :mod:`~tiwfs.optics.raytrace.paraxial` - first-order data;
 * :mod:`~tiwfs.optics.raytrace.wavefront` - OPD, pupil maps on the Fourier grid, spot diagrams;
+* :mod:`~tiwfs.optics.raytrace.symbolic` - a pupil grid traced as casadi expressions (optimisation);
 * :mod:`~tiwfs.optics.raytrace.prescription` - TOML prescriptions;
 * :mod:`~tiwfs.optics.raytrace.prescription_export` - a system written as a TOML prescription;
 * :mod:`~tiwfs.optics.raytrace.zemax`, :mod:`~tiwfs.optics.raytrace.zemax_export` - Zemax ``.zmx``

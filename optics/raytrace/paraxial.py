@@ -7,6 +7,10 @@ The y-nu trace uses signed indices, ``n' = -n`` at a mirror, with the signed thi
 
 ``u`` being the slope ``dy/dz`` along the current axis.  Decenters and tilts are ignored (a
 fold only turns the axis), so the data describe the nominal design.
+
+Curvatures, thicknesses and indices may be casadi symbols (a design optimisation,
+:mod:`~tiwfs.optics.raytrace.symbolic`): the trace never branches on them, the sign of an index
+following the count of mirrors, and the afocal and stop checks apply to numbers only.
 """
 
 from __future__ import annotations
@@ -62,9 +66,9 @@ def _gaps(system: OpticalSystem) -> list[float]:
     gaps: list[float] = []
     for element in system.elements:
         if isinstance(element, Surface):
-            gaps.append(float(element.thickness))
+            gaps.append(element.thickness)
         elif gaps:
-            gaps[-1] += float(element.thickness)
+            gaps[-1] += element.thickness
     return gaps
 
 
@@ -74,7 +78,7 @@ def _lead(system: OpticalSystem) -> float:
     for element in system.elements:
         if isinstance(element, Surface):
             return lead
-        lead += float(element.thickness)
+        lead += element.thickness
     return lead
 
 
@@ -86,14 +90,14 @@ def _trace(system: OpticalSystem, wavelength: float, y: float, u: float) -> list
     """
     surfaces = system.surfaces
     gaps = _gaps(system)
-    n, rows = 1.0, []
+    n, sign, rows = 1.0, 1.0, []
     for index, surface in enumerate(surfaces[:-1]):
+        # The index's sign flips at each mirror: known from the layout, never from a value.
         if surface.mirror:
-            n_after = -n
+            n_after, sign = -n, -sign
         else:
-            magnitude = float(surface.medium.index(wavelength))
-            n_after = magnitude if n > 0 else -magnitude
-        power = float(surface.shape.curvature) * (n_after - n)
+            n_after = sign * surface.medium.index(wavelength)
+        power = surface.shape.curvature * (n_after - n)
         u = (n * u - y * power) / n_after
         rows.append((y, n_after, u))
         n = n_after
@@ -127,24 +131,24 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
     unit_height = _trace(system, wavelength, 1.0, 0.0)
     unit_slope = _trace(system, wavelength, 0.0, 1.0)
     y_last, n_last, u_last = marginal[-1]
-    if u_last == 0:
+    if _is_number(u_last) and u_last == 0:
         raise ValueError("the system is afocal: the paraxial marginal ray leaves parallel")
     efl = -half / (n_last * u_last)
     image_distance = -y_last / u_last
-    travel = 1.0 if n_last > 0 else -1.0
+    travel = -1.0 if sum(s.mirror for s in system.surfaces[:-1]) % 2 else 1.0
 
     def height(rows, index):
         return rows[index][0] if index < len(rows) else _image_height(rows, gaps)
 
     stop_height_a, stop_height_b = height(unit_height, stop), height(unit_slope, stop)
-    if stop_height_a == 0:
+    if _is_number(stop_height_a) and stop_height_a == 0:
         raise ValueError("the paraxial marginal ray crosses the axis at the stop")
     entrance = stop_height_b / stop_height_a  # from surface 0's vertex
     # Chief ray: slope 1 in object space, through the stop centre.
     start = -entrance
     chief_y = start * unit_height[-1][0] + unit_slope[-1][0]
     chief_u = start * unit_height[-1][2] + unit_slope[-1][2]
-    if chief_u == 0:
+    if _is_number(chief_u) and chief_u == 0:
         exit_position, exit_diameter = float("inf"), float("inf")
     else:
         z_exit = -chief_y / chief_u
@@ -161,6 +165,11 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         exit_pupil_diameter=exit_diameter,
         stop_semi_diameter=abs(half * stop_height_a),
     )
+
+
+def _is_number(value) -> bool:
+    """True for a plain number (a casadi expression is never compared with a value)."""
+    return isinstance(value, int | float)
 
 
 def _image_height(rows: list[tuple], gaps: list[float]) -> float:

@@ -28,6 +28,7 @@ import numpy as np
 
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 
 
@@ -205,18 +206,41 @@ def opd(
     wavelength = system.resolve_wavelength(wavelength)
     sphere = reference_sphere(system, field, wavelength) if sphere is None else sphere
     rays = launch(system, x, y, field, wavelength)
-    qx, qy, qz = (p - c for p, c in zip(rays.position, sphere.center, strict=True))
-    dx, dy, dz = rays.direction
-    along = qx * dx + qy * dy + qz * dz
-    squared = qx * qx + qy * qy + qz * qz
-    discriminant = along * along - squared + sphere.radius**2
-    valid = rays.valid & (discriminant >= 0)
-    root = np.sqrt(np.where(valid, discriminant, 0.0))
-    # Of the two crossings, the one on the chief ray's side (s = -radius for the chief ray).
-    step = -along - math.copysign(1.0, sphere.radius) * root
+    step, crosses = step_to_sphere(
+        rays.position,
+        rays.direction,
+        sphere.center,
+        sphere.radius,
+        math.copysign(1.0, sphere.radius),
+    )
+    valid = rays.valid & crosses
     n_image = system.media(wavelength)[-1][1]
     result = rays.opl + n_image * step - sphere.chief_opl
     return np.where(valid, result, 0.0), valid
+
+
+def step_to_sphere(position, direction, center, radius, side: float, ns: ArrayNamespace = NUMPY):
+    """Signed distance along each ray from the image surface to the reference sphere.
+
+    Of the two crossings, the one on the chief ray's side (``side`` is the sign of the
+    sphere's radius: the chief ray steps ``-radius``).  Written against ``ns`` so that the
+    symbolic OPD (:mod:`~tiwfs.optics.raytrace.symbolic`) is this very formula.
+
+    Returns
+    -------
+    step : array
+        Metres (0 where the ray misses the sphere).
+    crosses : array of bool
+        False where the ray misses the sphere.
+    """
+    qx, qy, qz = (p - c for p, c in zip(position, center, strict=True))
+    dx, dy, dz = direction
+    along = qx * dx + qy * dy + qz * dz
+    squared = qx * qx + qy * qy + qz * qz
+    discriminant = along * along - squared + radius**2
+    crosses = discriminant >= 0
+    root = ns.sqrt(ns.where(crosses, discriminant, 0.0))
+    return -along - side * root, crosses
 
 
 @dataclass(frozen=True)

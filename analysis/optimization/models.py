@@ -1,0 +1,237 @@
+"""Design variables bound to a traced arm: a layout's degrees of freedom or a prescription's fields.
+
+An :class:`ArmModel` is one arm of a design with named variables (SI) and its
+:class:`~tiwfs.optics.raytrace.symbolic.SymbolicGrid`: the casadi functions of the variables
+that objectives and constraints use (RMS WFE, Zernike terms, first-order data).
+
+* :func:`layout_arm` binds degrees of freedom of a layout (``m2_decenter_x``, ...) to the
+  element fields they move.  The binding is *found*, not restated: each degree of freedom
+  is applied at two small values and the fields that changed must change affinely
+  (``field = nominal + k value``; a radius error changes ``1 / curvature``).  So a binding
+  is what the layout itself builds, and a degree of freedom that acts otherwise (a solved
+  coordinate break) is refused by name.
+* :func:`prescription_arm` varies the fields of a ``tiwfs trace`` prescription directly
+  (``(element index, field)``, :data:`~tiwfs.optics.raytrace.symbolic.FIELDS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tiwfs.optics.raytrace.paraxial import FirstOrder, first_order
+from tiwfs.optics.raytrace.symbolic import (
+    FIELDS,
+    PupilSamples,
+    SymbolicGrid,
+    current_value,
+    numeric_system,
+    residual_rms,
+    substitute,
+    zernike_terms,
+)
+from tiwfs.optics.raytrace.system import OpticalSystem
+
+#: Probe steps of a binding, in the degree of freedom's SI unit (m or rad; conics and other
+#: numbers): small enough to stay linear where the layout is affine, large enough for 1e-9.
+PROBE = 1e-6
+
+Binding = tuple[int, str, float, float]
+"""``(element index, field, nominal value, coefficient)``: ``field = nominal + k value``."""
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """One arm with named design variables, traced symbolically on a pupil grid.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Variable names, the order of the parameter vector ``p`` (SI units).
+    initial : ndarray
+        The design's own values of the variables.
+    grid : SymbolicGrid
+        OPD samples over the pupil points x wavelengths x fields.
+    system_of : callable
+        ``p -> OpticalSystem`` (casadi column or numbers).
+    """
+
+    names: tuple[str, ...]
+    initial: np.ndarray
+    grid: SymbolicGrid
+    system_of: Callable[[Any], OpticalSystem]
+
+    def rms(self, p: Any, removed: Sequence[int] = (1,)) -> Any:
+        """Row of RMS WFE per grid case (metres) with the Noll ``removed`` modes fitted out.
+
+        Piston (1) is always removed; add ``(2, 3)`` for tilt and ``4`` for focus.
+        """
+        modes = sorted({1, *removed})
+        return residual_rms(self.grid.opd(p), self.grid.samples.basis(modes))
+
+    def zernike(self, p: Any, js: Sequence[int]) -> Any:
+        """Noll coefficients (metres, unit RMS), one column per grid case."""
+        return zernike_terms(self.grid.opd(p), self.grid.samples.basis(list(js)))
+
+    def zernike_function(self, js: Sequence[int]):
+        """casadi Function ``p -> (len(js), cases)``: :meth:`zernike` as one callable."""
+        import casadi
+
+        p = casadi.MX.sym("p", len(self.names))
+        return casadi.Function("zernike", [p], [self.zernike(p, list(js))])
+
+    def first_order(self, p: Any, wavelength: float | None = None) -> FirstOrder:
+        """Paraxial data as expressions of ``p`` (EFL, BFL, f-number, pupils; metres)."""
+        return first_order(self.system_of(p), wavelength or self.grid.cases[0][0])
+
+    def numeric(self, p: Sequence[float]) -> OpticalSystem:
+        """The arm's system at numeric values ``p`` (for the numpy engine)."""
+        return numeric_system(self.system_of, p)
+
+
+def _probe(build: Callable[[dict], OpticalSystem], name: str) -> list[Binding]:
+    """The element fields degree of freedom ``name`` moves, as affine bindings."""
+    nominal, once, twice = (build({name: s * PROBE}) if s else build({}) for s in (0, 1, 2))
+    if len(once.elements) != len(nominal.elements):
+        raise ValueError(f"degree of freedom {name} changes the arm's elements: not a variable")
+    bindings = []
+    for index in range(len(nominal.elements)):
+        for field in ("radius", "conic", "thickness", *FIELDS[4:]):
+            try:
+                values = [current_value(s, index, field) for s in (nominal, once, twice)]
+            except AttributeError:  # a coordinate break has no shape
+                continue
+            first, second = values[1] - values[0], values[2] - values[0]
+            if first == 0 and second == 0 or not np.isfinite(values[0]):
+                continue
+            if not abs(second - 2 * first) <= 1e-6 * abs(second) + 1e-15:
+                raise ValueError(
+                    f"degree of freedom {name} moves element {index} ({field}) non-linearly "
+                    "(a solved placement): it can't be a design variable"
+                )
+            bindings.append((index, field, values[0], first / PROBE))
+    return bindings
+
+
+def layout_arm(
+    layout,
+    arm: str,
+    names: Sequence[str],
+    *,
+    n: int = 24,
+    wavelengths: Sequence[float] | None = None,
+    fields: Sequence[tuple[float, float]] = ((0.0, 0.0),),
+) -> ArmModel:
+    """The ``"main"`` or ``"reference"`` arm of a layout with degrees of freedom as variables.
+
+    Parameters
+    ----------
+    layout : tiwfs.configurations.layout.Layout
+        The design (its own perturbation is the starting point: variables add to it).
+    arm : {"main", "reference"}
+    names : sequence of str
+        Degrees of freedom of the layout (``layout.degrees_of_freedom``).
+    n : int
+        Pupil grid size over the arm's pupil (``arm_statistics``' grid).
+    wavelengths : sequence of float, optional
+        Metres; default the layout's wavelength.
+
+    Raises
+    ------
+    ValueError
+        For an unknown arm or degree of freedom, one that moves surfaces non-affinely, or
+        a reference-arm variable that moves the main arm (its image point would move too).
+    """
+    if arm not in ("main", "reference"):
+        raise ValueError(f"arm must be 'main' or 'reference', got {arm!r}")
+    unknown = [name for name in names if name not in layout.degrees_of_freedom]
+    if unknown:
+        known = ", ".join(sorted(layout.degrees_of_freedom))
+        raise ValueError(f"unknown degree(s) of freedom {unknown}; known: {known}")
+    start = dict(layout.perturbation)
+
+    def build(changes: dict) -> OpticalSystem:
+        values = {k: start.get(k, 0.0) + changes.get(k, 0.0) for k in {*start, *changes}}
+        return getattr(layout.perturbed(**values).arms, arm)
+
+    bindings = {name: _probe(build, name) for name in names}
+    arms = layout.arms
+    base = getattr(arms, arm)
+    if arm == "reference":
+        moving = [
+            name
+            for name in names
+            if layout.perturbed(**{**start, name: start.get(name, 0.0) + PROBE}).arms.main
+            != arms.main
+        ]
+        if moving:
+            raise ValueError(
+                f"{moving} move the main arm, hence its image point: vary them on the main arm"
+            )
+
+    def system_of(p: Any) -> OpticalSystem:
+        changes: dict[tuple[int, str], Any] = {}
+        for k, name in enumerate(names):
+            for index, field, nominal, coefficient in bindings[name]:
+                previous = changes.get((index, field), nominal)
+                changes[(index, field)] = previous + coefficient * p[k]
+        return substitute(base, changes)
+
+    center = arms.reference_center if arm == "reference" else (0.0, 0.0)
+    radius = arms.geometry.reference_radius if arm == "reference" else arms.geometry.pupil_radius
+    extra = {}
+    if arm == "reference":
+        # Both arms are referred to the main image point P and the main chief ray's path.
+        sphere, n_image = arms.reference_sphere, base.media(layout.wavelength)[-1][1]
+        extra = {
+            "center": tuple(arms.image_point),
+            "path_to_center": sphere.chief_opl + n_image * sphere.radius,
+        }
+    grid = SymbolicGrid(
+        system_of,
+        np.zeros(len(names)),
+        PupilSamples(n, radius, center),
+        wavelengths or [layout.wavelength],
+        fields,
+        **extra,
+    )
+    return ArmModel(tuple(names), np.zeros(len(names)), grid, system_of)
+
+
+def prescription_arm(
+    system: OpticalSystem,
+    variables: Mapping[str, tuple[int, str]],
+    *,
+    n: int = 24,
+    radius: float | None = None,
+    wavelengths: Sequence[float] | None = None,
+    fields: Sequence[tuple[float, float]] | None = None,
+) -> ArmModel:
+    """A prescription with element fields as named variables (their start: the prescription).
+
+    Parameters
+    ----------
+    variables : mapping
+        ``name -> (element index, field)``, fields of :data:`FIELDS`.
+    radius : float, optional
+        Pupil radius sampled; default half the entrance-pupil diameter.
+    wavelengths, fields : optional
+        Default the system's own.
+    """
+    names = tuple(variables)
+    initial = np.array([current_value(system, i, f) for i, f in variables.values()])
+
+    def system_of(p: Any) -> OpticalSystem:
+        return substitute(system, {key: p[k] for k, key in enumerate(variables.values())})
+
+    grid = SymbolicGrid(
+        system_of,
+        initial,
+        PupilSamples(n, radius or system.entrance_pupil_diameter / 2),
+        wavelengths or system.wavelengths,
+        fields or system.field_angles,
+    )
+    return ArmModel(names, initial, grid, system_of)

@@ -1,0 +1,98 @@
+"""What every optimisation returns, whatever the study kind: the figures of ``results.json``.
+
+``tiwfs optimize`` writes ``results.json`` and the terminal summary from an
+:class:`OptimizationOutcome` for the ``design``, ``sensor`` and ``realign`` kinds alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from tiwfs.analysis.json_values import json_value
+
+
+@dataclass(frozen=True)
+class OptimizationOutcome:
+    """The result of one optimisation run.
+
+    Attributes
+    ----------
+    objective_initial, objective_final : float
+        The objective at the start and at the last iterate, in its own unit (``extra``
+        ``objective_unit``; SI unless said).
+    iterations : int
+        Solver iterations.
+    seconds : float
+        Wall time of the solve (model building included), seconds.
+    solver_status : str
+        The solver's status in words (``"solved"``, ``"infeasible: ..."``, ...).
+    variables : dict
+        ``name -> {"initial", "final", "lower", "upper", "unit"}`` (values in ``unit``).
+    constraints : dict
+        ``name -> {"value", "bound", "satisfied"}`` at the last iterate (and ``"kind"``:
+        ``"=="``, ``"<="`` or ``">="``).
+    scipy : dict, optional
+        The same figures for a scipy.optimize run of the same problem (``--compare scipy``).
+    extra : dict
+        What a study kind adds (histories, measured figures, file names).
+    """
+
+    objective_initial: float
+    objective_final: float
+    iterations: int
+    seconds: float
+    solver_status: str
+    variables: dict[str, dict[str, Any]]
+    constraints: dict[str, dict[str, Any]]
+    scipy: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def solved(self) -> bool:
+        """True when the solver reports success (or its acceptable level) and every constraint
+        holds."""
+        return self.solver_status.startswith("solved") and all(
+            c["satisfied"] for c in self.constraints.values()
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``results.json`` document (strict JSON values)."""
+        document = {
+            "objective_initial": self.objective_initial,
+            "objective_final": self.objective_final,
+            "iterations": self.iterations,
+            "seconds": self.seconds,
+            "solver_status": self.solver_status,
+            "variables": self.variables,
+            "constraints": self.constraints,
+        }
+        if self.scipy is not None:
+            document["scipy"] = self.scipy
+        document.update(self.extra)
+        return json_value(document)
+
+    def summary_lines(self) -> list[str]:
+        """The terminal summary: status, objective, each variable and constraint."""
+        unit = self.extra.get("objective_unit", "")
+        lines = [
+            f"status: {self.solver_status} after {self.iterations} iterations, "
+            f"{self.seconds:.2f} s",
+            f"objective: {self.objective_initial:.6g} -> {self.objective_final:.6g} "
+            f"{unit}".rstrip(),
+        ]
+        for name, v in self.variables.items():
+            lines.append(
+                f"  {name}: {v['initial']:.9g} -> {v['final']:.9g} {v['unit']} "
+                f"[{v['lower']:.6g}, {v['upper']:.6g}]"
+            )
+        for name, c in self.constraints.items():
+            mark = "ok" if c["satisfied"] else "VIOLATED"
+            lines.append(f"  {name}: {c['value']:.9g} {c.get('kind', '')} {c['bound']:.9g} {mark}")
+        if self.scipy is not None:
+            s = self.scipy
+            lines.append(
+                f"scipy ({s.get('method', '')}): objective {s['objective_final']:.6g} in "
+                f"{s['seconds']:.2f} s, {s['iterations']} iterations"
+            )
+        return lines

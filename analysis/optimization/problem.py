@@ -1,0 +1,319 @@
+"""A design problem: named variables with bounds, an objective and constraints, solved by IPOPT.
+
+The variables enter casadi ``Opti`` scaled, ``p = initial + half_range z`` with ``z`` in
+``[-1, 1]``-sized boxes, so that a radius in metres and a thickness in millimetres weigh the
+same to the solver; the objective is divided by its initial value and each constraint by its
+bound (1 for a zero bound), so that IPOPT's tolerances are relative.  Derivatives are exact
+(casadi's automatic differentiation through the symbolic ray grids,
+:mod:`tiwfs.optics.raytrace.symbolic`).
+
+Example::
+
+    problem = DesignProblem([Variable("r1", 0.78, 0.5, 1.5, "m"), ...])
+    p = problem.p                          # casadi MX column, SI, in the variables' order
+    problem.minimize(arm.rms(p)[0], "rms_wfe", "m")
+    problem.constrain("efl", efl(p), "==", 5.0)
+    outcome = problem.solve()             # an OptimizationOutcome
+
+:meth:`DesignProblem.solve_scipy` solves the same scaled problem with scipy.optimize
+(finite-difference gradients), for the comparison ``tiwfs optimize --compare scipy`` reports.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tiwfs.analysis.optimization.outcome import OptimizationOutcome
+
+#: IPOPT's return statuses in words; anything else is passed on as IPOPT spells it.
+STATUS = {
+    "Solve_Succeeded": "solved",
+    "Solved_To_Acceptable_Level": "solved to IPOPT's acceptable level",
+    "Infeasible_Problem_Detected": "infeasible: IPOPT found the constraints locally infeasible",
+    "Maximum_Iterations_Exceeded": "iteration limit reached before convergence",
+    "Restoration_Failed": "restoration failed: IPOPT could not regain feasibility",
+    "Maximum_CpuTime_Exceeded": "time limit reached before convergence",
+    "Search_Direction_Becomes_Too_Small": "search direction too small: stalled",
+    "Invalid_Number_Detected": "invalid number (NaN or inf) in the model: a ray fails",
+}
+
+KINDS = ("==", "<=", ">=")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One design variable, SI.
+
+    Raises
+    ------
+    ValueError
+        For bounds not finite or not ``lower < upper``, or an initial value outside them.
+    """
+
+    name: str
+    initial: float
+    lower: float
+    upper: float
+    unit: str = ""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.lower) and math.isfinite(self.upper)):
+            raise ValueError(f"variable {self.name}: bounds must be finite")
+        if not self.lower < self.upper:
+            raise ValueError(
+                f"variable {self.name}: lower bound {self.lower:g} must be below the upper "
+                f"bound {self.upper:g} {self.unit}".rstrip()
+            )
+        if not self.lower <= self.initial <= self.upper:
+            raise ValueError(
+                f"variable {self.name}: initial value {self.initial:g} lies outside its bounds "
+                f"[{self.lower:g}, {self.upper:g}] {self.unit}".rstrip()
+            )
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``expression kind bound``, ``kind`` one of :data:`KINDS`; ``tolerance`` relative."""
+
+    name: str
+    expression: Any
+    kind: str
+    bound: float
+    tolerance: float = 1e-6
+
+    @property
+    def scale(self) -> float:
+        """The bound's magnitude (1 for a zero bound): constraints are solved relative."""
+        return abs(self.bound) or 1.0
+
+    def satisfied(self, value: float) -> bool:
+        """Whether ``value`` meets the constraint to ``tolerance`` (relative to the bound)."""
+        slack = self.tolerance * self.scale
+        if self.kind == "==":
+            return abs(value - self.bound) <= slack
+        return value <= self.bound + slack if self.kind == "<=" else value >= self.bound - slack
+
+
+class DesignProblem:
+    """Variables, one objective, constraints; solved by IPOPT (:meth:`solve`).
+
+    Parameters
+    ----------
+    variables : sequence of Variable
+    """
+
+    def __init__(self, variables: Sequence[Variable]) -> None:
+        import casadi
+
+        names = [v.name for v in variables]
+        if len(set(names)) != len(names):
+            raise ValueError(f"variable names repeat: {names}")
+        self.variables = tuple(variables)
+        self.opti = casadi.Opti()
+        count = len(variables)
+        self.z = self.opti.variable(count)
+        initial = np.array([v.initial for v in variables])
+        self._half = np.array([(v.upper - v.lower) / 2 for v in variables])
+        self._initial = initial
+        self.p = initial + self._half * self.z
+        lower = np.array([v.lower - v.initial for v in variables]) / self._half
+        upper = np.array([v.upper - v.initial for v in variables]) / self._half
+        self._box = (lower, upper)
+        self.opti.subject_to(self.opti.bounded(lower, self.z, upper))
+        self.opti.set_initial(self.z, np.zeros(count))
+        self.objective: Any = None
+        self.objective_name, self.objective_unit = "objective", ""
+        self.constraints: list[Constraint] = []
+
+    def minimize(self, expression: Any, name: str = "objective", unit: str = "") -> None:
+        """Set the objective (a scalar expression of :attr:`p`)."""
+        self.objective, self.objective_name, self.objective_unit = expression, name, unit
+
+    def constrain(
+        self, name: str, expression: Any, kind: str, bound: float, tolerance: float = 1e-6
+    ) -> None:
+        """Add ``expression kind bound`` (``kind`` in :data:`KINDS`)."""
+        if kind not in KINDS:
+            raise ValueError(f"constraint {name}: kind must be one of {KINDS}, got {kind!r}")
+        if any(c.name == name for c in self.constraints):
+            raise ValueError(f"constraint {name} is given twice")
+        self.constraints.append(Constraint(name, expression, kind, float(bound), tolerance))
+
+    def function(self, expression: Any) -> Callable[[np.ndarray], np.ndarray]:
+        """``expression`` as a numeric function of the SI variable values."""
+        import casadi
+
+        compiled = casadi.Function("f", [self.z], [expression])
+
+        def evaluate(p: np.ndarray) -> np.ndarray:
+            return np.asarray(compiled(self._to_z(p)), dtype=float)
+
+        return evaluate
+
+    def _to_z(self, p: np.ndarray) -> np.ndarray:
+        return (np.asarray(p, dtype=float) - self._initial) / self._half
+
+    def _scaled(self):
+        """Objective over its initial magnitude, constraints over their bounds."""
+        f0 = float(self.function(self.objective)(self._initial).ravel()[0])
+        scale = 1.0 / abs(f0) if f0 else 1.0
+        rows = [(c.expression - c.bound) / c.scale for c in self.constraints]
+        return f0, scale, rows
+
+    def solve(
+        self,
+        *,
+        max_iterations: int = 200,
+        tolerance: float = 1e-10,
+        progress: Callable[[int, float, float], None] | None = None,
+        options: dict | None = None,
+    ) -> OptimizationOutcome:
+        """Solve with IPOPT; a failure is reported in ``solver_status`` (the last iterate kept).
+
+        ``progress(iteration, objective, violation)`` is called at each iteration.
+        """
+        if self.objective is None:
+            raise ValueError("the problem has no objective: call minimize() first")
+        started = time.perf_counter()
+        f0, scale, rows = self._scaled()
+        opti = self.opti
+        opti.minimize(self.objective * scale)
+        for c, row in zip(self.constraints, rows, strict=True):
+            opti.subject_to(
+                row == 0 if c.kind == "==" else row <= 0 if c.kind == "<=" else row >= 0
+            )
+        settings = {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": int(max_iterations),
+            "tol": tolerance,
+            "acceptable_tol": 1e-9,
+            **(options or {}),
+        }
+        opti.solver("ipopt", {"print_time": False}, settings)
+        if progress is not None:
+            opti.callback(
+                lambda i: progress(
+                    int(i),
+                    float(opti.debug.value(self.objective)),
+                    self._violation(opti.debug.value),
+                )
+            )
+        try:
+            solution = opti.solve()
+            value, stats = solution.value, solution.stats()
+        except RuntimeError:  # IPOPT failed: the last iterate and its status are still there
+            value, stats = opti.debug.value, opti.debug.stats()
+        seconds = time.perf_counter() - started
+        final = np.array(value(self.p), dtype=float).ravel()
+        history = stats.get("iterations", {})
+        return self._outcome(
+            f0,
+            final,
+            int(stats.get("iter_count", len(history.get("obj", [])))),
+            seconds,
+            STATUS.get(stats.get("return_status", ""), str(stats.get("return_status", ""))),
+            {
+                "objective": [v / scale for v in history.get("obj", [])],
+                "violation": list(history.get("inf_pr", [])),
+            },
+        )
+
+    def _violation(self, value: Callable[[Any], Any]) -> float:
+        """Largest relative constraint violation at an iterate."""
+        worst = 0.0
+        for c in self.constraints:
+            excess = (float(value(c.expression)) - c.bound) / c.scale
+            worst = max(
+                worst, abs(excess) if c.kind == "==" else excess if c.kind == "<=" else -excess
+            )
+        return worst
+
+    def _outcome(self, f0, final, iterations, seconds, status, history) -> OptimizationOutcome:
+        """The outcome at ``final`` (SI variable values)."""
+        constraints = {}
+        for c in self.constraints:
+            value = float(self.function(c.expression)(final).ravel()[0])
+            constraints[c.name] = {
+                "value": value,
+                "bound": c.bound,
+                "kind": c.kind,
+                "satisfied": c.satisfied(value),
+            }
+        variables = {
+            v.name: {
+                "initial": v.initial,
+                "final": float(x),
+                "lower": v.lower,
+                "upper": v.upper,
+                "unit": v.unit,
+            }
+            for v, x in zip(self.variables, final, strict=True)
+        }
+        return OptimizationOutcome(
+            objective_initial=f0,
+            objective_final=float(self.function(self.objective)(final).ravel()[0]),
+            iterations=iterations,
+            seconds=seconds,
+            solver_status=status,
+            variables=variables,
+            constraints=constraints,
+            extra={
+                "objective_name": self.objective_name,
+                "objective_unit": self.objective_unit,
+                "history": history,
+            },
+        )
+
+    def solve_scipy(self, method: str = "SLSQP", max_iterations: int = 200) -> dict[str, Any]:
+        """The same scaled problem by scipy.optimize with finite-difference gradients.
+
+        The objective and constraints are evaluated by the same compiled casadi functions
+        (values only): only the derivatives and the algorithm differ.  Returns the
+        ``scipy`` block of ``results.json``.
+        """
+        from scipy.optimize import Bounds, NonlinearConstraint, minimize
+
+        f0, scale, rows = self._scaled()
+        objective = self.function(self.objective * scale)
+        started = time.perf_counter()
+        lower, upper = self._box
+        nonlinear = []
+        for c, row in zip(self.constraints, rows, strict=True):
+            fn = self.function(row)
+            low, high = {"==": (0.0, 0.0), "<=": (-np.inf, 0.0), ">=": (0.0, np.inf)}[c.kind]
+            nonlinear.append(
+                NonlinearConstraint(
+                    lambda z, fn=fn: fn(self._initial + self._half * z).ravel(), low, high
+                )
+            )
+        result = minimize(
+            lambda z: float(objective(self._initial + self._half * z).ravel()[0]),
+            np.zeros(len(self.variables)),
+            method=method,
+            bounds=Bounds(lower, upper),
+            constraints=nonlinear,
+            options={"maxiter": max_iterations, "ftol": 1e-14}
+            if method == "SLSQP"
+            else {"maxiter": max_iterations},
+        )
+        seconds = time.perf_counter() - started
+        final = self._initial + self._half * np.clip(result.x, lower, upper)
+        outcome = self._outcome(f0, final, int(result.nit), seconds, str(result.message), {})
+        return {
+            "method": method,
+            "objective_initial": outcome.objective_initial,
+            "objective_final": outcome.objective_final,
+            "iterations": outcome.iterations,
+            "function_evaluations": int(result.nfev),
+            "seconds": seconds,
+            "solver_status": "solved" if result.success else str(result.message),
+            "variables": outcome.variables,
+            "constraints": outcome.constraints,
+        }

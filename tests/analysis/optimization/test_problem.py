@@ -1,0 +1,70 @@
+"""The problem API: layout degrees of freedom as variables, IPOPT against analytic optima."""
+
+import casadi
+import numpy as np
+import pytest
+
+from tiwfs.analysis.optimization.models import layout_arm, prescription_arm
+from tiwfs.analysis.optimization.problem import DesignProblem, Variable
+from tiwfs.configurations.design_file import load_design
+from tiwfs.configurations.layout import arm_statistics
+from tiwfs.optics.raytrace.materials import glass
+from tiwfs.optics.raytrace.prescription import load_prescription
+
+M2 = ["m2_decenter_x", "m2_decenter_y", "m2_tilt_x", "m2_tilt_y", "m2_despace"]
+
+
+def test_fizeau_main_arm_zernike_terms_of_m2_motions_equal_the_layout_trace():
+    layout = load_design("configurations/examples/fizeau_0p5m.toml")
+    arm = layout_arm(layout, "main", M2, n=20)
+    motion = [1e-5, -2e-5, 1e-5, 2e-5, 5e-6]
+    terms = np.array(arm.zernike_function(range(1, 12))(motion)).ravel()
+    moved = layout.perturbed(**dict(zip(M2, motion, strict=True)))
+    truth = arm_statistics(
+        moved.arms.main_map, moved.arms.geometry.pupil_radius, moved.wavelength, 11, 20
+    )
+    expected = [truth["zernike"][str(j)] for j in range(1, 12)]
+    assert np.abs(expected).max() > 1e-8  # tens of nm of coma and astigmatism
+    np.testing.assert_allclose(terms, expected, rtol=0, atol=1e-14)
+
+
+def test_reference_arm_variables_that_move_the_main_arm_are_refused():
+    layout = load_design("configurations/examples/fizeau_0p5m.toml")
+    with pytest.raises(ValueError, match="move the main arm"):
+        layout_arm(layout, "reference", ["m2_despace"])
+    with pytest.raises(ValueError, match="unknown degree"):
+        layout_arm(layout, "main", ["m3_tilt"])
+
+
+def test_ipopt_finds_the_plano_convex_curvature_of_a_given_focal_length():
+    # A plano-convex lens has EFL = R / (n - 1) whatever its thickness: the EFL constraint
+    # alone fixes the front curvature; the back distance then minimises the RMS WFE.
+    system = load_prescription("optics/raytrace/examples/singlet.toml")
+    arm = prescription_arm(
+        system, {"c1": (0, "curvature"), "back": (1, "thickness")}, n=16, fields=[(0.0, 0.0)]
+    )
+    wavelength = 587.6e-9
+    problem = DesignProblem(
+        [
+            Variable("c1", arm.initial[0], 5.0, 40.0, "1/m"),
+            Variable("back", arm.initial[1], 0.05, 0.15, "m"),
+        ]
+    )
+    rms = arm.rms(problem.p)
+    problem.minimize(casadi.sqrt(casadi.sum2(rms * rms) / rms.shape[1]), "rms_wfe", "m")
+    problem.constrain("efl", arm.first_order(problem.p, wavelength).efl, "==", 0.12)
+    outcome = problem.solve()
+    assert outcome.solved, outcome.solver_status
+    n = float(glass("N-BK7").index(wavelength))
+    assert outcome.variables["c1"]["final"] == pytest.approx(1 / ((n - 1) * 0.12), rel=1e-9)
+    assert outcome.constraints["efl"]["satisfied"]
+
+
+def test_bad_variables_are_named():
+    with pytest.raises(ValueError, match="variable r1: lower bound 2 must be below"):
+        Variable("r1", 1.0, 2.0, 0.5, "m")
+    with pytest.raises(ValueError, match="variable r1: initial value 3 lies outside"):
+        Variable("r1", 3.0, 0.0, 1.0, "m")
+    problem = DesignProblem([Variable("r1", 0.5, 0.0, 1.0, "m")])
+    with pytest.raises(ValueError, match="kind must be one of"):
+        problem.constrain("efl", problem.p[0], "<", 1.0)
