@@ -7,4 +7,12 @@ holds a problem (variables with bounds, an objective, constraints) and solves it
 :mod:`~tiwfs.analysis.optimization.outcome` is what every solve returns (``results.json``).
 """
 
-__all__ = ["models", "outcome", "problem"]
+__all__ = [
+    "models",
+    "outcome",
+    "problem",
+    "sensor_configuration",
+    "sensor_laws",
+    "sensor_report",
+    "sensor_study",
+]
