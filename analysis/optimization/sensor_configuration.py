@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -174,11 +174,13 @@ def design_text(text: str, values: dict[str, str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_study(study: Mapping, study_path: Path, out_dir: Path, *, compare: str | None,
-              progress: bool):  # fmt: skip
+def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, progress):
     """``tiwfs optimize`` for ``kind = "sensor"``: fit the laws, optimise, verify with the
     Fourier engine, write ``design.toml`` and ``report.html``; the outcome's ``extra`` holds
     the laws, the check and its acceptance.
+
+    ``study`` is the parsed study (a ``TomlDocument`` or its data); ``progress`` a callable
+    ``(iteration, objective, violation)`` or a bool (print this module's lines or not).
     """
     from tiwfs.analysis.optimization.sensor_report import write_sensor_report
     from tiwfs.analysis.optimization.sensor_study import load_sensor_study
@@ -190,11 +192,11 @@ def run_study(study: Mapping, study_path: Path, out_dir: Path, *, compare: str |
         say(f"fitting the error laws to Fourier-engine sweeps ({parsed.name})")
     laws = fit_laws(conditions, parsed.sweep, parsed.seed)
     design = problem(laws, conditions, parsed.bounds)
-    outcome = design.solve(
-        max_iterations=parsed.max_iterations,
-        progress=(lambda i, f, v: say(f"iteration {i:3d}: total {f * 1e9:.4f} nm, "
-                                      f"violation {v:.2e}")) if say else None,
-    )  # fmt: skip
+    # tiwfs optimize passes its per-iteration printer; True asks for this module's own.
+    iteration = progress if callable(progress) else (
+        (lambda i, f, v: say(f"iteration {i:3d}: total {f * 1e9:.4f} nm, violation {v:.2e}"))
+        if say else None)  # fmt: skip
+    outcome = design.solve(max_iterations=parsed.max_iterations, progress=iteration)
     scipy = design.solve_scipy(max_iterations=parsed.max_iterations) if compare else None
     point = optimum_point(outcome, conditions)
     if say:

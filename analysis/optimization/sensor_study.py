@@ -57,10 +57,18 @@ class SensorStudy:
     text: str
 
 
-def load_sensor_study(study: Mapping, study_path: Path) -> SensorStudy:
-    """Read the study's tables (``study`` is the parsed file, ``study_path`` its path)."""
-    document = TomlDocument.read(study_path)
-    top = Section(document, study)
+def study_section(study: Mapping | TomlDocument, study_path: Path) -> Section:
+    """The study's top level as a :class:`Section` whose errors name lines of the file:
+    ``study`` is the parsed document (as ``tiwfs optimize`` passes it) or its data."""
+    if isinstance(study, TomlDocument):
+        return Section(study, study.data)
+    return Section(TomlDocument.read(study_path), study)
+
+
+def load_sensor_study(study: Mapping | TomlDocument, study_path: Path) -> SensorStudy:
+    """Read the study's tables (``study`` the parsed file, ``study_path`` its path)."""
+    top = study_section(study, study_path)
+    document = top.document
     top.choice("kind", ("sensor",))
     design_path = (Path(study_path).parent / str(top.raw("design", required=True))).resolve()
     if not design_path.is_file():

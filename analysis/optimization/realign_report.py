@@ -1,0 +1,126 @@
+"""The report of a realignment study (problem 3): the maps before and after, the residual per
+pass against twice the sensor's own error, and each trial's motions."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tiwfs.analysis.optimization.realignment import corrected
+from tiwfs.analysis.reporting.canvas import agg_figure
+from tiwfs.analysis.reporting.content import Figure, Section, Table
+from tiwfs.analysis.reporting.report import write_report
+from tiwfs.optics.metrics import remove_tilt
+
+NM = 1e9
+
+
+def traced_map(layout, n: int = 96) -> tuple[np.ndarray, float]:
+    """The main arm's traced OPD on an ``n x n`` grid over the main pupil's support (piston
+    and tilt removed over the valid rays, NaN elsewhere), metres, and the grid's half width."""
+    radius = layout.arms.geometry.pupil_radius
+    axis = (np.arange(n) - (n - 1) / 2) * (2 * radius / n)
+    x, y = np.meshgrid(axis, axis)
+    inside = layout.telescope.support.aperture(radius).inside(x, y)
+    opd = np.full(x.shape, np.nan)
+    values, valid = layout.arms.main_map(x[inside], y[inside])
+    opd[inside] = np.where(valid, values, np.nan)
+    return remove_tilt(np.nan_to_num(opd), np.isfinite(opd), axis, axis), radius
+
+
+def maps_figure(nominal, trial: dict, names, sensor_error: float):
+    """Trial 0: the retrieved map of the first pass, that of the last, and the traced
+    residual after the last correction."""
+    steps = trial["steps"]
+    fig = agg_figure(figsize=(12, 3.8))
+    axes = fig.subplots(1, 3)
+    after, radius = traced_map(corrected(nominal, trial["perturbation"], names, steps[-1].command))
+    panels = [
+        (steps[0].measurement.retrieval, "retrieved, pass 1 (misaligned)"),
+        (steps[-1].measurement.retrieval, f"retrieved, pass {len(steps)}"),
+    ]
+    for ax, (retrieval, title) in zip(axes, panels, strict=False):
+        wfe = np.where(retrieval.mask, retrieval.wfe, np.nan) * NM
+        extent = [retrieval.x[0], retrieval.x[-1], retrieval.y[0], retrieval.y[-1]]
+        image = ax.imshow(wfe, origin="lower", extent=extent, cmap="RdBu_r")
+        fig.colorbar(image, ax=ax, label="WFE [nm]", shrink=0.8)
+        ax.set_title(f"{title}\nRMS {np.nanstd(wfe):.3g} nm", fontsize=9)
+    image = axes[2].imshow(after * NM, origin="lower", extent=[-radius, radius, -radius, radius],
+                           cmap="RdBu_r")  # fmt: skip
+    fig.colorbar(image, ax=axes[2], label="WFE [nm]", shrink=0.8)
+    axes[2].set_title(f"traced residual, pass {len(steps)} (truth)\nRMS "
+                      f"{np.nanstd(after) * NM:.3g} nm (bound {2 * sensor_error * NM:.3g} nm)",
+                      fontsize=9)  # fmt: skip
+    for ax in axes:
+        ax.set(xlabel="x [m]", ylabel="y [m]")
+    fig.tight_layout()
+    return fig
+
+
+def passes_figure(trials: list[dict], sensor_error: float):
+    """Residual WFE against pass, every trial, with twice the sensor's own error."""
+    fig = agg_figure(figsize=(6, 3.6))
+    ax = fig.subplots()
+    for k, trial in enumerate(trials):
+        values = [trial["before"], *(s.residual for s in trial["steps"])]
+        ax.semilogy(range(len(values)), np.array(values) * NM, "o-", label=f"trial {k}")
+    ax.axhline(2 * sensor_error * NM, color="k", ls="--", label="2 x sensor's own error")
+    ax.set(xlabel="pass (0: misaligned)", ylabel="traced residual WFE RMS [nm]",
+           title="Closed-loop realignment")  # fmt: skip
+    ax.set_xticks(range(len(trials[0]["steps"]) + 1))
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def _units(names) -> list[tuple[str, float]]:
+    return [("arcsec", np.degrees(1) * 3600) if "tilt" in n else ("um", 1e6) for n in names]
+
+
+def trials_table(trials: list[dict], names, bound: float) -> Table:
+    """Per trial: the perturbation, the total command, the residual before and after."""
+    units = _units(names)
+    rows = []
+    for k, trial in enumerate(trials):
+        command = trial["steps"][-1].command
+        rows.append([k, *(trial["perturbation"].get(n, 0.0) * f for n, (_, f) in
+                          zip(names, units, strict=True)),
+                     *(c * f for c, (_, f) in zip(command, units, strict=True)),
+                     trial["before"] * NM, trial["steps"][-1].residual * NM,
+                     trial["steps"][-1].residual <= bound])  # fmt: skip
+    columns = ["trial", *(f"{n}" for n in names), *(f"command {n}" for n in names),
+               "residual before", "residual after", "within 2x"]  # fmt: skip
+    unit_row = ["", *(u for u, _ in units), *(u for u, _ in units), "nm", "nm", ""]
+    return Table("Trials", columns, rows, units=unit_row,
+                 formats=[None, *[".3g"] * (2 * len(names)), ".4g", ".3g", None])  # fmt: skip
+
+
+def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None:
+    """``report.html`` of a realignment study in ``out``."""
+    names = tuple(parsed.scales)
+    bound = 2 * parsed.sensor_error
+    worst = max(t["steps"][-1].residual for t in trials)
+    summary = (
+        f"{len(trials)} misalignments of M2 up to the tolerance study's 3-sigma values were "
+        f"each measured by the sensor (frame simulated from the traced layout, retrieved from "
+        f"the frame alone), solved for the M2 motions by IPOPT on the symbolic trace, and "
+        f"corrected, {parsed.passes} times. The worst traced residual is {worst * NM:.3g} nm "
+        f"RMS against twice the sensor's own error, {bound * NM:.3g} nm: "
+        f"{'within' if worst <= bound else 'NOT within'} it."
+    )
+    sections = [
+        Section("Residual maps", "Trial 0 (every toleranced motion at +3 sigma).", [],
+                [Figure("Before and after", maps_figure(parsed.nominal, trials[0], names,
+                                                        parsed.sensor_error),
+                        "Left and middle: the sensor's retrieved maps (piston removed, tilt "
+                        "kept: the sensor measures the tilt between the arms); right: the "
+                        "traced main-arm residual, piston and tilt removed.")]),
+        Section("Passes", "Each pass re-points the reference (the instrument's own actuator), "
+                "measures, solves and moves M2.", [trials_table(trials, names, bound)],
+                [Figure("Residual per pass", passes_figure(trials, parsed.sensor_error),
+                        "Traced residual WFE after each pass, log scale.")]),
+    ]  # fmt: skip
+    write_report(out, f"Realignment: {parsed.name}", summary, sections, parsed.text,
+                 "optimize study", parsed.seed, outcome.to_json())  # fmt: skip
