@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.ticker import NullFormatter
+from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from tiwfs.analysis.optimization.sensor_configuration import model_grid, optimum_point
 from tiwfs.analysis.optimization.sensor_laws import TERMS, SensorLaws
@@ -52,8 +52,13 @@ def laws_figure(laws: SensorLaws):
     noise_ax.set(xscale="log", xlabel="photons per frame", ylabel="map noise / per-pixel law",
                  title="photon noise", ylim=(0, max(1.5, max(noise["ratio"]) * 1.2)))  # fmt: skip
     for ax in (rim_ax, band_ax, noise_ax):
-        ax.xaxis.set_minor_formatter(NullFormatter())  # the minor labels overlap
-        ax.yaxis.set_minor_formatter(NullFormatter())
+        # Log axes labelled at 1, 2, 5 x 10^k in plain numbers (the default minor labels
+        # overlap, and without them a decade-wide axis shows one label).
+        axes = (ax.xaxis, ax.yaxis) if ax is not noise_ax else (ax.xaxis,)
+        for axis in axes:
+            axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(FormatStrFormatter("%g"))
+            axis.set_minor_formatter(NullFormatter())
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=7)
     fig.tight_layout()
