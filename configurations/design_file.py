@@ -3,8 +3,8 @@
 Top-level keys: ``layout`` (``"fizeau"``, ``"intermediate"`` or ``"michelson"``), ``name``,
 ``wavelength``, ``baseline``, ``reference_diameter``, ``reflectivity``, ``monolithic``
 (Fizeau); tables ``[telescope]``, ``[delay_line]`` (Fizeau, intermediate), ``[telephoto]``
-(intermediate), ``[auxiliary_telescope]``, ``[fiber]`` and ``[injection]`` (Michelson),
-``[perturbation]``.
+(intermediate: thin-lens focal lengths, or ``[[telephoto.surface]]`` prescription tables),
+``[auxiliary_telescope]``, ``[fiber]`` and ``[injection]`` (Michelson), ``[perturbation]``.
 Lengths and angles carry units (``"0.5 m"``, ``"100 um"``); docs/configurations.md lists
 every key.  Unknown keys and bad values raise :class:`~tiwfs.optics.toml_input.InputError` naming
 the key, the value and the line.
@@ -24,11 +24,13 @@ from tiwfs.configurations.degrees_of_freedom import DegreeOfFreedom
 from tiwfs.configurations.elements import DelayLine
 from tiwfs.configurations.fiber import AuxiliaryTelescope, SingleModeFiber
 from tiwfs.configurations.fizeau import FizeauLayout
-from tiwfs.configurations.intermediate import IntermediateLayout, Telephoto
+from tiwfs.configurations.intermediate import IntermediateLayout, LensPrescription, Telephoto
 from tiwfs.configurations.layout import Layout
 from tiwfs.configurations.michelson import MichelsonLayout
 from tiwfs.configurations.telescope import Telescope
 from tiwfs.optics.raytrace.materials import glass
+from tiwfs.optics.raytrace.prescription import read_element
+from tiwfs.optics.raytrace.system import Surface
 from tiwfs.optics.support import MAX_SEGMENT_RINGS, MAX_SPIDERS, PupilSupport
 from tiwfs.optics.toml_input import InputError, Section, TomlDocument
 
@@ -174,6 +176,29 @@ def _part(section: Section, part: type) -> Any:
     return _checked(section, blamed, lambda: part(**values))
 
 
+def _lens_prescription(section: Section, wavelength: float) -> LensPrescription:
+    """A ``[telephoto]`` given as ``[[telephoto.surface]]`` tables (``tiwfs trace``'s keys)."""
+    tables = section.raw("surface")
+    if not isinstance(tables, list) or not tables:
+        raise section.error("surface", "expected one or more [[telephoto.surface]] tables")
+    section.reject_unknown()
+    surfaces, solves = [], []
+    for index, table in enumerate(tables):
+        table_section = Section(section.document, table, "telephoto.surface", index)
+        element, solve = read_element(table_section, wavelength)
+        if not isinstance(element, Surface) or element.mirror:
+            raise table_section.error("type", "a reference lens holds refracting surfaces only")
+        if solve and index != len(tables) - 1:
+            raise table_section.error(
+                "thickness", "the 'paraxial focus' solve belongs on the last lens surface"
+            )
+        surfaces.append(element)
+        solves.append(solve)
+    return _checked(
+        section, "surface", lambda: LensPrescription(tuple(surfaces), focus_solve=solves[-1])
+    )
+
+
 def _perturbation(
     section: Section, layout_class: type[Layout], telescope: Telescope
 ) -> dict[str, float]:
@@ -235,7 +260,12 @@ def parse_design(document: TomlDocument) -> Layout:
         section = top.subtable("telephoto")
         common["lens_transmission"] = _transmission(section)
         common["periscope_lead"] = section.length("periscope_lead", 0.2)
-        common["telephoto"] = _part(section, Telephoto)
+        if section.has("surface"):
+            common["telephoto"] = _lens_prescription(
+                section, top.wavelength("wavelength", 632.8e-9)
+            )
+        else:
+            common["telephoto"] = _part(section, Telephoto)
     if kind == "michelson":
         common["auxiliary"] = _part(top.subtable("auxiliary_telescope"), AuxiliaryTelescope)
         common["fiber"] = _part(top.subtable("fiber"), SingleModeFiber)

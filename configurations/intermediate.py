@@ -10,6 +10,8 @@ star stays on the lens axis, so the lens works on axis.  Mirrors: 4 (delay line)
 The telephoto is a positive plano-convex group and a negative plano-concave group; their
 separation is solved (paraxially) so that the lens has exactly the telescope's focal length.
 Its chromatic focal shift and OPD against wavelength come from tracing it at each wavelength.
+The lens may instead be given as a prescription (:class:`LensPrescription`, surface tables as
+``tiwfs trace`` reads them): an optimised achromat (``tiwfs optimize``, docs/optimization.md).
 """
 
 from __future__ import annotations
@@ -119,6 +121,52 @@ class Telephoto:
         return lens
 
 
+@dataclass(frozen=True)
+class LensPrescription:
+    """A reference lens given surface by surface (the first is the stop).
+
+    Parameters
+    ----------
+    surfaces : tuple of Surface
+        The lens surfaces in order; the last one's thickness is the distance to the image
+        (the detector at the main image point).  Surfaces without a clear aperture get the
+        layout's (``1.05 r``).
+    focus_solve : bool
+        The last thickness is solved to the paraxial focus at the design wavelength
+        (``thickness = "paraxial focus"`` in the design file).
+
+    Notes
+    -----
+    The lens is used as given: its focal length is not solved to the telescope's (the
+    ``efl`` an optimisation constrains), and the degrees of freedom ``lens_decenter_*``
+    move its first two surfaces, ``lens_despace`` the second surface's thickness (the first
+    group of a two-singlet lens, and the gap after it).
+    """
+
+    surfaces: tuple[Surface, ...]
+    focus_solve: bool = False
+
+    def __post_init__(self) -> None:
+        if len(self.surfaces) < 2:
+            raise ValueError(
+                f"a reference lens needs at least 2 surfaces, got {len(self.surfaces)}"
+            )
+        if any(s.mirror for s in self.surfaces):
+            raise ValueError("a reference lens has no mirror surfaces")
+
+    def solve(self, focal_length: float, semi_diameter: float, wavelength: float) -> list:
+        """The surfaces (stop on the first, clear apertures filled in), focused if asked."""
+        clear = CircularAperture(semi_diameter)
+        lens = [
+            replace(s, aperture=s.aperture or clear, stop=index == 0)
+            for index, s in enumerate(self.surfaces)
+        ]
+        if self.focus_solve:
+            data = first_order(OpticalSystem((*lens, Surface()), 2 * semi_diameter, (wavelength,)))
+            lens[-1] = replace(lens[-1], thickness=data.image_distance)
+        return lens
+
+
 def periscope_arm(
     lens: list[Surface],
     baseline: float,
@@ -204,13 +252,14 @@ def _delay_length(delay: list[Element]) -> float:
 @dataclass(frozen=True)
 class IntermediateLayout(Layout):
     """The intermediate layout; parameters as :class:`~tiwfs.configurations.fizeau.FizeauLayout`
-    plus the ``telephoto``, its per-surface ``lens_transmission`` and ``periscope_lead``
-    (the distance from the second periscope fold to the lens, metres), and
+    plus the ``telephoto`` (or a :class:`LensPrescription`), its per-surface
+    ``lens_transmission`` and ``periscope_lead`` (the distance from the second periscope fold
+    to the lens, metres), and
     ``design_wavelength`` (the lens is solved there; default ``wavelength``: see
     :meth:`~tiwfs.configurations.layout.Layout.at_wavelength`)."""
 
     lens_transmission: float = 0.995
-    telephoto: Telephoto = field(default_factory=Telephoto)
+    telephoto: Telephoto | LensPrescription = field(default_factory=Telephoto)
     delay_line: DelayLine = field(default_factory=DelayLine)
     delay_setting: float = 0.0
     periscope_lead: float = 0.2

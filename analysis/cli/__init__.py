@@ -1,7 +1,7 @@
 """The ``tiwfs`` command line: one module per subcommand, each a parser and a call into the library.
 
 Commands: ``paper``, ``simulate``, ``retrieve``, ``noise-curve``, ``phase-shift-study``,
-``tolerance``, ``trade``, ``layout``, ``trace``, ``bench``, ``examples``.  Each module
+``tolerance``, ``trade``, ``optimize``, ``layout``, ``trace``, ``bench``, ``examples``.  Each module
 ``tiwfs.analysis.cli.NAME`` has ``register(commands)``, which adds its parser, and
 ``run(args)``; shared option groups and argument types are in
 :mod:`tiwfs.analysis.cli.options`.  Computation and text formatting live in the library next to
@@ -34,6 +34,7 @@ COMMANDS = (
     "phase_shift_study",
     "tolerance",
     "trade",
+    "optimize",
     "layout",
     "trace",
     "bench",

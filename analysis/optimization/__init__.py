@@ -1,10 +1,15 @@
 """Design optimisation: casadi ``Opti`` + IPOPT over a design's variables, exact derivatives
-through the traced rays.
+through the traced rays (``tiwfs optimize``).
 
 :mod:`~tiwfs.analysis.optimization.models` binds named variables to a traced arm (a layout's
-degrees of freedom or a prescription's fields); :mod:`~tiwfs.analysis.optimization.problem`
-holds a problem (variables with bounds, an objective, constraints) and solves it;
-:mod:`~tiwfs.analysis.optimization.outcome` is what every solve returns (``results.json``).
+degrees of freedom or a prescription's fields); :mod:`~tiwfs.analysis.optimization.quantities`
+are what objectives and constraints use; :mod:`~tiwfs.analysis.optimization.problem` holds a
+problem (variables with bounds, an objective, constraints) and solves it;
+:mod:`~tiwfs.analysis.optimization.outcome` is what every solve returns (``results.json``);
+:mod:`~tiwfs.analysis.optimization.study` reads ``optimize.toml``;
+:mod:`~tiwfs.analysis.optimization.report` writes every kind's ``report.html``;
+:mod:`~tiwfs.analysis.optimization.achromat` and :mod:`~tiwfs.analysis.optimization.design`
+are problem 1 (the achromatic reference lens, study kind ``"design"``).
 """
 
-__all__ = ["models", "outcome", "problem"]
+__all__ = ["achromat", "design", "models", "outcome", "problem", "quantities", "report", "study"]

@@ -28,6 +28,7 @@ from tiwfs.optics.raytrace.symbolic import (
     PupilSamples,
     SymbolicGrid,
     current_value,
+    fit_residual,
     numeric_system,
     residual_rms,
     substitute,
@@ -69,8 +70,12 @@ class ArmModel:
 
         Piston (1) is always removed; add ``(2, 3)`` for tilt and ``4`` for focus.
         """
-        modes = sorted({1, *removed})
-        return residual_rms(self.grid.opd(p), self.grid.samples.basis(modes))
+        return residual_rms(self.grid.opd(p), self.grid.samples.basis(sorted({1, *removed})))
+
+    def residuals(self, p: Any, removed: Sequence[int] = (1,)) -> Any:
+        """The OPD samples (points x cases, metres) with the Noll ``removed`` modes (and
+        piston) fitted out of each case: the polychromatic RMS is their RMS."""
+        return fit_residual(self.grid.opd(p), self.grid.samples.basis(sorted({1, *removed})))
 
     def zernike(self, p: Any, js: Sequence[int]) -> Any:
         """Noll coefficients (metres, unit RMS), one column per grid case."""
@@ -194,7 +199,7 @@ def layout_arm(
         system_of,
         np.zeros(len(names)),
         PupilSamples(n, radius, center),
-        wavelengths or [layout.wavelength],
+        [layout.wavelength] if wavelengths is None else wavelengths,
         fields,
         **extra,
     )
@@ -231,7 +236,7 @@ def prescription_arm(
         system_of,
         initial,
         PupilSamples(n, radius or system.entrance_pupil_diameter / 2),
-        wavelengths or system.wavelengths,
-        fields or system.field_angles,
+        system.wavelengths if wavelengths is None else wavelengths,
+        system.field_angles if fields is None else fields,
     )
     return ArmModel(names, initial, grid, system_of)

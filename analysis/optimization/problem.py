@@ -46,6 +46,11 @@ STATUS = {
 KINDS = ("==", "<=", ">=")
 
 
+def _scalar(function: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], float]:
+    """A compiled function's first output entry as a float."""
+    return lambda p: float(function(p).ravel()[0])
+
+
 @dataclass(frozen=True)
 class Variable:
     """One design variable, SI.
@@ -128,12 +133,31 @@ class DesignProblem:
         self.opti.subject_to(self.opti.bounded(lower, self.z, upper))
         self.opti.set_initial(self.z, np.zeros(count))
         self.objective: Any = None
+        self.residuals: Any = None
+        #: Options of casadi's IPOPT plugin (e.g. ``{"jit": True}``), added at :meth:`solve`.
+        self.plugin_options: dict[str, Any] = {}
         self.objective_name, self.objective_unit = "objective", ""
         self.constraints: list[Constraint] = []
 
     def minimize(self, expression: Any, name: str = "objective", unit: str = "") -> None:
-        """Set the objective (a scalar expression of :attr:`p`)."""
+        """Set the objective (a scalar expression of :attr:`p`); IPOPT uses its exact Hessian."""
         self.objective, self.objective_name, self.objective_unit = expression, name, unit
+        self.residuals = None
+
+    def minimize_rms(self, residuals: Any, name: str = "rms", unit: str = "m") -> None:
+        """Minimise the RMS of a vector (or matrix) of ``residuals``: ``sqrt(mean(r^2))``.
+
+        IPOPT then minimises the mean square with a Gauss-Newton Hessian ``2 J^T J / N``
+        (exact first derivatives, ``J`` by forward differentiation): a wavefront's RMS is a
+        least-squares objective, and its exact Hessian through a ray grid costs ten times
+        its Jacobian while adding only the residuals' curvature, small near an optimum.
+        """
+        import casadi
+
+        flat = casadi.vec(residuals)
+        self.objective = casadi.sqrt(casadi.sumsqr(flat) / flat.shape[0])
+        self.objective_name, self.objective_unit = name, unit
+        self.residuals = flat
 
     def constrain(
         self, name: str, expression: Any, kind: str, bound: float, tolerance: float = 1e-6
@@ -178,25 +202,35 @@ class DesignProblem:
 
         ``progress(iteration, objective, violation)`` is called at each iteration.
         """
+        import casadi
+
         if self.objective is None:
             raise ValueError("the problem has no objective: call minimize() first")
         started = time.perf_counter()
         f0, scale, rows = self._scaled()
         opti = self.opti
-        opti.minimize(self.objective * scale)
+        plugin: dict[str, Any] = {"print_time": False}
+        if self.residuals is None:
+            opti.minimize(self.objective * scale)
+        else:
+            opti.minimize(casadi.sumsqr(self.residuals) / self.residuals.shape[0] * scale**2)
         for c, row in zip(self.constraints, rows, strict=True):
             opti.subject_to(
                 row == 0 if c.kind == "==" else row <= 0 if c.kind == "<=" else row >= 0
             )
+        if self.residuals is not None:
+            plugin["hess_lag"] = self._gauss_newton(scale**2 / self.residuals.shape[0])
         settings = {
             "print_level": 0,
             "sb": "yes",
             "max_iter": int(max_iterations),
             "tol": tolerance,
             "acceptable_tol": 1e-9,
+            "mu_strategy": "adaptive",
             **(options or {}),
         }
-        opti.solver("ipopt", {"print_time": False}, settings)
+        plugin.update(self.plugin_options)
+        opti.solver("ipopt", plugin, settings)
         if progress is not None:
             opti.callback(
                 lambda i: progress(
@@ -220,10 +254,26 @@ class DesignProblem:
             seconds,
             STATUS.get(stats.get("return_status", ""), str(stats.get("return_status", ""))),
             {
-                "objective": [v / scale for v in history.get("obj", [])],
+                "objective": [self._unscaled(v, scale) for v in history.get("obj", [])],
                 "violation": list(history.get("inf_pr", [])),
             },
         )
+
+    def _unscaled(self, value: float, scale: float) -> float:
+        """The objective from IPOPT's scaled one (a mean square, for :meth:`minimize_rms`)."""
+        return math.sqrt(max(value, 0.0)) / scale if self.residuals is not None else value / scale
+
+    def _gauss_newton(self, weight: float):
+        """IPOPT's ``hess_lag``: ``2 weight J^T J`` for the objective, exact for constraints."""
+        import casadi
+
+        opti = self.opti
+        sigma = casadi.MX.sym("sigma")
+        lam = casadi.MX.sym("lam", opti.g.shape[0])
+        jacobian = casadi.jacobian(self.residuals, opti.x)
+        hessian = sigma * 2 * weight * casadi.mtimes(jacobian.T, jacobian)
+        hessian += casadi.hessian(casadi.dot(lam, opti.g), opti.x)[0]
+        return casadi.Function("hess_lag", [opti.x, opti.p, sigma, lam], [casadi.triu(hessian)])
 
     def _violation(self, value: Callable[[Any], Any]) -> float:
         """Largest relative constraint violation at an iterate."""
@@ -271,30 +321,49 @@ class DesignProblem:
             },
         )
 
-    def solve_scipy(self, method: str = "SLSQP", max_iterations: int = 200) -> dict[str, Any]:
+    def solve_scipy(
+        self,
+        method: str = "SLSQP",
+        max_iterations: int = 200,
+        numeric: dict[str, Callable[[np.ndarray], float]] | None = None,
+    ) -> dict[str, Any]:
         """The same scaled problem by scipy.optimize with finite-difference gradients.
 
-        The objective and constraints are evaluated by the same compiled casadi functions
-        (values only): only the derivatives and the algorithm differ.  Returns the
-        ``scipy`` block of ``results.json``.
+        Parameters
+        ----------
+        numeric : dict, optional
+            ``"objective"`` and each constraint's name to a function of the SI variable
+            values: how scipy evaluates them (the numpy engine, say).  Default: the compiled
+            casadi functions, values only.
+
+        Returns
+        -------
+        dict
+            The ``scipy`` block of ``results.json`` (figures at scipy's last iterate, by the
+            casadi functions).
         """
         from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
-        f0, scale, rows = self._scaled()
-        objective = self.function(self.objective * scale)
+        f0, scale, _ = self._scaled()
+        numeric = numeric or {
+            c.name: _scalar(self.function(c.expression)) for c in self.constraints
+        } | {"objective": _scalar(self.function(self.objective))}
         started = time.perf_counter()
         lower, upper = self._box
+
+        def at(z: np.ndarray) -> np.ndarray:
+            return self._initial + self._half * z
+
         nonlinear = []
-        for c, row in zip(self.constraints, rows, strict=True):
-            fn = self.function(row)
+        for c in self.constraints:
             low, high = {"==": (0.0, 0.0), "<=": (-np.inf, 0.0), ">=": (0.0, np.inf)}[c.kind]
             nonlinear.append(
                 NonlinearConstraint(
-                    lambda z, fn=fn: fn(self._initial + self._half * z).ravel(), low, high
+                    lambda z, c=c: (numeric[c.name](at(z)) - c.bound) / c.scale, low, high
                 )
             )
         result = minimize(
-            lambda z: float(objective(self._initial + self._half * z).ravel()[0]),
+            lambda z: numeric["objective"](at(z)) * scale,
             np.zeros(len(self.variables)),
             method=method,
             bounds=Bounds(lower, upper),

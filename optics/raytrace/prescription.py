@@ -71,7 +71,7 @@ def parse_prescription(document: TomlDocument) -> OpticalSystem:
     solve_at = None
     for index, table in enumerate(tables):
         section = Section(document, table, "surface", index)
-        element, solve = _element(section, wavelengths[0])
+        element, solve = read_element(section, wavelengths[0])
         elements.append(element)
         if solve:
             if solve_at is not None:
@@ -142,8 +142,12 @@ def _medium(section: Section):
         raise section.error("material", error.args[0]) from None
 
 
-def _element(section: Section, wavelength: float) -> tuple[Element, bool]:
-    """One ``[[surface]]`` table; also says whether its thickness is the focus solve."""
+def read_element(section: Section, wavelength: float) -> tuple[Element, bool]:
+    """One ``[[surface]]`` table; also says whether its thickness is the focus solve.
+
+    Also reads the surface tables of a design file's prescription lens
+    (:mod:`tiwfs.configurations.design_file`).
+    """
     kind = section.choice("type", ("surface", "coordinate_break"), "surface")
     name = section.text("name", "")
     decenter = tuple(section.length(f"decenter_{a}", 0.0) for a in "xyz")

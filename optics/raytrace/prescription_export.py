@@ -36,21 +36,30 @@ def format_prescription(system: OpticalSystem) -> str:
         + "]",
     ]
     for number, element in enumerate(system.elements, start=1):
-        lines += ["", "[[surface]]"]
-        if element.name:
-            lines.append(f"name = {json.dumps(element.name)}")
-        if isinstance(element, CoordinateBreak):
-            lines.append('type = "coordinate_break"')
-        lines.append(f"thickness = {_length(element.thickness)}")
-        for axis, value in zip("xyz", element.decenter, strict=True):
-            if float(value):
-                lines.append(f"decenter_{axis} = {_length(value)}")
-        for axis, value in zip("xyz", element.tilt, strict=True):
-            if float(value):
-                lines.append(f"tilt_{axis} = {_angle(value)}")
-        if isinstance(element, Surface):
-            lines += _surface_lines(element, number)
+        lines += ["", "[[surface]]", *element_lines(element, number)]
     return "\n".join(lines) + "\n"
+
+
+def element_lines(element: CoordinateBreak | Surface, number: int) -> list[str]:
+    """The keys of one ``[[surface]]`` table (``number`` counts from 1, for messages).
+
+    Also writes the surface tables of a design file's prescription lens.
+    """
+    lines = []
+    if element.name:
+        lines.append(f"name = {json.dumps(element.name)}")
+    if isinstance(element, CoordinateBreak):
+        lines.append('type = "coordinate_break"')
+    lines.append(f"thickness = {_length(element.thickness)}")
+    for axis, value in zip("xyz", element.decenter, strict=True):
+        if float(value):
+            lines.append(f"decenter_{axis} = {_length(value)}")
+    for axis, value in zip("xyz", element.tilt, strict=True):
+        if float(value):
+            lines.append(f"tilt_{axis} = {_angle(value)}")
+    if isinstance(element, Surface):
+        lines += _surface_lines(element, number)
+    return lines
 
 
 def write_prescription(system: OpticalSystem, path: str | Path) -> Path:

@@ -271,9 +271,16 @@ def residual_rms(opd: Any, basis: np.ndarray) -> Any:
     """
     import casadi
 
-    projector = casadi.DM(np.linalg.pinv(basis))
-    residual = opd - casadi.mtimes(casadi.DM(basis), casadi.mtimes(projector, opd))
+    residual = fit_residual(opd, basis)
     return casadi.sqrt(casadi.sum1(residual * residual) / basis.shape[0])
+
+
+def fit_residual(opd: Any, basis: np.ndarray) -> Any:
+    """``opd`` minus its least-squares fit by the columns of ``basis``, column by column."""
+    import casadi
+
+    projector = casadi.DM(np.linalg.pinv(basis))
+    return opd - casadi.mtimes(casadi.DM(basis), casadi.mtimes(projector, opd))
 
 
 def zernike_terms(opd: Any, basis: np.ndarray) -> Any:

@@ -1,0 +1,61 @@
+"""``tiwfs optimize``: a design optimisation study (casadi + IPOPT), its design and report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(commands) -> None:
+    """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
+    optimize = commands.add_parser(
+        "optimize",
+        help="optimise a design with exact derivatives through the rays (report)",
+        description="Run an optimisation study (optimize.toml; its key kind: design, sensor or "
+        "realign): IPOPT with casadi's exact derivatives. Writes DIR/design.toml (the "
+        "optimised design, for tiwfs layout, simulate, tolerance and trade), DIR/results.json "
+        "and DIR/report.html, and prints a summary; on a terminal, one line per iteration.",
+    )
+    optimize.add_argument("study", help="optimisation study TOML")
+    optimize.add_argument("--out", required=True, help="folder for design.toml, results.json")
+    optimize.add_argument("--json", action="store_true", help="print results.json instead")
+    optimize.add_argument(
+        "--compare",
+        choices=("scipy",),
+        help="also solve with scipy.optimize (SLSQP, finite differences) and compare",
+    )
+    optimize.set_defaults(run=run)
+
+
+def _progress(iteration: int, objective: float, violation: float) -> None:
+    print(f"  iteration {iteration:3d}: objective {objective:.6g}, violation {violation:.2e}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Dispatch the study on its kind, then write results.json and print the summary."""
+    import importlib
+    import json
+    from pathlib import Path
+
+    from tiwfs.analysis.optimization.study import KIND_MODULES, read_kind
+    from tiwfs.optics.atomic_files import write_text_atomically
+
+    kind, document = read_kind(args.study)
+    try:
+        module = importlib.import_module(f"tiwfs.analysis.optimization.{KIND_MODULES[kind]}")
+    except ModuleNotFoundError:
+        raise ValueError(f"{args.study}: kind {kind!r} is not available in this version") from None
+    progress = _progress if sys.stdout.isatty() and not args.json else None
+    outcome = module.run_study(
+        document, Path(args.study), Path(args.out), compare=args.compare, progress=progress
+    )
+    results = {"kind": kind, "study": str(args.study), **outcome.to_json()}
+    text = json.dumps(results, indent=2, allow_nan=False) + "\n"
+    write_text_atomically(Path(args.out) / "results.json", text)
+    if args.json:
+        print(text, end="")
+    else:
+        print("\n".join(outcome.summary_lines()))
+        print(f"wrote {Path(args.out) / 'results.json'} and {Path(args.out) / 'report.html'}")
+    # A failed solve (infeasible, iteration limit) still wrote its last iterate: exit 1.
+    return 0 if outcome.solved else 1
