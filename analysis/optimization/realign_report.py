@@ -1,4 +1,6 @@
-"""The report of a realignment study (problem 3): the maps before and after, the residual per
+"""The report of a realignment study (problem 3), through the shared writer of
+:mod:`tiwfs.analysis.optimization.report` (trial 0's motions, each trial's residual as a
+constraint, the first solve's convergence): then the maps before and after, the residual per
 pass against twice the sensor's own error, and each trial's motions."""
 
 from __future__ import annotations
@@ -8,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from tiwfs.analysis.optimization.realignment import corrected
+from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
-from tiwfs.analysis.reporting.report import write_report
 from tiwfs.optics.metrics import remove_tilt
 
 NM = 1e9
@@ -122,5 +124,5 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
                 [Figure("Residual per pass", passes_figure(trials, parsed.sensor_error),
                         "Traced residual WFE after each pass, log scale.")]),
     ]  # fmt: skip
-    write_report(out, f"Realignment: {parsed.name}", summary, sections, parsed.text,
-                 "optimize study", parsed.seed, outcome.to_json())  # fmt: skip
+    write_outcome_report(out, f"Realignment: {parsed.name}", summary, outcome, sections,
+                         parsed.text, "optimize study", parsed.seed)  # fmt: skip

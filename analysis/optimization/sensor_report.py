@@ -1,5 +1,6 @@
-"""The report of a sensor-configuration study (problem 2): the fitted laws against their
-sweeps, the optimum and its error budget, the Fourier-engine check and the convergence."""
+"""The report of a sensor-configuration study (problem 2), through the shared writer of
+:mod:`tiwfs.analysis.optimization.report` (variables, constraint, convergence): then the
+fitted laws against their sweeps, the optimum's error budget and the Fourier-engine check."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ from pathlib import Path
 import numpy as np
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
+from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.optimization.sensor_configuration import model_grid, optimum_point
 from tiwfs.analysis.optimization.sensor_laws import TERMS, SensorLaws
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
-from tiwfs.analysis.reporting.report import write_report
 
 NM = 1e9
 
@@ -100,37 +101,9 @@ def check_figure(laws: SensorLaws, conditions, point, rows: list[dict], step: fl
     return fig
 
 
-def convergence_figure(history: dict):
-    """Objective and constraint violation per IPOPT iteration."""
-    fig = agg_figure(figsize=(6, 3.4))
-    ax = fig.subplots()
-    objective = np.array(history.get("objective", []))
-    ax.plot(np.arange(len(objective)), objective * NM, "o-", label="total error (model)")
-    ax.set(xlabel="IPOPT iteration", ylabel="total error RMS [nm]")
-    other = ax.twinx()
-    violation = np.maximum(np.array(history.get("violation", [])), 1e-16)
-    other.semilogy(np.arange(len(violation)), violation, "s--", color="tab:orange",
-                   label="primal infeasibility")  # fmt: skip
-    other.set_ylabel("constraint violation (scaled)")
-    lines = ax.get_legend_handles_labels()
-    more = other.get_legend_handles_labels()
-    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="upper right")
-    ax.grid(alpha=0.3)
-    ax.set_title("Convergence")
-    fig.tight_layout()
-    return fig
-
-
 def _tables(laws, outcome, rows, point, conditions) -> list[Table]:
     law_table = Table("Fitted laws", ["law", "coefficients", "fit residual (RMS relative)",
                                       "valid for"], laws.table())  # fmt: skip
-    variables = Table(
-        "Variables",
-        ["name", "initial", "final", "lower", "upper", "unit"],
-        [[k, v["initial"], v["final"], v["lower"], v["upper"], v["unit"]]
-         for k, v in outcome.variables.items()],
-        formats=[None, ".6g", ".6g", ".6g", ".6g", None],
-    )  # fmt: skip
     budget = outcome.extra["breakdown"]
     photons = conditions.photons(point.rho, point.f)
     budget_table = Table(
@@ -149,14 +122,14 @@ def _tables(laws, outcome, rows, point, conditions) -> list[Table]:
         units=["", "", "", "", "", "nm", "nm", ""],
         formats=[None, ".4f", ".4f", ".4f", ".3g", ".3f", ".3f", None],
     )  # fmt: skip
-    return [law_table, variables, budget_table, check]
+    return [law_table, budget_table, check]
 
 
 def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
     """``report.html`` (and the tables) for a sensor study in ``out``."""
     conditions = parsed.conditions
     point = optimum_point(outcome, conditions)
-    laws_table, variables, budget, check_table = _tables(laws, outcome, rows, point, conditions)
+    laws_table, budget, check_table = _tables(laws, outcome, rows, point, conditions)
     verdict = "within" if check["satisfied"] else "NOT within"
     summary = (
         f"The sensor's total error for a magnitude {conditions.star.magnitude:g} star "
@@ -167,16 +140,6 @@ def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
         f"(section 3). The optimum's measured error is {check['ratio']:.3f} times the best "
         f"measured point ({check['best']}): {verdict} {check['tolerance']:.0%}."
     )
-    scipy = []
-    if outcome.scipy is not None:
-        s = outcome.scipy
-        scipy = [Table("scipy comparison", ["solver", "objective final", "iterations",
-                                            "seconds", "status"],
-                       [["IPOPT (exact derivatives)", outcome.objective_final * NM,
-                         outcome.iterations, outcome.seconds, outcome.solver_status],
-                        [f"scipy {s['method']} (finite differences)", s["objective_final"] * NM,
-                         s["iterations"], s["seconds"], s["solver_status"]]],
-                       units=["", "nm", "", "s", ""])]  # fmt: skip
     sections = [
         Section("Fitted laws", "Each law's form, coefficients, fit residual and the range it "
                 "was fitted over (docs/optimization.md, Problem 2).", [laws_table],
@@ -184,10 +147,9 @@ def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
                         "Left: noiseless monochromatic error against r/R; middle: the error "
                         "the band adds (in quadrature) against (B/R)(dl/l); right: the map's "
                         "photon noise over the per-pixel law of docs/noise.md.")]),
-        Section("Optimum", "IPOPT on the fitted laws, exact derivatives by casadi.",
-                [variables, budget, *scipy],
-                [Figure("Convergence", convergence_figure(outcome.extra.get("history", {})),
-                        "Modelled total error and IPOPT's primal infeasibility per iteration.")]),
+        Section("Optimum", "IPOPT on the fitted laws, exact derivatives by casadi (the "
+                "variables, the constraint and the convergence are in the section above).",
+                [budget]),
         Section("Fourier-engine check", f"Frames simulated with the star's photon noise "
                 f"({parsed.verify_seeds} seeds), the band and a residual delay of "
                 f"{conditions.delay * 1e6:g} um, retrieved from the frame alone.", [check_table],
@@ -196,5 +158,5 @@ def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
                         "Black: the fitted laws' total along one variable, the others at the "
                         "optimum; red: the Fourier engine's measured error.")]),
     ]  # fmt: skip
-    write_report(out, f"Sensor configuration: {parsed.name}", summary, sections, parsed.text,
-                 "optimize study", parsed.seed, outcome.to_json())  # fmt: skip
+    write_outcome_report(out, f"Sensor configuration: {parsed.name}", summary, outcome,
+                         sections, parsed.text, "optimize study", parsed.seed)  # fmt: skip
