@@ -26,6 +26,7 @@ nav:
       - Deconvolution: deconvolution.md
       - Beside other sensors: comparison.md
       - Shack-Hartmann: comparison_shack_hartmann.md
+      - Design optimisation: optimization.md
   - Tutorials:
       - A layout trade: tutorials/trade.md
       - A tolerance study: tutorials/tolerance.md
