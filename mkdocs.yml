@@ -28,6 +28,7 @@ nav:
   - Tutorials:
       - A layout trade: tutorials/trade.md
       - A tolerance study: tutorials/tolerance.md
+      - An achromatic reference lens: tutorials/optimize.md
   - API reference:
       - tiwfs.optics: api/optics.md
       - tiwfs.optics.raytrace: api/raytrace.md

@@ -36,6 +36,15 @@ from tiwfs.optics.toml_input import InputError
 Progress = Callable[[int, float, float], None]
 
 
+def build(
+    study: DesignStudy, layout: IntermediateLayout, surfaces, focal_length: float
+) -> tuple[ArmModel, DesignProblem]:
+    """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
+    solve: IPOPT and scipy each get their own)."""
+    model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
+    return model, _problem(study, model, focal_length)
+
+
 def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> ArmModel:
     """The lens alone with the study's variables (``lens.K.FIELD`` -> element ``K - 1``)."""
     system = achromat.lens_system(surfaces, radius, wavelength)
@@ -68,13 +77,15 @@ def _problem(study: DesignStudy, model: ArmModel, focal_length: float) -> Design
     return problem
 
 
-def _numeric(study: DesignStudy, model: ArmModel) -> dict[str, Callable[[np.ndarray], float]]:
+def numeric_functions(
+    study: DesignStudy, model: ArmModel
+) -> dict[str, Callable[[np.ndarray], float]]:
     """The objective and constraints through the numpy engine (scipy's evaluations)."""
     functions = {c.name: lambda p, q=c.quantity: q.value(model, p) for c in study.constraints}
     return functions | {"objective": lambda p: study.objective.value(model, p)}
 
 
-def _candidates(study: DesignStudy, layout: IntermediateLayout, focal_length: float) -> list:
+def candidates(study: DesignStudy, layout: IntermediateLayout, focal_length: float) -> list:
     """``(label, surfaces)`` starts: the design's lens, or one predesign per glass pair."""
     surfaces = achromat.lens_surfaces(layout)
     if not study.glass_pairs:
@@ -105,7 +116,8 @@ def run_study(
     progress: Progress | None = None,
 ) -> OptimizationOutcome:
     """Run a ``design`` study (``study``: its parsed TomlDocument); write DIR/design.toml and
-    DIR/report.html; return the outcome of the best glass pair."""
+    DIR/report.html; return the outcome of the best glass pair, its ``seconds`` IPOPT's wall
+    time over every pair (the whole problem, as the scipy comparison's)."""
     started = time.perf_counter()
     spec = parse_design_study(study, Path(study_path))
     layout = load_design(spec.design_path)
@@ -113,9 +125,8 @@ def run_study(
         raise InputError(f"{spec.source}: arm reference_lens needs an intermediate layout design")
     focal = first_order(layout.arms.main, layout.wavelength).efl
     runs = []
-    for label, surfaces in _candidates(spec, layout, focal):
-        model = _model(spec, surfaces, layout.reference_radius, layout.wavelength)
-        problem = _problem(spec, model, focal)
+    for label, surfaces in candidates(spec, layout, focal):
+        model, problem = build(spec, layout, surfaces, focal)
         outcome = problem.solve(
             max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
         )
@@ -132,13 +143,8 @@ def run_study(
         "retrace_relative_difference": abs(retraced - outcome.objective_final)
         / abs(outcome.objective_final),
     }  # fmt: skip
-    scipy = None
-    if compare == "scipy":
-        again = _problem(
-            spec, _model(spec, surfaces, layout.reference_radius, layout.wavelength), focal
-        )
-        scipy = again.solve_scipy(max_iterations=spec.max_iterations, numeric=_numeric(spec, model))
-        scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
+    outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
+    scipy = _compare(spec, layout, focal, runs, outcome) if compare == "scipy" else None
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lens = _final_surfaces(model, final)
@@ -155,6 +161,32 @@ def run_study(
         spec.text, spec.source, spec.seed,
     )  # fmt: skip
     return outcome
+
+
+def _compare(spec: DesignStudy, layout, focal: float, runs: list, ours: OptimizationOutcome):
+    """The same problem (every glass pair, same starts) by scipy's SLSQP with finite
+    differences of the numpy engine; the ``scipy`` block: the best pair's figures, the time
+    over every pair."""
+    results = {}
+    for label, surfaces, model, _ in runs:
+        _, again = build(spec, layout, surfaces, focal)
+        results[label] = again.solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        )
+    feasible = [
+        k for k, r in results.items() if all(c["satisfied"] for c in r["constraints"].values())
+    ]
+    best = min(feasible or results, key=lambda k: results[k]["objective_final"])
+    seconds = sum(r["seconds"] for r in results.values())
+    pairs = {k: {"objective_final": r["objective_final"], "seconds": r["seconds"],
+                 "status": r["solver_status"]} for k, r in results.items()}  # fmt: skip
+    return {
+        **results[best],
+        "glass_pair": best,
+        "seconds": seconds,
+        "speed_ratio": seconds / ours.seconds,
+        "pairs": pairs,
+    }
 
 
 def _measured(spec: DesignStudy, before: IntermediateLayout, after) -> dict:

@@ -121,6 +121,20 @@ def _probe(build: Callable[[dict], OpticalSystem], name: str) -> list[Binding]:
     return bindings
 
 
+def _refuse_main_movers(layout, start: dict, names: Sequence[str]) -> None:
+    """Refuse reference-arm variables that move the main arm (hence the image point P)."""
+    main = layout.arms.main
+    moving = [
+        name
+        for name in names
+        if layout.perturbed(**{**start, name: start.get(name, 0.0) + PROBE}).arms.main != main
+    ]
+    if moving:
+        raise ValueError(
+            f"{moving} move the main arm, hence its image point: vary them on the main arm"
+        )
+
+
 def layout_arm(
     layout,
     arm: str,
@@ -166,16 +180,7 @@ def layout_arm(
     arms = layout.arms
     base = getattr(arms, arm)
     if arm == "reference":
-        moving = [
-            name
-            for name in names
-            if layout.perturbed(**{**start, name: start.get(name, 0.0) + PROBE}).arms.main
-            != arms.main
-        ]
-        if moving:
-            raise ValueError(
-                f"{moving} move the main arm, hence its image point: vary them on the main arm"
-            )
+        _refuse_main_movers(layout, start, names)
 
     def system_of(p: Any) -> OpticalSystem:
         changes: dict[tuple[int, str], Any] = {}

@@ -31,7 +31,7 @@ def study_file(tmp_path: Path, text: str) -> Path:
         (('kind = "design"', 'kind = "sensor"'), "kind 'sensor' is not available"),
         (("grid = 16", "grid = 1"), "grid"),
         (
-            ('"lens.1.thickness" = ["6 mm", "12 mm"]', '"lens.9.thickness" = ["6 mm", "12 mm"]'),
+            ('"lens.2.thickness" = ["50 mm", "1 m"]', '"lens.9.thickness" = ["50 mm", "1 m"]'),
             "the lens has 4 surfaces",
         ),
     ],
