@@ -68,7 +68,12 @@ def _problem(study: DesignStudy, model: ArmModel, focal_length: float) -> Design
     problem = DesignProblem(variables)
     p = problem.p
     if study.objective.name == "rms_wfe":
-        problem.minimize_rms(study.objective.residuals(model, p), "rms_wfe", "m")
+        problem.minimize_rms(
+            study.objective.residuals(model, p),
+            "rms_wfe",
+            "m",
+            jacobian=model.residual_jacobian(p, study.objective.removed),
+        )
     else:
         problem.minimize(study.objective.expression(model, p), study.objective.name, "m")
     for c in study.constraints:
@@ -213,7 +218,7 @@ def _summary(spec: DesignStudy, outcome: OptimizationOutcome) -> str:
         f"WFE over {band} ({len(spec.wavelengths)} wavelengths), glass pair "
         f"{outcome.extra['glass_pair']}. RMS WFE: {outcome.objective_initial * 1e9:.2f} nm at "
         f"the start, {outcome.objective_final * 1e9:.3f} nm at the optimum. The OPD between "
-        f"the arms still varies by {after['opd_ptv'] * 1e9:.1f} nm across the band (glass "
+        f"the arms still varies by {after['opd_ptv'] * 1e6:.1f} um across the band (glass "
         f"dispersion): with the delay line zeroing the phase at the centre the fringe "
         f"visibility is {after['visibility_phase_zero']:.4f}; set "
         f"{(after['delay_best'] - after['delay_phase_zero']) * 1e6:+.2f} um further (the "
@@ -239,11 +244,11 @@ def _sections(spec: DesignStudy, model: ArmModel, final: np.ndarray, extra: dict
         "Dispersion between the arms",
         ["design", "OPD PTV over band", "visibility, phase zeroed", "visibility, best delay",
          "best delay - phase-zero delay"],
-        [[name, extra[key]["opd_ptv"] * 1e9, extra[key]["visibility_phase_zero"],
+        [[name, extra[key]["opd_ptv"] * 1e6, extra[key]["visibility_phase_zero"],
           extra[key]["visibility_best"],
           (extra[key]["delay_best"] - extra[key]["delay_phase_zero"]) * 1e6]
          for name, key in (("before", "dispersion_before"), ("after", "dispersion_after"))],
-        units=["", "nm", "", "", "um"],
+        units=["", "um", "", "", "um"],
         formats=[None, ".2f", ".4f", ".4f", ".3f"],
     )  # fmt: skip
     maps = Figure(

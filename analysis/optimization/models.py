@@ -77,6 +77,20 @@ class ArmModel:
         piston) fitted out of each case: the polychromatic RMS is their RMS."""
         return fit_residual(self.grid.opd(p), self.grid.samples.basis(sorted({1, *removed})))
 
+    def residual_jacobian(self, p: Any, removed: Sequence[int] = (1,)) -> Any:
+        """``d vec(residuals) / dp`` (:meth:`residuals`), from the grid's mapped one-ray
+        Jacobians: the fit is linear, so each case's block is ``(I - B B^+) J_k``."""
+        import casadi
+
+        basis = self.grid.samples.basis(sorted({1, *removed}))
+        count = basis.shape[0]
+        jacobian = self.grid.jacobian(p)
+        blocks = [
+            fit_residual(jacobian[k * count : (k + 1) * count, :], basis)
+            for k in range(len(self.grid.cases))
+        ]
+        return casadi.vertcat(*blocks)
+
     def zernike(self, p: Any, js: Sequence[int]) -> Any:
         """Noll coefficients (metres, unit RMS), one column per grid case."""
         return zernike_terms(self.grid.opd(p), self.grid.samples.basis(list(js)))

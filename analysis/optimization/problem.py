@@ -134,6 +134,7 @@ class DesignProblem:
         self.opti.set_initial(self.z, np.zeros(count))
         self.objective: Any = None
         self.residuals: Any = None
+        self.residual_jacobian: Any = None
         #: Options of casadi's IPOPT plugin (e.g. ``{"jit": True}``), added at :meth:`solve`.
         self.plugin_options: dict[str, Any] = {}
         self.objective_name, self.objective_unit = "objective", ""
@@ -144,13 +145,17 @@ class DesignProblem:
         self.objective, self.objective_name, self.objective_unit = expression, name, unit
         self.residuals = None
 
-    def minimize_rms(self, residuals: Any, name: str = "rms", unit: str = "m") -> None:
+    def minimize_rms(
+        self, residuals: Any, name: str = "rms", unit: str = "m", jacobian: Any = None
+    ) -> None:
         """Minimise the RMS of a vector (or matrix) of ``residuals``: ``sqrt(mean(r^2))``.
 
         IPOPT then minimises the mean square with a Gauss-Newton Hessian ``2 J^T J / N``
         (exact first derivatives, ``J`` by forward differentiation): a wavefront's RMS is a
         least-squares objective, and its exact Hessian through a ray grid costs ten times
         its Jacobian while adding only the residuals' curvature, small near an optimum.
+        ``jacobian`` (``d residuals / dp``, rows as ``vec(residuals)``), when given, is used
+        for ``J`` instead of differentiating the residuals' graph.
         """
         import casadi
 
@@ -158,6 +163,7 @@ class DesignProblem:
         self.objective = casadi.sqrt(casadi.sumsqr(flat) / flat.shape[0])
         self.objective_name, self.objective_unit = name, unit
         self.residuals = flat
+        self.residual_jacobian = jacobian
 
     def constrain(
         self, name: str, expression: Any, kind: str, bound: float, tolerance: float = 1e-6
@@ -270,7 +276,10 @@ class DesignProblem:
         opti = self.opti
         sigma = casadi.MX.sym("sigma")
         lam = casadi.MX.sym("lam", opti.g.shape[0])
-        jacobian = casadi.jacobian(self.residuals, opti.x)
+        if self.residual_jacobian is None:
+            jacobian = casadi.jacobian(self.residuals, opti.x)
+        else:  # d r / dz = d r / dp  diag(half range)
+            jacobian = casadi.mtimes(self.residual_jacobian, casadi.diag(casadi.DM(self._half)))
         hessian = sigma * 2 * weight * casadi.mtimes(jacobian.T, jacobian)
         hessian += casadi.hessian(casadi.dot(lam, opti.g), opti.x)[0]
         return casadi.Function("hess_lag", [opti.x, opti.p, sigma, lam], [casadi.triu(hessian)])

@@ -70,7 +70,7 @@ def outcome_section(outcome: OptimizationOutcome) -> Section:
             )  # fmt: skip
         )
     text = (
-        f"Solver status: **{outcome.solver_status}** after {outcome.iterations} iterations "
+        f"Solver status: {outcome.solver_status} after {outcome.iterations} iterations "
         f"({outcome.seconds:.2f} s). Objective `{outcome.extra.get('objective_name', '')}`: "
         f"{outcome.objective_initial:.6g} to {outcome.objective_final:.6g} "
         f"{outcome.extra.get('objective_unit', '')}."

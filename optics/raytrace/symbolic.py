@@ -247,6 +247,15 @@ class SymbolicGrid:
             ["p"],
             ["opd", "valid"],
         )
+        rays = (
+            np.tile(x + samples.center[0], cases)[None, :],
+            np.tile(y + samples.center[1], cases)[None, :],
+            np.repeat(lam, count)[None, :],
+            np.repeat(directions, count, axis=1),
+        )
+        self.jacobian_function = _grid_jacobian(
+            chief, ray, p, rays, casadi.mtimes(spheres, repeat), (lam, directions), count
+        )
 
     @property
     def size(self) -> int:
@@ -256,6 +265,15 @@ class SymbolicGrid:
     def opd(self, p: Any) -> Any:
         """OPD matrix ``(points, cases)`` in metres for parameters ``p`` (numbers or MX)."""
         return self.function(p)[0]
+
+    def jacobian(self, p: Any) -> Any:
+        """``d vec(opd) / dp``, ``(points * cases, parameters)`` (cases one after the other).
+
+        Each ray's derivatives are taken in the one-ray function itself (casadi SX, chain
+        rule through its reference sphere) and mapped over the grid: several times cheaper
+        than differentiating the mapped graph, which is what a Gauss-Newton Hessian needs.
+        """
+        return self.jacobian_function(p)
 
     def valid(self, p: Any) -> np.ndarray:
         """Ray validity ``(points, cases)`` at numeric parameters ``p``."""
@@ -320,6 +338,35 @@ def numeric_system(system_of: Callable[[Any], OpticalSystem], p: Sequence[float]
     import casadi
 
     return _numeric_system(system_of(casadi.DM(np.asarray(p, dtype=float).ravel())))
+
+
+def _grid_jacobian(chief, ray, p, rays, spheres, cases_in, count):
+    """casadi Function ``p -> d vec(opd) / dp`` from mapped one-ray and one-sphere Jacobians."""
+    import casadi
+
+    size, (lam, directions) = p.shape[0], cases_in
+    cases = lam.size
+    symbols = [casadi.SX.sym(n, s) for n, s in (("x", 1), ("y", 1), ("l", 1), ("d", 3))]
+    ps, ss = casadi.SX.sym("p", size), casadi.SX.sym("s", SPHERE_ROWS)
+    out = ray(*symbols, ps, ss)[0]
+    ray_jacobian = casadi.Function(
+        "ray_jacobian", [*symbols, ps, ss], [casadi.jacobian(out, ps), casadi.jacobian(out, ss)]
+    )
+    ls, ds = casadi.SX.sym("l"), casadi.SX.sym("d", 3)
+    sphere_jacobian = casadi.Function(
+        "sphere_jacobian", [ls, ds, ps], [casadi.jacobian(chief(ls, ds, ps), ps)]
+    )
+    by_p, by_sphere = ray_jacobian.map(count * cases)(*rays, p, spheres)
+    by_p = casadi.reshape(by_p, size, count * cases).T
+    by_sphere = casadi.reshape(by_sphere, SPHERE_ROWS, count * cases).T
+    sphere_by_p = sphere_jacobian.map(cases)(lam[None, :], directions, p)
+    blocks = [
+        casadi.mtimes(
+            by_sphere[k * count : (k + 1) * count, :], sphere_by_p[:, k * size : (k + 1) * size]
+        )
+        for k in range(cases)
+    ]
+    return casadi.Function("grid_jacobian", [p], [by_p + casadi.vertcat(*blocks)])
 
 
 def _sphere_function(system_of, size, chief_at, center, path_to_center, travel):

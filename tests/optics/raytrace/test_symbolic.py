@@ -91,3 +91,14 @@ def test_substitute_refuses_unknown_fields_and_indices():
         substitute(SINGLET, {(0, "colour"): 1.0})
     with pytest.raises(ValueError, match="element index 9 out of range"):
         substitute(SINGLET, {(9, "thickness"): 1.0})
+
+
+def test_mapped_one_ray_jacobian_equals_differentiating_the_grid():
+    import casadi
+
+    p = casadi.MX.sym("p", 2)
+    reference = casadi.Function("j", [p], [casadi.jacobian(casadi.vec(GRID.opd(p)), p)])
+    point = [NOMINAL[0] * 1.01, NOMINAL[1] * 0.99]
+    expected = np.array(reference(point))
+    assert np.abs(expected).max() > 1e-3  # microns of OPD per millimetre of radius
+    np.testing.assert_allclose(np.array(GRID.jacobian(point)), expected, rtol=0, atol=1e-14)
