@@ -22,23 +22,13 @@ def with_lens(tmp_path: Path, tables: str) -> Path:
 
 
 def lens_tables(r1: str, gap: str, r3: str, back: str) -> str:
-    return f"""
-[[telephoto.surface]]
-radius = "{r1}"
-thickness = "8 mm"
-material = "N-BK7"
-
-[[telephoto.surface]]
-thickness = "{gap}"
-
-[[telephoto.surface]]
-radius = "{r3}"
-thickness = "5 mm"
-material = "N-BK7"
-
-[[telephoto.surface]]
-thickness = "{back}"
-"""
+    """Two N-BK7 singlets, plano at the back, as four surface tables."""
+    rows = [(r1, "8 mm", "N-BK7"), (None, gap, None), (r3, "5 mm", "N-BK7"), (None, back, None)]
+    text = ""
+    for radius, thickness, material in rows:
+        text += "\n[[telephoto.surface]]\n" + (f'radius = "{radius}"\n' if radius else "")
+        text += f'thickness = "{thickness}"\n' + (f'material = "{material}"\n' if material else "")
+    return text
 
 
 def test_the_thin_lens_telephoto_written_as_surfaces_traces_the_same_arm(tmp_path):
