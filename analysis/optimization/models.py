@@ -77,6 +77,20 @@ class ArmModel:
         piston) fitted out of each case: the polychromatic RMS is their RMS."""
         return fit_residual(self.grid.opd(p), self.grid.samples.basis(sorted({1, *removed})))
 
+    def residual_jacobian(self, p: Any, removed: Sequence[int] = (1,)) -> Any:
+        """``d vec(residuals) / dp`` (:meth:`residuals`), from the grid's mapped one-ray
+        Jacobians: the fit is linear, so each case's block is ``(I - B B^+) J_k``."""
+        import casadi
+
+        basis = self.grid.samples.basis(sorted({1, *removed}))
+        count = basis.shape[0]
+        jacobian = self.grid.jacobian(p)
+        blocks = [
+            fit_residual(jacobian[k * count : (k + 1) * count, :], basis)
+            for k in range(len(self.grid.cases))
+        ]
+        return casadi.vertcat(*blocks)
+
     def zernike(self, p: Any, js: Sequence[int]) -> Any:
         """Noll coefficients (metres, unit RMS), one column per grid case."""
         return zernike_terms(self.grid.opd(p), self.grid.samples.basis(list(js)))
@@ -119,6 +133,20 @@ def _probe(build: Callable[[dict], OpticalSystem], name: str) -> list[Binding]:
                 )
             bindings.append((index, field, values[0], first / PROBE))
     return bindings
+
+
+def _refuse_main_movers(layout, start: dict, names: Sequence[str]) -> None:
+    """Refuse reference-arm variables that move the main arm (hence the image point P)."""
+    main = layout.arms.main
+    moving = [
+        name
+        for name in names
+        if layout.perturbed(**{**start, name: start.get(name, 0.0) + PROBE}).arms.main != main
+    ]
+    if moving:
+        raise ValueError(
+            f"{moving} move the main arm, hence its image point: vary them on the main arm"
+        )
 
 
 def layout_arm(
@@ -166,16 +194,7 @@ def layout_arm(
     arms = layout.arms
     base = getattr(arms, arm)
     if arm == "reference":
-        moving = [
-            name
-            for name in names
-            if layout.perturbed(**{**start, name: start.get(name, 0.0) + PROBE}).arms.main
-            != arms.main
-        ]
-        if moving:
-            raise ValueError(
-                f"{moving} move the main arm, hence its image point: vary them on the main arm"
-            )
+        _refuse_main_movers(layout, start, names)
 
     def system_of(p: Any) -> OpticalSystem:
         changes: dict[tuple[int, str], Any] = {}
