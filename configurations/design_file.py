@@ -39,9 +39,10 @@ MAX_REFLECTIONS = 100
 LAYOUTS = {"fizeau": FizeauLayout, "intermediate": IntermediateLayout, "michelson": MichelsonLayout}
 
 
-def load_design(path: str | Path) -> Layout:
-    """Read a design file into a layout."""
-    return parse_design(TomlDocument.read(path))
+def load_design(path: str | Path, wavelengths: tuple[float, float] | None = None) -> Layout:
+    """Read a design file into a layout; ``wavelengths``: the range of wavelengths the user
+    allows (metres), over the file's ``wavelength_limits`` and the default 100 nm to 30 um."""
+    return parse_design(TomlDocument.read(path, wavelengths))
 
 
 def _checked(section: Section, key: str, build):
@@ -209,6 +210,7 @@ def _transmission(section: Section) -> float:
 def parse_design(document: TomlDocument) -> Layout:
     """Build the layout a parsed design document describes."""
     top = Section(document, document.data)
+    top.wavelength_limits()
     kind = top.choice("layout", tuple(LAYOUTS), None)
     if kind is None:
         raise InputError(

@@ -31,6 +31,10 @@ from tiwfs.optics.support import PupilSupport
 Kind = Literal["ritchey-chretien", "cassegrain"]
 
 
+#: The largest secondary magnification ``m = F / f1`` a design may ask for.
+MAX_MAGNIFICATION = 1000.0
+
+
 def two_mirror_conics(kind: Kind, magnification: float, beta: float) -> tuple[float, float]:
     """``(K1, K2)`` of a classical Cassegrain or a Ritchey-Chretien (module docstring)."""
     m = magnification
@@ -100,6 +104,13 @@ class Telescope:
         if not (f1 > 0 and big_f > f1):
             raise ValueError(f"need focal_length > primary_focal_length > 0, got {big_f} and {f1}")
         m = big_f / f1
+        # Real secondaries magnify 2 to 30 times; far beyond, the conics overflow (a primary
+        # focal length of 1e-300 m is a slip, not a telescope).
+        if not m <= MAX_MAGNIFICATION:
+            raise ValueError(
+                f"focal_length / primary_focal_length = {m:.4g} (the secondary's magnification) "
+                f"must be <= {MAX_MAGNIFICATION:g}: got {big_f} m and {f1} m"
+            )
         d = (big_f - delta) / (m + 1)
         p, b = f1 - d, d + delta
         if not (0 < d < f1):

@@ -162,19 +162,23 @@ def _resolve(header: fits.Header, overrides: Mapping[str, float] | None, path: P
     return {key: number(resolved, key, path) for key in resolved}
 
 
-def _check_values(values: Mapping[str, float], n: int, path: PathType) -> None:
-    """Raise ``ValueError`` naming the first keyword whose value is out of range."""
+def _check_values(
+    values: Mapping[str, float], n: int, path: PathType, wavelengths: tuple[float, float] | None
+) -> None:
+    """Raise ``ValueError`` naming the first keyword whose value is out of range (WAVELEN
+    outside ``wavelengths``, default :data:`WAVELENGTHS`)."""
     for key in _REQUIRED:
         if not (math.isfinite(values[key]) and values[key] > 0):
             raise ValueError(
                 f"FITS keyword {key} = {values[key]!r} in {path} must be a finite positive number"
             )
-    low, high = WAVELENGTHS
+    low, high = wavelengths or WAVELENGTHS
     if not low <= values["WAVELEN"] <= high:
         # FITS lengths are metres (docs/conventions.md section 7): 632.8 is nanometres meant.
         raise ValueError(
             f"FITS keyword WAVELEN = {values['WAVELEN']!r} m in {path} lies outside "
-            f"{low:g} m to {high:g} m (the card is in metres: 632.8 nm is 6.328E-07)"
+            f"{low:g} m to {high:g} m (the card is in metres: 632.8 nm is 6.328E-07; "
+            "tiwfs --wavelength-limits LOW HIGH allows others)"
         )
     if values["REFDIAM"] >= values["PUPDIAM"]:
         raise ValueError(
@@ -218,14 +222,19 @@ def _support(header: fits.Header, path: PathType) -> PupilSupport:
 
 
 def frame_keywords(
-    header: fits.Header, n: int, overrides: Mapping[str, float] | None, path: PathType
+    header: fits.Header,
+    n: int,
+    overrides: Mapping[str, float] | None,
+    path: PathType,
+    wavelengths: tuple[float, float] | None = None,
 ) -> dict:
-    """Keyword arguments of :class:`Frame` (all but ``data``) from a header.
+    """Keyword arguments of :class:`Frame` (all but ``data``) from a header; ``wavelengths``:
+    the allowed WAVELEN range (default :data:`~tiwfs.optics.toml_input.WAVELENGTHS`).
 
     Cards other than the geometry, support and structural ones come back in ``extra``.
     """
     values = _resolve(header, overrides, path)
-    _check_values(values, n, path)
+    _check_values(values, n, path, wavelengths)
     geometry = Geometry(
         pupil_radius=values["PUPDIAM"] / 2,
         reference_radius=values["REFDIAM"] / 2,

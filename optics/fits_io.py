@@ -143,7 +143,11 @@ def write_frame(path: PathType, frame: Frame, overwrite: bool = False) -> None:
     _write_hdu(path, fits.PrimaryHDU(data, header=frame_header(frame)), overwrite)
 
 
-def read_frame(path: PathType, overrides: Mapping[str, float] | None = None) -> Frame:
+def read_frame(
+    path: PathType,
+    overrides: Mapping[str, float] | None = None,
+    wavelengths: tuple[float, float] | None = None,
+) -> Frame:
     """Read a frame written by :func:`write_frame` (or any FITS image with those keywords).
 
     Parameters
@@ -153,6 +157,8 @@ def read_frame(path: PathType, overrides: Mapping[str, float] | None = None) -> 
     overrides : mapping of str to float, optional
         Geometry keyword values (e.g. ``{"PUPDIAM": 0.1}``) that take precedence over the
         header; they may also supply keywords the header lacks.
+    wavelengths : (float, float), optional
+        The WAVELEN range allowed, metres; default 100 nm to 30 um.
 
     Returns
     -------
@@ -173,7 +179,7 @@ def read_frame(path: PathType, overrides: Mapping[str, float] | None = None) -> 
         NSPIDER or SEGRINGS, a negative SPIDERW or SEGGAP, spiders without SPIDERW).
     """
     header, data = _read_primary(path, naxis=2)
-    return Frame(data=data, **frame_keywords(header, data.shape[0], overrides, path))
+    return Frame(data=data, **frame_keywords(header, data.shape[0], overrides, path, wavelengths))
 
 
 def write_frame_cube(
@@ -236,7 +242,9 @@ def write_frame_cube(
 
 
 def read_frame_cube(
-    path: PathType, overrides: Mapping[str, float] | None = None
+    path: PathType,
+    overrides: Mapping[str, float] | None = None,
+    wavelengths: tuple[float, float] | None = None,
 ) -> tuple[list[Frame], np.ndarray]:
     """Read a cube written by :func:`write_frame_cube`.
 
@@ -246,6 +254,8 @@ def read_frame_cube(
         Input FITS file.
     overrides : mapping of str to float, optional
         Geometry keyword overrides, as for :func:`read_frame`.
+    wavelengths : (float, float), optional
+        The WAVELEN range allowed, as for :func:`read_frame`.
 
     Returns
     -------
@@ -274,7 +284,7 @@ def read_frame_cube(
         if f"PHSTEP{k}" not in header:
             raise FitsKeywordError(f"PHSTEP{k}", path)
         steps.append(number(header, f"PHSTEP{k}", path))
-    kwargs = frame_keywords(header, cube.shape[1], overrides, path)
+    kwargs = frame_keywords(header, cube.shape[1], overrides, path, wavelengths)
     return [Frame(data=plane, **kwargs) for plane in cube], np.array(steps)
 
 

@@ -158,7 +158,8 @@ class Geometry:
             )
             if not allow_overlap:
                 raise ValueError(
-                    message + "; pass allow_overlap=True (tiwfs: --allow-overlap) to accept it"
+                    message
+                    + "; accept it with --allow-overlap (tiwfs) or allow_overlap=True (Python)"
                 )
             warnings.warn(message, stacklevel=3)
 

@@ -24,6 +24,9 @@ WAVELENGTHS = (100e-9, 30e-6)
 #: The longest length an input file may give, metres (a million kilometres): beyond any
 #: instrument, and far enough from overflow that squares and products of lengths stay finite.
 LONGEST = 1e9
+#: The shortest non-zero length an input file may give, metres (a picometre, a hundredth of
+#: an atom): below it a value is a slip (``"1e-300 m"``) whose reciprocal or square overflows.
+SHORTEST = 1e-12
 
 
 class InputError(ValueError):
@@ -41,8 +44,13 @@ class TomlDocument:
         File name shown in messages.
     """
 
-    def __init__(self, text: str, source: str = "<string>") -> None:
+    def __init__(
+        self, text: str, source: str = "<string>", wavelengths: tuple[float, float] | None = None
+    ) -> None:
         self.source = source
+        # The wavelength range the user allowed (--wavelength-limits, a study's key) over the
+        # file's own ``wavelength_limits`` key and :data:`WAVELENGTHS`.
+        self.wavelengths = wavelengths
         self.lines = text.splitlines()
         try:
             self.data = tomllib.loads(text)
@@ -50,12 +58,13 @@ class TomlDocument:
             raise InputError(f"{source}: not valid TOML: {error}") from None
 
     @classmethod
-    def read(cls, path: str | Path) -> TomlDocument:
-        """Parse the file at ``path``."""
+    def read(cls, path: str | Path, wavelengths: tuple[float, float] | None = None) -> TomlDocument:
+        """Parse the file at ``path``; ``wavelengths``: the allowed range, if the user widened
+        :data:`WAVELENGTHS` (it takes precedence over the file's ``wavelength_limits``)."""
         path = Path(path)
         if not path.is_file():
             raise InputError(f"{path}: no such file")
-        return cls(read_text(path), str(path))
+        return cls(read_text(path), str(path), wavelengths)
 
     def line_of(self, key: str, table: str | None = None, index: int | None = None) -> int | None:
         """1-based line of ``key`` at the top level or in table ``index`` of array ``table``."""
@@ -207,6 +216,8 @@ class Section:
         if length:  # a slip such as '1e300 m' must not overflow
             minimum = -LONGEST if minimum is None else minimum
             maximum = LONGEST if maximum is None else maximum
+            if 0 < abs(number) < SHORTEST:
+                raise self.error(key, f"must be 0 or at least {SHORTEST:g} m in size")
         return self._bounded(key, number, minimum, maximum, infinite, f" {unit}")
 
     def _float(self, key: str, value: int | float) -> float:
@@ -245,8 +256,36 @@ class Section:
         return self.quantity(key, u.m, *args, **bounds)
 
     def wavelength(self, key: str, default: Any = None, required: bool = False) -> float | None:
-        """A wavelength in metres, within :data:`WAVELENGTHS`."""
-        return self.length(key, default, required, *WAVELENGTHS)
+        """A wavelength in metres, within :data:`WAVELENGTHS` or the range the user allowed
+        (:meth:`wavelength_limits`)."""
+        # No cap here but the range below, whose message says how to widen it.
+        value = self.length(key, default, required, minimum=0.0, maximum=math.inf)
+        low, high = self.document.wavelengths or WAVELENGTHS
+        if self.has(key) and value is not None and not low <= value <= high:
+            raise self.error(
+                key,
+                f"must lie in [{low:g} m, {high:g} m]; to allow it, give the file "
+                f'wavelength_limits = ["LOW", "HIGH"] (or tiwfs --wavelength-limits)',
+            )
+        return value
+
+    def wavelength_limits(self) -> tuple[float, float]:
+        """The range of wavelengths this file may give: the ``wavelength_limits = ["10 nm",
+        "1 mm"]`` key of this (top-level) section, unless the user gave one on the command line,
+        else :data:`WAVELENGTHS`."""
+        value = self.raw("wavelength_limits")
+        if value is not None:
+            if not (isinstance(value, list) and len(value) == 2):
+                raise self.error(
+                    "wavelength_limits", 'expected ["LOW", "HIGH"], e.g. ["10 nm", "1 mm"]'
+                )
+            entry = self.with_value
+            low, high = (entry("wavelength_limits", v).length("wavelength_limits") for v in value)
+            if not 0 < low < high:
+                raise self.error("wavelength_limits", "expected 0 < LOW < HIGH")
+            if self.document.wavelengths is None:
+                self.document.wavelengths = (low, high)
+        return self.document.wavelengths or WAVELENGTHS
 
     def angle(self, key: str, default: Any = None, required: bool = False) -> float | None:
         """A finite angle in radians; a bare number (or a string without a unit) is in

@@ -115,3 +115,22 @@ def test_the_version_is_readable_from_python():
     assert tiwfs.analysis.__version__ == importlib.metadata.version("tiwfs")
     with pytest.raises(AttributeError, match="no_such_name"):
         tiwfs.analysis.no_such_name  # noqa: B018
+
+
+def test_the_data_files_ship_by_their_globs_alone():
+    # include-package-data is off (setuptools would otherwise warn that the examples and
+    # templates folders look like packages absent from ``packages``), so each data file must
+    # match a package-data glob of its package, or it would be left out of the wheel.
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert setuptools["include-package-data"] is False
+    folders, checked = package_folders(), 0
+    for top in TOP_PACKAGES:
+        for path in sorted((ROOT / top).rglob("*/*")):
+            if not (path.is_file() and path.parent.name in ("examples", "templates")):
+                continue
+            package = "tiwfs." + ".".join(path.parent.parent.relative_to(ROOT).parts)
+            globs = setuptools["package-data"].get(package, [])
+            relative = path.relative_to(folders[package])
+            assert any(relative.match(glob) for glob in globs), f"{path} would not ship"
+            checked += 1
+    assert checked >= 9  # the seven example TOML files, the template and its stylesheet

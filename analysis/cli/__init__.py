@@ -86,6 +86,16 @@ class _Parser(argparse.ArgumentParser):
         """Print ``PROG: error: MESSAGE`` and the ``--help`` hint; exit with status 2."""
         self.exit(2, f"{self.prog}: error: {message}\n(see '{self.prog} --help')\n")
 
+    def parse_known_args(self, args=None, namespace=None):
+        """Parse, then run the command's checks of options read together
+        (:func:`~tiwfs.analysis.cli.options.add_check`): a failed one is a usage error."""
+        namespace, extras = super().parse_known_args(args, namespace)
+        for check in getattr(namespace, "checks", ()):
+            problem = check(namespace)
+            if problem:
+                self.error(problem)
+        return namespace, extras
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``tiwfs``, every subcommand registered."""
@@ -110,6 +120,27 @@ def _command_warning(command: str):
     return show
 
 
+def _os_error(error: OSError, parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """An operating-system error in the user's terms: the option (or argument) whose path it
+    concerns, the path and the reason (``--out results: is a directory``), not
+    ``[Errno 21] Is a directory: '.tmp123' -> 'results'``."""
+    # The system's reason, as in "--out x: is a directory"; tiwfs' own message as it is.
+    reason = error.strerror[:1].lower() + error.strerror[1:] if error.strerror else str(error)
+    paths = [str(name) for name in (error.filename, error.filename2) if name is not None]
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for action in commands.choices[args.command]._actions:
+        given = getattr(args, action.dest, None)
+        for value in given if isinstance(given, list) else [given]:
+            # The path itself, or one inside it (a folder option's files).
+            if isinstance(value, str) and any(
+                path == value or path.startswith(value.rstrip("/") + "/") for path in paths
+            ):
+                name = action.option_strings[0] if action.option_strings else action.dest
+                inside = "" if value in paths else f" ({paths[-1]})"
+                return f"{name} {value}: {reason}{inside}"
+    return f"{paths[-1]}: {reason}" if paths else reason
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tiwfs`` console script (and of ``python -m tiwfs``).
 
@@ -124,14 +155,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status: 0 on success, 2 on bad input (the message on stderr), 130 when
         interrupted.
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     try:
         with warnings.catch_warnings():
             # A warning the library raises for the user (an accepted overlap, saturated
             # pixels) reads as one line naming the command, not as a Python source location.
             warnings.showwarning = _command_warning(args.command)
             return args.run(args)
-    except (ValueError, OSError) as error:
+    except OSError as error:
+        print(f"tiwfs {args.command}: error: {_os_error(error, parser, args)}", file=sys.stderr)
+        return 2
+    except ValueError as error:
         print(f"tiwfs {args.command}: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from tiwfs.analysis.cli.options import count
+
 
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
@@ -12,7 +14,9 @@ def register(commands) -> None:
         "bench", help="time the forward model, retrieval, unwrapping, ray trace, Monte Carlo"
     )
     bench.add_argument("--json", action="store_true", help="print the timings as JSON")
-    bench.add_argument("--repeats", type=int, default=50, help="timed runs of each step")
+    bench.add_argument(
+        "--repeats", type=count(1, 100_000), default=50, help="timed runs of each step"
+    )
     bench.set_defaults(run=run)
 
 

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tiwfs.analysis.cli.options import output_folder
+
 #: The packages that ship examples, and the folder (relative to the repository root) each
 #: one's ``examples/`` sits in; the copies keep these folders, so that relative paths between
 #: the examples (a study's ``design = "../../configurations/examples/..."``) still resolve.
@@ -25,7 +27,9 @@ def register(commands) -> None:
         "repository's folders (configurations/examples, optics/raytrace/examples, "
         "analysis/examples), so that the README's commands run from OUT.",
     )
-    examples.add_argument("--out", default="tiwfs-examples", help="folder to copy into")
+    examples.add_argument(
+        "--out", type=output_folder, default="tiwfs-examples", help="folder to copy into"
+    )
     examples.add_argument("--list", action="store_true", help="list the examples, copy nothing")
     examples.set_defaults(run=run)
 

@@ -7,7 +7,13 @@ import json
 import sys
 from pathlib import Path
 
-from tiwfs.analysis.cli.options import terms_option
+from tiwfs.analysis.cli.options import (
+    limits,
+    output_file,
+    output_folder,
+    terms_option,
+    wavelength_limits_option,
+)
 
 
 def register(commands) -> None:
@@ -18,10 +24,16 @@ def register(commands) -> None:
     layout.add_argument("design", help="layout design TOML")
     layout.add_argument("--json", action="store_true", help="the summary as JSON (SI units)")
     terms_option(layout)
-    layout.add_argument("--render", metavar="PNG", help="3-D render of the layout and rays")
-    layout.add_argument("--export", metavar="GLB", help="3-D scene (GLB or STL by suffix)")
+    wavelength_limits_option(layout)
+    layout.add_argument(
+        "--render", type=output_file, metavar="PNG", help="3-D render of the layout and rays"
+    )
+    layout.add_argument(
+        "--export", type=output_file, metavar="GLB", help="3-D scene (GLB or STL by suffix)"
+    )
     layout.add_argument(
         "--export-prescriptions",
+        type=output_folder,
         metavar="DIR",
         help="write each arm (main, reference) as a tiwfs trace TOML and a .zmx file",
     )
@@ -33,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.configurations.design_file import load_design
     from tiwfs.configurations.summary import format_layout_summary
 
-    layout = load_design(args.design)
+    layout = load_design(args.design, limits(args))
     summary = layout.summary(terms=args.terms)
     written = []
     if args.render or args.export:

@@ -6,13 +6,13 @@ import argparse
 import json
 from pathlib import Path
 
-from tiwfs.analysis.cli.options import METHOD_NAMES, UNWRAP_CHOICES, UNWRAP_HELP
+from tiwfs.analysis.cli.options import METHOD_NAMES, UNWRAP_CHOICES, UNWRAP_HELP, output_folder
 
 
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
     paper = commands.add_parser("paper", help="reproduce Table 1 and its figures")
-    paper.add_argument("--out", default="tiwfs-out", help="output folder")
+    paper.add_argument("--out", type=output_folder, default="tiwfs-out", help="output folder")
     paper.add_argument("--json", action="store_true", help="print the table as JSON")
     paper.add_argument("--unwrap", default="auto", choices=UNWRAP_CHOICES, help=UNWRAP_HELP)
     paper.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.options import output_folder
+
 
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
     study = commands.add_parser(
         "phase-shift-study", help="tolerance of phase shifting to step and intensity errors"
     )
-    study.add_argument("--out", default="tiwfs-out", help="folder for the PNG and JSON")
+    study.add_argument(
+        "--out", type=output_folder, default="tiwfs-out", help="folder for the PNG and JSON"
+    )
     study.set_defaults(run=run)
 
 

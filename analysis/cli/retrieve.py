@@ -12,6 +12,9 @@ from tiwfs.analysis.cli.options import (
     UNWRAP_HELP,
     bounded_length,
     geometry_options,
+    limits,
+    number,
+    output_file,
     refuse_overwriting_input,
     support_from_options,
     support_options,
@@ -29,7 +32,9 @@ def register(commands) -> None:
         "given here overrides its header keyword.",
     )
     retrieve.add_argument("frame", help="FRAME.fits with the keywords of docs/conventions.md")
-    retrieve.add_argument("--out", help="WFE.fits to write (metres, NaN outside the pupil)")
+    retrieve.add_argument(
+        "--out", type=output_file, help="WFE.fits to write (metres, NaN outside the pupil)"
+    )
     retrieve.add_argument("--unwrap", default="auto", choices=UNWRAP_CHOICES, help=UNWRAP_HELP)
     retrieve.add_argument("--json", action="store_true", help="print the summary as JSON")
     retrieve.add_argument(
@@ -42,7 +47,7 @@ def register(commands) -> None:
     )
     retrieve.add_argument(
         "--apodization",
-        type=float,
+        type=number(0.0, 1.0),
         default=0.0,
         help="Tukey taper fraction in [0, 1] for a detector that truncates the PSF wings "
         "(0.5 halved their error in the tests; 0: none)",
@@ -97,10 +102,10 @@ def run(args: argparse.Namespace) -> int:
         overrides.update(CRPIX1=args.crpix[0], CRPIX2=args.crpix[1])
     stepped = args.method in ("phase-shift", "phase-shift-deconvolve")
     if stepped:
-        frames, steps = read_frame_cube(args.frame, overrides)
+        frames, steps = read_frame_cube(args.frame, overrides, limits(args))
         frame = frames[0]
     else:
-        frame = read_frame(args.frame, overrides)
+        frame = read_frame(args.frame, overrides, limits(args))
     # The pupil support: options first, then what the frame header recorded, else a disk.
     support = support_from_options(args, frame.support)
     options = RetrievalOptions(

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.options import count
+
 __all__ = ["add_runner_options", "runner_options"]
 
 
@@ -30,7 +32,7 @@ def add_runner_options(parser: argparse.ArgumentParser) -> None:
     )
     group.add_argument(
         "--workers",
-        type=int,
+        type=count(1, 1024),
         default=None,
         metavar="N",
         help="local worker processes (default: the usable cores)",

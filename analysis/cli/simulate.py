@@ -12,13 +12,27 @@ import math
 import sys
 
 from tiwfs.analysis.cli.options import (
+    add_check,
     bounded_length,
+    count,
     geometry_options,
+    limits,
+    number,
+    ordered,
+    output_file,
     parse_zernike,
     refuse_overwriting_input,
     support_from_options,
     support_options,
+    zernike_term,
 )
+
+#: The largest ``--n``: a 8192 x 8192 complex frame is 1 GiB, and a run holds several.
+MAX_N = 8192
+#: The fewest pupil samples across 2R: the value of
+#: :data:`tiwfs.optics.retrieval.MIN_PUPIL_SAMPLES` (tests check), written out so that the
+#: parser loads no numpy; fewer would write a frame that tiwfs retrieve refuses.
+MIN_PUPIL_SAMPLES = 3
 
 
 def register(commands) -> None:
@@ -30,13 +44,24 @@ def register(commands) -> None:
         help="layout design TOML: its traced arms and geometry replace the geometry and "
         "WFE options (wavelength, focal length, diameters, baseline, Zernike terms, support)",
     )
-    simulate.add_argument("--out", required=True, help="FRAME.fits to write")
-    simulate.add_argument("--n", type=int, default=1024, help="array size (even)")
-    simulate.add_argument("--pupil-samples", type=float, default=129, help="pupil pixels across 2R")
+    simulate.add_argument("--out", type=output_file, required=True, help="FRAME.fits to write")
+    simulate.add_argument("--n", type=count(2, MAX_N), default=1024, help="array size (even)")
+    simulate.add_argument(
+        "--pupil-samples",
+        type=number(MIN_PUPIL_SAMPLES),
+        default=129,
+        help="pupil pixels across 2R (>= 3, the fewest a retrieval accepts)",
+    )
     geometry_options(simulate, required=True)
-    simulate.add_argument("--amplitude-ratio", type=float, default=1.0, help="C_A = A_r / A_R")
+    simulate.add_argument(
+        "--amplitude-ratio",
+        type=number(0.0, low_included=False),
+        default=1.0,
+        help="C_A = A_r / A_R",
+    )
     simulate.add_argument(
         "--zernike",
+        type=zernike_term,
         nargs="*",
         default=[],
         metavar="J=VALUE",
@@ -44,6 +69,7 @@ def register(commands) -> None:
     )
     simulate.add_argument(
         "--reference-zernike",
+        type=zernike_term,
         nargs="*",
         default=[],
         metavar="J=VALUE",
@@ -57,7 +83,7 @@ def register(commands) -> None:
     )
     simulate.add_argument("--wfe", help="WFE FITS map (BUNIT, PUPSCALE) added to the main arm")
     support_options(simulate)
-    simulate.add_argument("--oversample", type=int, default=1, help="grey-edge sub-pixels")
+    simulate.add_argument("--oversample", type=count(1, 64), default=1, help="grey-edge sub-pixels")
     simulate.add_argument(
         "--bandwidth",
         type=bounded_length("--bandwidth"),
@@ -66,40 +92,60 @@ def register(commands) -> None:
     )
     simulate.add_argument(
         "--spectral-samples",
-        type=int,
+        type=count(1, 1001),
         default=11,
         help="wavelengths summed across --bandwidth (equal weights)",
     )
     source = simulate.add_argument_group("source and detector (default: a noiseless frame)")
-    source.add_argument("--photons", type=float, help="photons reaching the detector per frame")
-    source.add_argument("--magnitude", type=float, help="star magnitude (instead of --photons)")
+    source.add_argument(
+        "--photons",
+        type=number(0.0, low_included=False),
+        help="photons reaching the detector per frame",
+    )
+    source.add_argument(
+        "--magnitude", type=number(-30.0, 40.0), help="star magnitude (instead of --photons)"
+    )
     source.add_argument("--band", default="V", help="photometric band of --magnitude")
-    source.add_argument("--exposure", type=float, default=0.01, help="s")
-    source.add_argument("--throughput", type=float, default=1.0, help="optics transmission")
+    source.add_argument("--exposure", type=number(0.0, low_included=False), default=0.01, help="s")
+    source.add_argument(
+        "--throughput",
+        type=number(0.0, 1.0, low_included=False),
+        default=1.0,
+        help="optics transmission",
+    )
     source.add_argument(
         "--filter-width",
-        type=float,
+        type=number(0.0, 1.0, low_included=False),
         help="narrow filter dlambda/lambda inside --band (default: the whole band)",
     )
-    source.add_argument("--qe", type=float, default=0.9, help="quantum efficiency")
-    source.add_argument("--read-noise", type=float, default=3.0, help="e- RMS")
-    source.add_argument("--dark-current", type=float, default=0.0, help="e-/s")
-    source.add_argument("--full-well", type=float, default=1e5, help="e-")
-    source.add_argument("--gain", type=float, default=1.0, help="e-/ADU")
     source.add_argument(
-        "--adc-bits", type=int, default=16, help="digitiser resolution (saturates at 2^bits - 1)"
+        "--qe", type=number(0.0, 1.0, low_included=False), default=0.9, help="quantum efficiency"
     )
-    source.add_argument("--bias", type=float, default=100.0, help="ADU")
+    source.add_argument("--read-noise", type=number(0.0), default=3.0, help="e- RMS")
+    source.add_argument("--dark-current", type=number(0.0), default=0.0, help="e-/s")
+    source.add_argument("--full-well", type=number(0.0, low_included=False), default=1e5, help="e-")
+    source.add_argument("--gain", type=number(0.0, low_included=False), default=1.0, help="e-/ADU")
+    source.add_argument(
+        "--adc-bits",
+        type=count(1, 24),
+        default=16,
+        help="digitiser resolution (saturates at 2^bits - 1)",
+    )
+    source.add_argument("--bias", type=number(0.0), default=100.0, help="ADU")
     source.add_argument("--no-pixel-mtf", action="store_true", help="skip pixel integration")
-    source.add_argument("--seed", type=int, default=0, help="noise seed (same seed, same frame)")
+    source.add_argument(
+        "--seed", type=count(0, 2**63 - 1), default=0, help="noise seed (same seed, same frame)"
+    )
     simulate.add_argument(
         "--phase-steps",
-        type=float,
+        type=number(),
         nargs="*",
         default=[],
         metavar="RAD",
         help="delay-line steps on the reference arm (>= 3): writes a FITS cube with PHSTEPk",
     )
+    # A band wider than the wavelength is no longer quasi-monochromatic light.
+    add_check(simulate, ordered("--bandwidth", "--wavelength"))
     simulate.set_defaults(run=run)
 
 
@@ -108,15 +154,8 @@ def run(args: argparse.Namespace) -> int:
 
     from tiwfs.optics.fits_io import write_frame, write_frame_cube
     from tiwfs.optics.forward import ForwardModel
-    from tiwfs.optics.retrieval import MIN_PUPIL_SAMPLES
     from tiwfs.optics.spectrum import Spectrum
 
-    # Fewer samples write a frame that tiwfs retrieve refuses: refuse it here first.
-    if not args.pupil_samples >= MIN_PUPIL_SAMPLES:
-        raise ValueError(
-            f"--pupil-samples must be >= {MIN_PUPIL_SAMPLES} (the fewest a retrieval accepts), "
-            f"got {args.pupil_samples}"
-        )
     refuse_overwriting_input(args.out, design=args.design, wfe=args.wfe)
     build = _design_inputs if args.design else _option_inputs
     pupil, sampling, geometry, support, axis, amplitude_ratio = build(args)
@@ -195,7 +234,7 @@ def _design_inputs(args: argparse.Namespace) -> tuple:
     from tiwfs.optics.raytrace.paraxial import first_order
     from tiwfs.optics.sampling import Sampling
 
-    layout = load_design(args.design)
+    layout = load_design(args.design, limits(args))
     arms = layout.arms
     geometry = arms.geometry
     grid = PupilGrid.from_samples(args.n, 2 * geometry.pupil_radius, args.pupil_samples)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.options import limits, output_folder, wavelength_limits_option
 from tiwfs.analysis.cli.runner_options import add_runner_options, runner_options
 
 
@@ -13,8 +14,11 @@ def register(commands) -> None:
         "tolerance", help="run a tolerance study (TOML) and write its HTML report"
     )
     tolerance.add_argument("study", help="study TOML (see analysis/examples/)")
-    tolerance.add_argument("--out", required=True, help="folder for report.html, results.json")
+    tolerance.add_argument(
+        "--out", type=output_folder, required=True, help="folder for report.html, results.json"
+    )
     add_runner_options(tolerance)
+    wavelength_limits_option(tolerance)
     tolerance.set_defaults(run=run)
 
 
@@ -22,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.tolerancing.run import run_study
     from tiwfs.analysis.tolerancing.study import load_study
 
-    study = load_study(args.study)
+    study = load_study(args.study, limits(args))
     paths, results = run_study(study, args.out, **runner_options(args))
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     if "monte_carlo" in results:

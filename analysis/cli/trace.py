@@ -8,7 +8,16 @@ import math
 import sys
 from pathlib import Path
 
-from tiwfs.analysis.cli.options import bounded_length, terms_option
+from tiwfs.analysis.cli.options import (
+    agf_file,
+    bounded_length,
+    limits,
+    number,
+    output_file,
+    output_folder,
+    terms_option,
+    wavelength_limits_option,
+)
 
 
 def register(commands) -> None:
@@ -20,14 +29,20 @@ def register(commands) -> None:
     trace.add_argument("prescription", help="TOML prescription, or a sequential Zemax .zmx file")
     trace.add_argument(
         "--glass-catalogue",
+        type=agf_file,
         action="append",
         default=[],
         metavar="AGF",
         help="Zemax .agf glass catalogue for a .zmx file's glasses (repeatable)",
     )
-    trace.add_argument("--export-zmx", metavar="ZMX", help="also write the system as a .zmx file")
     trace.add_argument(
-        "--field-angle", type=float, action="append", help="deg, y field angle (repeatable)"
+        "--export-zmx", type=output_file, metavar="ZMX", help="also write the system as a .zmx file"
+    )
+    trace.add_argument(
+        "--field-angle",
+        type=number(-90.0, 90.0),
+        action="append",
+        help="deg, y field angle (repeatable)",
     )
     trace.add_argument(
         "--wavelength",
@@ -35,8 +50,11 @@ def register(commands) -> None:
         help="m, or with a unit ('632.8 nm'); default the prescription's primary wavelength",
     )
     trace.add_argument("--json", action="store_true", help="one JSON object per field angle")
-    trace.add_argument("--plot", metavar="DIR", help="write layout, spot and OPD map PNGs")
+    trace.add_argument(
+        "--plot", type=output_folder, metavar="DIR", help="write layout, spot and OPD map PNGs"
+    )
     terms_option(trace)
+    wavelength_limits_option(trace)
     trace.set_defaults(run=run)
 
 
@@ -44,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     """Print each field's report (text or JSON) and write the figures asked for."""
     from tiwfs.optics.raytrace.report import field_report, format_trace, write_trace_figures
 
-    system = load_system(args.prescription, args.glass_catalogue)
+    system = load_system(args.prescription, args.glass_catalogue, limits(args))
     wavelength = system.resolve_wavelength(args.wavelength)
     fields = system.field_angles
     if args.field_angle:
@@ -68,8 +86,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def load_system(path: str, catalogues: list[str]):
-    """A ``.zmx`` file (with its ``.agf`` catalogues) or a TOML prescription."""
+def load_system(path: str, catalogues: list[str], wavelengths: tuple[float, float] | None = None):
+    """A ``.zmx`` file (with its ``.agf`` catalogues) or a TOML prescription (its wavelengths
+    within ``wavelengths``, default 100 nm to 30 um)."""
     if Path(path).suffix.lower() == ".zmx":
         from tiwfs.optics.raytrace.zemax import load_zmx
 
@@ -78,4 +97,4 @@ def load_system(path: str, catalogues: list[str]):
         raise ValueError("--glass-catalogue is for .zmx files; a TOML gives Sellmeier tables")
     from tiwfs.optics.raytrace.prescription import load_prescription
 
-    return load_prescription(path)
+    return load_prescription(path, wavelengths)

@@ -4,6 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.options import (
+    count,
+    limits,
+    number,
+    output_folder,
+    wavelength_limits_option,
+)
+
 
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
@@ -16,9 +24,15 @@ def register(commands) -> None:
         "random and needs no seed.",
     )
     trade.add_argument("designs", nargs="+", help="layout design TOML files")
-    trade.add_argument("--out", required=True, help="folder for report.html, results.json")
-    trade.add_argument("--n", type=int, default=512, help="frame size")
-    trade.add_argument("--pupil-samples", type=float, default=64, help="pupil pixels across 2R")
+    trade.add_argument(
+        "--out", type=output_folder, required=True, help="folder for report.html, results.json"
+    )
+    # The bounds of a study's [settings] n and pupil_samples (analysis/tolerancing/study.py).
+    trade.add_argument("--n", type=count(16, 8192), default=512, help="frame size")
+    trade.add_argument(
+        "--pupil-samples", type=number(4.0, 4096.0), default=64, help="pupil pixels across 2R"
+    )
+    wavelength_limits_option(trade)
     trade.set_defaults(run=run)
 
 
@@ -28,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.tolerancing.trades import format_trade, run_trade
 
     settings = Settings(n=args.n, pupil_samples=args.pupil_samples)
-    paths, rows = run_trade(args.designs, args.out, settings)
+    paths, rows = run_trade(args.designs, args.out, settings, limits(args))
     print(format_trade(rows, args.designs))
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     return 0

@@ -37,16 +37,17 @@ NM = 1e9
 def _design_section(study_file: StudyFile) -> report.Section:
     layout = study_file.study.layout
     summary = layout.summary(terms=8)
-    wavelength = summary["wavelength"]
+    # Nanometres, as every other figure and table of the report (waves would mix units).
     rows = [
         ["layout", layout.KIND, ""],
         ["pupil radius R", summary["pupil_radius"], "m"],
         ["reference radius r", summary["reference_radius"], "m"],
         ["baseline B", summary["baseline"], "m"],
         ["amplitude ratio C_A", summary["amplitude_ratio"], ""],
-        ["main-arm WFE", summary["main"]["rms_wfe"] / wavelength, "waves RMS"],
+        ["wavelength", summary["wavelength"] * NM, "nm"],
+        ["main-arm WFE", summary["main"]["rms_wfe"] * NM, "nm RMS"],
         ["reference-arm WFE (tilt removed)",
-         summary["reference"]["rms_wfe_tilt_removed"] / wavelength, "waves RMS"],
+         summary["reference"]["rms_wfe_tilt_removed"] * NM, "nm RMS"],
         ["mirrors main / reference",
          f"{summary['main_reflections']} / {summary['reference_reflections']}", ""],
     ]  # fmt: skip
@@ -99,20 +100,35 @@ def _inverse_section(result: dict) -> report.Section:
     return report.Section("Inverse sensitivity", text, [table])
 
 
-def _monte_carlo_section(stats: dict, results, criterion: str) -> report.Section:
+def _monte_carlo_figure(stats: dict, criterion: str, budget_level: float | None):
+    """Histogram and CDF of the criterion (nm), with the spec and the budget level (nominal
+    plus the inverse analysis' budget) drawn on both panels."""
     values = np.array(stats["cdf"]["value"]) * NM
-    fig = agg_figure(figsize=(9, 3.6))
+    fig = agg_figure(figsize=(9, 3.9))
     axes = fig.subplots(1, 2)
     axes[0].hist(values, bins=max(5, int(math.sqrt(len(values)))), color="C0")
-    axes[0].set_xlabel(f"{criterion} [nm]")
     axes[0].set_ylabel("trials")
-    axes[1].plot(values, stats["cdf"]["fraction"], drawstyle="steps-post")
-    if "spec" in stats:
-        axes[1].axvline(stats["spec"] * NM, color="r", ls="--", label="spec")
-        axes[1].legend()
-    axes[1].set_xlabel(f"{criterion} [nm]")
-    axes[1].set_ylabel("cumulative fraction")
+    axes[1].plot(values, stats["cdf"]["fraction"], drawstyle="steps-post", color="C0")
+    axes[1].set_ylabel("fraction of trials below")
+    lines = [("spec", stats.get("spec"), "C3", "--"), ("nominal + budget", budget_level, "C1", ":")]
+    for ax in axes:
+        ax.set_xlabel(f"{criterion} retrieval error [nm]")
+        for label, level, colour, style in lines:
+            if level is not None:
+                ax.axvline(
+                    level * NM, color=colour, ls=style, lw=1.5, label=f"{label} {level * NM:.3g} nm"
+                )
+    if any(level is not None for _, level, _, _ in lines):
+        axes[1].legend(loc="lower right", fontsize=8)
+    fig.suptitle(f"Monte Carlo: {criterion} retrieval error over {stats['trials']} trials")
     fig.tight_layout()
+    return fig
+
+
+def _monte_carlo_section(
+    stats: dict, results, criterion: str, budget_level: float | None = None
+) -> report.Section:
+    fig = _monte_carlo_figure(stats, criterion, budget_level)
     rows = [
         ["trials", stats["trials"], ""],
         ["mean", stats["mean"] * NM, "nm"],
@@ -135,7 +151,9 @@ def _monte_carlo_section(stats: dict, results, criterion: str) -> report.Section
     figure = report.Figure(
         "Monte Carlo distribution",
         fig,
-        f"Histogram and cumulative distribution of the {criterion} error.",
+        f"Histogram and cumulative distribution of the {criterion} error, in nm; the spec "
+        "and, where the study has a budget and a nominal from its sensitivity or inverse "
+        "analysis, the nominal plus the budget.",
     )
     return report.Section("Monte Carlo", text, [table], [figure])
 
@@ -221,7 +239,9 @@ def _analyses(
         stats = summarize(trials, study.criterion, study.spec)
         stats["trials_per_second"] = trials.trials_per_second
         results["monte_carlo"] = {"statistics": stats, "trials": list(trials)}
-        sections.append(_monte_carlo_section(stats, trials, study.criterion))
+        nominal = (results.get("sensitivity") or results.get("inverse") or {}).get("nominal")
+        level = None if None in (nominal, study.budget) else nominal + study.budget
+        sections.append(_monte_carlo_section(stats, trials, study.criterion, level))
     for name in study_file.analyses:
         if name in SWEEPS:
             sweep = SWEEPS[name](study.layout, study.settings)

@@ -71,16 +71,19 @@ class StudyFile:
     design_text: str
 
 
-def load_study(path: str | Path) -> StudyFile:
-    """Read a study file (its design path is relative to the study file)."""
+def load_study(path: str | Path, wavelengths: tuple[float, float] | None = None) -> StudyFile:
+    """Read a study file (its design path is relative to the study file); ``wavelengths``:
+    the range of wavelengths the user allows (metres), over the study's ``wavelength_limits``
+    key, which in turn applies to its design over the design's own."""
     path = Path(path)
-    document = TomlDocument.read(path)
+    document = TomlDocument.read(path, wavelengths)
     top = Section(document, document.data)
+    top.wavelength_limits()
     design_name = top.raw("design", required=True)
     design_path = (path.parent / str(design_name)).resolve()
     if not design_path.is_file():
         raise top.error("design", f"no such design file {design_path}")
-    layout = load_design(design_path)
+    layout = load_design(design_path, document.wavelengths)
     name = top.text("name", path.stem)
     seed = top.integer("seed", 0, maximum=MAX_SEED)
     trials = top.integer("trials", 100, minimum=1, maximum=MAX_TRIALS)

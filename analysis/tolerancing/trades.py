@@ -84,18 +84,27 @@ def trade_row(layout: Layout, settings: Settings) -> dict[str, Any]:
 
 
 def _figure(rows: list[dict]):
-    """Grouped bars of each tolerance's signed criterion change, per layout (symlog axis)."""
+    """Grouped bars of each tolerance's signed criterion change, per layout (symlog axis); a
+    tolerance a layout does not have is marked "n/a" in its colour, not drawn as a zero bar."""
     names = sorted({item["name"] for row in rows for item in row["ranking"]})
-    fig = agg_figure(figsize=(8, 4.2))
+    fig = agg_figure(figsize=(8, 4.6))
     ax = fig.subplots()
     width = 0.8 / len(rows)
-    extent = 0.0  # the largest |change|, nm
-    for k, row in enumerate(rows):
-        # Signed: a tolerance that lowers the error (a negative change) points down.
-        changes = {item["name"]: item["change"] * NM for item in row["ranking"]}
-        heights = [changes.get(n, 0.0) for n in names]
-        extent = max(extent, *map(abs, heights))
-        ax.bar(np.arange(len(names)) + k * width, heights, width, label=row["layout"])
+    # Signed, nm: a tolerance that lowers the error (a negative change) points down.
+    changes = [{item["name"]: item["change"] * NM for item in row["ranking"]} for row in rows]
+    values = [value for change in changes for value in change.values()]
+    for k, (row, change) in enumerate(zip(rows, changes, strict=True)):
+        at = np.arange(len(names)) + k * width
+        ax.bar(at, [change.get(n, 0.0) for n in names], width, label=row["layout"], color=f"C{k}")
+        # A dash on every computed value, so that a change too small for a bar (a
+        # compensated delay error) still shows it was computed.
+        present = [i for i, n in enumerate(names) if n in change]
+        dashes = [change[names[i]] for i in present]
+        ax.plot(at[present], dashes, ls="none", marker="_", ms=9, mew=2, color=f"C{k}")
+        for x, name in zip(at, names, strict=True):
+            if name not in change:
+                ax.text(x, 0.0, "n/a", rotation=90, ha="center", va="bottom", fontsize=8,
+                        color=f"C{k}")  # fmt: skip
     ax.set_xticks(
         np.arange(len(names)) + width * (len(rows) - 1) / 2,
         names,
@@ -104,11 +113,17 @@ def _figure(rows: list[dict]):
         fontsize=8,
     )
     ax.axhline(0.0, color="black", linewidth=0.8)
-    ax.set_ylabel("criterion change [nm]")
+    ax.set_xlabel(
+        "tolerance at its +- value (dash: computed change; n/a: not a degree of freedom of "
+        "that layout)",
+        fontsize=9,
+    )
+    ax.set_ylabel("worst criterion change [nm]\n(symlog, linear within +-0.001 nm)")
+    ax.set_title("Sensitivity of each layout to the trade tolerances (compensators solved)")
     ax.set_yscale("symlog", linthresh=1e-3)
-    # Headroom (a factor 3 on the log part) so that the largest bars end inside the axes.
-    low = min((item["change"] * NM for row in rows for item in row["ranking"]), default=0.0)
-    ax.set_ylim(-3 * max(-low, 1e-3) if low < 0 else 0.0, 3 * max(extent, 1e-3))
+    # Headroom (a factor 3 on the log part) so that the largest bars and the labels fit.
+    low, high = min(values, default=0.0), max(values, default=0.0)
+    ax.set_ylim(-3 * max(-low, 1e-3) if low < 0 else -1e-3, 3 * max(high, 1e-2))
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     return fig
@@ -132,9 +147,14 @@ def format_trade(rows: list[dict], designs: list[str | Path]) -> str:
 
 
 def run_trade(
-    designs: list[str | Path], out: str | Path, settings: Settings
+    designs: list[str | Path],
+    out: str | Path,
+    settings: Settings,
+    wavelengths: tuple[float, float] | None = None,
 ) -> tuple[dict[str, Path], list[dict[str, Any]]]:
-    """Evaluate each design and write the comparison report under ``out``.
+    """Evaluate each design and write the comparison report under ``out``; ``wavelengths``:
+    the range of wavelengths the designs may give (as for
+    :func:`~tiwfs.configurations.design_file.load_design`).
 
     Returns the report's paths (as :func:`~tiwfs.analysis.reporting.report.write_report`) and
     the rows of :func:`trade_row`, one per design.  Nothing is drawn at random (the frames are
@@ -142,7 +162,7 @@ def run_trade(
     """
     if not designs:
         raise ValueError("a trade needs at least one design")
-    layouts = [load_design(path) for path in designs]
+    layouts = [load_design(path, wavelengths) for path in designs]
     # The same probe WFE for every layout when none is given: a flat wavefront hides errors.
     rows = [trade_row(layout, probed(settings, layout.arms.wavelength)) for layout in layouts]
     comparison = report.Table(

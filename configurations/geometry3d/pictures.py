@@ -35,7 +35,8 @@ def render_layout(
     """Off-screen 3-D render (pyvista) of the elements and a ray fan per arm, saved as PNG.
 
     The fans cross each arm's pupil along ``x`` and start a little before the first surface
-    the light meets; the arms take :data:`ARM_COLOURS` in order.  No display is needed: without
+    the light meets; the arms take :data:`ARM_COLOURS` in order, named in a legend, and a
+    ruler in metres along the scene's longest extent gives the scale.  No display is needed: without
     one, the EGL (or OSMesa) window is chosen before VTK tries X (see
     :func:`_choose_offscreen_window`).
     """
@@ -52,8 +53,10 @@ def render_layout(
                 color=colour[:3],
                 opacity=colour[3] / 255,
             )
+        extent = [mesh.vertices for mesh in meshes.values()]
         for view, colour in zip(views, _colours(len(views)), strict=True):
             rays = ray_paths(view, rays_per_arm)
+            extent.append(rays.reshape(-1, 3))
             offsets = np.arange(rays.shape[0])[:, None] * rays.shape[1]
             cells = offsets + np.arange(rays.shape[1])[None, :]
             lines = np.hstack([np.full((rays.shape[0], 1), rays.shape[1]), cells]).ravel()
@@ -64,15 +67,42 @@ def render_layout(
                 line_width=2,
                 lighting=False,
             )
+        _annotate(plotter, views, np.vstack(extent))
         plotter.camera_position = "xz"
         plotter.camera.azimuth = -35.0
         plotter.camera.elevation = 25.0
+        # Fit everything drawn (the rays too), with no zoom past the fit: nothing is clipped.
         plotter.reset_camera()
-        plotter.camera.zoom(1.3)
         plotter.screenshot(str(path_png))
     finally:
         plotter.close()
     return Path(path_png)
+
+
+def _annotate(plotter: pyvista.Plotter, views: Sequence[Arm], points: np.ndarray) -> None:
+    """A legend naming each arm's ray colour, and a ruler in metres along the scene's longest
+    extent, on its bounding box (``points``: every vertex and ray point drawn)."""
+    labels = [
+        [f"{view.name} arm rays", colour]
+        for view, colour in zip(views, _colours(len(views)), strict=True)
+    ]
+    plotter.add_legend(
+        labels, bcolor="white", border=True, loc="upper left", size=(0.22, 0.1), face="line"
+    )
+    low, high = points.min(axis=0), points.max(axis=0)
+    # Along the scene's longest extent, so that the ticks are far apart in any layout.
+    axis = int(np.argmax(high - low))
+    end = low.copy()
+    end[axis] = high[axis]
+    plotter.add_ruler(
+        tuple(low),
+        tuple(end),
+        title=f"{'xyz'[axis]} [m]",
+        number_labels=5,
+        label_format="%.2f",
+        label_color="black",
+        tick_color="black",
+    )
 
 
 def _choose_offscreen_window() -> None:

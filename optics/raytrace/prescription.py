@@ -46,14 +46,19 @@ from tiwfs.optics.toml_input import InputError, Section, TomlDocument
 PARAXIAL_FOCUS = "paraxial focus"
 
 
-def load_prescription(path: str | Path) -> OpticalSystem:
-    """Read a prescription file into an :class:`~tiwfs.optics.raytrace.system.OpticalSystem`."""
-    return parse_prescription(TomlDocument.read(path))
+def load_prescription(
+    path: str | Path, wavelengths: tuple[float, float] | None = None
+) -> OpticalSystem:
+    """Read a prescription file into an :class:`~tiwfs.optics.raytrace.system.OpticalSystem`;
+    ``wavelengths``: the range the user allows (metres), over the file's ``wavelength_limits``
+    and the default 100 nm to 30 um."""
+    return parse_prescription(TomlDocument.read(path, wavelengths))
 
 
 def parse_prescription(document: TomlDocument) -> OpticalSystem:
     """Build the system described by a parsed prescription document."""
     top = Section(document, document.data)
+    top.wavelength_limits()
     name = top.text("name", "")
     if top.has("wavelengths"):
         wavelengths = _list(top, "wavelengths", lambda s, k: s.wavelength(k))

@@ -41,8 +41,10 @@ def edited(text, old, new):
         (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "632.8"', "needs its unit"),
         # A wavelength lies between 100 nm and 30 um; inf and 1e300 are not wavelengths.
         (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "inf m"', "must be a finite number"),
-        (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "1e300 m"', "must be <= 3e-05 m"),
-        (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "50 nm"', "must be >= 1e-07 m"),
+        (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "1e300 m"',
+         r"must lie in \[1e-07 m, 3e-05 m\]"),
+        (FIZEAU, 'wavelength = "632.8 nm"', 'wavelength = "50 nm"',
+         r"must lie in \[1e-07 m, 3e-05 m\]"),
         # The delay line: a finite step below the stroke, a setting within +-stroke / 2.
         (FIZEAU, 'step = "1 nm"', 'step = "inf m"', "delay_line.step = 'inf m': must be a finite"),
         (FIZEAU, 'step = "1 nm"', 'step = "1 mm"', "step must be < its stroke 0.0001 m, got 0.001"),

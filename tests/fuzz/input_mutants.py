@@ -22,6 +22,9 @@ VALUES = {
     '"632.8"': False, "632.8": False, '"1 s"': False, '"-6 nm"': False, '"2 um"': False,
     '"1 m"': False, '"1 mm"': False, '"abc"': False, "true": False, "[]": False, "{}": False,
     '"1 arcsec"': False, "1" + "0" * 30: False, "-1" + "0" * 30: False,
+    '"NaN nm"': False, '"1e-300 m"': False, '"1e-12 m"': False, '"-0 m"': False, '"1 km"': False,
+    '"1 rad"': False, '"1 parsec"': False, '"632.8 nm nm"': False, "1e-9": False, "3": False,
+    "-0.0": False, '"1e9 m"': False, '"1 deg"': False,
 }  # fmt: skip
 
 ASSIGNMENT = re.compile(r"^(\s*[A-Za-z0-9_]+\s*=\s*)(.+?)\s*(#.*)?$")

@@ -92,9 +92,10 @@ def test_the_wavelength_bounds_themselves_are_read(tmp_path, value):
 
 
 def test_the_cli_wavelength_limits_are_the_input_files_bounds():
-    from tiwfs.analysis.cli.options import LENGTH_LIMITS
+    from tiwfs.analysis.cli.options import WAVELENGTHS as CLI_WAVELENGTHS
 
-    assert LENGTH_LIMITS["--wavelength"][:2] == WAVELENGTHS
+    # The parser checks --wavelength against its own copy (it must not import astropy).
+    assert CLI_WAVELENGTHS == WAVELENGTHS
 
 
 @pytest.mark.parametrize(("samples", "refused"), [(1.0, True), (2.5, True), (3.0, False)])

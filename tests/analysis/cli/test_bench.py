@@ -1,6 +1,6 @@
 """``tiwfs bench``: every stage timed once, and a clean error for a bad repeat count."""
 
-from cli_helpers import fails, run_json
+from cli_helpers import rejected_by_argparse, run_json
 
 STAGES = {
     "forward model, per frame (prebuilt propagator)",
@@ -37,5 +37,5 @@ def test_bench_json(capsys):
 
 
 def test_bench_rejects_zero_repeats(capsys):
-    err = fails(capsys, ["bench", "--repeats", "0"])
-    assert "repeats must be >= 1" in err
+    err = rejected_by_argparse(capsys, ["bench", "--repeats", "0"])
+    assert "argument --repeats: '0' is outside [1, 100000]" in err

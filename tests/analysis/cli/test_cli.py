@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from astropy.io import fits
-from cli_helpers import fails
+from cli_helpers import fails, rejected_by_argparse
 
 from tiwfs.analysis.cli import main
 from tiwfs.optics.fits_io import read_frame, read_wfe, write_wfe
@@ -116,8 +116,8 @@ def test_retrieve_apodization_option(defocus, capsys, method):
 
 
 def test_retrieve_rejects_apodization_outside_zero_one(defocus, capsys):
-    err = fails(capsys, ["retrieve", str(defocus), "--apodization", "1.5"])
-    assert "apodization must lie in [0, 1], got 1.5" in err
+    err = rejected_by_argparse(capsys, ["retrieve", str(defocus), "--apodization", "1.5"])
+    assert "argument --apodization: '1.5' is outside [0, 1]" in err
 
 
 def test_large_defocus_is_unwrapped_by_auto(tmp_path, capsys):
@@ -308,18 +308,18 @@ def test_missing_file(tmp_path, capsys):
 
 @pytest.mark.parametrize("term", ["4:0.1", "4=abc", "x=0.1", "4=0.1=2", "4"])
 def test_bad_zernike_syntax(tmp_path, capsys, term):
-    message = fails(
+    message = rejected_by_argparse(
         capsys, ["simulate", "--out", str(tmp_path / "f.fits"), *SMALL, "--zernike", term]
     )
-    assert "--zernike expects J=VALUE" in message and repr(term) in message
+    assert "argument --zernike: expected J=VALUE" in message and repr(term) in message
     assert not (tmp_path / "f.fits").exists()
 
 
 def test_bad_zernike_index(tmp_path, capsys):
-    err = fails(
-        capsys, ["simulate", "--out", str(tmp_path / "f.fits"), *SMALL, "--zernike", "0=0.1"]
+    argv = ["simulate", "--out", str(tmp_path / "f.fits"), *SMALL, "--zernike", "0=0.1"]
+    assert "argument --zernike: '0=0.1': J must be a Noll index >= 1" in rejected_by_argparse(
+        capsys, argv
     )
-    assert "Noll index" in err
 
 
 @pytest.mark.parametrize(
@@ -327,8 +327,6 @@ def test_bad_zernike_index(tmp_path, capsys):
     [
         (["--n", "255"], "even"),
         (["--reference-diameter", "0.6"], "smaller than"),
-        (["--pupil-samples", "-40"], "--pupil-samples"),
-        (["--amplitude-ratio", "0"], "amplitude_ratio"),
     ],
 )
 def test_bad_simulate_values(tmp_path, capsys, options, words):
@@ -336,11 +334,17 @@ def test_bad_simulate_values(tmp_path, capsys, options, words):
     assert words in err
 
 
-def test_zero_pupil_samples(tmp_path, capsys):
-    fails(
-        capsys,
-        ["simulate", "--out", str(tmp_path / "f.fits"), "--n", "256", "--pupil-samples", "0"],
-    )
+@pytest.mark.parametrize(
+    ("options", "words"),
+    [
+        (["--pupil-samples", "-40"], "argument --pupil-samples: '-40' is outside [3, inf)"),
+        (["--pupil-samples", "0"], "argument --pupil-samples: '0' is outside [3, inf)"),
+        (["--amplitude-ratio", "0"], "argument --amplitude-ratio: '0' is outside (0, inf)"),
+    ],
+)
+def test_bad_simulate_values_are_refused_by_the_parser(tmp_path, capsys, options, words):
+    argv = ["simulate", "--out", str(tmp_path / "f.fits"), *SMALL, *options]
+    assert words in rejected_by_argparse(capsys, argv)
 
 
 def test_simulate_rejects_crpix_outside_the_frame(tmp_path, capsys):

@@ -10,6 +10,7 @@ from tiwfs.analysis.cli.options import (
     parse_zernike,
     term_count,
     terms_option,
+    zernike_term,
 )
 from tiwfs.optics import retrieval_options, unwrap
 
@@ -56,13 +57,14 @@ def test_terms_option_defaults_to_eleven_terms():
 
 @pytest.mark.parametrize(("unit", "scale"), [("m", 1.0), ("nm", 1e-9), ("waves", 632.8e-9)])
 def test_parse_zernike_converts_to_metres(unit, scale):
-    terms = parse_zernike(["4=0.5", "11=-2"], unit, 632.8e-9)
+    terms = parse_zernike([zernike_term("4=0.5"), zernike_term("11=-2")], unit, 632.8e-9)
     assert terms == {4: pytest.approx(0.5 * scale), 11: pytest.approx(-2 * scale)}
 
 
-def test_parse_zernike_names_the_bad_term():
-    with pytest.raises(ValueError, match=r"--zernike expects J=VALUE .* got '4:0.1'"):
-        parse_zernike(["4:0.1"], "m", 1e-6)
+@pytest.mark.parametrize("text", ["4:0.1", "4=nan", "4=inf", "0=1", "x=1"])
+def test_zernike_term_names_the_bad_term(text):
+    with pytest.raises(argparse.ArgumentTypeError, match=repr(text)):
+        zernike_term(text)
 
 
 @pytest.mark.parametrize(

@@ -107,7 +107,8 @@ def test_the_support_options_are_recorded_and_shape_the_frame(tmp_path, options,
 def test_bad_support_options_name_the_problem(tmp_path, capsys):
     argv = ["simulate", "--out", str(tmp_path / "f.fits"), *SMALL, "--spiders", "3"]
     assert main(argv) == 2
-    assert "spider_width must be > 0 m with 3 spiders" in capsys.readouterr().err
+    # The option the user typed, not the library's field (spider_width).
+    assert "--spiders 3 needs --spider-width" in capsys.readouterr().err
 
 
 def test_retrieve_uses_the_support_recorded_in_the_frame(tmp_path, capsys):
@@ -135,6 +136,8 @@ def test_a_design_magnitude_counts_the_layouts_own_reference_amplitude(tmp_path)
 def test_too_few_pupil_samples_are_refused_before_a_frame_is_written(tmp_path, capsys, samples):
     # Below three map pixels across 2R, tiwfs retrieve refuses the frame: simulate says so first.
     out = tmp_path / "coarse.fits"
-    assert main(["simulate", "--out", str(out), "--n", "128", "--pupil-samples", samples]) == 2
-    assert "--pupil-samples must be >= 3" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["simulate", "--out", str(out), "--n", "128", "--pupil-samples", samples])
+    assert exit_.value.code == 2
+    assert f"argument --pupil-samples: '{samples}' is outside [3, inf)" in capsys.readouterr().err
     assert not out.exists()

@@ -4,6 +4,8 @@ import json
 import math
 import re
 
+import pytest
+
 from tiwfs.analysis.cli import main
 
 DESIGNS = [
@@ -69,3 +71,22 @@ def test_sensitivity_figure_keeps_signs_and_every_bar_inside_the_axes():
     assert round(-2e-11 * 1e9 * 1e3) in heights  # -0.02 nm kept negative
     bottom, top = ax.get_ylim()
     assert bottom < -0.02 and top > 40.0
+
+
+def test_the_trade_figure_marks_absent_tolerances_and_has_a_title():
+    from tiwfs.analysis.tolerancing.trades import _figure
+
+    # Two layouts: "delay_error" is a degree of freedom of the first only.
+    rows = [
+        {"layout": "fizeau", "ranking": [{"name": "m2_tilt_x", "change": 1e-10},
+                                         {"name": "delay_error", "change": 0.0}]},
+        {"layout": "michelson", "ranking": [{"name": "m2_tilt_x", "change": -2e-10}]},
+    ]  # fmt: skip
+    ax = _figure(rows).axes[0]
+    assert ax.get_title() and "[nm]" in ax.get_ylabel()
+    # Exactly one "n/a", at the absent bar (the second layout's delay_error, x = 0 + width).
+    marks = [text for text in ax.texts if text.get_text() == "n/a"]
+    assert len(marks) == 1 and marks[0].get_position()[0] == pytest.approx(0.4)
+    # A computed zero is drawn (a dash at 0), unlike an absent value.
+    dashes = [line for line in ax.lines if line.get_marker() == "_"]
+    assert sorted(map(tuple, dashes[0].get_xydata())) == [(0.0, 0.0), (1.0, 0.1)]

@@ -21,3 +21,15 @@ def test_pictures_show_both_arms_in_their_colours(arms, tmp_path, draw):
     main, reference = geometry3d.ARM_COLOURS[:2]
     assert colour_pixels(image, main) > 200
     assert colour_pixels(image, reference) > 200
+
+
+def test_the_render_fits_the_rays_and_has_a_legend(arms, tmp_path):
+    image = imread(geometry3d.render_layout(arms, tmp_path / "layout.png", rays_per_arm=7))
+    # Nothing reaches the image border: the camera fits every ray (it was zoomed past them).
+    border = np.concatenate([image[:3], image[-3:], image[:, :3].swapaxes(0, 1),
+                             image[:, -3:].swapaxes(0, 1)], axis=1)  # fmt: skip
+    assert colour_pixels(border, (1.0, 1.0, 1.0)) == border.shape[0] * border.shape[1]
+    # The legend's entries are in the upper-left corner, in the arms' colours.
+    corner = image[: image.shape[0] // 6, : image.shape[1] // 3]
+    main, reference = geometry3d.ARM_COLOURS[:2]
+    assert colour_pixels(corner, main) > 30 and colour_pixels(corner, reference) > 30
