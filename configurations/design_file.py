@@ -151,8 +151,14 @@ PARTS: dict[type, tuple[str, dict[str, Reader]]] = {
         "mode_field_diameter",
         {
             "group_index": partial(Section.number, minimum=1.0, maximum=10.0),  # no glass > 4
-            "dispersion": lambda s, key, default: s.quantity(key, u.s / u.m**2, default),
-            "attenuation": lambda s, key, default: s.quantity(key, u.dB / u.m, default),
+            # Fibres disperse below ~1e3 ps / (nm km) and lose below ~1 dB/m (plastic): the
+            # bounds (1e4 ps / (nm km), 1 dB/m) catch a bare number taken as SI by mistake.
+            "dispersion": lambda s, key, default: s.quantity(
+                key, u.s / u.m**2, default, minimum=-1e-2, maximum=1e-2
+            ),
+            "attenuation": lambda s, key, default: s.quantity(
+                key, u.dB / u.m, default, minimum=0.0, maximum=1.0
+            ),
         },
     ),
 }

@@ -115,7 +115,9 @@ def _command_warning(command: str):
     """A ``warnings.showwarning`` that prints ``tiwfs COMMAND: warning: MESSAGE``."""
 
     def show(message, category, filename, lineno, file=None, line=None) -> None:
-        print(f"tiwfs {command}: warning: {message}", file=file or sys.stderr)
+        # One line, whatever the library wrote (astropy's header warnings span three).
+        text = " ".join(str(message).split())
+        print(f"tiwfs {command}: warning: {text}", file=file or sys.stderr)
 
     return show
 

@@ -30,6 +30,17 @@ def edited(text, old, new):
         (MICHELSON, "reflections = 2", "reflections = inf", "reflections = inf: must be a finite"),
         (FIZEAU, "obscuration = 0.25", "obscuration = 0.25\nspiders = inf", "spiders = inf"),
         (FIZEAU, "obscuration = 0.25", "obscuration = 0.25\nsegment_rings = inf", "rings = inf"),
+        # A length far below an atom is a slip whose reciprocal overflows (was OverflowError).
+        (FIZEAU, 'primary_focal_length = "1.25 m"', 'primary_focal_length = "1e-300 m"',
+         "primary_focal_length = '1e-300 m': must be 0 or at least 1e-12 m in size"),
+        # A bare fibre coefficient is SI: 128.5 s/m^2 and 3 dB/m are slips, not fibres.
+        (MICHELSON, 'dispersion = "-300 ps / (nm km)"', "dispersion = 128.5",
+         "fiber.dispersion = 128.5: must be <= 0.01 s / m2"),
+        (MICHELSON, 'attenuation = "12 dB / km"', "attenuation = 3",
+         "fiber.attenuation = 3: must be <= 1 dB / m"),
+        # F / f1 = 5 m / 1 mm: a secondary magnifying 5000 times is no telescope.
+        (FIZEAU, 'primary_focal_length = "1.25 m"', 'primary_focal_length = "1 mm"',
+         "magnification.* must be <= 1000"),
         # A count is a whole number: 2.5 spiders is not 2.
         (FIZEAU, "obscuration = 0.25", "obscuration = 0.25\nspiders = 2.5\nspider_width = '1 mm'",
          "telescope.spiders = 2.5: expected a whole number"),

@@ -66,3 +66,16 @@ def test_a_library_warning_reads_as_one_line_naming_the_command(tmp_path, capsys
     err = capsys.readouterr().err
     assert err.startswith("tiwfs simulate: warning: baseline B = 0.5 m <= 3R + r")
     assert ".py:" not in err and "UserWarning" not in err
+
+
+def test_a_warning_over_several_lines_is_printed_on_one():
+    import io
+
+    from tiwfs.analysis.cli import _command_warning
+
+    # astropy's header warnings span three lines (found by tests/fuzz/run_fuzz.py).
+    out = io.StringIO()
+    message = "Error validating header\n    cannot fit 'int'\nThere may be extra bytes"
+    _command_warning("retrieve")(UserWarning(message), UserWarning, "x.py", 1, file=out)
+    expected = "tiwfs retrieve: warning: Error validating header cannot fit 'int' There may be"
+    assert out.getvalue().startswith(expected) and out.getvalue().count("\n") == 1
