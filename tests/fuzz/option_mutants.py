@@ -20,7 +20,9 @@ VALUES = (
 )  # fmt: skip
 
 #: Per command: the valid base command line and the options whose value is mutated
-#: (``{frame}`` is a small valid frame, ``{tmp}`` a scratch folder).
+#: (``{frame}`` is a small valid frame, ``{tmp}`` a scratch folder, ``{root}`` the
+#: repository).  Run them from the scratch folder: a value such as ``abc`` given to ``--out``
+#: or ``--plot`` is a relative path, written there.
 COMMANDS = {
     "simulate": (
         ["simulate", "--out", "{tmp}/f.fits", "--n", "128", "--pupil-samples", "24"],
@@ -45,12 +47,12 @@ COMMANDS = {
         ["--min-photons", "--max-photons", "--points", "--seeds", "--read-noise", "--case"],
     ),
     "trace": (
-        ["trace", "optics/raytrace/examples/singlet.toml"],
+        ["trace", "{root}/optics/raytrace/examples/singlet.toml"],
         ["--field-angle", "--wavelength", "--terms", "--glass-catalogue", "--export-zmx",
          "--plot", "--wavelength-limits"],
     ),
     "layout": (
-        ["layout", "configurations/examples/fizeau_0p5m.toml"],
+        ["layout", "{root}/configurations/examples/fizeau_0p5m.toml"],
         ["--terms", "--export-prescriptions", "--wavelength-limits"],
     ),
     "examples": (["examples", "--out", "{tmp}/ex"], ["--out"]),

@@ -4,9 +4,10 @@ command that reads it, in this process.  Prints the counts per family and every 
 broke the rule: exit 0, or exit 2 with one message line; never a traceback, a hang, or an
 input marked invalid accepted.
 
-Run from the repository root (``tests/fuzz`` on the path for the generators)::
+Run with ``tests/fuzz`` on the path for the generators; the mutants run in a scratch folder,
+so nothing they write lands in the repository::
 
-    python tests/fuzz/run_fuzz.py --seed 5 --count 100
+    PYTHONPATH=tests/fuzz python tests/fuzz/run_fuzz.py --seed 5 --count 100
 
 ``--count`` mutants per design and prescription file, per FITS and command-line family, and
 a tenth of it of the (slower, end-to-end) study runs.
@@ -32,6 +33,7 @@ from tiwfs.analysis.cli import main
 
 #: Seconds one mutant may take before it counts as a hang.
 SECONDS = 30
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _alarm(signum, frame):
@@ -66,7 +68,7 @@ def file_cases(seed: int, count: int, tmp: Path):
     commands = {"configurations/examples": ["layout", "--terms", "4"],
                 "optics/raytrace/examples": ["trace", "--terms", "4"]}  # fmt: skip
     for folder, (command, *options) in commands.items():
-        for source in sorted(Path(folder).glob("*.toml")):
+        for source in sorted((ROOT / folder).glob("*.toml")):
             text = source.read_text()
             for k, mutant in enumerate(mutants(text, count, seed + len(source.name))):
                 path = tmp / f"{source.stem}-{k}.toml"
@@ -92,7 +94,7 @@ def other_cases(seed: int, count: int, tmp: Path):
         yield "retrieve", edit, False, ["retrieve", str(path)]
     (tmp / "notes.txt").write_text("a text file")
     for argv in option_mutants(count, seed):
-        argv = [word.format(tmp=tmp, frame=frame) for word in argv]
+        argv = [word.format(tmp=tmp, frame=frame, root=ROOT) for word in argv]
         yield "options", " ".join(argv[1:]), False, argv
 
 
@@ -102,7 +104,8 @@ def main_fuzz(seed: int, count: int, accepted: bool = False) -> int:
     tally: Counter = Counter()
     broken, passed = [], []
     previous = signal.signal(signal.SIGALRM, _alarm)
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as folder, contextlib.chdir(folder):
+        # From the scratch folder: what a mutant writes at a relative path lands there.
         tmp = Path(folder)
         for family, edit, invalid, argv in [*file_cases(seed, count, tmp),
                                             *other_cases(seed, count, tmp)]:  # fmt: skip

@@ -3,6 +3,7 @@ three options given adversarial values).  Each ends with exit 0, or exit 2 and o
 line (argparse's usage errors add only the ``--help`` hint); never a traceback or a hang."""
 
 import signal
+from pathlib import Path
 
 import pytest
 from option_mutants import option_mutants
@@ -13,6 +14,7 @@ from tiwfs.analysis.cli import main
 SECONDS = 20
 #: Command lines run (most are refused by the parser in microseconds).
 COUNT = 150
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _timeout(signum, frame):
@@ -33,12 +35,14 @@ def frame(tmp_path):
     return path
 
 
-def test_mutated_command_lines_run_or_are_refused_in_one_line(tmp_path, frame, capsys):
+def test_mutated_command_lines_run_or_are_refused_in_one_line(tmp_path, frame, capsys, monkeypatch):
+    # From the scratch folder: what a mutant writes at a relative path lands there.
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "notes.txt").write_text("a text file")
     previous = signal.signal(signal.SIGALRM, _timeout)
     try:
         for argv in option_mutants(COUNT, seed=2026):
-            argv = [word.format(tmp=tmp_path, frame=frame) for word in argv]
+            argv = [word.format(tmp=tmp_path, frame=frame, root=ROOT) for word in argv]
             capsys.readouterr()
             signal.alarm(SECONDS)
             try:

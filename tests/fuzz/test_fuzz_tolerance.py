@@ -14,7 +14,8 @@ from tiwfs.analysis.cli import main
 SECONDS = 30
 #: Mutants run (each a study of two trials, about a second of CPU when valid).
 COUNT = 12
-DESIGN = Path("configurations/examples/fizeau_0p5m.toml").resolve()
+# From this file, not the working folder: tests/fuzz/run_fuzz.py runs from a scratch folder.
+DESIGN = Path(__file__).resolve().parents[2] / "configurations/examples/fizeau_0p5m.toml"
 STUDY = f"""name = "fuzz"
 design = "{DESIGN}"
 seed = 3
