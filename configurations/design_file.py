@@ -41,9 +41,10 @@ MAX_REFLECTIONS = 100
 LAYOUTS = {"fizeau": FizeauLayout, "intermediate": IntermediateLayout, "michelson": MichelsonLayout}
 
 
-def load_design(path: str | Path) -> Layout:
-    """Read a design file into a layout."""
-    return parse_design(TomlDocument.read(path))
+def load_design(path: str | Path, wavelengths: tuple[float, float] | None = None) -> Layout:
+    """Read a design file into a layout; ``wavelengths``: the range of wavelengths the user
+    allows (metres), over the file's ``wavelength_limits`` and the default 100 nm to 30 um."""
+    return parse_design(TomlDocument.read(path, wavelengths))
 
 
 def _checked(section: Section, key: str, build):
@@ -152,8 +153,14 @@ PARTS: dict[type, tuple[str, dict[str, Reader]]] = {
         "mode_field_diameter",
         {
             "group_index": partial(Section.number, minimum=1.0, maximum=10.0),  # no glass > 4
-            "dispersion": lambda s, key, default: s.quantity(key, u.s / u.m**2, default),
-            "attenuation": lambda s, key, default: s.quantity(key, u.dB / u.m, default),
+            # Fibres disperse below ~1e3 ps / (nm km) and lose below ~1 dB/m (plastic): the
+            # bounds (1e4 ps / (nm km), 1 dB/m) catch a bare number taken as SI by mistake.
+            "dispersion": lambda s, key, default: s.quantity(
+                key, u.s / u.m**2, default, minimum=-1e-2, maximum=1e-2
+            ),
+            "attenuation": lambda s, key, default: s.quantity(
+                key, u.dB / u.m, default, minimum=0.0, maximum=1.0
+            ),
         },
     ),
 }
@@ -234,6 +241,7 @@ def _transmission(section: Section) -> float:
 def parse_design(document: TomlDocument) -> Layout:
     """Build the layout a parsed design document describes."""
     top = Section(document, document.data)
+    top.wavelength_limits()
     kind = top.choice("layout", tuple(LAYOUTS), None)
     if kind is None:
         raise InputError(
