@@ -3,29 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import math
 import shlex
 import sys
 import time
+
+from tiwfs.analysis.cli.options import count, number, output_folder
 
 #: The largest photon budget accepted: beyond it the Poisson draws lose integer precision.
 MAX_PHOTONS = 1e15
 #: The photon budgets of the default run and of ``--quick``.
 DEFAULT_PHOTONS = (1e5, 1e6, 1e7, 1e8)
 QUICK_PHOTONS = (1e6, 1e8)
-
-
-def photon_count(text: str) -> float:
-    """A photon budget: a finite number in ``(0, MAX_PHOTONS]``."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of photons, got {text!r}") from None
-    if not (math.isfinite(value) and 0 < value <= MAX_PHOTONS):
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is outside the photon range (0, {MAX_PHOTONS:g}]"
-        )
-    return value
 
 
 def register(commands) -> None:
@@ -37,7 +25,9 @@ def register(commands) -> None:
         "pupil, a defocus ramp) and photon budgets; print a table and write DIR/results.json "
         "and DIR/report.html.",
     )
-    compare.add_argument("--out", required=True, help="output folder (made if missing)")
+    compare.add_argument(
+        "--out", required=True, type=output_folder, help="output folder (made if missing)"
+    )
     compare.add_argument(
         "--cases",
         nargs="+",
@@ -47,7 +37,7 @@ def register(commands) -> None:
     compare.add_argument(
         "--photons",
         nargs="+",
-        type=photon_count,
+        type=number(0, MAX_PHOTONS, low_included=False),
         help="photon budgets through the main pupil per measurement (default "
         f"{' '.join(f'{p:g}' for p in DEFAULT_PHOTONS)}; --quick "
         f"{' '.join(f'{p:g}' for p in QUICK_PHOTONS)})",
@@ -55,7 +45,9 @@ def register(commands) -> None:
     compare.add_argument(
         "--quick", action="store_true", help="a subset of cases and budgets (under a minute)"
     )
-    compare.add_argument("--seed", type=int, default=15, help="noise seed of the whole run")
+    compare.add_argument(
+        "--seed", type=count(0, 2**63 - 1), default=15, help="noise seed of the whole run"
+    )
     compare.add_argument(
         "--json", action="store_true", help="print results.json instead of the table"
     )

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tiwfs.analysis.cli.options import output_folder
+
 
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
@@ -17,7 +19,9 @@ def register(commands) -> None:
         "and DIR/report.html, and prints a summary; on a terminal, one line per iteration.",
     )
     optimize.add_argument("study", help="optimisation study TOML")
-    optimize.add_argument("--out", required=True, help="folder for design.toml, results.json")
+    optimize.add_argument(
+        "--out", required=True, type=output_folder, help="folder for design.toml, results.json"
+    )
     optimize.add_argument("--json", action="store_true", help="print results.json instead")
     optimize.add_argument(
         "--compare",

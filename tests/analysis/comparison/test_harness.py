@@ -85,7 +85,7 @@ def test_a_bad_photon_budget_exits_2_naming_the_option_and_the_limit(tmp_path, c
         main(["compare", "--out", str(tmp_path), "--photons", "-5"])
     assert exit_.value.code == 2
     error = capsys.readouterr().err
-    assert "argument --photons: '-5' is outside the photon range (0, 1e+15]" in error
+    assert "argument --photons: '-5' is outside (0, 1e+15]" in error
 
 
 def test_an_unknown_case_exits_2_with_one_line(tmp_path, capsys):
