@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from tiwfs.analysis.cli.options import (
+    bounded_length,
     limits,
     output_file,
     output_folder,
@@ -24,6 +25,14 @@ def register(commands) -> None:
     layout.add_argument("design", help="layout design TOML")
     layout.add_argument("--json", action="store_true", help="the summary as JSON (SI units)")
     terms_option(layout)
+    layout.add_argument(
+        "--at-wavelength",
+        type=bounded_length("--at-wavelength"),
+        nargs="+",
+        metavar="LENGTH",
+        help="the built layout seen at these wavelengths (its lenses keep the shape solved at "
+        "the design wavelength): one summary each, for chromatic checks",
+    )
     wavelength_limits_option(layout)
     layout.add_argument(
         "--render", type=output_file, metavar="PNG", help="3-D render of the layout and rays"
@@ -46,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.configurations.summary import format_layout_summary
 
     layout = load_design(args.design, limits(args))
-    summary = layout.summary(terms=args.terms)
+    seen = [layout.at_wavelength(w) for w in args.at_wavelength] if args.at_wavelength else []
+    summaries = [built.summary(terms=args.terms) for built in seen or [layout]]
     written = []
     if args.render or args.export:
         from tiwfs.configurations import geometry3d  # pyvista and vtk only when asked for
@@ -57,7 +67,10 @@ def run(args: argparse.Namespace) -> int:
             written.append(geometry3d.export_layout(layout.arms, Path(args.export)))
     if args.export_prescriptions:
         written += export_arms(layout.arms, Path(args.export_prescriptions))
-    print(json.dumps(summary, indent=2) if args.json else format_layout_summary(summary))
+    if args.json:  # one summary, or a list of them with --at-wavelength
+        print(json.dumps(summaries if seen else summaries[0], indent=2))
+    else:
+        print("\n\n".join(format_layout_summary(summary) for summary in summaries))
     for path in written:
         print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
     return 0

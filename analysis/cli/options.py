@@ -63,6 +63,7 @@ LENGTH_LIMITS = {
     # Any positive length here; the range (WAVELENGTHS or --wavelength-limits) is checked
     # once every option is read, since --wavelength-limits may come after --wavelength.
     "--wavelength": (0.0, 1e9, False),
+    "--at-wavelength": (0.0, 1e9, False),
     "--pixel-pitch": (0.0, 1e-3, False),
     "--focal-length": (0.0, 1e4, False),
     "--pupil-diameter": (0.0, 100.0, False),
@@ -239,12 +240,15 @@ def _wavelength_in_limits(args: argparse.Namespace) -> str:
     low, high = args.wavelength_limits or WAVELENGTHS
     if not low < high:
         return f"argument --wavelength-limits: LOW {low:g} m must be below HIGH {high:g} m"
-    wavelength = getattr(args, "wavelength", None)
-    if wavelength is not None and not low <= wavelength <= high:
-        return (
-            f"argument --wavelength: {wavelength:.6g} m is "
-            f"{_outside(wavelength, low, high, True)}; --wavelength-limits LOW HIGH allows others"
-        )
+    for option in ("--wavelength", "--at-wavelength"):
+        given = getattr(args, option[2:].replace("-", "_"), None)
+        for wavelength in given if isinstance(given, list) else [given]:
+            if wavelength is not None and not low <= wavelength <= high:
+                return (
+                    f"argument {option}: {wavelength:.6g} m is "
+                    f"{_outside(wavelength, low, high, True)}; "
+                    "--wavelength-limits LOW HIGH allows others"
+                )
     return ""
 
 

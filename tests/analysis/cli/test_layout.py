@@ -84,3 +84,27 @@ def test_layout_exports_each_arm_as_toml_and_zmx_that_trace_alike(tmp_path, caps
     assert expected.valid.all() and found.valid.all()
     assert np.allclose(found.position, expected.position, rtol=0, atol=1e-15)
     assert f"wrote {tmp_path / 'main.zmx'}" in capsys.readouterr().out
+
+
+INTERMEDIATE = "configurations/examples/intermediate_0p5m.toml"
+
+
+def test_layout_at_wavelength_sees_the_built_lens_off_its_design_wavelength(capsys):
+    """At its design wavelength the built layout is the design itself; away from it the two
+    N-BK7 singlets of the reference arm are no longer corrected (glass disperses), so its
+    WFE grows on both sides of the design wavelength."""
+    design = run_json(capsys, ["layout", INTERMEDIATE, "--json"])
+    seen = run_json(
+        capsys, ["layout", INTERMEDIATE, "--json", "--at-wavelength", "600 nm", "632.8nm", "700nm"]
+    )
+    assert [s["wavelength"] for s in seen] == pytest.approx([600e-9, 632.8e-9, 700e-9])
+    assert seen[1]["reference"]["rms_wfe"] == pytest.approx(
+        design["reference"]["rms_wfe"], rel=1e-9
+    )
+    assert seen[0]["reference"]["rms_wfe"] > 10 * seen[1]["reference"]["rms_wfe"]
+    assert seen[2]["reference"]["rms_wfe"] > 10 * seen[1]["reference"]["rms_wfe"]
+
+
+def test_layout_at_wavelength_outside_the_range_names_the_option(capsys):
+    message = rejected_by_argparse(capsys, ["layout", INTERMEDIATE, "--at-wavelength", "600"])
+    assert "--at-wavelength" in message and "--wavelength-limits" in message
