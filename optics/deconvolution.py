@@ -46,6 +46,8 @@ from tiwfs.optics.instrument_model import (
     SAMPLINGS,
     KernelModel,
     blur_kernel,
+    inner_region,
+    phase_difference,
     taper_blur,
     with_edge_ring,
 )
@@ -87,8 +89,8 @@ class DeconvolutionSolver:
 
     Attributes
     ----------
-    mask : ndarray of bool
-        Main pupil support (pixel centres) on the solution grid.
+    mask, inner : ndarray of bool
+        Main pupil support (pixel centres) on the solution grid; its part beyond r of its edge.
     x, y : ndarray
         Pupil coordinates (m) of the solution grid: whole pupil pixels from the main pupil
         centre.
@@ -114,10 +116,11 @@ class DeconvolutionSolver:
     #: left by a model mismatch.  Measured 5 to 18 (reference 2 % too large and 0.2 pixel
     #: off; grey edges; finite detectors; the ray-traced Fizeau layout): the median.
     misfit_gain = 10.0
+    #: Predicted errors (waves) below which plain's smaller error inside R - r cannot matter.
+    inner_floor = 1e-3
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
-        self.grid = grid
-        self.regularization = options.regularization
+        self.grid, self.regularization = grid, options.regularization
         self.tolerance, self.max_iterations = options.tolerance, options.max_iterations
         self.reference_tilt = options.reference_tilt
         geometry = grid.geometry
@@ -141,6 +144,7 @@ class DeconvolutionSolver:
         self.mask = support.inside(self.x[None, :], self.y[:, None])
         if not self.mask.any():
             raise ValueError("the main pupil support is empty on the deconvolution grid")
+        self.inner = inner_region(self.mask, pixel, geometry.reference_radius)
         self.models = [
             self._model(sampling, support, reference, margin, options.fft_backend)
             for sampling in samplings
@@ -152,7 +156,7 @@ class DeconvolutionSolver:
         )
         self.last_iterations, self.last_regularization = 0, 0.0
         self.last_residual = self.last_plain_residual = math.nan
-        self.last_noise_residual = self.last_difference = 0.0
+        self.last_noise_residual = self.last_difference = self.last_inner_difference = 0.0
         # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
         self.decided: float | None = None if len(self.models) > 1 else math.inf
 
@@ -294,10 +298,10 @@ class DeconvolutionSolver:
 
         With several candidate models (``oversample="auto"``) the first frame lets them
         compete (:meth:`_solve_chosen`) and the winner, recorded in :attr:`model`, is kept for
-        later frames unless one fits it :attr:`redecide_factor` times worse than the first
-        did.  :attr:`last_residual` and :attr:`last_plain_residual` are the relative data
-        residuals of the solution and of the plain estimate in that model; :attr:`last_iterations`
-        counts the kept model's iterations (the trials not included).
+        later frames unless one fits it :attr:`redecide_factor` times worse than the first did.
+        :attr:`last_residual`, :attr:`last_plain_residual`: relative data residuals of the
+        solution and of the plain estimate in that model; :attr:`last_iterations`: the kept
+        model's iterations (the trials not included).
         """
         lobe_power, noise_power = 1.0, 0.0
         if noise_rows.size:
@@ -317,7 +321,8 @@ class DeconvolutionSolver:
         model = self.model
         plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
-        self.last_difference = self._difference(field, plain)
+        self.last_difference = self._difference(field, plain, self.mask)
+        self.last_inner_difference = self._difference(field, plain, self.inner)
         # The model's box of unknowns into the output grid.
         (oy, ox), (ny, nx) = model.origin, model.size
         output = np.zeros(self.mask.shape, dtype=np.complex64)
@@ -351,13 +356,14 @@ class DeconvolutionSolver:
 
         The rule, from the data alone: the deconvolved field must fit the lobe better than
         the plain estimate does in the same model, and the phase error its misfit predicts
-        must be smaller than its difference from the plain estimate.  The misfit is the part
-        of the relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
+        must be smaller than its difference from the plain estimate, both over the support
+        and, above :attr:`inner_floor`, inside ``R - r`` (:attr:`inner`, where plain is good:
+        a gain on the rim must not cost accuracy there).  The misfit is the part of the
+        relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
         (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample); a model
         that is not the instrument (a reference of another size or place, an aberrated
         reference arm) turns it into about ``misfit_gain`` times as many waves of error.
-        Where that exceeds the difference (waves RMS over the support) the plain estimate
-        is the better bet.
+        Where that exceeds either difference (waves RMS) the plain estimate is the better bet.
         """
         residual, plain = self.last_residual, self.last_plain_residual
         if not residual < plain:
@@ -367,21 +373,22 @@ class DeconvolutionSolver:
             )
         misfit = self._misfit()
         predicted = self.misfit_gain * misfit
-        if predicted > self.last_difference:
+        inner = self.last_inner_difference if predicted > self.inner_floor else math.inf
+        difference = min(self.last_difference, inner)
+        if predicted > difference:
             return (
                 f"its data misfit {misfit:.3g} predicts {predicted:.3g} waves RMS of error, more "
-                f"than its {self.last_difference:.3g} waves of difference from the plain "
-                "estimate: the model of the reference does not fit this frame; calibrate it "
-                "(tiwfs.optics.calibration.calibrate_reference)"
+                f"than its {difference:.3g} waves of difference from the plain estimate (over "
+                "the support or inside R - r): the model of the reference does not fit this "
+                "frame; calibrate it (tiwfs.optics.calibration.calibrate_reference)"
             )
         return None
 
-    def _difference(self, field: np.ndarray, plain: np.ndarray) -> float:
-        """RMS phase difference (waves, piston removed) of two fields over the support."""
+    def _difference(self, field: np.ndarray, plain: np.ndarray, region: np.ndarray) -> float:
+        """RMS phase difference (waves) of two fields over a ``region`` of the output grid."""
         (oy, ox), (ny, nx) = self.model.origin, self.model.size
-        mask = self.mask[oy : oy + ny, ox : ox + nx]
-        delta = np.angle(field[:ny, :nx][mask] * plain[:ny, :nx][mask].conj())
-        return float(np.std(delta) / (2 * np.pi))
+        box = region[oy : oy + ny, ox : ox + nx]
+        return phase_difference(field[:ny, :nx], plain[:ny, :nx], box)
 
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid

@@ -6,7 +6,8 @@ candidate sampling (:data:`SAMPLINGS` for ``oversample="auto"``): its unknown pi
 padded grid and filters, and the spectra of its reference kernel.  A frame taper (the
 ``apodization`` of :class:`~tiwfs.optics.retrieval_options.RetrievalOptions`) convolves the
 lobe with the taper's spectrum, :func:`taper_blur`, which the solver folds into every kernel.
-Only the known geometry and sampling enter here.
+:func:`inner_region` and :func:`phase_difference` measure a solution against the plain
+estimate for the solver's guard.  Only the known geometry and sampling enter here.
 """
 
 from __future__ import annotations
@@ -49,6 +50,21 @@ def with_edge_ring(touched: np.ndarray, margin: float) -> np.ndarray:
 #: the spectrum's absolute sum that may fall outside the reach kept.
 MAX_TAPER_REACH = 16
 TAPER_TAIL = 1e-5
+
+
+def inner_region(mask: np.ndarray, pixel: float, reach: float) -> np.ndarray:
+    """The part of a support ``mask`` (pixels of side ``pixel``) farther than ``reach`` (m)
+    from its edge: ``R - r`` for a disk and ``reach = r``, where the plain estimate has no rim
+    error.  The whole mask where that part is less than half of it (segments, gaps): there
+    the guard judges the whole support alone."""
+    inner = ndimage.distance_transform_edt(mask) * pixel > reach
+    return inner if inner.sum() >= mask.sum() / 2 else mask
+
+
+def phase_difference(field: np.ndarray, other: np.ndarray, region: np.ndarray) -> float:
+    """RMS phase difference (waves, piston removed) of two fields over ``region``."""
+    delta = np.angle(field[region] * other[region].conj())
+    return float(np.std(delta) / (2 * np.pi))
 
 
 def taper_blur(grid: LobeGrid) -> tuple[np.ndarray, np.ndarray] | None:

@@ -10,7 +10,7 @@ import pytest
 from tiwfs.optics import fft_plans
 from tiwfs.optics.apertures import HexSegmentedPupil
 from tiwfs.optics.imaging import propagator, psf, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
+from tiwfs.optics.retrieval import DeconvolutionWarning, Retriever
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.zernike import synthesize
 
@@ -186,13 +186,20 @@ def test_a_detector_that_truncates_the_psf_is_helped_by_apodization():
     frame = full[N // 2 : N + N // 2, N // 2 : N + N // 2]
     assert 0.95 < frame.sum() / full.sum() < 0.995  # the wings really are cut
 
-    def error(retriever):
-        return _rms_error(retriever.retrieve(frame), _aberration)
+    def solve(**settings):
+        retriever = Retriever(geometry, sampling, "deconvolve", oversample=2, **settings)
+        with pytest.warns(DeconvolutionWarning, match="inside R - r"):
+            result = retriever.retrieve(frame)
+        return retriever.solver.last_residual, result
 
-    plain = error(Retriever(geometry, sampling))
-    bare = error(Retriever(geometry, sampling, "deconvolve", oversample=2))
-    tapered = error(Retriever(geometry, sampling, "deconvolve", oversample=2, apodization=0.5))
-    assert tapered < bare < plain / 1.5
+    plain = _rms_error(Retriever(geometry, sampling).retrieve(frame), _aberration)
+    (bare, _), (tapered, guarded) = solve(), solve(apodization=0.5)
+    # The taper makes the model fit the data better (relative residual 3.4e-3 against 3.7e-3;
+    # map errors 0.016 and 0.020 waves over the pupil, plain 0.036).  Neither map is kept: the
+    # bare one is worse than plain inside R - r (0.021 against 0.015 waves), and the guard,
+    # from the data alone, cannot tell that the tapered one (0.013) is not.
+    assert tapered < bare
+    assert guarded.fell_back and _rms_error(guarded, _aberration) == pytest.approx(plain, rel=1e-3)
 
 
 def test_apodization_outside_zero_one_raises():

@@ -109,12 +109,14 @@ def test_a_mismatched_reference_needs_the_calibration_inside_r_minus_r():
     # (d): the true reference hole is 2 % larger than nominal and 0.2 pixel off along x.
     data = instrument_frame(GEOMETRY, SAMPLING, opd, "binned", 3, None, 1.02, (0.2, 0.0))
     _, plain = retrieve(data, "plain")
-    _, nominal = retrieve(data)
-    # Uncalibrated, the deconvolution still beats plain over the pupil (measured 0.0067
-    # against 0.020 waves), so the guard keeps it, but not inside R - r (0.0070 against
-    # 0.0050): the misfit it reports is 10x the right model's.
-    assert not nominal.fell_back and nominal.data_residual > 5 * 9.4e-5
-    assert errors(nominal)[0] < errors(plain)[0] / 2
+    # Uncalibrated, the deconvolution beats plain over the pupil (measured 0.0067 against
+    # 0.020 waves) but not inside R - r (0.0070 against 0.0050).  Its misfit (8.5e-4, 10x
+    # the right model's) predicts 0.0085 waves, more than its 0.0076 waves of difference from
+    # plain inside R - r: the guard returns the plain map.
+    with pytest.warns(DeconvolutionWarning, match="inside R - r"):
+        _, nominal = retrieve(data)
+    assert nominal.fell_back and nominal.data_residual > 5 * 9.4e-5
+    assert errors(nominal) == pytest.approx(errors(plain))
     frame = Frame(data.astype(np.float32), WAVELENGTH, FOCAL, SAMPLING.pixel_pitch, GEOMETRY)
     calibration = calibrate_reference(frame, max_steps=4)
     assert calibration.geometry.reference_radius == pytest.approx(1.02 * REF_RADIUS, rel=1e-3)
