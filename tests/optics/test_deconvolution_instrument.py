@@ -18,6 +18,7 @@ from tiwfs.optics.calibration import calibrate_reference
 from tiwfs.optics.forward import ForwardModel
 from tiwfs.optics.frame import Frame
 from tiwfs.optics.imaging import psf, two_arm_pupil
+from tiwfs.optics.instrument_model import inner_region
 from tiwfs.optics.retrieval import DeconvolutionWarning, Retriever
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.zernike import synthesize
@@ -175,3 +176,18 @@ def test_phase_shift_deconvolve_on_a_grey_edged_cube():
     }
     full, inner = errors(results["phase-shift-deconvolve"])
     assert full < 1 / 300 and inner < errors(results["phase-shift"])[1]
+
+
+def test_the_guards_inner_region_is_the_disk_of_radius_r_minus_r():
+    # Analytic: the points of a disk of radius R farther than r from its edge fill the disk
+    # of radius R - r; on 3.9 mm pixels the count matches its area to a ring of one pixel.
+    coordinates = (np.arange(160) - 80) * PIXEL
+    mask = np.hypot(coordinates[None, :], coordinates[:, None]) <= RADIUS
+    inner = inner_region(mask, PIXEL, REF_RADIUS)
+    area = inner.sum() * PIXEL**2
+    ring = 2 * np.pi * (RADIUS - REF_RADIUS) * PIXEL
+    assert abs(area - np.pi * (RADIUS - REF_RADIUS) ** 2) < ring
+    assert not inner[80, 80 + round((RADIUS - REF_RADIUS) / PIXEL) + 2]
+    # A support that is mostly rim (a thin annulus here) is judged as a whole.
+    annulus = mask & (np.hypot(coordinates[None, :], coordinates[:, None]) > RADIUS - REF_RADIUS)
+    assert np.array_equal(inner_region(annulus, PIXEL, REF_RADIUS), annulus)
