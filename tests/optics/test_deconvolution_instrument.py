@@ -18,6 +18,7 @@ from tiwfs.optics.calibration import calibrate_reference
 from tiwfs.optics.forward import ForwardModel
 from tiwfs.optics.frame import Frame
 from tiwfs.optics.imaging import psf, two_arm_pupil
+from tiwfs.optics.instrument_model import inner_region
 from tiwfs.optics.retrieval import DeconvolutionWarning, Retriever
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.zernike import synthesize
@@ -109,12 +110,14 @@ def test_a_mismatched_reference_needs_the_calibration_inside_r_minus_r():
     # (d): the true reference hole is 2 % larger than nominal and 0.2 pixel off along x.
     data = instrument_frame(GEOMETRY, SAMPLING, opd, "binned", 3, None, 1.02, (0.2, 0.0))
     _, plain = retrieve(data, "plain")
-    _, nominal = retrieve(data)
-    # Uncalibrated, the deconvolution still beats plain over the pupil (measured 0.0067
-    # against 0.020 waves), so the guard keeps it, but not inside R - r (0.0070 against
-    # 0.0050): the misfit it reports is 10x the right model's.
-    assert not nominal.fell_back and nominal.data_residual > 5 * 9.4e-5
-    assert errors(nominal)[0] < errors(plain)[0] / 2
+    # Uncalibrated, the deconvolution beats plain over the pupil (measured 0.0067 against
+    # 0.020 waves) but not inside R - r (0.0070 against 0.0050).  Its misfit (8.5e-4, 10x
+    # the right model's) predicts 0.0085 waves, more than its 0.0076 waves of difference from
+    # plain inside R - r: the guard returns the plain map.
+    with pytest.warns(DeconvolutionWarning, match="inside R - r"):
+        _, nominal = retrieve(data)
+    assert nominal.fell_back and nominal.data_residual > 5 * 9.4e-5
+    assert errors(nominal) == pytest.approx(errors(plain))
     frame = Frame(data.astype(np.float32), WAVELENGTH, FOCAL, SAMPLING.pixel_pitch, GEOMETRY)
     calibration = calibrate_reference(frame, max_steps=4)
     assert calibration.geometry.reference_radius == pytest.approx(1.02 * REF_RADIUS, rel=1e-3)
@@ -173,3 +176,18 @@ def test_phase_shift_deconvolve_on_a_grey_edged_cube():
     }
     full, inner = errors(results["phase-shift-deconvolve"])
     assert full < 1 / 300 and inner < errors(results["phase-shift"])[1]
+
+
+def test_the_guards_inner_region_is_the_disk_of_radius_r_minus_r():
+    # Analytic: the points of a disk of radius R farther than r from its edge fill the disk
+    # of radius R - r; on 3.9 mm pixels the count matches its area to a ring of one pixel.
+    coordinates = (np.arange(160) - 80) * PIXEL
+    mask = np.hypot(coordinates[None, :], coordinates[:, None]) <= RADIUS
+    inner = inner_region(mask, PIXEL, REF_RADIUS)
+    area = inner.sum() * PIXEL**2
+    ring = 2 * np.pi * (RADIUS - REF_RADIUS) * PIXEL
+    assert abs(area - np.pi * (RADIUS - REF_RADIUS) ** 2) < ring
+    assert not inner[80, 80 + round((RADIUS - REF_RADIUS) / PIXEL) + 2]
+    # A support that is mostly rim (a thin annulus here) is judged as a whole.
+    annulus = mask & (np.hypot(coordinates[None, :], coordinates[:, None]) > RADIUS - REF_RADIUS)
+    assert np.array_equal(inner_region(annulus, PIXEL, REF_RADIUS), annulus)
