@@ -9,7 +9,7 @@ import pytest
 from tiwfs.optics.calibration import calibrate_reference, estimate_reference_tilt
 from tiwfs.optics.frame import Frame
 from tiwfs.optics.imaging import psf, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
+from tiwfs.optics.retrieval import DeconvolutionWarning, Retriever
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.zernike import synthesize
 
@@ -67,10 +67,14 @@ def test_the_true_reference_is_recovered(mismatched):
 
 def test_calibration_restores_the_deconvolution_accuracy(mismatched):
     frame, _, _, calibration = mismatched
-    nominal = Retriever.for_frame(frame, "deconvolve", oversample="exact").retrieve(frame)
+    # Uncalibrated, the deconvolution's model of the reference misfits the data: the guard
+    # sees it and returns the plain map, which is worse than lambda/200 here.
+    with pytest.warns(DeconvolutionWarning, match="calibrate it"):
+        nominal = Retriever.for_frame(frame, "deconvolve", oversample="exact").retrieve(frame)
+    assert nominal.fell_back
     plain = Retriever.for_frame(frame).retrieve(frame)
     calibrated = calibration.retriever(frame).retrieve(frame)
-    assert _error(nominal) > 1 / 200  # the mismatch alone costs more than lambda/200
+    assert _error(nominal) > 1 / 200
     assert _error(calibrated) < 1 / 1000
     assert _error(calibrated) < _error(plain) / 20
 
@@ -110,7 +114,8 @@ def test_a_reference_tilt_is_estimated_from_the_frame_and_then_removed():
     )
     frame = psf(pupil, SAMPLING).astype(np.float64)
     naive = Retriever(geometry, SAMPLING, "deconvolve")
-    assert _error(naive.retrieve(frame)) > 1 / 100
+    with pytest.warns(DeconvolutionWarning):  # the untilted model misfits: plain map back
+        assert _error(naive.retrieve(frame)) > 1 / 100
     estimate = estimate_reference_tilt(naive, frame)
     np.testing.assert_allclose(estimate, (sx, sy), atol=slope * 0.01)
     calibrated = Retriever(geometry, SAMPLING, "deconvolve", reference_tilt=estimate)
