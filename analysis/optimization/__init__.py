@@ -9,7 +9,9 @@ problem (variables with bounds, an objective, constraints) and solves it;
 :mod:`~tiwfs.analysis.optimization.study` reads ``optimize.toml``;
 :mod:`~tiwfs.analysis.optimization.report` writes every kind's ``report.html``;
 :mod:`~tiwfs.analysis.optimization.achromat` and :mod:`~tiwfs.analysis.optimization.design`
-are problem 1 (the achromatic reference lens, study kind ``"design"``); the ``sensor_*``
+are problem 1 (the achromatic reference lens, study kind ``"design"``),
+:mod:`~tiwfs.analysis.optimization.layout_design` the design studies on a layout's degrees of
+freedom (``arm = "main"`` or ``"reference"``); the ``sensor_*``
 modules problem 2 (kind ``"sensor"``) and ``realignment``, ``realign_*`` problem 3 (kind
 ``"realign"``).
 """
@@ -17,6 +19,7 @@ modules problem 2 (kind ``"sensor"``) and ``realignment``, ``realign_*`` problem
 __all__ = [
     "achromat",
     "design",
+    "layout_design",
     "models",
     "outcome",
     "problem",

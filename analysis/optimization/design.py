@@ -24,7 +24,7 @@ from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem, Variable
 from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.study import DesignStudy, parse_design_study
+from tiwfs.analysis.optimization.study import LAYOUT_ARMS, DesignStudy, parse_design_study
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section, Table
 from tiwfs.configurations.design_file import load_design
@@ -42,7 +42,7 @@ def build(
     """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
     solve: IPOPT and scipy each get their own)."""
     model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
-    return model, _problem(study, model, focal_length)
+    return model, problem_on(study, model, focal_length)
 
 
 def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> ArmModel:
@@ -55,14 +55,15 @@ def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> Ar
             )
     variables = {spec.name: (spec.surface - 1, spec.field) for spec in study.variables}
     return prescription_arm(
-        system, variables, n=study.grid, wavelengths=study.wavelengths, fields=[(0.0, 0.0)]
+        system, variables, n=study.grid, wavelengths=study.wavelengths, fields=study.fields
     )
 
 
-def _problem(study: DesignStudy, model: ArmModel, focal_length: float) -> DesignProblem:
+def problem_on(study: DesignStudy, model: ArmModel, focal_length: float) -> DesignProblem:
     """Variables, objective and constraints of the study on ``model``."""
     variables = []
     for spec, initial in zip(study.variables, model.initial, strict=True):
+        initial = initial if spec.start is None else spec.start
         clipped = min(max(float(initial), spec.lower), spec.upper)
         variables.append(Variable(spec.name, clipped, spec.lower, spec.upper, spec.unit))
     problem = DesignProblem(variables)
@@ -125,6 +126,10 @@ def run_study(
     time over every pair (the whole problem, as the scipy comparison's)."""
     started = time.perf_counter()
     spec = parse_design_study(study, Path(study_path))
+    if spec.arm in LAYOUT_ARMS:
+        from tiwfs.analysis.optimization.layout_design import run_layout_study
+
+        return run_layout_study(spec, Path(out_dir), compare=compare, progress=progress)
     layout = load_design(spec.design_path)
     if not isinstance(layout, IntermediateLayout):
         raise InputError(f"{spec.source}: arm reference_lens needs an intermediate layout design")

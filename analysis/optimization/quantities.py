@@ -19,6 +19,8 @@ name                unit    meaning
 ``edge_thickness``  m       the same at the clear semi-diameter of that surface (``thickness -
                             sag_k + sag_k+1``)
 ``total_length``    m       first vertex to the image surface (sum of thicknesses)
+``chief_x``,        m       where the chief ray of grid case ``case`` (its wavelength and field)
+``chief_y``                 lands: x, y in the image surface's own frame
 =================== ======= ===================================================================
 """
 
@@ -34,7 +36,7 @@ from tiwfs.analysis.optimization.models import ArmModel
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import opd
+from tiwfs.optics.raytrace.wavefront import _without_apertures, field_direction, opd
 
 #: Names of the modes ``rms_wfe`` can remove, as Noll indices.
 REMOVABLE = {"piston": (1,), "tilt": (2, 3), "focus": (4,)}
@@ -49,6 +51,8 @@ UNITS = {
     "center_thickness": "m",
     "edge_thickness": "m",
     "total_length": "m",
+    "chief_x": "m",
+    "chief_y": "m",
 }
 
 
@@ -72,7 +76,7 @@ class Quantity:
     name: str
     removed: tuple[int, ...] = (1,)
     term: int = 4
-    case: int = 0
+    case: int = 0  # a grid case: (wavelength, field) of the model's grid, wavelength-major
     wavelength: float | None = None
     surface: int = 1
 
@@ -126,6 +130,10 @@ class Quantity:
         if self.name in ("efl", "bfl", "f_number"):
             data = first_order(system, self.wavelength or model.grid.cases[0][0])
             return getattr(data, self.name)
+        if self.name in ("chief_x", "chief_y"):
+            wavelength, field = model.grid.cases[self.case]
+            chief = chief_landing(system, field, wavelength, model.grid.samples.center, ns)
+            return chief[0 if self.name == "chief_x" else 1]
         surfaces = system.surfaces
         if self.name == "total_length":
             return sum(s.thickness for s in surfaces[:-1])
@@ -140,3 +148,23 @@ class Quantity:
         height = getattr(aperture, "semi_diameter", None) or system.entrance_pupil_diameter / 2
         back = surfaces[self.surface]
         return front.thickness - front.shape.sag(height, 0.0, ns) + back.shape.sag(height, 0.0, ns)
+
+
+def chief_landing(
+    system: OpticalSystem,
+    field: tuple[float, float],
+    wavelength: float,
+    at: tuple[float, float],
+    ns: ArrayNamespace,
+) -> tuple[Any, Any, Any]:
+    """The chief ray's landing on the image surface (its own frame, metres).
+
+    The chief ray leaves the entrance-pupil point ``at`` (the beam's centre) along the field
+    direction, every clear aperture ignored (an obscured telescope blocks its own chief ray);
+    the same formula for numbers (``ns`` NUMPY) and casadi symbols.
+    """
+    z_pupil = first_order(system, wavelength).entrance_pupil_position
+    d = field_direction(field)
+    opl = at[0] * d[0] + at[1] * d[1] + z_pupil * d[2]
+    chief = _without_apertures(system).trace((at[0], at[1], z_pupil), d, wavelength, opl=opl, ns=ns)
+    return tuple(chief.position)

@@ -27,8 +27,13 @@ Example (``analysis/examples/optimize_achromat.toml`` is problem 1)::
     max_iterations = 100
     tolerance = 1e-8
 
-Variables are ``lens.K.FIELD`` (surface ``K`` of the reference lens, 1-based; fields
-``radius``, ``curvature``, ``conic``, ``thickness``, ``decenter_x/y/z``, ``tilt_x/y/z``).
+With ``arm = "reference_lens"`` variables are ``lens.K.FIELD`` (surface ``K`` of the
+reference lens, 1-based; fields ``radius``, ``curvature``, ``conic``, ``thickness``,
+``decenter_x/y/z``, ``tilt_x/y/z``).  With ``arm = "main"`` or ``"reference"`` they are the
+layout's degrees of freedom (:mod:`tiwfs.configurations.degrees_of_freedom`; bounds in the
+degree of freedom's unit), added to the design's own state, each ``[lower, upper]`` or
+``{bounds = [lower, upper], start = value}`` (default start 0: the design as given).
+``fields = [["0 deg", "0 deg"], ...]`` lists field angles (x, y) the objective covers.
 Unknown keys, unknown variables or quantities, inverted bounds and a constraint without a
 bound are :class:`~tiwfs.optics.toml_input.InputError` naming the file, the key and the line.
 """
@@ -36,6 +41,7 @@ bound are :class:`~tiwfs.optics.toml_input.InputError` naming the file, the key 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,7 +55,9 @@ from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
 #: Study kinds and the module (of this package) whose ``run_study`` runs each.
 KIND_MODULES = {"design": "design", "sensor": "sensor_configuration", "realign": "realignment"}
 KINDS = tuple(KIND_MODULES)
-ARMS = ("reference_lens",)
+ARMS = ("reference_lens", "main", "reference")
+#: Arms whose variables are the layout's degrees of freedom.
+LAYOUT_ARMS = ("main", "reference")
 #: The unit of each variable field's bounds.
 FIELD_UNITS = {
     "radius": u.m,
@@ -65,7 +73,8 @@ MAX_GRID, MAX_ITERATIONS = 128, 10_000
 
 @dataclass(frozen=True)
 class VariableSpec:
-    """A study variable: surface ``surface`` (1-based) and ``field``, SI bounds."""
+    """A study variable with SI bounds: surface ``surface`` (1-based) and ``field`` of the
+    reference lens, or (``surface`` 0) the degree of freedom ``field``, from ``start``."""
 
     name: str
     surface: int
@@ -73,6 +82,7 @@ class VariableSpec:
     lower: float
     upper: float
     unit: str
+    start: float | None = None
 
 
 @dataclass(frozen=True)
@@ -96,6 +106,7 @@ class DesignStudy:
     design_text: str
     arm: str
     wavelengths: tuple[float, ...]
+    fields: tuple[tuple[float, float], ...]
     grid: int
     seed: int
     glass_pairs: tuple[tuple[str, str], ...]
@@ -132,30 +143,63 @@ def _quantity(section: Section, wavelength: float) -> Quantity:
     )
 
 
-def _variables(section: Section) -> tuple[VariableSpec, ...]:
-    specs = []
-    for key in list(section.values):
-        parts = key.split(".")
-        if (
-            len(parts) != 3
-            or parts[0] != "lens"
-            or not parts[1].isdigit()
-            or parts[2] not in FIELDS
-        ):
-            raise section.error(
-                key, f"unknown variable: expected lens.K.FIELD, FIELD one of {', '.join(FIELDS)}"
-            )
-        value = section.raw(key)
-        if not isinstance(value, list) or len(value) != 2:
-            raise section.error(key, "expected [lower, upper] with units, e.g. ['0 1/m', '3 1/m']")
-        unit = FIELD_UNITS[parts[2]]
-        lower, upper = (section.with_value(key, v).quantity(key, unit) for v in value)
-        if not lower < upper:
-            raise section.error(key, f"lower bound {lower:g} must be below upper bound {upper:g}")
-        specs.append(VariableSpec(key, int(parts[1]), parts[2], lower, upper, unit.to_string()))
+def _bounds(section: Section, key: str, value: Any, unit: u.UnitBase) -> tuple[float, float]:
+    """``[lower, upper]`` of ``key`` in ``unit`` (SI), lower below upper."""
+    if not isinstance(value, list) or len(value) != 2:
+        raise section.error(key, "expected [lower, upper] with units, e.g. ['0 1/m', '3 1/m']")
+    lower, upper = (section.with_value(key, v).quantity(key, unit) for v in value)
+    if not lower < upper:
+        raise section.error(key, f"lower bound {lower:g} must be below upper bound {upper:g}")
+    return lower, upper
+
+
+def _lens_variable(section: Section, key: str) -> VariableSpec:
+    parts = key.split(".")
+    if len(parts) != 3 or parts[0] != "lens" or not parts[1].isdigit() or parts[2] not in FIELDS:
+        raise section.error(
+            key, f"unknown variable: expected lens.K.FIELD, FIELD one of {', '.join(FIELDS)}"
+        )
+    unit = FIELD_UNITS[parts[2]]
+    lower, upper = _bounds(section, key, section.raw(key), unit)
+    return VariableSpec(key, int(parts[1]), parts[2], lower, upper, unit.to_string())
+
+
+def _dof_variable(section: Section, key: str, registry: Mapping) -> VariableSpec:
+    """A degree of freedom ``key = [lower, upper]`` or ``{bounds = [...], start = ...}``."""
+    if key not in registry:
+        raise section.error(key, f"unknown degree of freedom; known: {', '.join(registry)}")
+    unit = registry[key].unit
+    value, start = section.raw(key), None
+    if isinstance(value, dict):
+        entry = Section(section.document, value, f"variables.{key}")
+        value = entry.raw("bounds", required=True)
+        if entry.has("start"):
+            start = entry.quantity("start", unit)
+        entry.reject_unknown()
+    lower, upper = _bounds(section, key, value, unit)
+    if start is not None and not lower <= start <= upper:
+        raise section.error(key, f"start {start:g} outside the bounds [{lower:g}, {upper:g}]")
+    return VariableSpec(key, 0, key, lower, upper, unit.to_string() or "1", start)
+
+
+def _variables(section: Section, registry: Mapping | None) -> tuple[VariableSpec, ...]:
+    """The ``[variables]`` table: lens fields (``registry`` None) or degrees of freedom."""
+    specs = [
+        _lens_variable(section, key) if registry is None else _dof_variable(section, key, registry)
+        for key in list(section.values)
+    ]
     if not specs:
         raise section.error("variables", "a study needs at least one variable")
     return tuple(specs)
+
+
+def _fields(top: Section) -> tuple[tuple[float, float], ...]:
+    """``fields = [[x, y], ...]``: field angles in radians (a bare number is degrees)."""
+    raw = top.raw("fields", [[0.0, 0.0]])
+    if not isinstance(raw, list) or not raw or any(not isinstance(f, list) or len(f) != 2
+                                                   for f in raw):  # fmt: skip
+        raise top.error("fields", "expected a list of [x, y] angles, e.g. [['0 deg', '0 deg']]")
+    return tuple(tuple(top.with_value("fields", a).angle("fields") for a in field) for field in raw)
 
 
 def _constraints(document: TomlDocument, tables: Any, wavelength: float) -> tuple:
@@ -193,6 +237,11 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
     if not design_path.is_file():
         raise top.error("design", f"no such design file {design_path}")
     arm = top.choice("arm", ARMS, "reference_lens")
+    registry = None
+    if arm in LAYOUT_ARMS:
+        from tiwfs.configurations.design_file import load_design
+
+        registry = load_design(design_path).degrees_of_freedom
     raw_wavelengths = top.raw("wavelengths", ["632.8 nm"])
     if not isinstance(raw_wavelengths, list) or not raw_wavelengths:
         raise top.error("wavelengths", "expected a non-empty list such as ['600 nm', '700 nm']")
@@ -222,10 +271,11 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
         design_text=read_text(design_path),
         arm=arm,
         wavelengths=wavelengths,
+        fields=_fields(top),
         grid=top.integer("grid", 16, minimum=4, maximum=MAX_GRID),
         seed=top.integer("seed", 0, minimum=0),
         glass_pairs=tuple((str(a), str(b)) for a, b in pairs),
-        variables=_variables(top.subtable("variables", required=True)),
+        variables=_variables(top.subtable("variables", required=True), registry),
         objective=quantity,
         constraints=_constraints(document, top.raw("constraint", []), centre),
         max_iterations=solver.integer("max_iterations", 100, minimum=1, maximum=MAX_ITERATIONS),

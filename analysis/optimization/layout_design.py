@@ -1,0 +1,156 @@
+"""Design studies whose variables are a layout's degrees of freedom (``arm = "main"`` or
+``"reference"``).
+
+:func:`run_layout_study` binds the study's degrees of freedom to the arm
+(:func:`~tiwfs.analysis.optimization.models.layout_arm`, over the study's wavelengths and
+field points), builds the same problem as the reference-lens studies
+(:func:`~tiwfs.analysis.optimization.design.problem_on`), solves it with IPOPT, re-traces the
+optimum with the numpy engine, optionally solves it with scipy, and writes ``design.toml``
+(the design with the optimum as its ``[perturbation]``: ``tiwfs layout``, ``simulate``,
+``tolerance`` and ``trade`` read it as is) and ``report.html`` (before/after OPD maps).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from tiwfs.analysis.optimization.design import Progress, numeric_functions, problem_on
+from tiwfs.analysis.optimization.models import ArmModel, layout_arm
+from tiwfs.analysis.optimization.outcome import OptimizationOutcome
+from tiwfs.analysis.optimization.report import write_outcome_report
+from tiwfs.analysis.optimization.study import DesignStudy
+from tiwfs.analysis.reporting.canvas import agg_figure
+from tiwfs.analysis.reporting.report import Figure, Section
+from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.raytrace.wavefront import pupil_map
+from tiwfs.optics.toml_input import SHORTEST, InputError
+
+#: Field points shown in the report's maps (the first ones of the study).
+SHOWN_FIELDS = 3
+
+
+def layout_model(spec: DesignStudy, layout) -> ArmModel:
+    """The study's arm of ``layout`` with its degrees of freedom as variables."""
+    try:
+        return layout_arm(
+            layout,
+            spec.arm,
+            [v.name for v in spec.variables],
+            n=spec.grid,
+            wavelengths=spec.wavelengths,
+            fields=spec.fields,
+        )
+    except ValueError as error:
+        raise InputError(f"{spec.source}: [variables]: {error}") from None
+
+
+def perturbation_text(layout, values: Mapping[str, float]) -> str:
+    """The ``[perturbation]`` table of ``values`` (SI), each written in its own unit."""
+    entries = []
+    for name, value in values.items():
+        # The design reader refuses a non-zero length under SHORTEST (1e-12 m): what a solve
+        # leaves below it is the zero it converged to.
+        value = 0.0 if abs(value) < SHORTEST else value
+        unit = layout.degrees_of_freedom[name].unit.to_string()
+        entries.append(f'{name} = "{value:.12g} {unit}"' if unit else f"{name} = {value:.12g}")
+    return "\n# The optimised state (tiwfs optimize).\n[perturbation]\n" + "\n".join(entries) + "\n"
+
+
+def run_layout_study(
+    spec: DesignStudy,
+    out: Path,
+    *,
+    compare: str | None = None,
+    progress: Progress | None = None,
+) -> OptimizationOutcome:
+    """Solve a degree-of-freedom study; write ``out/design.toml`` and ``out/report.html``.
+
+    Raises
+    ------
+    InputError
+        If the design already carries a ``[perturbation]`` (the variables add to the design
+        as given, and the optimised design is written as one), or a variable cannot be bound
+        (it moves the arm's surfaces non-affinely, or a reference-arm variable moves the main
+        arm).
+    """
+    layout = load_design(spec.design_path)
+    if layout.perturbation:
+        raise InputError(
+            f"{spec.source}: design: {spec.design_path.name} has a [perturbation]; give the "
+            "study's start as {bounds = [...], start = ...} in [variables] instead"
+        )
+    model = layout_model(spec, layout)
+    focal = float(first_order(layout.arms.main, layout.wavelength).efl)
+    outcome = problem_on(spec, model, focal).solve(
+        max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
+    )
+    initial = np.array([v["initial"] for v in outcome.variables.values()])
+    final = np.array([v["final"] for v in outcome.variables.values()])
+    retraced = spec.objective.value(model, final)
+    extra = {
+        "arm": spec.arm,
+        "fields_rad": [list(f) for f in spec.fields],
+        "objective_retraced_numpy": retraced,
+        "retrace_relative_difference": abs(retraced - outcome.objective_final)
+        / max(abs(outcome.objective_final), 1e-300),
+    }
+    scipy = None
+    if compare == "scipy":
+        scipy = problem_on(spec, model, focal).solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        )
+        scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
+    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    out.mkdir(parents=True, exist_ok=True)
+    values = {v.name: float(x) for v, x in zip(spec.variables, final, strict=True)}
+    write_text_atomically(
+        out / "design.toml",
+        spec.design_text.rstrip("\n") + "\n" + perturbation_text(layout, values),
+    )
+    maps = Figure(
+        f"The {spec.arm} arm's OPD before and after",
+        maps_figure(model, [initial, final], spec),
+        "Top row: the start; bottom row: the optimum; columns: the study's first field points "
+        "at its first wavelength. OPD in nm, piston included, on each map's own colour scale.",
+    )
+    summary = (
+        f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied to minimise "
+        f"{spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
+        f"{len(spec.fields)} field point(s): {outcome.objective_initial:.6g} -> "
+        f"{outcome.objective_final:.6g} {spec.objective.unit}; numpy re-trace of the optimum "
+        f"{retraced:.6g}."
+    )
+    write_outcome_report(
+        out, "Layout design optimisation", summary, outcome, [Section("Maps", "", [], [maps])],
+        spec.text, spec.source, spec.seed,
+    )  # fmt: skip
+    return outcome
+
+
+def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
+    """OPD maps of the arm at each of ``points`` (rows) and the first field points (columns)."""
+    fields = spec.fields[:SHOWN_FIELDS]
+    figure = agg_figure(figsize=(3.4 * len(fields) + 1.2, 6.2), layout="constrained")
+    axes = np.asarray(figure.subplots(len(points), len(fields), squeeze=False))
+    for row, p in enumerate(points):
+        system = model.numeric(p)
+        maps = [pupil_map(system, 64, field=f, wavelength=spec.wavelengths[0]) for f in fields]
+        extent = max(float(np.abs(m.opd[m.mask]).max()) for m in maps) * 1e9 or 1.0
+        for column, (f, m) in enumerate(zip(fields, maps, strict=True)):
+            image = axes[row, column].imshow(
+                np.where(m.mask, m.opd * 1e9, np.nan),
+                cmap="RdBu_r", vmin=-extent, vmax=extent, origin="lower",
+            )  # fmt: skip
+            label = "start" if row == 0 else "optimum"
+            degrees = np.degrees(f) * 3600
+            axes[row, column].set_title(f'{label}, field ({degrees[0]:.0f}", {degrees[1]:.0f}")')
+            axes[row, column].set_xticks([])
+            axes[row, column].set_yticks([])
+        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+    return figure

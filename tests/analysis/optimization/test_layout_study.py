@@ -1,0 +1,138 @@
+"""Design studies on a layout's degrees of freedom (``arm = "main"``), field points in a
+study, and the chief-ray landing quantities."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import casadi
+import numpy as np
+import pytest
+
+from tiwfs.analysis.cli import main
+from tiwfs.analysis.optimization.layout_design import layout_model
+from tiwfs.analysis.optimization.models import layout_arm
+from tiwfs.analysis.optimization.quantities import Quantity
+from tiwfs.analysis.optimization.study import parse_design_study
+from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.raytrace.wavefront import reference_sphere
+from tiwfs.optics.toml_input import TomlDocument
+
+ROOT = Path(__file__).resolve().parents[3]
+STUDY = (ROOT / "analysis/examples/optimize_m2.toml").read_text()
+DESIGN = ROOT / "configurations/examples/fizeau_0p5m.toml"
+ARCSEC = math.radians(1 / 3600)
+
+
+def study_file(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "optimize.toml"
+    path.write_text(text.replace("../../configurations/examples/fizeau_0p5m.toml", str(DESIGN)))
+    return path
+
+
+def run(tmp_path: Path, text: str) -> dict:
+    out = tmp_path / "out"
+    assert main(["optimize", str(study_file(tmp_path, text)), "--out", str(out)]) == 0
+    return json.loads((out / "results.json").read_text())
+
+
+def test_the_m2_study_recovers_the_aligned_telescope_from_a_perturbed_start(tmp_path):
+    results = run(tmp_path, STUDY)
+    final = {name: v["final"] for name, v in results["variables"].items()}
+    # The five field points are symmetric about the axis: a decenter of either sign is the
+    # same, so the aligned telescope's 0 is exact (to IPOPT's tolerance on a 200 um range).
+    assert abs(final["m2_decenter_x"]) < 1e-9 and abs(final["m2_decenter_y"]) < 1e-9
+    # The despace balances the field curvature at 60": a small fraction of the 20 um start.
+    assert abs(final["m2_despace"]) < 0.5e-6
+    # The optimum is at least as good as the aligned design itself, traced by numpy.
+    path = study_file(tmp_path, STUDY)
+    spec = parse_design_study(TomlDocument.read(path), path)
+    aligned = spec.objective.value(layout_model(spec, load_design(DESIGN)), np.zeros(3))
+    assert results["objective_final"] <= aligned
+    # The written design is the optimum as a [perturbation], read as is by the layout code.
+    written = load_design(tmp_path / "out" / "design.toml")
+    assert written.perturbation["m2_despace"] == pytest.approx(final["m2_despace"], rel=1e-9)
+
+
+def test_the_optimum_retraced_with_numpy_gives_casadis_objective(tmp_path):
+    results = run(tmp_path, STUDY)
+    assert results["retrace_relative_difference"] < 1e-7
+
+
+#: The example study changed (old, new) and what the one-line error then says.
+BAD_INPUT = [
+    ("m2_decenter_y =", "m2_wobble =", "variables.m2_wobble = "),
+    ('["-200 um", "200 um"]\n', '["200 um", "-200 um"]\n', "lower bound 0.0002 must be"),
+    ('start = "20 um"', 'start = "1 mm"', "start 0.001 outside the bounds"),
+    ('start = "20 um"', 'begin = "20 um"', "begin"),
+    ('["-60 arcsec", "0 arcsec"]', '["-60 arcsec"]', "fields"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "message"), BAD_INPUT)
+def test_bad_layout_study_input_is_one_line_naming_the_key(tmp_path, capsys, old, new, message):
+    assert old in STUDY
+    assert_refused(study_file(tmp_path, STUDY.replace(old, new)), capsys, message)
+
+
+def test_a_design_that_already_carries_a_perturbation_is_refused(tmp_path, capsys):
+    design = tmp_path / "perturbed.toml"
+    design.write_text(DESIGN.read_text() + '\n[perturbation]\nm2_despace = "1 um"\n')
+    path = tmp_path / "optimize.toml"
+    path.write_text(STUDY.replace("../../configurations/examples/fizeau_0p5m.toml", str(design)))
+    assert_refused(path, capsys, "has a [perturbation]")
+
+
+def assert_refused(path: Path, capsys, message: str) -> None:
+    """``tiwfs optimize path`` exits 2 with one line holding ``message``."""
+    assert main(["optimize", str(path), "--out", str(path.parent / "out")]) == 2
+    error = capsys.readouterr().err
+    assert message in error and error.count("\n") == 1 and "Traceback" not in error
+
+
+FIELD = (60 * ARCSEC, -30 * ARCSEC)
+
+
+@pytest.fixture(scope="module")
+def tilted_arm():
+    layout = load_design(DESIGN)
+    return layout, layout_arm(
+        layout, "main", ["m2_decenter_x", "m2_tilt_y"], n=8, fields=[(0.0, 0.0), FIELD]
+    )
+
+
+def chief(arm, name: str):
+    p = casadi.MX.sym("p", 2)
+    expression = Quantity(name, case=1).expression(arm, p)
+    return casadi.Function("chief", [p], [expression, casadi.gradient(expression, p)])
+
+
+def test_the_chief_ray_lands_at_the_paraxial_image_height(tilted_arm):
+    layout, arm = tilted_arm
+    efl = 5.0  # the example's telescope focal length
+    for name, angle in (("chief_x", FIELD[0]), ("chief_y", FIELD[1])):
+        value = float(chief(arm, name)([0.0, 0.0])[0])
+        # First-order optics: h = f tan(theta); the RC's distortion at 1' is below 1e-4.
+        assert value == pytest.approx(efl * math.tan(angle), rel=1e-4)
+
+
+def test_the_chief_ray_landing_equals_the_numpy_trace_and_its_gradient_fd(tilted_arm):
+    layout, arm = tilted_arm
+    p = np.array([2e-5, 3e-5])
+    sphere = reference_sphere(
+        layout.perturbed(m2_decenter_x=p[0], m2_tilt_y=p[1]).arms.main, FIELD, layout.wavelength
+    )
+    step = np.array([1e-7, 1e-7])
+    for axis, name in enumerate(("chief_x", "chief_y")):
+        value, gradient = chief(arm, name)(p)
+        assert float(value) == pytest.approx(sphere.center[axis], abs=1e-12)
+        assert float(value) == pytest.approx(Quantity(name, case=1).value(arm, p), abs=1e-15)
+        for k in range(2):
+            dp = np.eye(2)[k] * step[k]
+            fd = (
+                Quantity(name, case=1).value(arm, p + dp)
+                - Quantity(name, case=1).value(arm, p - dp)
+            ) / (2 * step[k])
+            assert float(gradient[k]) == pytest.approx(fd, rel=1e-5, abs=1e-9)
