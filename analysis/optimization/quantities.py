@@ -36,7 +36,7 @@ from tiwfs.analysis.optimization.models import ArmModel
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import _without_apertures, field_direction, opd
+from tiwfs.optics.raytrace.wavefront import field_direction, opd, trace_chief
 
 #: Names of the modes ``rms_wfe`` can remove, as Noll indices.
 REMOVABLE = {"piston": (1,), "tilt": (2, 3), "focus": (4,)}
@@ -163,8 +163,4 @@ def chief_landing(
     direction, every clear aperture ignored (an obscured telescope blocks its own chief ray);
     the same formula for numbers (``ns`` NUMPY) and casadi symbols.
     """
-    z_pupil = first_order(system, wavelength).entrance_pupil_position
-    d = field_direction(field)
-    opl = at[0] * d[0] + at[1] * d[1] + z_pupil * d[2]
-    chief = _without_apertures(system).trace((at[0], at[1], z_pupil), d, wavelength, opl=opl, ns=ns)
-    return tuple(chief.position)
+    return tuple(trace_chief(system, field_direction(field), wavelength, at, ns).position)

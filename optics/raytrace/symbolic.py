@@ -48,10 +48,10 @@ from tiwfs.optics.raytrace.namespace import casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import (
-    _without_apertures,
     field_direction,
     reference_sphere,
     step_to_sphere,
+    trace_chief,
 )
 
 #: Element fields :func:`substitute` can replace: shape, spacing and placement.
@@ -377,9 +377,7 @@ def _sphere_function(system_of, size, chief_at, center, path_to_center, travel):
     lam, d, p = casadi.SX.sym("lam"), casadi.SX.sym("d", 3), casadi.SX.sym("p", size)
     system = system_of(p)
     z_pupil = first_order(system, lam).entrance_pupil_position
-    start = (chief_at[0], chief_at[1], z_pupil)
-    opl = chief_at[0] * d[0] + chief_at[1] * d[1] + z_pupil * d[2]
-    chief = _without_apertures(system).trace(start, (d[0], d[1], d[2]), lam, opl=opl, ns=ns)
+    chief = trace_chief(system, (d[0], d[1], d[2]), lam, chief_at, ns)
     landing, direction = chief.position, chief.direction
     if center is None:
         sphere_center = landing

@@ -23,12 +23,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
+from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 
 
@@ -98,6 +100,26 @@ def _without_apertures(system: OpticalSystem) -> OpticalSystem:
         if surface.aperture is not None:
             result = result.replace_surface(index, aperture=None)
     return result
+
+
+def trace_chief(
+    system: OpticalSystem,
+    direction: Sequence,
+    wavelength: Any,
+    at: tuple[Any, Any],
+    ns: ArrayNamespace = NUMPY,
+) -> TraceResult:
+    """The chief ray along ``direction`` through entrance-pupil point ``at``, for numbers
+    (``ns`` NUMPY) or casadi symbols alike.
+
+    Every clear aperture is ignored, as in :func:`chief_ray`; the ray starts on the paraxial
+    entrance-pupil plane with the optical path of the incoming plane wavefront through the
+    origin.
+    """
+    z_pupil = first_order(system, wavelength).entrance_pupil_position
+    opl = at[0] * direction[0] + at[1] * direction[1] + z_pupil * direction[2]
+    start = (at[0], at[1], z_pupil)
+    return _without_apertures(system).trace(start, tuple(direction[:3]), wavelength, opl=opl, ns=ns)
 
 
 @dataclass(frozen=True)
