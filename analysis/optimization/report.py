@@ -81,29 +81,43 @@ def outcome_section(outcome: OptimizationOutcome) -> Section:
         figures.append(
             Figure(
                 "Convergence",
-                convergence_figure(history, outcome.extra.get("objective_unit", "")),
+                convergence_figure(
+                    history, outcome.extra.get("objective_unit", ""), bool(outcome.constraints)
+                ),
                 "Left: the objective at each IPOPT iteration (log scale). Right: the largest "
-                "constraint violation IPOPT reports (scaled constraints, log scale).",
+                "constraint violation IPOPT reports (scaled constraints, log scale), where "
+                "the study has constraints.",
             )
         )
     return Section("Optimisation result", text, tables, figures)
 
 
-def convergence_figure(history: dict, unit: str):
-    """Objective and constraint violation against the iteration."""
-    figure = agg_figure(figsize=(9, 3.4), layout="constrained")
+def convergence_figure(history: dict, unit: str, constrained: bool = True):
+    """Objective and (where the study has constraints) constraint violation against the
+    iteration."""
+    figure = agg_figure(figsize=(9, 3.4) if constrained else (4.8, 3.4), layout="constrained")
+    if not constrained:
+        left = figure.subplots()
+        _objective_panel(left, history, unit)
+        return figure
     left, right = figure.subplots(1, 2)
-    objective = np.abs(np.asarray(history["objective"], dtype=float))
-    left.semilogy(np.arange(objective.size), np.maximum(objective, 1e-300), "o-", ms=3)
-    left.set_xlabel("iteration")
-    left.set_ylabel(f"objective [{unit}]" if unit else "objective")
+    _objective_panel(left, history, unit)
     violation = np.asarray(history.get("violation", []), dtype=float)
     right.semilogy(np.arange(violation.size), np.maximum(violation, 1e-17), "o-", ms=3, color="C3")
     right.set_xlabel("iteration")
     right.set_ylabel("constraint violation (relative)")
-    for axes in (left, right):
-        axes.grid(True, alpha=0.3)
+    right.grid(True, alpha=0.3)
     return figure
+
+
+def _objective_panel(axes, history: dict, unit: str) -> None:
+    """The objective at each iteration, log scale (its magnitude: a signed objective's sign
+    is in the table)."""
+    objective = np.abs(np.asarray(history["objective"], dtype=float))
+    axes.semilogy(np.arange(objective.size), np.maximum(objective, 1e-300), "o-", ms=3)
+    axes.set_xlabel("iteration")
+    axes.set_ylabel(f"objective [{unit}]" if unit else "objective")
+    axes.grid(True, alpha=0.3)
 
 
 def write_outcome_report(
