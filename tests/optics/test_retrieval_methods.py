@@ -17,7 +17,7 @@ from tiwfs.optics.forward import ForwardModel
 from tiwfs.optics.frame import Frame
 from tiwfs.optics.imaging import two_arm_pupil
 from tiwfs.optics.lobe_sources import FrameLobe, PhaseSteppedLobe
-from tiwfs.optics.retrieval import METHODS, PlainSolver, Retriever
+from tiwfs.optics.retrieval import METHODS, DeconvolutionWarning, PlainSolver, Retriever
 from tiwfs.optics.retrieval_options import RetrievalOptions
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.zernike import synthesize
@@ -113,7 +113,9 @@ def test_lobes_that_overlap_each_other_are_refused():
 
 def test_options_reach_the_solver_and_unknown_ones_are_named(short_frames):
     loose = shifting(deconvolve=True, tolerance=3e-2)
-    loose.retrieve(short_frames)
+    # Stopped this early, the solve misfits the data: the guard keeps the plain estimate.
+    with pytest.warns(DeconvolutionWarning, match="returning the plain map"):
+        loose.retrieve(short_frames)
     default = shifting(deconvolve=True)
     default.retrieve(short_frames)
     assert loose.solver.tolerance == 3e-2

@@ -10,6 +10,7 @@ from study_fixtures import FIZEAU, SMALL
 
 from tiwfs.analysis.tolerancing.criterion import FOUR_STEPS, Evaluator, Settings
 from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.retrieval import DeconvolutionWarning
 
 WAVELENGTH = 632.8e-9
 # Every copy of a layout below 3R + r (perturbed, or its actuator stepped) says so.
@@ -56,7 +57,10 @@ def test_phase_shifting_with_the_deconvolution_evaluates(short):
     settings = replace(SMALL, method="phase-shift-deconvolve", phase_steps=(0.0, 2.1, 4.2))
     evaluator = Evaluator(short, settings)
     assert evaluator.retriever.source.steps.tolist() == [0.0, 2.1, 4.2]
-    result = evaluator.evaluate(short)
+    # SMALL's reference arm is aberrated (15 nm of Z5 and Z8): the deconvolution's model of an
+    # aberration-free reference disk does not fit, and its guard keeps the plain estimate.
+    with pytest.warns(DeconvolutionWarning, match="returning the plain map"):
+        result = evaluator.evaluate(short)
     assert np.isfinite(result["rms"]) and result["rms"] < WAVELENGTH / 50
     assert result["visibility"] == pytest.approx(1.0, abs=1e-6)
 
