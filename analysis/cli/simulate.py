@@ -144,8 +144,10 @@ def register(commands) -> None:
         metavar="RAD",
         help="delay-line steps on the reference arm (>= 3): writes a FITS cube with PHSTEPk",
     )
-    # A band wider than the wavelength is no longer quasi-monochromatic light.
-    add_check(simulate, ordered("--bandwidth", "--wavelength"))
+    # A band wider than the wavelength is no longer quasi-monochromatic light.  With a design
+    # the wavelength is the design's, checked once it is read (_design_inputs).
+    wider = ordered("--bandwidth", "--wavelength")
+    add_check(simulate, lambda args: "" if args.design else wider(args))
     simulate.set_defaults(run=run)
 
 
@@ -236,6 +238,11 @@ def _design_inputs(args: argparse.Namespace) -> tuple:
 
     layout = load_design(args.design, limits(args))
     arms = layout.arms
+    if args.bandwidth is not None and args.bandwidth > arms.wavelength:
+        raise ValueError(
+            f"--bandwidth {args.bandwidth:g} m must not exceed the wavelength "
+            f"{arms.wavelength:g} m of {args.design}"
+        )
     geometry = arms.geometry
     grid = PupilGrid.from_samples(args.n, 2 * geometry.pupil_radius, args.pupil_samples)
     focal = first_order(arms.main, arms.wavelength).efl

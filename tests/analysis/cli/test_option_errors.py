@@ -126,3 +126,30 @@ def test_output_paths_are_checked_before_any_work(tmp_path, capsys, argv, expect
     argv = [word.format(tmp=tmp_path) for word in argv]
     err = rejected_by_argparse(capsys, argv)
     assert err.startswith(f"tiwfs {argv[0]}: error: argument {expected.format(tmp=tmp_path)}")
+
+
+@pytest.mark.parametrize(
+    ("wavelength", "bandwidth", "refused"),
+    [("500 nm", "600nm", True), ("1000 nm", "700nm", False)],
+)
+def test_a_designs_bandwidth_is_checked_against_the_designs_wavelength(
+    tmp_path, capsys, wavelength, bandwidth, refused
+):
+    # With a design the wavelength is the design's, not --wavelength's default (632.8 nm):
+    # 600 nm of band on a 500 nm design is refused, 700 nm on a 1 um design is not.
+    design = tmp_path / "design.toml"
+    text = open("configurations/examples/fizeau_0p5m.toml").read()
+    assert 'wavelength = "632.8 nm"' in text
+    design.write_text(text.replace('wavelength = "632.8 nm"', f'wavelength = "{wavelength}"', 1))
+    frame = tmp_path / "f.fits"
+    argv = ["simulate", str(design), "--out", str(frame), "--bandwidth", bandwidth, *SMALL]
+    if refused:
+        err = fails(capsys, argv)
+        assert err.startswith(
+            f"tiwfs simulate: error: --bandwidth 6e-07 m must not exceed the wavelength 5e-07 m "
+            f"of {design}"
+        )
+        assert not frame.exists()
+    else:
+        assert main(argv) == 0
+        assert frame.exists()
