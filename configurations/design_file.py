@@ -12,6 +12,7 @@ the key, the value and the line.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import fields
 from functools import partial
@@ -180,7 +181,17 @@ def _part(section: Section, part: type) -> Any:
         for f in fields(part)
     }
     section.reject_unknown()
-    return _checked(section, blamed, lambda: part(**values))
+    try:
+        return part(**values)
+    except ValueError as error:
+        raise section.error(_named_field(str(error), values, blamed), str(error)) from None
+
+
+def _named_field(message: str, names, default: str) -> str:
+    """The field a constructor's message names first (``"delay line gap must be > 0 m"``
+    blames ``gap``), else ``default``: the error points at the key to fix."""
+    found = [(m.start(), name) for name in names if (m := re.search(rf"\b{name}\b", message))]
+    return min(found)[1] if found else default
 
 
 def _lens_prescription(section: Section, wavelength: float) -> LensPrescription:

@@ -81,6 +81,17 @@ def test_explicit_prescription_and_michelson_tables():
             r"line 13: telescope.colour = 'blue': unknown key",
         ),
         ('stroke = "100 um"', 'stroke = "-1 um"', r"delay_line.stroke = '-1 um'.*must be > 0"),
+        # A part's constructor error names the key it is about, not the part's first key.
+        (
+            'stroke = "100 um"',
+            'stroke = "100 um"\ngap = "-5 mm"',
+            r"line 16: delay_line.gap = '-5 mm': delay line gap must be > 0 m",
+        ),
+        (
+            'stroke = "100 um"',
+            'stroke = "100 um"\nstep = "1 mm"',
+            r"line 16: delay_line.step = '1 mm': delay line step must be < its stroke",
+        ),
         (
             'm2_decenter_y = "20 um"',
             'm3_decenter = "20 um"',
