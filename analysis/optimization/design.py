@@ -76,7 +76,9 @@ def problem_on(study: DesignStudy, model: ArmModel, focal_length: float) -> Desi
             jacobian=model.residual_jacobian(p, study.objective.removed),
         )
     else:
-        problem.minimize(study.objective.expression(model, p), study.objective.name, "m")
+        problem.minimize(
+            study.objective.expression(model, p), study.objective.name, study.objective.unit
+        )
     for c in study.constraints:
         bound = focal_length if c.bound is None else c.bound
         problem.constrain(c.name, c.quantity.expression(model, p), c.kind, bound, c.tolerance)

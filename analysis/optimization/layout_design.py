@@ -21,6 +21,7 @@ import numpy as np
 from tiwfs.analysis.optimization.design import Progress, numeric_functions, problem_on
 from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
+from tiwfs.analysis.optimization.problem import DesignProblem
 from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
@@ -46,6 +47,16 @@ def layout_model(spec: DesignStudy, layout) -> ArmModel:
             wavelengths=spec.wavelengths,
             fields=spec.fields,
         )
+    except ValueError as error:
+        raise InputError(f"{spec.source}: [variables]: {error}") from None
+
+
+def layout_problem(spec: DesignStudy, model: ArmModel, focal: float) -> DesignProblem:
+    """The study's problem on ``model``; a quantity that can't be an expression of the
+    variables (a degree of freedom moving the other arm non-affinely, ``C_A`` through the
+    fibre coupling) is an :class:`InputError` naming it."""
+    try:
+        return problem_on(spec, model, focal)
     except ValueError as error:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
 
@@ -87,7 +98,7 @@ def run_layout_study(
         )
     model = layout_model(spec, layout)
     focal = float(first_order(layout.arms.main, layout.wavelength).efl)
-    outcome = problem_on(spec, model, focal).solve(
+    outcome = layout_problem(spec, model, focal).solve(
         max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
     )
     initial = np.array([v["initial"] for v in outcome.variables.values()])
@@ -102,7 +113,7 @@ def run_layout_study(
     }
     scipy = None
     if compare == "scipy":
-        scipy = problem_on(spec, model, focal).solve_scipy(
+        scipy = layout_problem(spec, model, focal).solve_scipy(
             max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
         )
         scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds

@@ -16,17 +16,21 @@ that objectives and constraints use (RMS WFE, Zernike terms, first-order data).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from tiwfs.optics.raytrace.namespace import casadi_namespace
 from tiwfs.optics.raytrace.paraxial import FirstOrder, first_order
 from tiwfs.optics.raytrace.symbolic import (
     FIELDS,
     PupilSamples,
     SymbolicGrid,
+    chief_opd,
     current_value,
     fit_residual,
     numeric_system,
@@ -35,6 +39,7 @@ from tiwfs.optics.raytrace.symbolic import (
     zernike_terms,
 )
 from tiwfs.optics.raytrace.system import OpticalSystem
+from tiwfs.optics.raytrace.wavefront import trace_chief
 
 #: Probe steps of a binding, in the degree of freedom's SI unit (m or rad; conics and other
 #: numbers): small enough to stay linear where the layout is affine, large enough for 1e-9.
@@ -58,12 +63,16 @@ class ArmModel:
         OPD samples over the pupil points x wavelengths x fields.
     system_of : callable
         ``p -> OpticalSystem`` (casadi column or numbers).
+    two_arms : TwoArmModel, optional
+        Both arms of the layout on the same variables (what relates the arms: the OPD
+        between them, ``C_A``); ``None`` for a prescription.
     """
 
     names: tuple[str, ...]
     initial: np.ndarray
     grid: SymbolicGrid
     system_of: Callable[[Any], OpticalSystem]
+    two_arms: TwoArmModel | None = None
 
     def rms(self, p: Any, removed: Sequence[int] = (1,)) -> Any:
         """Row of RMS WFE per grid case (metres) with the Noll ``removed`` modes fitted out.
@@ -111,6 +120,124 @@ class ArmModel:
         return numeric_system(self.system_of, p)
 
 
+@dataclass(frozen=True)
+class TwoArmModel:
+    """Both arms of a layout on one set of degree-of-freedom variables: what relates them.
+
+    Each arm is bound (:func:`bound_arm`) on first use, so that a study whose quantities
+    need one arm is not refused for a degree of freedom that moves the other one
+    non-affinely (the intermediate reference lens is solved for the telescope's EFL).
+
+    Attributes
+    ----------
+    layout : tiwfs.configurations.layout.Layout
+        The design at the start (its own perturbation included).
+    names : tuple of str
+        The variables, the order of ``p`` (SI, added to the layout's perturbation).
+    """
+
+    layout: Any
+    names: tuple[str, ...]
+
+    @cached_property
+    def main_of(self) -> Callable[[Any], OpticalSystem]:
+        """``p -> OpticalSystem`` of the main arm."""
+        return self._bound("main")
+
+    @cached_property
+    def reference_of(self) -> Callable[[Any], OpticalSystem]:
+        """``p -> OpticalSystem`` of the reference arm."""
+        return self._bound("reference")
+
+    def _bound(self, arm: str) -> Callable[[Any], OpticalSystem]:
+        """:func:`bound_arm`, its refusal naming the arm (a study binds only its own)."""
+        try:
+            return bound_arm(self.layout, arm, self.names)
+        except ValueError as error:
+            raise ValueError(f"the {arm} arm: {error}") from None
+
+    @cached_property
+    def untraced(self) -> tuple[float, tuple[float, ...]]:
+        """The reference arm's path outside the traced optics (a fibre and its stretcher,
+        minus the path balance), metres: its start value and slope in each variable.
+
+        Raises
+        ------
+        ValueError
+            If a variable changes it non-affinely.
+        """
+
+        def path(name: str, value: float) -> float:
+            return self.layout_at(
+                [value if n == name else 0.0 for n in self.names]
+            ).arms.extra_reference_opd
+
+        start = self.layout.arms.extra_reference_opd
+        slopes = tuple(
+            _slope([start, path(name, PROBE), path(name, 2 * PROBE)], name, "the untraced path")
+            for name in self.names
+        )
+        return start, slopes
+
+    def opd_between_arms(self, p: Any) -> Any:
+        """Reference chief path minus main chief path to ``P`` (metres) as an expression of ``p``.
+
+        :attr:`TwoArms.opd_between_arms <tiwfs.configurations.layout.TwoArms.opd_between_arms>`
+        with both arms traced symbolically: the main chief ray gives ``P`` and its path, the
+        reference chief ray is referred to them (:func:`chief_opd`), and the untraced path
+        (:attr:`untraced`) is added.
+        """
+        wavelength = self.layout.wavelength
+        main = self.main_of(p)
+        chief = trace_chief(main, (0.0, 0.0, 1.0), wavelength, (0.0, 0.0), casadi_namespace())
+        image_point = main.frames[-1].to_global(tuple(chief.position))
+        arms = self.layout.arms
+        # The start's sphere fixes the two signs, as SymbolicGrid fixes them.
+        sphere = arms.reference_sphere
+        travel = math.copysign(1.0, float(sphere.chief_direction[2]))
+        traced = chief_opd(
+            self.reference_of(p),
+            wavelength,
+            arms.reference_center,
+            image_point,
+            chief.opl,
+            travel,
+            math.copysign(1.0, sphere.radius),
+        )
+        start, slopes = self.untraced
+        return traced + start + sum(k * p[i] for i, k in enumerate(slopes) if k)
+
+    def layout_at(self, p: Sequence[float]):
+        """The layout at numbers ``p`` (added to its own perturbation), built by the layout
+        code itself: the independent numpy path of the two-arm quantities."""
+        own = self.layout.perturbation
+        values = {n: own.get(n, 0.0) + float(v) for n, v in zip(self.names, p, strict=True)}
+        return self.layout.perturbed(**values)
+
+    def constant(self, name: str, value_of: Callable[[Any], float]) -> float:
+        """``value_of(layout)`` at the start, for a quantity no variable may change.
+
+        Raises
+        ------
+        ValueError
+            Naming the variables that change it: it depends on them through a model that is
+            not written in casadi (the fibre coupling's overlap integral), and a constant
+            would fake its derivative.
+        """
+        start = value_of(self.layout)
+        moving = [
+            n
+            for k, n in enumerate(self.names)
+            if value_of(self.layout_at(np.eye(len(self.names))[k] * PROBE)) != start
+        ]
+        if moving:
+            raise ValueError(
+                f"{name} depends on {moving} through the fibre-coupling model, which is not "
+                "a casadi expression: it can't be a quantity of a study varying them"
+            )
+        return start
+
+
 def _probe(build: Callable[[dict], OpticalSystem], name: str) -> list[Binding]:
     """The element fields degree of freedom ``name`` moves, as affine bindings."""
     nominal, once, twice = (build({name: s * PROBE}) if s else build({}) for s in (0, 1, 2))
@@ -123,16 +250,29 @@ def _probe(build: Callable[[dict], OpticalSystem], name: str) -> list[Binding]:
                 values = [current_value(s, index, field) for s in (nominal, once, twice)]
             except AttributeError:  # a coordinate break has no shape
                 continue
-            first, second = values[1] - values[0], values[2] - values[0]
-            if first == 0 and second == 0 or not np.isfinite(values[0]):
+            if values[1] == values[0] == values[2] or not np.isfinite(values[0]):
                 continue
-            if not abs(second - 2 * first) <= 1e-6 * abs(second) + 1e-15:
-                raise ValueError(
-                    f"degree of freedom {name} moves element {index} ({field}) non-linearly "
-                    "(a solved placement): it can't be a design variable"
-                )
-            bindings.append((index, field, values[0], first / PROBE))
+            slope = _slope(values, name, f"element {index} ({field})")
+            bindings.append((index, field, values[0], slope))
     return bindings
+
+
+def _slope(values: Sequence[float], name: str, what: str) -> float:
+    """``d value / d name`` from ``values`` at 0, :data:`PROBE` and twice it, which must lie
+    on a line (to rounding of the value itself).
+
+    Raises
+    ------
+    ValueError
+        If they don't: ``name`` moves ``what`` non-linearly.
+    """
+    first, second = values[1] - values[0], values[2] - values[0]
+    if not abs(second - 2 * first) <= 1e-6 * abs(second) + 1e-15 * max(1.0, abs(values[0])):
+        raise ValueError(
+            f"degree of freedom {name} moves {what} non-linearly "
+            "(a solved placement): it can't be a design variable"
+        )
+    return first / PROBE
 
 
 def _refuse_main_movers(layout, start: dict, names: Sequence[str]) -> None:
@@ -184,25 +324,11 @@ def layout_arm(
     if unknown:
         known = ", ".join(sorted(layout.degrees_of_freedom))
         raise ValueError(f"unknown degree(s) of freedom {unknown}; known: {known}")
-    start = dict(layout.perturbation)
-
-    def build(changes: dict) -> OpticalSystem:
-        values = {k: start.get(k, 0.0) + changes.get(k, 0.0) for k in {*start, *changes}}
-        return getattr(layout.perturbed(**values).arms, arm)
-
-    bindings = {name: _probe(build, name) for name in names}
+    system_of = bound_arm(layout, arm, names)
     arms = layout.arms
     base = getattr(arms, arm)
     if arm == "reference":
-        _refuse_main_movers(layout, start, names)
-
-    def system_of(p: Any) -> OpticalSystem:
-        changes: dict[tuple[int, str], Any] = {}
-        for k, name in enumerate(names):
-            for index, field, nominal, coefficient in bindings[name]:
-                previous = changes.get((index, field), nominal)
-                changes[(index, field)] = previous + coefficient * p[k]
-        return substitute(base, changes)
+        _refuse_main_movers(layout, dict(layout.perturbation), names)
 
     center = arms.reference_center if arm == "reference" else (0.0, 0.0)
     radius = arms.geometry.reference_radius if arm == "reference" else arms.geometry.pupil_radius
@@ -222,7 +348,38 @@ def layout_arm(
         fields,
         **extra,
     )
-    return ArmModel(tuple(names), np.zeros(len(names)), grid, system_of)
+    return ArmModel(
+        tuple(names), np.zeros(len(names)), grid, system_of, TwoArmModel(layout, tuple(names))
+    )
+
+
+def bound_arm(layout, arm: str, names: Sequence[str]) -> Callable[[Any], OpticalSystem]:
+    """``p -> OpticalSystem``: the ``arm`` of ``layout`` with the degrees of freedom ``names``
+    (SI, added to the layout's own perturbation) bound to the element fields they move.
+
+    Raises
+    ------
+    ValueError
+        For a degree of freedom that moves the arm's surfaces non-affinely.
+    """
+    start = dict(layout.perturbation)
+
+    def build(changes: dict) -> OpticalSystem:
+        values = {k: start.get(k, 0.0) + changes.get(k, 0.0) for k in {*start, *changes}}
+        return getattr(layout.perturbed(**values).arms, arm)
+
+    bindings = {name: _probe(build, name) for name in names}
+    base = getattr(layout.arms, arm)
+
+    def system_of(p: Any) -> OpticalSystem:
+        changes: dict[tuple[int, str], Any] = {}
+        for k, name in enumerate(names):
+            for index, field, nominal, coefficient in bindings[name]:
+                previous = changes.get((index, field), nominal)
+                changes[(index, field)] = previous + coefficient * p[k]
+        return substitute(base, changes)
+
+    return system_of
 
 
 def prescription_arm(

@@ -221,6 +221,10 @@ class DesignProblem:
         else:
             opti.minimize(casadi.sumsqr(self.residuals) / self.residuals.shape[0] * scale**2)
         for c, row in zip(self.constraints, rows, strict=True):
+            if not casadi.depends_on(casadi.MX(row), self.z):
+                # A quantity no variable moves (C_A from mirror counts) is checked in the
+                # outcome, not solved: IPOPT takes no constant rows.
+                continue
             opti.subject_to(
                 row == 0 if c.kind == "==" else row <= 0 if c.kind == "<=" else row >= 0
             )

@@ -21,7 +21,16 @@ name                unit    meaning
 ``total_length``    m       first vertex to the image surface (sum of thicknesses)
 ``chief_x``,        m       where the chief ray of grid case ``case`` (its wavelength and field)
 ``chief_y``                 lands: x, y in the image surface's own frame
+``opd_between_arms`` m      reference chief path minus main chief path to the main image point
+                            ``P``, the layout's untraced paths and path balance included (what
+                            ``tiwfs layout`` prints): both arms traced symbolically
+``amplitude_ratio`` 1       ``C_A``, the layout's (mirror counts; the Michelson's
+                            power-equivalent one): a constant, refused if a variable changes it
+``coupling_efficiency`` 1   the Michelson's fibre coupling efficiency: a constant, likewise
 =================== ======= ===================================================================
+
+The last three need both arms of a layout (``ArmModel.two_arms``: a degree-of-freedom study);
+their numpy value is the layout code's own (``layout.perturbed(...).arms``).
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.analysis.optimization.models import ArmModel
+from tiwfs.analysis.optimization.models import ArmModel, TwoArmModel
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
@@ -53,6 +62,16 @@ UNITS = {
     "total_length": "m",
     "chief_x": "m",
     "chief_y": "m",
+    "opd_between_arms": "m",
+    "amplitude_ratio": "",
+    "coupling_efficiency": "",
+}
+
+#: Quantities of both arms of a layout, and how the layout code gives each (numbers).
+TWO_ARM = {
+    "opd_between_arms": lambda layout: layout.arms.opd_between_arms,
+    "amplitude_ratio": lambda layout: layout.arms.amplitude_ratio,
+    "coupling_efficiency": lambda layout: layout.coupling,
 }
 
 
@@ -98,6 +117,15 @@ class Quantity:
             return casadi.sqrt(casadi.sumsqr(residuals) / residuals.numel())
         if self.name == "zernike":
             return model.zernike(p, [self.term])[0, self.case]
+        if self.name in TWO_ARM:
+            arms = self._two_arms(model)
+            try:
+                if self.name == "opd_between_arms":
+                    return arms.opd_between_arms(p)
+                # No casadi model of C_A or the coupling: allowed where no variable moves it.
+                return arms.constant(self.name, TWO_ARM[self.name])
+            except ValueError as error:
+                raise ValueError(f"{self.name}: {error}") from None
         return self._formula(model.system_of(p), model, casadi_namespace())
 
     def residuals(self, model: ArmModel, p: Any) -> Any:
@@ -106,6 +134,8 @@ class Quantity:
 
     def value(self, model: ArmModel, p: Sequence[float]) -> float:
         """The quantity at numbers ``p``, through the numpy engine."""
+        if self.name in TWO_ARM:
+            return float(TWO_ARM[self.name](self._two_arms(model).layout_at(p)))
         system = model.numeric(p)
         if self.name not in ("rms_wfe", "zernike"):
             return float(self._formula(system, model, NUMPY))
@@ -124,6 +154,17 @@ class Quantity:
             coefficients = np.linalg.lstsq(basis, values, rcond=None)[0]
             squares.append(np.mean((values - basis @ coefficients) ** 2))
         return float(np.sqrt(np.mean(squares)))
+
+    def _two_arms(self, model: ArmModel) -> TwoArmModel:
+        """Both arms of the model's layout, refusing what has no arms or no fibre."""
+        arms = model.two_arms
+        if arms is None:
+            raise ValueError(f"{self.name} needs both arms of a layout: a degree-of-freedom study")
+        if self.name == "coupling_efficiency" and not hasattr(arms.layout, "coupling"):
+            raise ValueError(
+                f"coupling_efficiency: the {arms.layout.KIND} layout has no fibre (Michelson only)"
+            )
+        return arms
 
     def _formula(self, system: OpticalSystem, model: ArmModel, ns: ArrayNamespace) -> Any:
         """First-order and geometric quantities: one formula for symbols and numbers."""

@@ -48,7 +48,7 @@ from typing import Any
 
 import astropy.units as u
 
-from tiwfs.analysis.optimization.quantities import REMOVABLE, UNITS, Quantity
+from tiwfs.analysis.optimization.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
 from tiwfs.optics.raytrace.symbolic import FIELDS
 from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
 
@@ -124,11 +124,18 @@ def read_kind(path: str | Path) -> tuple[str, TomlDocument]:
     return kind, document
 
 
-def _quantity(section: Section, wavelength: float) -> Quantity:
-    """A quantity table's ``quantity`` and its parameters."""
+def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:
+    """A quantity table's ``quantity`` and its parameters (``layout``: the design of a
+    degree-of-freedom study, None for the reference lens)."""
     name = section.choice("quantity", tuple(UNITS), None)
     if name is None:
         raise section.error("quantity", f"missing: one of {', '.join(UNITS)}")
+    if name in TWO_ARM and layout is None:
+        raise section.error("quantity", f"{name} needs both arms: arm = 'main' or 'reference'")
+    if name == "coupling_efficiency" and not hasattr(layout, "coupling"):
+        raise section.error(
+            "quantity", f"the {layout.KIND} layout has no fibre coupling (Michelson only)"
+        )
     removed = section.raw("removed", ["piston"])
     if not isinstance(removed, list) or any(m not in REMOVABLE for m in removed):
         raise section.error("removed", f"expected a list of {', '.join(REMOVABLE)}")
@@ -202,13 +209,13 @@ def _fields(top: Section) -> tuple[tuple[float, float], ...]:
     return tuple(tuple(top.with_value("fields", a).angle("fields") for a in field) for field in raw)
 
 
-def _constraints(document: TomlDocument, tables: Any, wavelength: float) -> tuple:
+def _constraints(document: TomlDocument, tables: Any, wavelength: float, layout: Any) -> tuple:
     if not isinstance(tables, list):
         tables = []
     specs = []
     for index, table in enumerate(tables):
         section = Section(document, table, "constraint", index)
-        quantity = _quantity(section, wavelength)
+        quantity = _quantity(section, wavelength, layout)
         given = [key for key in BOUND_KEYS if section.has(key)]
         if len(given) != 1:
             raise section.error("quantity", "give exactly one of equal, at_most, at_least")
@@ -237,11 +244,12 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
     if not design_path.is_file():
         raise top.error("design", f"no such design file {design_path}")
     arm = top.choice("arm", ARMS, "reference_lens")
-    registry = None
+    layout = registry = None
     if arm in LAYOUT_ARMS:
         from tiwfs.configurations.design_file import load_design
 
-        registry = load_design(design_path).degrees_of_freedom
+        layout = load_design(design_path)
+        registry = layout.degrees_of_freedom
     raw_wavelengths = top.raw("wavelengths", ["632.8 nm"])
     if not isinstance(raw_wavelengths, list) or not raw_wavelengths:
         raise top.error("wavelengths", "expected a non-empty list such as ['600 nm', '700 nm']")
@@ -261,7 +269,7 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
                 raise top.error("glass_pairs", error.args[0]) from None
     centre = wavelengths[len(wavelengths) // 2]
     objective = top.subtable("objective", required=True)
-    quantity = _quantity(objective, centre)
+    quantity = _quantity(objective, centre, layout)
     objective.reject_unknown()
     solver = top.subtable("solver")
     study = DesignStudy(
@@ -277,7 +285,7 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
         glass_pairs=tuple((str(a), str(b)) for a, b in pairs),
         variables=_variables(top.subtable("variables", required=True), registry),
         objective=quantity,
-        constraints=_constraints(document, top.raw("constraint", []), centre),
+        constraints=_constraints(document, top.raw("constraint", []), centre, layout),
         max_iterations=solver.integer("max_iterations", 100, minimum=1, maximum=MAX_ITERATIONS),
         tolerance=solver.number("tolerance", 1e-8, minimum=0.0, strict=True, maximum=1.0),
     )

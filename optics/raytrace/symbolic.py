@@ -373,28 +373,77 @@ def _sphere_function(system_of, size, chief_at, center, path_to_center, travel):
     """casadi Function ``(wavelength, direction, p) -> sphere`` (:data:`SPHERE_ROWS`)."""
     import casadi
 
-    ns = casadi_namespace()
     lam, d, p = casadi.SX.sym("lam"), casadi.SX.sym("d", 3), casadi.SX.sym("p", size)
-    system = system_of(p)
+    _, row = _sphere_row(
+        system_of(p), lam, (d[0], d[1], d[2]), chief_at, center, path_to_center, travel
+    )
+    return casadi.Function("sphere", [lam, d, p], [row])
+
+
+def _sphere_row(system, lam, direction, chief_at, center, path_to_center, travel):
+    """The chief ray and its reference sphere's :data:`SPHERE_ROWS` column, in casadi.
+
+    :func:`~tiwfs.optics.raytrace.wavefront.reference_sphere` for symbols: ``center`` (global)
+    and ``path_to_center`` may be numbers or expressions (``None``: the chief ray's own).
+    """
+    import casadi
+
+    ns = casadi_namespace()
     z_pupil = first_order(system, lam).entrance_pupil_position
-    chief = trace_chief(system, (d[0], d[1], d[2]), lam, chief_at, ns)
-    landing, direction = chief.position, chief.direction
+    chief = trace_chief(system, direction, lam, chief_at, ns)
+    landing, arriving = chief.position, chief.direction
     if center is None:
         sphere_center = landing
     else:
         sphere_center = system.frames[-1].inverse().to_global(center)
     # Exit-pupil plane, as reference_sphere places it.
     z_exit = -travel * first_order(system, lam).exit_pupil_position
-    along = (z_exit - landing[2]) / direction[2]
-    offset = [sphere_center[i] - (landing[i] + along * direction[i]) for i in range(3)]
+    along = (z_exit - landing[2]) / arriving[2]
+    offset = [sphere_center[i] - (landing[i] + along * arriving[i]) for i in range(3)]
     distance = casadi.sqrt(sum(o * o for o in offset))
-    radius = casadi.sign(sum(o * v for o, v in zip(offset, direction, strict=True))) * distance
+    radius = casadi.sign(sum(o * v for o, v in zip(offset, arriving, strict=True))) * distance
     n_image = system.media(lam)[-1][1]
     if path_to_center is None:
-        gap = sum((c - q) * v for c, q, v in zip(sphere_center, landing, direction, strict=True))
+        gap = sum((c - q) * v for c, q, v in zip(sphere_center, landing, arriving, strict=True))
         path_to_center = chief.opl + n_image * gap
     row = casadi.vertcat(*sphere_center, radius, path_to_center - n_image * radius, z_pupil)
-    return casadi.Function("sphere", [lam, d, p], [row])
+    return chief, row
+
+
+def chief_opd(
+    system: OpticalSystem,
+    wavelength: float,
+    chief_at: tuple[float, float],
+    center: Sequence[Any],
+    path_to_center: Any,
+    travel: float,
+    side: float,
+) -> Any:
+    """The on-axis chief ray's OPD through ``chief_at`` against a sphere centred on ``center``.
+
+    The casadi form of ``opd(system, [x], [y], sphere=reference_sphere(system, center=center,
+    path_to_center=path_to_center, chief_at=chief_at))`` at ``(x, y) = chief_at``, every clear
+    aperture ignored: what a two-arm layout's reference map has at the reference pupil's
+    centre (the OPD between the arms) when ``center`` and ``path_to_center`` are the main
+    chief ray's image point and path, themselves expressions of the variables.
+
+    Parameters
+    ----------
+    center : sequence
+        Global point (metres; numbers or casadi expressions).
+    path_to_center : float or casadi expression
+        Optical path (metres) that gets OPD 0 at ``center``.
+    travel, side : float
+        Signs fixed at the start: of the chief ray's z at the image, and of the sphere's
+        radius (:class:`SymbolicGrid` fixes them the same way).
+    """
+    chief, row = _sphere_row(
+        system, wavelength, (0.0, 0.0, 1.0), chief_at, center, path_to_center, travel
+    )
+    step, _ = step_to_sphere(
+        chief.position, chief.direction, (row[0], row[1], row[2]), row[3], side, casadi_namespace()
+    )
+    return chief.opl + system.media(wavelength)[-1][1] * step - row[4]
 
 
 def _ray_function(system_of, size, side):
