@@ -183,3 +183,27 @@ def test_the_coupling_of_a_fizeau_is_an_error_naming_file_key_and_quantity(tmp_p
     error = capsys.readouterr().err
     assert str(path) in error and "quantity = 'coupling_efficiency'" in error
     assert "fizeau layout has no fibre coupling" in error and error.count("\n") == 1
+
+
+def test_a_reference_arm_study_has_the_same_opd_between_arms():
+    layout = load_design(EXAMPLES / "fizeau_0p5m.toml")
+    names = ["ref_m2_decenter_x", "ref_m2_tilt_y", "delay_error"]
+    model = layout_arm(layout, "reference", names, n=4)
+    point = np.array([10e-6, 5e-6, -2e-6])
+    value = float(opd_function(model)(point)[0])
+    assert value == pytest.approx(layout_opd(layout, names, point), abs=1e-12)
+
+
+def test_the_reference_lens_arm_has_no_two_arm_quantities(tmp_path, capsys):
+    text = (ROOT / "analysis/examples/optimize_achromat.toml").read_text()
+    old = '[objective]\nquantity = "rms_wfe"'
+    assert old in text
+    design = ROOT / "configurations/examples/intermediate_0p5m.toml"
+    text = text.replace(old, '[objective]\nquantity = "opd_between_arms"')
+    path = tmp_path / "optimize.toml"
+    path.write_text(
+        text.replace("../../configurations/examples/intermediate_0p5m.toml", str(design))
+    )
+    assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert "objective.quantity = 'opd_between_arms': opd_between_arms needs both arms" in error
