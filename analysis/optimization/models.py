@@ -12,6 +12,9 @@ that objectives and constraints use (RMS WFE, Zernike terms, first-order data).
   coordinate break) is refused by name.
 * :func:`prescription_arm` varies the fields of a ``tiwfs trace`` prescription directly
   (``(element index, field)``, :data:`~tiwfs.optics.raytrace.symbolic.FIELDS`).
+* :class:`TwoArmModel` (``ArmModel.two_arms`` of a layout arm) holds both arms on the same
+  variables, each bound the same way (:func:`bound_arm`), for what relates them: the OPD
+  between the arms as a casadi expression, ``C_A`` and the fibre coupling as checked constants.
 """
 
 from __future__ import annotations

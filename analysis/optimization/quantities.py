@@ -5,29 +5,29 @@ symbolic arm (casadi, exact derivatives) and :meth:`Quantity.value` at numbers t
 numpy engine (:func:`~tiwfs.optics.raytrace.wavefront.opd`, ``first_order``), so an optimum
 can be re-traced independently and scipy can be run on the same problem.
 
-=================== ======= ===================================================================
-name                unit    meaning
-=================== ======= ===================================================================
-``rms_wfe``         m       polychromatic RMS WFE: ``sqrt(mean over wavelengths and fields of
-                            RMS^2)``, piston and the ``removed`` modes (``"tilt"``,
-                            ``"focus"``) fitted out of each map
-``zernike``         m       Noll ``term`` (unit RMS) at grid case ``case`` (0: the first
-                            wavelength and field)
-``efl``, ``bfl``    m       paraxial effective / back focal length at ``wavelength``
-``f_number``        1       EFL over the entrance-pupil diameter
-``center_thickness`` m      thickness after surface ``surface`` (1-based)
-``edge_thickness``  m       the same at the clear semi-diameter of that surface (``thickness -
-                            sag_k + sag_k+1``)
-``total_length``    m       first vertex to the image surface (sum of thicknesses)
-``chief_x``,        m       where the chief ray of grid case ``case`` (its wavelength and field)
-``chief_y``                 lands: x, y in the image surface's own frame
-``opd_between_arms`` m      reference chief path minus main chief path to the main image point
-                            ``P``, the layout's untraced paths and path balance included (what
-                            ``tiwfs layout`` prints): both arms traced symbolically
-``amplitude_ratio`` 1       ``C_A``, the layout's (mirror counts; the Michelson's
-                            power-equivalent one): a constant, refused if a variable changes it
-``coupling_efficiency`` 1   the Michelson's fibre coupling efficiency: a constant, likewise
-=================== ======= ===================================================================
+======================== ===== ====================================================================
+name                     unit  meaning
+======================== ===== ====================================================================
+``rms_wfe``              m     polychromatic RMS WFE: ``sqrt(mean over wavelengths and fields of
+                               RMS^2)``, piston and the ``removed`` modes (``"tilt"``, ``"focus"``)
+                               fitted out of each map
+``zernike``              m     Noll ``term`` (unit RMS) at grid case ``case`` (0: the first
+                               wavelength and field)
+``efl``, ``bfl``         m     paraxial effective / back focal length at ``wavelength``
+``f_number``             1     EFL over the entrance-pupil diameter
+``center_thickness``     m     thickness after surface ``surface`` (1-based)
+``edge_thickness``       m     the same at the clear semi-diameter of that surface (``thickness -
+                               sag_k + sag_k+1``)
+``total_length``         m     first vertex to the image surface (sum of thicknesses)
+``chief_x``,             m     where the chief ray of grid case ``case`` (its wavelength and field)
+``chief_y``                    lands: x, y in the image surface's own frame
+``opd_between_arms``     m     reference chief path minus main chief path to the main image point
+                               ``P``, the layout's untraced paths and path balance included (what
+                               ``tiwfs layout`` prints): both arms traced symbolically
+``amplitude_ratio``      1     ``C_A``, the layout's (mirror counts; the Michelson's power-
+                               equivalent one): a constant, refused if a variable changes it
+``coupling_efficiency``  1     the Michelson's fibre coupling efficiency: a constant, likewise
+======================== ===== ====================================================================
 
 The last three need both arms of a layout (``ArmModel.two_arms``: a degree-of-freedom study);
 their numpy value is the layout code's own (``layout.perturbed(...).arms``).

@@ -11,7 +11,9 @@ so casadi's values equal a numpy re-trace to rounding and its derivatives are ex
 What varies is said by a callable ``system_of(p)`` that builds the
 :class:`~tiwfs.optics.raytrace.system.OpticalSystem` from a casadi column ``p`` of design
 parameters; :func:`substitute` builds the common kind (element fields replaced by
-expressions).  This module knows nothing of layouts: the named degrees of freedom of a layout
+expressions).  :func:`chief_opd` is one chief ray's OPD against a sphere whose centre and
+path are themselves expressions (a two-arm layout's main image point).  This module knows
+nothing of layouts: the named degrees of freedom of a layout
 are bound to surfaces in :mod:`tiwfs.analysis.optimization.models`.
 
 Example: the Zernike terms of the Fizeau main arm as functions of the M2 motions::
