@@ -169,16 +169,14 @@ class TwoArmModel:
         ValueError
             If a variable changes it non-affinely.
         """
-
-        def path(name: str, value: float) -> float:
-            return self.layout_at(
-                [value if n == name else 0.0 for n in self.names]
-            ).arms.extra_reference_opd
-
         start = self.layout.arms.extra_reference_opd
         slopes = tuple(
-            _slope([start, path(name, PROBE), path(name, 2 * PROBE)], name, "the untraced path")
-            for name in self.names
+            _slope(
+                [start, *(self._moved(k, s * PROBE).arms.extra_reference_opd for s in (1, 2))],
+                name,
+                "the untraced path",
+            )
+            for k, name in enumerate(self.names)
         )
         return start, slopes
 
@@ -217,6 +215,10 @@ class TwoArmModel:
         values = {n: own.get(n, 0.0) + float(v) for n, v in zip(self.names, p, strict=True)}
         return self.layout.perturbed(**values)
 
+    def _moved(self, k: int, value: float):
+        """The layout with variable ``k`` alone at ``value`` (a probe)."""
+        return self.layout_at(np.eye(len(self.names))[k] * value)
+
     def constant(self, name: str, value_of: Callable[[Any], float]) -> float:
         """``value_of(layout)`` at the start, for a quantity no variable may change.
 
@@ -228,11 +230,7 @@ class TwoArmModel:
             would fake its derivative.
         """
         start = value_of(self.layout)
-        moving = [
-            n
-            for k, n in enumerate(self.names)
-            if value_of(self.layout_at(np.eye(len(self.names))[k] * PROBE)) != start
-        ]
+        moving = [n for k, n in enumerate(self.names) if value_of(self._moved(k, PROBE)) != start]
         if moving:
             raise ValueError(
                 f"{name} depends on {moving} through the fibre-coupling model, which is not "
@@ -272,8 +270,8 @@ def _slope(values: Sequence[float], name: str, what: str) -> float:
     first, second = values[1] - values[0], values[2] - values[0]
     if not abs(second - 2 * first) <= 1e-6 * abs(second) + 1e-15 * max(1.0, abs(values[0])):
         raise ValueError(
-            f"degree of freedom {name} moves {what} non-linearly "
-            "(a solved placement): it can't be a design variable"
+            f"degree of freedom {name} moves {what} non-linearly (the layout solves for "
+            "it): it can't be a design variable"
         )
     return first / PROBE
 
