@@ -22,6 +22,7 @@ from tiwfs.analysis.optimization.design import Progress, numeric_functions, prob
 from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
+from tiwfs.analysis.optimization.quantities import NotAnExpression
 from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
@@ -57,7 +58,7 @@ def layout_problem(spec: DesignStudy, model: ArmModel, focal: float) -> DesignPr
     fibre coupling) is an :class:`InputError` naming it."""
     try:
         return problem_on(spec, model, focal)
-    except ValueError as error:
+    except NotAnExpression as error:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
 
 

@@ -75,6 +75,11 @@ TWO_ARM = {
 }
 
 
+class NotAnExpression(ValueError):
+    """A quantity the variables reach in a way casadi can't follow: a degree of freedom that
+    moves the other arm non-affinely, or a constant (C_A, the coupling) a variable changes."""
+
+
 @dataclass(frozen=True)
 class Quantity:
     """One quantity of :data:`UNITS` with its parameters.
@@ -125,7 +130,7 @@ class Quantity:
                 # No casadi model of C_A or the coupling: allowed where no variable moves it.
                 return arms.constant(self.name, TWO_ARM[self.name])
             except ValueError as error:
-                raise ValueError(f"{self.name}: {error}") from None
+                raise NotAnExpression(f"{self.name}: {error}") from None
         return self._formula(model.system_of(p), model, casadi_namespace())
 
     def residuals(self, model: ArmModel, p: Any) -> Any:

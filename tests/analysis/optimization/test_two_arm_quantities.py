@@ -207,3 +207,13 @@ def test_the_reference_lens_arm_has_no_two_arm_quantities(tmp_path, capsys):
     assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 2
     error = capsys.readouterr().err
     assert "objective.quantity = 'opd_between_arms': opd_between_arms needs both arms" in error
+
+
+def test_a_study_whose_variable_the_other_arm_cant_take_is_refused(tmp_path, capsys):
+    path = write_study(tmp_path)
+    text = path.read_text().replace("fizeau_0p5m", "intermediate_0p5m")
+    path.write_text(text)
+    assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err
+    assert f"{path}: [variables]: opd_between_arms: the reference arm: " in error
+    assert "m2_despace moves element" in error and error.count("\n") == 1
