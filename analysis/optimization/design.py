@@ -11,6 +11,7 @@ with the optimised lens as ``[[telephoto.surface]]`` tables) and ``report.html``
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -30,7 +31,7 @@ from tiwfs.analysis.reporting.report import Figure, Section, Table
 from tiwfs.configurations.design_file import load_design
 from tiwfs.configurations.intermediate import IntermediateLayout
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.wavefront import pupil_map
+from tiwfs.optics.raytrace.wavefront import pupil_map, reference_sphere
 from tiwfs.optics.toml_input import InputError
 
 Progress = Callable[[int, float, float], None]
@@ -42,7 +43,37 @@ def build(
     """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
     solve: IPOPT and scipy each get their own)."""
     model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
+    refuse_failing_chief_rays(study, model)
     return model, problem_on(study, model, focal_length)
+
+
+def refuse_failing_chief_rays(study: DesignStudy, model: ArmModel) -> None:
+    """Trace each field point's chief ray at the study's start with the numpy engine.
+
+    The symbolic ray carries no failure flag (a ray that misses a surface still gives numbers),
+    so a field the system cannot image would be optimised on meaningless values: refuse it
+    before the solve, naming the study's ``fields`` entry and the wavelength.
+
+    Raises
+    ------
+    InputError
+        If a chief ray misses a surface or is totally reflected.
+    """
+    start = [
+        float(initial) if spec.start is None else spec.start
+        for spec, initial in zip(study.variables, model.initial, strict=True)
+    ]
+    system = model.numeric(start)
+    for index, field in enumerate(study.fields):
+        for wavelength in study.wavelengths:
+            try:
+                reference_sphere(system, field, wavelength)
+            except ValueError as error:
+                degrees = ", ".join(f"{math.degrees(a):.6g} deg" for a in field)
+                raise InputError(
+                    f"{study.source}: fields[{index}] = [{degrees}] at "
+                    f"{wavelength * 1e9:.6g} nm: {error}"
+                ) from None
 
 
 def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> ArmModel:

@@ -18,7 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.analysis.optimization.design import Progress, numeric_functions, problem_on
+from tiwfs.analysis.optimization.design import (
+    Progress,
+    numeric_functions,
+    problem_on,
+    refuse_failing_chief_rays,
+)
 from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
@@ -40,7 +45,7 @@ SHOWN_FIELDS = 3
 def layout_model(spec: DesignStudy, layout) -> ArmModel:
     """The study's arm of ``layout`` with its degrees of freedom as variables."""
     try:
-        return layout_arm(
+        model = layout_arm(
             layout,
             spec.arm,
             [v.name for v in spec.variables],
@@ -50,6 +55,8 @@ def layout_model(spec: DesignStudy, layout) -> ArmModel:
         )
     except ValueError as error:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
+    refuse_failing_chief_rays(spec, model)
+    return model
 
 
 def layout_problem(spec: DesignStudy, model: ArmModel, focal: float) -> DesignProblem:

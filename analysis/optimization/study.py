@@ -206,7 +206,12 @@ def _fields(top: Section) -> tuple[tuple[float, float], ...]:
     if not isinstance(raw, list) or not raw or any(not isinstance(f, list) or len(f) != 2
                                                    for f in raw):  # fmt: skip
         raise top.error("fields", "expected a list of [x, y] angles, e.g. [['0 deg', '0 deg']]")
-    return tuple(tuple(top.with_value("fields", a).angle("fields") for a in field) for field in raw)
+    fields = tuple(
+        tuple(top.with_value("fields", a).angle("fields") for a in field) for field in raw
+    )
+    if any(abs(a) >= math.pi / 2 for field in fields for a in field):
+        raise top.error("fields", "field angles must be below 90 degrees")
+    return fields
 
 
 def _constraints(document: TomlDocument, tables: Any, wavelength: float, layout: Any) -> tuple:

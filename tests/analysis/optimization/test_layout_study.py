@@ -68,6 +68,14 @@ BAD_INPUT = [
     ('start = "20 um"', 'start = "1 mm"', "start 0.001 outside the bounds"),
     ('start = "20 um"', 'begin = "20 um"', "begin"),
     ('["-60 arcsec", "0 arcsec"]', '["-60 arcsec"]', "fields"),
+    ('["-60 arcsec", "0 arcsec"]', '["-90 deg", "0 deg"]', "field angles must be below 90"),
+    # The symbolic ray has no failure flag: a chief ray that misses M1 (at 60 degrees) is
+    # refused before the solve instead of optimising meaningless numbers.
+    (
+        '["-60 arcsec", "0 arcsec"]',
+        '["-60 deg", "0 deg"]',
+        "fields[2] = [-60 deg, 0 deg] at 632.8 nm: the chief ray of field",
+    ),
 ]
 
 
