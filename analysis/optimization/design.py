@@ -24,7 +24,12 @@ from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem, Variable
 from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.study import LAYOUT_ARMS, DesignStudy, parse_design_study
+from tiwfs.analysis.optimization.study import (
+    LAYOUT_ARMS,
+    PRESCRIPTION,
+    DesignStudy,
+    parse_design_study,
+)
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section, Table
 from tiwfs.configurations.design_file import load_design
@@ -59,8 +64,9 @@ def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> Ar
     )
 
 
-def problem_on(study: DesignStudy, model: ArmModel, focal_length: float) -> DesignProblem:
-    """Variables, objective and constraints of the study on ``model``."""
+def problem_on(study: DesignStudy, model: ArmModel, focal_length: float | None) -> DesignProblem:
+    """Variables, objective and constraints of the study on ``model`` (``focal_length``: the
+    telescope's EFL, for ``equal = "telescope"``; None where the study has no telescope)."""
     variables = []
     for spec, initial in zip(study.variables, model.initial, strict=True):
         initial = initial if spec.start is None else spec.start
@@ -132,6 +138,10 @@ def run_study(
         from tiwfs.analysis.optimization.layout_design import run_layout_study
 
         return run_layout_study(spec, Path(out_dir), compare=compare, progress=progress)
+    if spec.arm == PRESCRIPTION:
+        from tiwfs.analysis.optimization.prescription_design import run_prescription_study
+
+        return run_prescription_study(spec, Path(out_dir), compare=compare, progress=progress)
     layout = load_design(spec.design_path)
     if not isinstance(layout, IntermediateLayout):
         raise InputError(f"{spec.source}: arm reference_lens needs an intermediate layout design")

@@ -24,7 +24,7 @@ from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
 from tiwfs.analysis.optimization.quantities import NotAnExpression
 from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.study import DesignStudy
+from tiwfs.analysis.optimization.study import HESSIANS, DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.configurations.design_file import load_design
@@ -52,7 +52,7 @@ def layout_model(spec: DesignStudy, layout) -> ArmModel:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
 
 
-def layout_problem(spec: DesignStudy, model: ArmModel, focal: float) -> DesignProblem:
+def layout_problem(spec: DesignStudy, model: ArmModel, focal: float | None) -> DesignProblem:
     """The study's problem on ``model``; a quantity that can't be an expression of the
     variables (a degree of freedom moving the other arm non-affinely, ``C_A`` through the
     fibre coupling) is an :class:`InputError` naming it."""
@@ -60,6 +60,50 @@ def layout_problem(spec: DesignStudy, model: ArmModel, focal: float) -> DesignPr
         return problem_on(spec, model, focal)
     except NotAnExpression as error:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
+
+
+def solve_model(
+    spec: DesignStudy,
+    model: ArmModel,
+    focal: float | None,
+    *,
+    compare: str | None = None,
+    progress: Progress | None = None,
+) -> tuple[OptimizationOutcome, np.ndarray, np.ndarray]:
+    """Solve the study's problem on one arm with IPOPT, re-trace the optimum with the numpy
+    engine and, with ``compare="scipy"``, solve it again with scipy.
+
+    Returns
+    -------
+    outcome : OptimizationOutcome
+        With ``objective_retraced_numpy`` and ``retrace_relative_difference`` in ``extra``.
+    initial, final : ndarray
+        The start and the optimum (SI, the variables' order).
+    """
+    outcome = layout_problem(spec, model, focal).solve(
+        max_iterations=spec.max_iterations,
+        tolerance=spec.tolerance,
+        progress=progress,
+        options=HESSIANS[spec.hessian],
+    )
+    initial = np.array([v["initial"] for v in outcome.variables.values()])
+    final = np.array([v["final"] for v in outcome.variables.values()])
+    retraced = spec.objective.value(model, final)
+    extra = {
+        "arm": spec.arm,
+        "fields_rad": [list(f) for f in spec.fields],
+        "objective_retraced_numpy": retraced,
+        "retrace_relative_difference": abs(retraced - outcome.objective_final)
+        / max(abs(outcome.objective_final), 1e-300),
+    }
+    scipy = None
+    if compare == "scipy":
+        # A fresh problem: IPOPT's Opti instance is not reused.
+        scipy = layout_problem(spec, model, focal).solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        )
+        scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
+    return replace(outcome, scipy=scipy, extra={**outcome.extra, **extra}), initial, final
 
 
 def perturbation_text(layout, values: Mapping[str, float]) -> str:
@@ -99,26 +143,7 @@ def run_layout_study(
         )
     model = layout_model(spec, layout)
     focal = float(first_order(layout.arms.main, layout.wavelength).efl)
-    outcome = layout_problem(spec, model, focal).solve(
-        max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
-    )
-    initial = np.array([v["initial"] for v in outcome.variables.values()])
-    final = np.array([v["final"] for v in outcome.variables.values()])
-    retraced = spec.objective.value(model, final)
-    extra = {
-        "arm": spec.arm,
-        "fields_rad": [list(f) for f in spec.fields],
-        "objective_retraced_numpy": retraced,
-        "retrace_relative_difference": abs(retraced - outcome.objective_final)
-        / max(abs(outcome.objective_final), 1e-300),
-    }
-    scipy = None
-    if compare == "scipy":
-        scipy = layout_problem(spec, model, focal).solve_scipy(
-            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
-        )
-        scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
-    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    outcome, initial, final = solve_model(spec, model, focal, compare=compare, progress=progress)
     out.mkdir(parents=True, exist_ok=True)
     values = {v.name: float(x) for v, x in zip(spec.variables, final, strict=True)}
     write_text_atomically(
@@ -136,13 +161,21 @@ def run_layout_study(
         f"{spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
         f"{len(spec.fields)} field point(s): {outcome.objective_initial:.6g} -> "
         f"{outcome.objective_final:.6g} {spec.objective.unit}; numpy re-trace of the optimum "
-        f"{retraced:.6g}."
+        f"{outcome.extra['objective_retraced_numpy']:.6g}."
     )
     write_outcome_report(
         out, "Layout design optimisation", summary, outcome, [Section("Maps", "", [], [maps])],
         spec.text, spec.source, spec.seed,
     )  # fmt: skip
     return outcome
+
+
+def field_label(field: tuple[float, float]) -> str:
+    """A field point (radians) in arcseconds, or in degrees from 0.1 degree up."""
+    degrees = np.degrees(field)
+    if np.abs(degrees).max() >= 0.1:
+        return f"({degrees[0]:.2f} deg, {degrees[1]:.2f} deg)"
+    return f'({degrees[0] * 3600:.0f}", {degrees[1] * 3600:.0f}")'
 
 
 def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
@@ -160,8 +193,7 @@ def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
                 cmap="RdBu_r", vmin=-extent, vmax=extent, origin="lower",
             )  # fmt: skip
             label = "start" if row == 0 else "optimum"
-            degrees = np.degrees(f) * 3600
-            axes[row, column].set_title(f'{label}, field ({degrees[0]:.0f}", {degrees[1]:.0f}")')
+            axes[row, column].set_title(f"{label}, field {field_label(f)}")
             axes[row, column].set_xticks([])
             axes[row, column].set_yticks([])
         figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)

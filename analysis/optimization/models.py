@@ -391,6 +391,7 @@ def prescription_arm(
     radius: float | None = None,
     wavelengths: Sequence[float] | None = None,
     fields: Sequence[tuple[float, float]] | None = None,
+    refocus: bool = False,
 ) -> ArmModel:
     """A prescription with element fields as named variables (their start: the prescription).
 
@@ -402,12 +403,18 @@ def prescription_arm(
         Pupil radius sampled; default half the entrance-pupil diameter.
     wavelengths, fields : optional
         Default the system's own.
+    refocus : bool
+        Re-solve the thickness before the image surface at paraxial focus for every ``p``
+        (the prescription's ``"paraxial focus"`` solve kept live, as an expression).
     """
+    from tiwfs.optics.raytrace.prescription import paraxial_focus
+
     names = tuple(variables)
     initial = np.array([current_value(system, i, f) for i, f in variables.values()])
 
     def system_of(p: Any) -> OpticalSystem:
-        return substitute(system, {key: p[k] for k, key in enumerate(variables.values())})
+        changed = substitute(system, {key: p[k] for k, key in enumerate(variables.values())})
+        return paraxial_focus(changed) if refocus else changed
 
     grid = SymbolicGrid(
         system_of,

@@ -27,6 +27,14 @@ Example (``analysis/examples/optimize_achromat.toml`` is problem 1)::
     max_iterations = 100
     tolerance = 1e-8
 
+A study whose source is a ``tiwfs trace`` prescription gives ``prescription = "path.toml"``
+instead of ``design`` (exactly one of the two) and no ``arm``; its variables are
+``surface.K.FIELD`` (``K`` the 1-based surface number as ``tiwfs trace`` numbers the
+``[[surface]]`` tables, the fields as for ``lens.K.FIELD``), its wavelengths and field points
+default to the prescription's, its first-order quantities to its primary wavelength, and a
+``"paraxial focus"`` solve is re-solved at every iterate (a ``thickness`` variable on that
+surface is refused).
+
 With ``arm = "reference_lens"`` variables are ``lens.K.FIELD`` (surface ``K`` of the
 reference lens, 1-based; fields ``radius``, ``curvature``, ``conic``, ``thickness``,
 ``decenter_x/y/z``, ``tilt_x/y/z``).  With ``arm = "main"`` or ``"reference"`` they are the
@@ -41,7 +49,7 @@ bound are :class:`~tiwfs.optics.toml_input.InputError` naming the file, the key 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,6 +64,14 @@ from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
 KIND_MODULES = {"design": "design", "sensor": "sensor_configuration", "realign": "realignment"}
 KINDS = tuple(KIND_MODULES)
 ARMS = ("reference_lens", "main", "reference")
+#: The ``arm`` of a study whose source is a prescription: the prescription's one system.
+PRESCRIPTION = "prescription"
+#: The study keys naming its source file, exactly one given.
+SOURCES = ("design", "prescription")
+#: Variable-name prefix of each arm that varies surface fields.
+SURFACE_PREFIX = {"reference_lens": "lens", PRESCRIPTION: "surface"}
+#: Fields a coordinate break has no value for.
+SHAPE_FIELDS = ("radius", "curvature", "conic")
 #: Arms whose variables are the layout's degrees of freedom.
 LAYOUT_ARMS = ("main", "reference")
 #: The unit of each variable field's bounds.
@@ -69,12 +85,15 @@ FIELD_UNITS = {
 }
 BOUND_KEYS = {"equal": "==", "at_most": "<=", "at_least": ">="}
 MAX_GRID, MAX_ITERATIONS = 128, 10_000
+#: ``[solver] hessian``: IPOPT's Hessian of the Lagrangian, and the IPOPT options of each.
+HESSIANS = {"gauss-newton": {}, "limited-memory": {"hessian_approximation": "limited-memory"}}
 
 
 @dataclass(frozen=True)
 class VariableSpec:
     """A study variable with SI bounds: surface ``surface`` (1-based) and ``field`` of the
-    reference lens, or (``surface`` 0) the degree of freedom ``field``, from ``start``."""
+    reference lens or the prescription, or (``surface`` 0) the degree of freedom ``field``,
+    from ``start``."""
 
     name: str
     surface: int
@@ -98,7 +117,12 @@ class ConstraintSpec:
 
 @dataclass(frozen=True)
 class DesignStudy:
-    """A parsed ``design`` study."""
+    """A parsed ``design`` study.
+
+    ``design_path`` and ``design_text`` are its source file's, a layout design or (``arm``
+    :data:`PRESCRIPTION`) a prescription; ``refocus``: the prescription's paraxial-focus
+    solve is re-solved at every iterate.
+    """
 
     source: str
     text: str
@@ -115,6 +139,8 @@ class DesignStudy:
     constraints: tuple[ConstraintSpec, ...]
     max_iterations: int
     tolerance: float
+    refocus: bool = False
+    hessian: str = "gauss-newton"
 
 
 def read_kind(path: str | Path) -> tuple[str, TomlDocument]:
@@ -131,7 +157,11 @@ def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:
     if name is None:
         raise section.error("quantity", f"missing: one of {', '.join(UNITS)}")
     if name in TWO_ARM and layout is None:
-        raise section.error("quantity", f"{name} needs both arms: arm = 'main' or 'reference'")
+        raise section.error(
+            "quantity",
+            f"{name} needs both arms of a layout: a design study with arm = 'main' or "
+            "'reference' (this study's source has one system)",
+        )
     if name == "coupling_efficiency" and not hasattr(layout, "coupling"):
         raise section.error(
             "quantity", f"the {layout.KIND} layout has no fibre coupling (Michelson only)"
@@ -160,11 +190,12 @@ def _bounds(section: Section, key: str, value: Any, unit: u.UnitBase) -> tuple[f
     return lower, upper
 
 
-def _lens_variable(section: Section, key: str) -> VariableSpec:
+def _surface_variable(section: Section, key: str, prefix: str) -> VariableSpec:
+    """``prefix.K.FIELD = [lower, upper]``: field ``FIELD`` of surface ``K`` (1-based)."""
     parts = key.split(".")
-    if len(parts) != 3 or parts[0] != "lens" or not parts[1].isdigit() or parts[2] not in FIELDS:
+    if len(parts) != 3 or parts[0] != prefix or not parts[1].isdigit() or parts[2] not in FIELDS:
         raise section.error(
-            key, f"unknown variable: expected lens.K.FIELD, FIELD one of {', '.join(FIELDS)}"
+            key, f"unknown variable: expected {prefix}.K.FIELD, FIELD one of {', '.join(FIELDS)}"
         )
     unit = FIELD_UNITS[parts[2]]
     lower, upper = _bounds(section, key, section.raw(key), unit)
@@ -189,10 +220,12 @@ def _dof_variable(section: Section, key: str, registry: Mapping) -> VariableSpec
     return VariableSpec(key, 0, key, lower, upper, unit.to_string() or "1", start)
 
 
-def _variables(section: Section, registry: Mapping | None) -> tuple[VariableSpec, ...]:
-    """The ``[variables]`` table: lens fields (``registry`` None) or degrees of freedom."""
+def _variables(section: Section, arm: str, registry: Mapping | None) -> tuple[VariableSpec, ...]:
+    """The ``[variables]`` table: surface fields (``registry`` None) or degrees of freedom."""
     specs = [
-        _lens_variable(section, key) if registry is None else _dof_variable(section, key, registry)
+        _surface_variable(section, key, SURFACE_PREFIX[arm])
+        if registry is None
+        else _dof_variable(section, key, registry)
         for key in list(section.values)
     ]
     if not specs:
@@ -200,16 +233,42 @@ def _variables(section: Section, registry: Mapping | None) -> tuple[VariableSpec
     return tuple(specs)
 
 
-def _fields(top: Section) -> tuple[tuple[float, float], ...]:
+def _check_surfaces(section: Section, specs: Sequence[VariableSpec], system, solve: int | None):
+    """Refuse ``surface.K.FIELD`` variables the prescription ``system`` has no value for, and a
+    thickness on the table ``solve`` carrying the paraxial-focus solve (0-based, or None)."""
+    from tiwfs.optics.raytrace.system import CoordinateBreak
+
+    count = len(system.elements)
+    for spec in specs:
+        if not 1 <= spec.surface <= count:
+            raise section.error(spec.name, f"unknown surface: the prescription has 1..{count}")
+        element = system.elements[spec.surface - 1]
+        if isinstance(element, CoordinateBreak) and spec.field in SHAPE_FIELDS:
+            raise section.error(spec.name, f"surface {spec.surface} is a coordinate break")
+        if spec.surface - 1 == solve and spec.field == "thickness":
+            raise section.error(
+                spec.name,
+                f"surface {spec.surface}'s thickness is the 'paraxial focus' solve, re-solved "
+                "at every iterate; to vary it, give it a length in the prescription",
+            )
+
+
+def _fields(top: Section, default: Sequence[tuple[float, float]] = ((0.0, 0.0),)) -> tuple:
     """``fields = [[x, y], ...]``: field angles in radians (a bare number is degrees)."""
-    raw = top.raw("fields", [[0.0, 0.0]])
+    if not top.has("fields"):
+        return tuple(tuple(f) for f in default)
+    raw = top.raw("fields")
     if not isinstance(raw, list) or not raw or any(not isinstance(f, list) or len(f) != 2
                                                    for f in raw):  # fmt: skip
         raise top.error("fields", "expected a list of [x, y] angles, e.g. [['0 deg', '0 deg']]")
     return tuple(tuple(top.with_value("fields", a).angle("fields") for a in field) for field in raw)
 
 
-def _constraints(document: TomlDocument, tables: Any, wavelength: float, layout: Any) -> tuple:
+def _constraints(
+    document: TomlDocument, tables: Any, wavelength: float, layout: Any, telescope: bool = True
+) -> tuple:
+    """The ``[[constraint]]`` tables (``telescope``: whether ``equal = "telescope"`` has a
+    telescope to refer to)."""
     if not isinstance(tables, list):
         tables = []
     specs = []
@@ -222,6 +281,8 @@ def _constraints(document: TomlDocument, tables: Any, wavelength: float, layout:
         key = given[0]
         unit = u.m if quantity.unit == "m" else u.dimensionless_unscaled
         if section.raw(key) == "telescope" and quantity.name == "efl" and key == "equal":
+            if not telescope:
+                raise section.error(key, "a prescription has no telescope: give a length")
             bound = None
         else:
             bound = section.quantity(key, unit)
@@ -236,26 +297,43 @@ def _constraints(document: TomlDocument, tables: Any, wavelength: float, layout:
     return tuple(specs)
 
 
-def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
-    """A ``design`` study from its parsed document (``path``: where it was read)."""
-    top = Section(document, document.data)
-    top.choice("kind", KINDS, "design")
-    design_path = (path.parent / str(top.raw("design", required=True))).resolve()
-    if not design_path.is_file():
-        raise top.error("design", f"no such design file {design_path}")
-    arm = top.choice("arm", ARMS, "reference_lens")
-    layout = registry = None
-    if arm in LAYOUT_ARMS:
-        from tiwfs.configurations.design_file import load_design
+def _source(top: Section, path: Path) -> tuple[str, Path]:
+    """Which of :data:`SOURCES` the study names (exactly one) and that file's path."""
+    given = [key for key in SOURCES if top.has(key)]
+    if len(given) > 1:
+        raise top.error("prescription", "give design (a layout design) or prescription, not both")
+    if not given:
+        raise InputError(
+            f"{top.document.source}: missing required key design (a layout design file) or "
+            "prescription (a tiwfs trace prescription)"
+        )
+    key = given[0]
+    resolved = (path.parent / str(top.raw(key))).resolve()
+    if not resolved.is_file():
+        raise top.error(key, f"no such {key} file {resolved}")
+    return key, resolved
 
-        layout = load_design(design_path)
-        registry = layout.degrees_of_freedom
-    raw_wavelengths = top.raw("wavelengths", ["632.8 nm"])
-    if not isinstance(raw_wavelengths, list) or not raw_wavelengths:
+
+def _prescription(path: Path):
+    """The prescription's system and the table carrying its paraxial-focus solve (or None)."""
+    from tiwfs.optics.raytrace.prescription import focus_solve_index, parse_prescription
+
+    document = TomlDocument.read(path)
+    return parse_prescription(document), focus_solve_index(document)
+
+
+def _wavelengths(top: Section, default: Sequence[float]) -> tuple[float, ...]:
+    """``wavelengths = [...]`` with units (metres), ``default`` when not given."""
+    if not top.has("wavelengths"):
+        return tuple(default)
+    raw = top.raw("wavelengths")
+    if not isinstance(raw, list) or not raw:
         raise top.error("wavelengths", "expected a non-empty list such as ['600 nm', '700 nm']")
-    wavelengths = tuple(
-        top.with_value("wavelengths", w).wavelength("wavelengths") for w in raw_wavelengths
-    )
+    return tuple(top.with_value("wavelengths", w).wavelength("wavelengths") for w in raw)
+
+
+def _glass_pairs(top: Section) -> tuple[tuple[str, str], ...]:
+    """``glass_pairs = [[front, rear], ...]``, each a catalogue glass."""
     pairs = top.raw("glass_pairs", [])
     if not isinstance(pairs, list) or any(not isinstance(p, list) or len(p) != 2 for p in pairs):
         raise top.error("glass_pairs", "expected a list of [front, rear] glass names")
@@ -267,27 +345,62 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
                 glass(str(name))
             except KeyError as error:
                 raise top.error("glass_pairs", error.args[0]) from None
-    centre = wavelengths[len(wavelengths) // 2]
+    return tuple((str(a), str(b)) for a, b in pairs)
+
+
+def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
+    """A ``design`` study from its parsed document (``path``: where it was read)."""
+    top = Section(document, document.data)
+    top.choice("kind", KINDS, "design")
+    key, source_path = _source(top, path)
+    layout = registry = system = solve = None
+    if key == "prescription":
+        if top.has("arm"):
+            raise top.error("arm", "a prescription study has one system: give no arm")
+        if top.has("glass_pairs"):
+            raise top.error("glass_pairs", "the glass-pair loop is for arm = 'reference_lens'")
+        arm = PRESCRIPTION
+        system, solve = _prescription(source_path)
+        wavelengths = _wavelengths(top, system.wavelengths)
+        # As tiwfs trace: first-order figures at the prescription's primary wavelength.
+        centre = system.wavelengths[0]
+    else:
+        arm = top.choice("arm", ARMS, "reference_lens")
+        if arm in LAYOUT_ARMS:
+            from tiwfs.configurations.design_file import load_design
+
+            layout = load_design(source_path)
+            registry = layout.degrees_of_freedom
+        wavelengths = _wavelengths(top, (632.8e-9,))
+        centre = wavelengths[len(wavelengths) // 2]
     objective = top.subtable("objective", required=True)
     quantity = _quantity(objective, centre, layout)
     objective.reject_unknown()
+    section = top.subtable("variables", required=True)
+    variables = _variables(section, arm, registry)
+    if system is not None:
+        _check_surfaces(section, variables, system, solve)
     solver = top.subtable("solver")
     study = DesignStudy(
         source=str(path),
         text=read_text(path),
-        design_path=design_path,
-        design_text=read_text(design_path),
+        design_path=source_path,
+        design_text=read_text(source_path),
         arm=arm,
         wavelengths=wavelengths,
-        fields=_fields(top),
+        fields=_fields(top, system.field_angles if system is not None else ((0.0, 0.0),)),
         grid=top.integer("grid", 16, minimum=4, maximum=MAX_GRID),
         seed=top.integer("seed", 0, minimum=0),
-        glass_pairs=tuple((str(a), str(b)) for a, b in pairs),
-        variables=_variables(top.subtable("variables", required=True), registry),
+        glass_pairs=_glass_pairs(top),
+        variables=variables,
         objective=quantity,
-        constraints=_constraints(document, top.raw("constraint", []), centre, layout),
+        constraints=_constraints(
+            document, top.raw("constraint", []), centre, layout, telescope=system is None
+        ),
         max_iterations=solver.integer("max_iterations", 100, minimum=1, maximum=MAX_ITERATIONS),
         tolerance=solver.number("tolerance", 1e-8, minimum=0.0, strict=True, maximum=1.0),
+        refocus=solve is not None,
+        hessian=solver.choice("hessian", tuple(HESSIANS), "gauss-newton"),
     )
     solver.reject_unknown()
     top.text("name", "")

@@ -237,7 +237,33 @@ def _solve_focus(system: OpticalSystem, index: int, document: TomlDocument) -> O
             index,
         )
     try:
-        data = first_order(system.replace_surface(len(surfaces) - 2, thickness=0.0))
+        return paraxial_focus(system)
     except ValueError as error:  # afocal: there is no focus to solve for
         raise document.error("thickness", PARAXIAL_FOCUS, str(error), "surface", index) from None
-    return system.replace_surface(len(surfaces) - 2, thickness=data.image_distance)
+
+
+def paraxial_focus(system: OpticalSystem) -> OpticalSystem:
+    """``system`` with the thickness before its image surface set to the paraxial image
+    distance at its primary wavelength: the ``"paraxial focus"`` solve, for numbers and casadi
+    symbols alike (an optimisation re-solves it at every iterate).
+
+    Raises
+    ------
+    ValueError
+        For an afocal system (no focus to solve for).
+    """
+    last = len(system.surfaces) - 2
+    data = first_order(system.replace_surface(last, thickness=0.0))
+    return system.replace_surface(last, thickness=data.image_distance)
+
+
+def focus_solve_index(document: TomlDocument) -> int | None:
+    """The ``[[surface]]`` table (0-based) whose thickness is the ``"paraxial focus"`` solve,
+    if any, of a parsed prescription document (the system keeps only the solved number)."""
+    tables = document.data.get("surface", [])
+    solves = (
+        i
+        for i, t in enumerate(tables)
+        if isinstance(t, dict) and t.get("thickness") == PARAXIAL_FOCUS
+    )
+    return next(solves, None)
