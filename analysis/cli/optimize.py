@@ -15,7 +15,8 @@ def register(commands) -> None:
         help="optimise a design with exact derivatives through the rays (report)",
         description="Run an optimisation study (optimize.toml; its key kind: design, sensor or "
         "realign): IPOPT with casadi's exact derivatives. Writes DIR/design.toml (the "
-        "optimised design, for tiwfs layout, simulate, tolerance and trade), DIR/results.json "
+        "optimised design, for tiwfs layout, simulate, tolerance and trade; DIR/prescription.toml "
+        "for a study of a tiwfs trace prescription), DIR/results.json "
         "and DIR/report.html, and prints a summary; on a terminal, one line per iteration.",
     )
     optimize.add_argument("study", help="optimisation study TOML")
