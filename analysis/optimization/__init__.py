@@ -11,7 +11,9 @@ problem (variables with bounds, an objective, constraints) and solves it;
 :mod:`~tiwfs.analysis.optimization.achromat` and :mod:`~tiwfs.analysis.optimization.design`
 are problem 1 (the achromatic reference lens, study kind ``"design"``),
 :mod:`~tiwfs.analysis.optimization.layout_design` the design studies on a layout's degrees of
-freedom (``arm = "main"`` or ``"reference"``); the ``sensor_*``
+freedom (``arm = "main"`` or ``"reference"``),
+:mod:`~tiwfs.analysis.optimization.prescription_design` those of a ``tiwfs trace``
+prescription (``prescription = ...``); the ``sensor_*``
 modules problem 2 (kind ``"sensor"``) and ``realignment``, ``realign_*`` problem 3 (kind
 ``"realign"``).
 """
@@ -22,6 +24,7 @@ __all__ = [
     "layout_design",
     "models",
     "outcome",
+    "prescription_design",
     "problem",
     "quantities",
     "realign_report",
