@@ -33,6 +33,7 @@ from tiwfs.analysis.optimization.study import HESSIANS, DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.configurations.design_file import load_design
+from tiwfs.optics import zernike
 from tiwfs.optics.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.wavefront import pupil_map
@@ -160,8 +161,7 @@ def run_layout_study(
     maps = Figure(
         f"The {spec.arm} arm's OPD before and after",
         maps_figure(model, [initial, final], spec),
-        "Top row: the start; bottom row: the optimum; columns: the study's first field points "
-        "at its first wavelength. OPD in nm, piston included, on each map's own colour scale.",
+        maps_caption(spec, "the start"),
     )
     summary = (
         f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied to minimise "
@@ -177,31 +177,62 @@ def run_layout_study(
     return outcome
 
 
-def field_label(field: tuple[float, float]) -> str:
-    """A field point (radians) in arcseconds, or in degrees from 0.1 degree up."""
-    degrees = np.degrees(field)
+def field_labels(fields) -> list[str]:
+    """Field points (radians) in one unit for a whole figure: arcseconds, or degrees once
+    any reaches 0.1 degree."""
+    degrees = np.degrees(np.asarray(fields, dtype=float))
     if np.abs(degrees).max() >= 0.1:
-        return f"({degrees[0]:.2f} deg, {degrees[1]:.2f} deg)"
-    return f'({degrees[0] * 3600:.0f}", {degrees[1] * 3600:.0f}")'
+        return [f"({x:.2f} deg, {y:.2f} deg)" for x, y in degrees]
+    return [f'({x * 3600:.0f}", {y * 3600:.0f}")' for x, y in degrees]
+
+
+def shown_modes(spec: DesignStudy) -> tuple[int, ...]:
+    """Noll modes fitted out of the maps: those the objective removes (an ``rms_wfe``
+    objective), piston otherwise, so the maps show what the objective saw."""
+    if spec.objective.name == "rms_wfe":
+        return tuple(sorted({1, *spec.objective.removed}))
+    return (1,)
+
+
+def without_modes(pupil, modes: tuple[int, ...]) -> np.ndarray:
+    """The map's OPD (metres) with the least-squares fit of Noll ``modes`` removed."""
+    coefficients = zernike.fit(pupil.opd, pupil.mask, pupil.x, pupil.y, pupil.radius, modes)
+    basis = zernike.zernike_basis(modes, pupil.x, pupil.y, pupil.radius)
+    return pupil.opd - np.tensordot(coefficients, basis, axes=1)
 
 
 def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
-    """OPD maps of the arm at each of ``points`` (rows) and the first field points (columns)."""
+    """OPD maps of the arm at each of ``points`` (rows) and the first field points (columns),
+    the objective's removed modes fitted out (:func:`shown_modes`)."""
     fields = spec.fields[:SHOWN_FIELDS]
+    modes = shown_modes(spec)
     figure = agg_figure(figsize=(3.4 * len(fields) + 1.2, 6.2), layout="constrained")
     axes = np.asarray(figure.subplots(len(points), len(fields), squeeze=False))
     for row, p in enumerate(points):
         system = model.numeric(p)
-        maps = [pupil_map(system, 64, field=f, wavelength=spec.wavelengths[0]) for f in fields]
-        extent = max(float(np.abs(m.opd[m.mask]).max()) for m in maps) * 1e9 or 1.0
-        for column, (f, m) in enumerate(zip(fields, maps, strict=True)):
+        pupils = [pupil_map(system, 64, field=f, wavelength=spec.wavelengths[0]) for f in fields]
+        maps = [(without_modes(m, modes) * 1e9, m.mask) for m in pupils]
+        extent = max(float(np.abs(opd[mask]).max()) for opd, mask in maps) or 1.0
+        for column, ((opd, mask), label) in enumerate(zip(maps, field_labels(fields), strict=True)):
             image = axes[row, column].imshow(
-                np.where(m.mask, m.opd * 1e9, np.nan),
-                cmap="RdBu_r", vmin=-extent, vmax=extent, origin="lower",
+                np.where(mask, opd, np.nan), cmap="RdBu_r", vmin=-extent, vmax=extent,
+                origin="lower",
             )  # fmt: skip
-            label = "start" if row == 0 else "optimum"
-            axes[row, column].set_title(f"{label}, field {field_label(f)}")
+            state = "start" if row == 0 else "optimum"
+            rms = float(np.sqrt(np.mean(opd[mask] ** 2)))
+            axes[row, column].set_title(f"{state}, field {label}\nRMS {rms:.3g} nm")
             axes[row, column].set_xticks([])
             axes[row, column].set_yticks([])
         figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
     return figure
+
+
+def maps_caption(spec: DesignStudy, start: str) -> str:
+    """The maps figure's caption: rows, columns and the modes fitted out."""
+    names = {1: "piston", 2: "tilt x", 3: "tilt y", 4: "focus"}
+    removed = ", ".join(names.get(j, f"Z{j}") for j in shown_modes(spec))
+    return (
+        f"Top row: {start}; bottom row: the optimum; columns: the study's first field points "
+        f"at its first wavelength. OPD in nm with {removed} fitted out (what the objective "
+        "sees), on each row's own colour scale."
+    )

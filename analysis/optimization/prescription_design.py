@@ -15,8 +15,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from tiwfs.analysis.optimization.design import Progress
-from tiwfs.analysis.optimization.layout_design import maps_figure, solve_model
+from tiwfs.analysis.optimization.design import Progress, refuse_failing_chief_rays
+from tiwfs.analysis.optimization.layout_design import maps_caption, maps_figure, solve_model
 from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.report import write_outcome_report
@@ -34,7 +34,7 @@ def prescription_model(spec: DesignStudy) -> ArmModel:
     """The study's prescription with its ``surface.K.FIELD`` variables (element ``K - 1``)."""
     system = load_prescription(spec.design_path)
     variables = {v.name: (v.surface - 1, v.field) for v in spec.variables}
-    return prescription_arm(
+    model = prescription_arm(
         system,
         variables,
         n=spec.grid,
@@ -42,6 +42,8 @@ def prescription_model(spec: DesignStudy) -> ArmModel:
         fields=spec.fields,
         refocus=spec.refocus,
     )
+    refuse_failing_chief_rays(spec, model)
+    return model
 
 
 def run_prescription_study(
@@ -62,9 +64,7 @@ def run_prescription_study(
     maps = Figure(
         "OPD before and after",
         maps_figure(model, [initial, final], spec),
-        "Top row: the prescription as given; bottom row: the optimum; columns: the study's "
-        "first field points at its first wavelength. OPD in nm, piston included, on each "
-        "row's own colour scale.",
+        maps_caption(spec, "the prescription as given"),
     )
     write_outcome_report(
         out, f"Prescription optimisation: {spec.design_path.name}", _summary(spec, outcome),

@@ -144,3 +144,22 @@ def test_the_chief_ray_landing_equals_the_numpy_trace_and_its_gradient_fd(tilted
                 - Quantity(name, case=1).value(arm, p - dp)
             ) / (2 * step[k])
             assert float(gradient[k]) == pytest.approx(fd, rel=1e-5, abs=1e-9)
+
+
+def test_the_report_maps_remove_what_the_objective_removes():
+    # A map of focus + coma with the objective's piston and focus fitted out is the coma
+    # alone; field labels share one unit across a figure.
+    from tiwfs.analysis.optimization.layout_design import field_labels, without_modes
+    from tiwfs.optics import zernike
+    from tiwfs.optics.raytrace.wavefront import PupilMap
+
+    n, radius = 64, 0.25
+    x = (np.arange(n) - n / 2 + 0.5)[None, :] * (2 * radius / n)
+    y = x.T
+    mask = x**2 + y**2 <= radius**2
+    focus, coma = zernike.zernike_basis((4, 8), x, y, radius)
+    pupil = PupilMap(np.where(mask, 3e-7 * focus + 5e-8 * coma, 0.0), mask, x, y, radius,
+                     632.8e-9, (0.0, 0.0))  # fmt: skip
+    np.testing.assert_allclose(without_modes(pupil, (1, 4))[mask], 5e-8 * coma[mask], atol=1e-12)
+    assert field_labels([(0.0, 0.0), (ARCSEC * 60, 0.0)]) == ['(0", 0")', '(60", 0")']
+    assert field_labels([(0.0, 0.0), (math.radians(1.0), 0.0)])[0] == "(0.00 deg, 0.00 deg)"
