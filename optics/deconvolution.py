@@ -95,7 +95,11 @@ class DeconvolutionSolver:
         Pupil coordinates (m) of the solution grid: whole pupil pixels from the main pupil
         centre.
     last_iterations, last_regularization
-        PCG iterations and Wiener weight of the last :meth:`field`.
+        PCG iterations (all solves) and ``tau`` of the last :meth:`field`.
+    last_solves, last_discrepancy
+        PCG solves of the last :meth:`field` (1 unless ``regularization="discrepancy"``) and,
+        for that rule, its data residual on the cut over the noise energy it aimed at
+        (``nan`` otherwise).
     """
 
     #: Grey edge pixels reach past R and r, so the lobe reaches past R + r: keep 2 more pixels.
@@ -118,6 +122,23 @@ class DeconvolutionSolver:
     misfit_gain = 10.0
     #: Predicted errors (waves) below which plain's smaller error inside R - r cannot matter.
     inner_floor = 1e-3
+    #: Morozov's safety factor: the discrepancy rule's data residual is this multiple of the
+    #: noise energy.  1: the noise power is measured, not guessed (to 0.3-1 % from 1e4-1e5
+    #: noise-only lags), so no margin for an uncertain noise level is needed, and any factor
+    #: above 1 only adds bias.
+    discrepancy_factor = 1.0
+    #: Relative tolerance on the residual energy at which the search stops: below the
+    #: residual's own scatter (sqrt(2 / samples), 1-2 % on 1e4-1e5 cut samples).
+    discrepancy_tolerance = 0.02
+    #: Most PCG solves of one search (each warm-started from the last).
+    discrepancy_solves = 8
+    #: The search's range of ``tau``: below 1e-10 single precision cannot tell ``tau`` from 0
+    #: even on the kernel's weakest frequencies (|K|^2 ~ 1e-5); at 1 the weight matches the
+    #: kernel's whole gain.
+    tau_range = (1e-10, 1.0)
+    #: Decades ``log tau`` moves down while every trial lies above the target (or up from a
+    #: single trial at the floor).
+    discrepancy_step = 2.0
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid, self.regularization = grid, options.regularization
@@ -155,6 +176,7 @@ class DeconvolutionSolver:
             None if self.reference_tilt == (0.0, 0.0) else self._tilt_ramps(self.reference_tilt)
         )
         self.last_iterations, self.last_regularization = 0, 0.0
+        self.last_solves, self.last_discrepancy = 0, math.nan
         self.last_residual = self.last_plain_residual = math.nan
         self.last_noise_residual = self.last_difference = self.last_inner_difference = 0.0
         # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
@@ -293,7 +315,8 @@ class DeconvolutionSolver:
     def field(
         self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
     ) -> np.ndarray:
-        """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) measured
+        """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) or the
+        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) measured
         on the ``noise_rows`` of its source's ``spectrum``.
 
         With several candidate models (``oversample="auto"``) the first frame lets them
@@ -309,15 +332,23 @@ class DeconvolutionSolver:
         self.last_noise_residual = math.sqrt(noise_power / lobe_power)
         if self.regularization == "auto":
             tau = self.wiener_weight(lobe_power, noise_power)
+        elif self.regularization == "discrepancy":
+            # The search starts from the Wiener weight, the same frame's best guess.
+            low, high = self.tau_range
+            tau = min(max(self.wiener_weight(lobe_power, noise_power), low), high)
         else:
             tau = float(self.regularization)
-        self.last_regularization = tau
         if self.tilt_ramps is not None:
             lobe = lobe * self.tilt_ramps[0]
         field, self.last_iterations = self._solve_chosen(lobe, tau, self.decided is None)
         if self._misfit() > self.redecide_factor * max(self.decided, 1e-6):
             # This frame fits the kept model worse than the frame that chose it: choose again.
             field, self.last_iterations = self._solve_chosen(lobe, tau, True)
+        self.last_solves, self.last_discrepancy = 1, math.nan
+        if self.regularization == "discrepancy":
+            field, tau = self.discrepancy_search(lobe, field, tau, noise_power)
+            self.last_residual = self.relative_residual(lobe, field, self.model)
+        self.last_regularization = tau
         model = self.model
         plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
@@ -346,6 +377,86 @@ class DeconvolutionSolver:
         if choose:
             self.decided = self._misfit()
         return field, iterations
+
+    def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
+        """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
+        samples in the cut ``W`` (the lags the lobe source read)."""
+        model, shape = self.model, self.model.filters.shape
+        cut = self._place(self.grid.cut.astype(np.complex64), model.data_slices, shape)
+        data = self._place(lobe, model.data_slices, shape)
+        misfit = (self.predict(field) - data) * cut
+        return _inner(misfit, misfit), int(np.count_nonzero(cut))
+
+    def discrepancy_search(
+        self, lobe: np.ndarray, field: np.ndarray, tau: float, noise_power: float
+    ) -> tuple[np.ndarray, float]:
+        """Morozov's discrepancy principle: the field and ``tau`` whose data residual on the
+        cut equals :attr:`discrepancy_factor` times the noise energy ``noise_power * samples``.
+
+        ``field`` is the solution at ``tau`` (the start).  The residual energy grows
+        monotonically with ``tau`` from its least-squares floor ``E0``, and its excess about
+        as a power of ``tau`` (``tau^2`` for Tikhonov at small ``tau``), so the search
+        interpolates ``log(E - E0)`` linearly in ``log tau`` (:meth:`_next_log_tau`), ``E0``
+        being the smallest energy seen.  Each trial is a PCG solve warm-started from the
+        last, at most :attr:`discrepancy_solves` in all; it stops when the energy is within
+        :attr:`discrepancy_tolerance` of the target.  A residual above the target at the
+        lowest ``tau`` of :attr:`tau_range` (a noiseless frame, whose noise power is at the
+        rounding floor, or a model misfit above the noise) keeps that lowest ``tau``; one
+        below the target at the highest keeps the highest.  Sets :attr:`last_iterations` (all
+        solves), :attr:`last_solves` and :attr:`last_discrepancy` (energy over target).
+        """
+        energy, samples = self.cut_residual_energy(lobe, field)
+        target = self.discrepancy_factor * noise_power * samples
+        low, high = (math.log(t) for t in self.tau_range)
+        x, trials = math.log(tau), []  # (log tau, energy) of every solve
+        while True:
+            trials.append((x, energy))
+            self.last_discrepancy = energy / target if target > 0 else math.inf
+            if abs(energy - target) <= self.discrepancy_tolerance * target:
+                break
+            at_bound = x <= low if energy > target else x >= high
+            if at_bound or self.last_solves >= self.discrepancy_solves:
+                break
+            x = min(max(self._next_log_tau(trials, target), low), high)
+            field, iterations = self.solve(lobe, math.exp(x), self.model, start=field)
+            self.last_iterations += iterations
+            self.last_solves += 1
+            energy, _ = self.cut_residual_energy(lobe, field)
+        return field, math.exp(x)
+
+    def _next_log_tau(self, trials: list[tuple[float, float]], target: float) -> float:
+        """The next trial ``log tau`` of :meth:`discrepancy_search` from its ``trials``.
+
+        No trial below the target yet: :attr:`discrepancy_step` decades down.  Otherwise the
+        excess ``E - E0`` over the smallest energy ``E0`` is interpolated as a power of ``tau``
+        through the two trials nearest the target (power 2, Tikhonov's, with only one), kept
+        strictly inside the bracket of the root where there is one (bisection otherwise).
+        """
+        decade = math.log(10.0)
+        x_low, e_low = min(trials, key=lambda trial: trial[1])
+        if e_low > target:
+            return x_low - self.discrepancy_step * decade
+        excess = sorted(
+            ((abs(math.log(e / target)), x, math.log(e - e_low)) for x, e in trials if e > e_low),
+        )
+        goal = math.log(target - e_low)
+        if not excess:
+            return x_low + self.discrepancy_step * decade
+        _, x1, h1 = excess[0]
+        slope = 2.0
+        if len(excess) > 1 and excess[1][1] != x1:
+            _, x2, h2 = excess[1]
+            # A flat or falling pair is the solves' own rounding: keep Tikhonov's power.
+            slope = max((h2 - h1) / (x2 - x1), 0.5)
+        guess = x1 + (goal - h1) / slope
+        below = [x for x, e in trials if e < target]
+        above = [x for x, e in trials if e > target]
+        if below and above:
+            left, right = max(below), min(above)
+            margin = 0.05 * (right - left)
+            if not left + margin <= guess <= right - margin:
+                guess = 0.5 * (left + right)
+        return guess
 
     def _misfit(self) -> float:
         """The part of the last relative residual the frame's noise does not explain."""
@@ -403,11 +514,13 @@ class DeconvolutionSolver:
         tau: float = 0.0,
         model: KernelModel | None = None,
         max_iterations: int | None = None,
+        start: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
 
         ``model`` defaults to the current :attr:`model`, ``max_iterations`` to the option's;
-        the start is the plain estimate.
+        the start is ``start`` (a field on the model's box of unknowns, e.g. the solution at
+        a nearby ``tau``), else the plain estimate.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
 
@@ -431,7 +544,11 @@ class DeconvolutionSolver:
         apply = model.filters.apply
         shape = model.filters.shape
         rhs = apply(self._place(lobe, model.data_slices, shape), model.matched_response)
-        field = self._place(lobe, model.start_slices, shape)
+        if start is None:
+            field = self._place(lobe, model.start_slices, shape)
+        else:
+            field = np.zeros(shape, dtype=np.complex64)
+            field[: start.shape[0], : start.shape[1]] = start
         field *= model.unknown
         residual = rhs - apply(field, gain)
         preconditioned = apply(residual, inverse_gain)

@@ -93,6 +93,9 @@ class Retrieval:
         True when the deconvolution was not kept (it fitted the data no better than the plain
         estimate, or worse than the frame's noise allows): the map, mask and coordinates are
         then the plain method's, and a :class:`DeconvolutionWarning` was issued.
+    regularization : float or None
+        Deconvolving methods: the Tikhonov weight ``tau`` the solver used (the rule's choice
+        for ``"auto"`` and ``"discrepancy"``); ``None`` for the plain methods.
     """
 
     wfe: np.ndarray
@@ -106,6 +109,7 @@ class Retrieval:
     data_residual: float | None = None
     plain_residual: float | None = None
     fell_back: bool = False
+    regularization: float | None = None
 
     @property
     def pixel(self) -> float:
@@ -248,6 +252,16 @@ class Retriever:
             self.source = FrameLobe(grid, options.workers)
         self.solver = solver_type(grid, options)
         self.fringe_check = FringeCheck(grid, self.source.noise_rows)
+        if (
+            solver_type is DeconvolutionSolver
+            and options.regularization == "discrepancy"
+            and not self.fringe_check.rows.size
+        ):
+            raise ValueError(
+                "regularization='discrepancy' needs OTF lags of noise alone to measure the "
+                f"noise energy, and this {sampling.n}-pixel frame has none beside the lobes "
+                "and the central term: use a larger frame or regularization='auto'"
+            )
         # The guard's fallback: the plain map on the same lobe grid.
         self.fallback = None if solver_type is PlainSolver else PlainSolver(grid, options)
         self.geometry, self.sampling = geometry, sampling
@@ -332,7 +346,12 @@ class Retriever:
                 stacklevel=2,
             )
             result = replace(self._finish(lobe, self.fallback), fell_back=True)
-        return replace(result, data_residual=residual, plain_residual=plain)
+        return replace(
+            result,
+            data_residual=residual,
+            plain_residual=plain,
+            regularization=self.solver.last_regularization,
+        )
 
     def _finish(self, field: np.ndarray, solver) -> Retrieval:
         """The retrieval of a complex map on ``solver``'s grid."""

@@ -16,6 +16,9 @@ from tiwfs.optics.fft_plans import BACKENDS
 from tiwfs.optics.phase_shift import MAX_CONDITION
 from tiwfs.optics.unwrap_methods import UNWRAP_METHODS
 
+#: The deconvolution's rules for choosing ``tau`` from the frame (docs/methods.md §2.3).
+REGULARIZATION_RULES = ("auto", "discrepancy")
+
 
 @dataclass(frozen=True)
 class RetrievalOptions:
@@ -58,11 +61,15 @@ class RetrievalOptions:
         Deconvolution, ``"exact"`` model only: pixels around the support where the main
         field stays free (a finite detector band-limits the pupil, whose field then rings
         past its edge).
-    regularization : float or "auto"
+    regularization : float, "auto" or "discrepancy"
         Deconvolution: Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero
         frequency.  ``"auto"`` sets it per frame to the Wiener ratio ``tau = noise power /
         signal power`` of the lobe, the noise power measured on OTF lags that hold no signal
         (the lobe's columns away from its rows); a noiseless frame gets ``tau ~ 0``.
+        ``"discrepancy"`` (Morozov) solves for the ``tau`` whose data residual on the cut
+        equals the noise energy that same noise power predicts (a few PCG solves;
+        :meth:`~tiwfs.optics.deconvolution.DeconvolutionSolver.discrepancy_search`,
+        docs/methods.md §2.3).
     tolerance : float
         Deconvolution: iterations stop when the estimated relative error of the field,
         ``||U_k - U|| / ||U_k||``, falls below ``tolerance``, or after ``max_iterations``.
@@ -126,11 +133,11 @@ class RetrievalOptions:
             raise ValueError(f"unwrap must be one of {UNWRAP_METHODS}, got {self.unwrap!r}")
         if not 0 <= self.apodization <= 1:
             raise ValueError(f"apodization must lie in [0, 1], got {self.apodization!r}")
-        if self.regularization != "auto" and not (
+        if self.regularization not in REGULARIZATION_RULES and not (
             isinstance(self.regularization, int | float) and 0 <= self.regularization < math.inf
         ):
             raise ValueError(
-                "regularization must be 'auto' or a finite number >= 0, got "
+                "regularization must be 'auto', 'discrepancy' or a finite number >= 0, got "
                 f"{self.regularization!r}"
             )
         if not 0 < self.tolerance < 1:

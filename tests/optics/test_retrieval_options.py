@@ -14,7 +14,11 @@ from tiwfs.optics.retrieval_options import RetrievalOptions
         ("unwrap", "goldstein", "unwrap must be one of .* got 'goldstein'"),
         ("apodization", 1.5, "apodization must lie in \\[0, 1\\], got 1.5"),
         ("apodization", -0.1, "apodization must lie in \\[0, 1\\], got -0.1"),
-        ("regularization", -1.0, "regularization must be 'auto' or a finite number >= 0"),
+        (
+            "regularization",
+            -1.0,
+            "regularization must be 'auto', 'discrepancy' or a finite number >= 0",
+        ),
         ("regularization", math.inf, "regularization must be .* got inf"),
         ("regularization", "wiener", "regularization must be .* got 'wiener'"),
         ("tolerance", 0.0, "tolerance must lie in \\(0, 1\\), got 0.0"),
