@@ -123,12 +123,14 @@ class DeconvolutionSolver:
     #: Predicted errors (waves) below which plain's smaller error inside R - r cannot matter.
     inner_floor = 1e-3
     #: Morozov's safety factor: the discrepancy rule's data residual is this multiple of the
-    #: noise energy.  1: the noise power is measured, not guessed (to 0.3-1 % from 1e4-1e5
-    #: noise-only lags), so no margin for an uncertain noise level is needed, and any factor
-    #: above 1 only adds bias.
+    #: noise energy.  1: the noise power is measured on the frame, not guessed, and without
+    #: bias (0.97 to 1.04 of the Poisson law 1/N on average over 8 seeds at 1e7 to 1e9
+    #: photons, 9-10 % scatter per frame: the lags' noise is correlated, docs/noise.md §1.3);
+    #: a factor above 1, the classical margin for an underestimated noise level, would only
+    #: add bias to a rule that already regularises more than the Wiener weight.
     discrepancy_factor = 1.0
-    #: Relative tolerance on the residual energy at which the search stops: below the
-    #: residual's own scatter (sqrt(2 / samples), 1-2 % on 1e4-1e5 cut samples).
+    #: Relative tolerance on the residual energy at which the search stops: well below the
+    #: 9-10 % scatter of the noise energy it aims at.
     discrepancy_tolerance = 0.02
     #: Most PCG solves of one search (each warm-started from the last).
     discrepancy_solves = 8
@@ -177,7 +179,7 @@ class DeconvolutionSolver:
         )
         self.last_iterations, self.last_regularization = 0, 0.0
         self.last_solves, self.last_discrepancy = 0, math.nan
-        self.last_residual = self.last_plain_residual = math.nan
+        self.last_residual = self.last_plain_residual = self.last_fit_residual = math.nan
         self.last_noise_residual = self.last_difference = self.last_inner_difference = 0.0
         # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
         self.decided: float | None = None if len(self.models) > 1 else math.inf
@@ -322,6 +324,10 @@ class DeconvolutionSolver:
         With several candidate models (``oversample="auto"``) the first frame lets them
         compete (:meth:`_solve_chosen`) and the winner, recorded in :attr:`model`, is kept for
         later frames unless one fits it :attr:`redecide_factor` times worse than the first did.
+        :attr:`last_fit_residual`: the relative residual the guard and the model choice read
+        for the misfit, the solution's own except under the discrepancy rule, which makes the
+        final residual equal the noise by construction: there, the residual of the search's
+        start (the Wiener weight's solution, on which :attr:`misfit_gain` was measured).
         :attr:`last_residual`, :attr:`last_plain_residual`: relative data residuals of the
         solution and of the plain estimate in that model; :attr:`last_iterations`: the kept
         model's iterations (the trials not included).
@@ -373,7 +379,9 @@ class DeconvolutionSolver:
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
         field, iterations = self.solve(lobe, tau, self.model)
-        self.last_residual = self.relative_residual(lobe, field, self.model)
+        self.last_residual = self.last_fit_residual = self.relative_residual(
+            lobe, field, self.model
+        )
         if choose:
             self.decided = self._misfit()
         return field, iterations
@@ -459,8 +467,8 @@ class DeconvolutionSolver:
         return guess
 
     def _misfit(self) -> float:
-        """The part of the last relative residual the frame's noise does not explain."""
-        return math.sqrt(max(self.last_residual**2 - self.last_noise_residual**2, 0.0))
+        """The part of :attr:`last_fit_residual` the frame's noise does not explain."""
+        return math.sqrt(max(self.last_fit_residual**2 - self.last_noise_residual**2, 0.0))
 
     def distrust(self) -> str | None:
         """Why the last :meth:`field` should not replace the plain estimate, or ``None``.
@@ -471,7 +479,8 @@ class DeconvolutionSolver:
         and, above :attr:`inner_floor`, inside ``R - r`` (:attr:`inner`, where plain is good:
         a gain on the rim must not cost accuracy there).  The misfit is the part of the
         relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
-        (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample); a model
+        (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample; the
+        residual is :attr:`last_fit_residual`, see :meth:`field`); a model
         that is not the instrument (a reference of another size or place, an aberrated
         reference arm) turns it into about ``misfit_gain`` times as many waves of error.
         Where that exceeds either difference (waves RMS) the plain estimate is the better bet.
