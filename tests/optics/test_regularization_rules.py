@@ -6,6 +6,8 @@ geometry is ``tiwfs simulate``'s default with issue 14's Zernike mix (as in
 ``test_deconvolution_instrument.py``); Poisson frames are drawn with a fixed seed.
 """
 
+import math
+
 import numpy as np
 import pytest
 from instrument_frames import full_and_inner
@@ -109,12 +111,20 @@ def test_inside_r_minus_r_the_error_is_no_worse_than_plain(clean):
     plain = Retriever(GEOMETRY, SAMPLING).retrieve(frame)
     solved = discrepancy().retrieve(frame)
     _, plain_inner = full_and_inner(plain, opd, RADIUS, REF_RADIUS, WAVELENGTH)
-    full, inner = full_and_inner(solved, opd, RADIUS, REF_RADIUS, WAVELENGTH)
-    # Plain's map inside R - r is the lobe: the wavefront averaged over the reference disk
-    # plus the lobe's noise.  The deconvolution removes the average; its filter
-    # conj(K) / (|K|^2 + tau) is at most 1 where |K| ~ 1, the low frequencies where photon
-    # noise lives (its correlation is the OTF, docs/noise.md §1.3), so the noise it adds
-    # inside R - r cannot exceed what plain carries.
+    _, inner = full_and_inner(solved, opd, RADIUS, REF_RADIUS, WAVELENGTH)
+    # Plain's map inside R - r is the wavefront averaged over the reference disk plus the
+    # lobe's noise.  For coma and spherical aberration the average is a bias (it only
+    # shifts a pure defocus), and here it dominates: plain's noiseless inner error exceeds
+    # twice the per-pixel photon-noise law (docs/noise.md §1.5, C_A = 1, C = (r/R)^2).
+    # The deconvolution removes that bias (lambda/1000 noiseless), so with the noise it
+    # keeps it must do no worse.  Where plain's inner error is noise alone (case 1's
+    # defocus, docs/methods.md §2.3) the deconvolution's noise can exceed it.
+    _, clean_inner = full_and_inner(
+        Retriever(GEOMETRY, SAMPLING).retrieve(clean), opd, RADIUS, REF_RADIUS, WAVELENGTH
+    )
+    contrast = (REF_RADIUS / RADIUS) ** 2
+    law = (1 + contrast) / (2 * math.pi * math.sqrt(2) * contrast) / math.sqrt(1e8)
+    assert clean_inner > 2 * law
     assert not solved.fell_back
     assert inner <= plain_inner
 
