@@ -18,6 +18,10 @@ from tiwfs.optics.unwrap_methods import UNWRAP_METHODS as UNWRAP_CHOICES
 #: parsers are built without importing the optics.
 METHOD_NAMES = ("plain", "deconvolve", "phase-shift", "phase-shift-deconvolve")
 
+#: The deconvolution's rules for its weight
+#: (:data:`tiwfs.optics.retrieval_options.REGULARIZATION_RULES`), named here for the same reason.
+REGULARIZATION_RULES = ("auto", "discrepancy")
+
 #: The help text of every ``--unwrap`` option.
 UNWRAP_HELP = (
     "phase unwrapping of the retrieved map: auto is quality-guided where the wrapped map has "
@@ -34,6 +38,7 @@ __all__ = [
     "agf_file",
     "bounded_length",
     "count",
+    "regularization",
     "geometry_options",
     "length",
     "limits",
@@ -161,6 +166,21 @@ def count(low: int = 0, high: int = 2**31 - 1) -> Callable[[str], int]:
 
     parse.__name__ = "count"
     return parse
+
+
+def regularization(text: str) -> str | float:
+    """The argument type of ``--regularization``: a rule of :data:`REGULARIZATION_RULES` or a
+    fixed weight, a finite number >= 0 (argparse adds the option's name to the error)."""
+    if text in REGULARIZATION_RULES:
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        rules = ", ".join(repr(rule) for rule in REGULARIZATION_RULES)
+        raise argparse.ArgumentTypeError(f"expected {rules} or a number >= 0, got {text!r}")
+    return value
 
 
 def agf_file(text: str) -> str:

@@ -16,6 +16,7 @@ from tiwfs.analysis.cli.options import (
     number,
     output_file,
     refuse_overwriting_input,
+    regularization,
     support_from_options,
     support_options,
 )
@@ -44,6 +45,15 @@ def register(commands) -> None:
         help="plain: eq. 17; deconvolve: solve eq. 15 on the known pupil support; "
         "phase-shift: a cube of reference-arm phase steps (tiwfs simulate --phase-steps); "
         "phase-shift-deconvolve: both, rim-free down to B > R + r",
+    )
+    retrieve.add_argument(
+        "--regularization",
+        type=regularization,
+        default="auto",
+        help="deconvolving methods' Tikhonov weight: auto, the frame's Wiener ratio (noise / "
+        "signal power); discrepancy, Morozov's rule (data residual = the frame's noise energy, "
+        "a few solves; better on smooth wavefronts at high flux, docs/methods.md 2.3); or a "
+        "fixed number >= 0",
     )
     retrieve.add_argument(
         "--apodization",
@@ -113,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
         unwrap=args.unwrap,
         apodization=args.apodization,
         allow_overlap=args.allow_overlap,
+        regularization=args.regularization,
     )
     if stepped:
         retriever = Retriever.for_frames(frames, steps, args.method, options=options)
@@ -142,6 +153,8 @@ def run(args: argparse.Namespace) -> int:
         "ptv_m": ptv(result.wfe, result.mask),
         "rms_m": rms(result.wfe, result.mask),
     }
+    if result.regularization is not None:
+        summary["regularization"] = result.regularization
     summary["ptv_waves"] = summary["ptv_m"] / result.wavelength
     summary["rms_waves"] = summary["rms_m"] / result.wavelength
     if args.json:
