@@ -444,12 +444,14 @@ class DeconvolutionSolver:
         x_low, e_low = min(trials, key=lambda trial: trial[1])
         if e_low > target:
             return x_low - self.discrepancy_step * decade
+        # (distance from the target, log tau, log excess); a trial within the tolerance has
+        # already ended the search, so the target lies above e_low.
         excess = sorted(
-            ((abs(math.log(e / target)), x, math.log(e - e_low)) for x, e in trials if e > e_low),
+            (abs(math.log(e / target)), x, math.log(e - e_low)) for x, e in trials if e > e_low
         )
-        goal = math.log(target - e_low)
         if not excess:
             return x_low + self.discrepancy_step * decade
+        goal = math.log(target - e_low)
         _, x1, h1 = excess[0]
         slope = 2.0
         if len(excess) > 1 and excess[1][1] != x1:
