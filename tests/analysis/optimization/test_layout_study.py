@@ -3,13 +3,14 @@ study, and the chief-ray landing quantities."""
 
 from __future__ import annotations
 
-import json
 import math
+from functools import partial
 from pathlib import Path
 
 import casadi
 import numpy as np
 import pytest
+from study_runs import run_study, write_study
 
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.optimization.layout_design import layout_model
@@ -26,16 +27,9 @@ DESIGN = ROOT / "configurations/examples/fizeau_0p5m.toml"
 ARCSEC = math.radians(1 / 3600)
 
 
-def study_file(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "optimize.toml"
-    path.write_text(text.replace("../../configurations/examples/fizeau_0p5m.toml", str(DESIGN)))
-    return path
-
-
-def run(tmp_path: Path, text: str) -> dict:
-    out = tmp_path / "out"
-    assert main(["optimize", str(study_file(tmp_path, text)), "--out", str(out)]) == 0
-    return json.loads((out / "results.json").read_text())
+RELATIVE = "../../configurations/examples/fizeau_0p5m.toml"
+study_file = partial(write_study, relative=RELATIVE, source=DESIGN)
+run = partial(run_study, relative=RELATIVE, source=DESIGN)
 
 
 def test_the_m2_study_recovers_the_aligned_telescope_from_a_perturbed_start(tmp_path):

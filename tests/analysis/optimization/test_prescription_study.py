@@ -3,11 +3,12 @@ the shipped best-form singlet, the written prescription re-traced, and bad input
 
 from __future__ import annotations
 
-import json
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
+from study_runs import run_study, write_study
 
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.optimization.models import prescription_arm
@@ -23,16 +24,9 @@ SINGLET = ROOT / "optics/raytrace/examples/singlet.toml"
 ON_AXIS = STUDY.replace("seed = 0", 'seed = 0\nwavelengths = ["587.6 nm"]\nfields = [[0, 0]]')
 
 
-def study_file(tmp_path: Path, text: str) -> Path:
-    path = tmp_path / "optimize.toml"
-    path.write_text(text.replace("../../optics/raytrace/examples/singlet.toml", str(SINGLET)))
-    return path
-
-
-def run(tmp_path: Path, text: str) -> dict:
-    out = tmp_path / "out"
-    assert main(["optimize", str(study_file(tmp_path, text)), "--out", str(out)]) == 0
-    return json.loads((out / "results.json").read_text())
+RELATIVE = "../../optics/raytrace/examples/singlet.toml"
+study_file = partial(write_study, relative=RELATIVE, source=SINGLET)
+run = partial(run_study, relative=RELATIVE, source=SINGLET)
 
 
 def finals(results: dict) -> tuple[float, float]:
