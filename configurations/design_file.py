@@ -13,7 +13,7 @@ the key, the value and the line.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import fields
 from functools import partial
 from pathlib import Path
@@ -48,12 +48,20 @@ def load_design(path: str | Path, wavelengths: tuple[float, float] | None = None
     return parse_design(TomlDocument.read(path, wavelengths))
 
 
-def _checked(section: Section, key: str, build):
-    """Run a constructor, turning its ValueError into an error naming the section's key."""
+def _checked(section: Section, key: str, build, fields: Iterable[str] = ()):
+    """Run a constructor, turning its ValueError into an error naming a key of the section:
+    the one of ``fields`` its message names first, else ``key``."""
     try:
         return build()
     except ValueError as error:
-        raise section.error(key, str(error)) from None
+        raise section.error(_named_field(str(error), fields, key), str(error)) from None
+
+
+def _named_field(message: str, names: Iterable[str], default: str) -> str:
+    """The field a constructor's message names first (``"delay line gap must be > 0 m"``
+    blames ``gap``), else ``default``: the error points at the key to fix."""
+    found = [(m.start(), name) for name in names if (m := re.search(rf"\b{name}\b", message))]
+    return min(found)[1] if found else default
 
 
 def _support(section: Section) -> PupilSupport:
@@ -66,12 +74,8 @@ def _support(section: Section) -> PupilSupport:
         "segment_rings": section.integer("segment_rings", 0, maximum=MAX_SEGMENT_RINGS),
         "segment_gap": section.length("segment_gap", 0.0, minimum=0.0, maximum=diameter),
     }
-    try:
-        return PupilSupport(**values)
-    except ValueError as error:
-        # PupilSupport's messages begin with the field they reject.
-        key = next((k for k in values if str(error).startswith(f"{k} ")), "obscuration")
-        raise section.error(key, str(error)) from None
+    # PupilSupport's messages begin with the field they reject.
+    return _checked(section, "obscuration", lambda: PupilSupport(**values), values)
 
 
 def _telescope(section: Section) -> Telescope:
@@ -172,7 +176,8 @@ def _part(section: Section, part: type) -> Any:
 
     Each field is read with its reader in :data:`PARTS`, a length by default, the part's own
     default standing in for an absent key; then unknown keys are refused, and a
-    ``ValueError`` of the constructor is reported on the part's blamed key.
+    ``ValueError`` of the constructor is reported on the field it names, else on the part's
+    blamed key.
     """
     blamed, readers = PARTS[part]
     defaults = part()
@@ -181,17 +186,7 @@ def _part(section: Section, part: type) -> Any:
         for f in fields(part)
     }
     section.reject_unknown()
-    try:
-        return part(**values)
-    except ValueError as error:
-        raise section.error(_named_field(str(error), values, blamed), str(error)) from None
-
-
-def _named_field(message: str, names, default: str) -> str:
-    """The field a constructor's message names first (``"delay line gap must be > 0 m"``
-    blames ``gap``), else ``default``: the error points at the key to fix."""
-    found = [(m.start(), name) for name in names if (m := re.search(rf"\b{name}\b", message))]
-    return min(found)[1] if found else default
+    return _checked(section, blamed, lambda: part(**values), values)
 
 
 def _lens_prescription(section: Section, wavelength: float) -> LensPrescription:
