@@ -99,12 +99,8 @@ class Telephoto:
             )
 
         def efl_error(separation: float) -> float:
-            lens = OpticalSystem(
-                (*self.surfaces(separation, semi_diameter, wavelength), Surface()),
-                2 * semi_diameter,
-                (wavelength,),
-            )
-            return first_order(lens).efl - focal_length
+            lens = self.surfaces(separation, semi_diameter, wavelength)
+            return first_order(_lens_system(lens, semi_diameter, wavelength)).efl - focal_length
 
         # The focal length falls from +inf at separation f1 + f2 to about f1 at f1.
         try:
@@ -116,9 +112,7 @@ class Telephoto:
                 "lenses move the range reached): change the focal lengths or thicknesses"
             ) from None
         lens = self.surfaces(separation, semi_diameter, wavelength)
-        data = first_order(OpticalSystem((*lens, Surface()), 2 * semi_diameter, (wavelength,)))
-        lens[-1] = replace(lens[-1], thickness=data.image_distance)
-        return lens
+        return _focused(lens, semi_diameter, wavelength)
 
 
 @dataclass(frozen=True)
@@ -161,10 +155,19 @@ class LensPrescription:
             replace(s, aperture=s.aperture or clear, stop=index == 0)
             for index, s in enumerate(self.surfaces)
         ]
-        if self.focus_solve:
-            data = first_order(OpticalSystem((*lens, Surface()), 2 * semi_diameter, (wavelength,)))
-            lens[-1] = replace(lens[-1], thickness=data.image_distance)
-        return lens
+        return _focused(lens, semi_diameter, wavelength) if self.focus_solve else lens
+
+
+def _lens_system(lens: list[Surface], semi_diameter: float, wavelength: float) -> OpticalSystem:
+    """The lens alone, onto a plain image surface, with an entrance pupil of radius
+    ``semi_diameter``, at ``wavelength``."""
+    return OpticalSystem((*lens, Surface()), 2 * semi_diameter, (wavelength,))
+
+
+def _focused(lens: list[Surface], semi_diameter: float, wavelength: float) -> list[Surface]:
+    """``lens`` with its last thickness set to the paraxial image distance at ``wavelength``."""
+    data = first_order(_lens_system(lens, semi_diameter, wavelength))
+    return [*lens[:-1], replace(lens[-1], thickness=data.image_distance)]
 
 
 def periscope_arm(
