@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
+import warnings
 
 from tiwfs.analysis.cli.options import (
     METHOD_NAMES,
@@ -92,10 +92,11 @@ def _warn_saturation(frames) -> None:
     found = sum(clipped_pixels(frame.data) for frame in frames)
     if recorded or found:
         origin = "NSATUR" if recorded else "a flat-topped peak in the data"
-        print(
-            f"warning: the frame has {int(recorded or found)} saturated pixel(s) ({origin}): "
+        # A warning, so that it reads as the command's others (tiwfs.analysis.cli.main).
+        warnings.warn(
+            f"the frame has {int(recorded or found)} saturated pixel(s) ({origin}): "
             "clipped intensities bias the OTF",
-            file=sys.stderr,
+            stacklevel=1,
         )
 
 
