@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
+import warnings
 
 from tiwfs.analysis.cli.options import (
     add_check,
@@ -59,22 +59,13 @@ def register(commands) -> None:
         default=1.0,
         help="C_A = A_r / A_R",
     )
-    simulate.add_argument(
-        "--zernike",
-        type=zernike_term,
-        nargs="*",
-        default=[],
-        metavar="J=VALUE",
-        help="main-arm Noll Zernike terms (unit-RMS), e.g. 4=0.1 6=0.05",
-    )
-    simulate.add_argument(
-        "--reference-zernike",
-        type=zernike_term,
-        nargs="*",
-        default=[],
-        metavar="J=VALUE",
-        help="reference-arm Zernike terms over the reference disk",
-    )
+    for option, text in (
+        ("--zernike", "main-arm Noll Zernike terms (unit-RMS), e.g. 4=0.1 6=0.05"),
+        ("--reference-zernike", "reference-arm Zernike terms over the reference disk"),
+    ):
+        simulate.add_argument(
+            option, type=zernike_term, nargs="*", default=[], metavar="J=VALUE", help=text
+        )
     simulate.add_argument(
         "--zernike-unit",
         default="waves",
@@ -173,9 +164,9 @@ def run(args: argparse.Namespace) -> int:
     frames = model.frames(pupil, args.phase_steps or None, rng, support)
     for frame in frames:
         if frame.extra.get("NSATUR"):
-            print(
-                f"warning: {frame.extra['NSATUR']} saturated pixel(s) (full well or ADC top)",
-                file=sys.stderr,
+            # A warning, so that it reads as the command's others (tiwfs.analysis.cli.main).
+            warnings.warn(
+                f"{frame.extra['NSATUR']} saturated pixel(s) (full well or ADC top)", stacklevel=1
             )
     if args.phase_steps:
         write_frame_cube(args.out, frames, args.phase_steps, overwrite=True)
