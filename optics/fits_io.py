@@ -32,6 +32,9 @@ from tiwfs.optics.sampling import require_positive
 
 # Longest phase-step keyword that fits FITS's 8 characters is PHSTEP99.
 _MAX_STEPS = 99
+#: Per-plane counts a cube's header holds summed over its planes (the cube's other extra
+#: cards must agree between planes).
+_SUMMED_CARDS = ("NSATUR",)
 # BUNIT spellings accepted for WFE maps, with their factor to metres.
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9}
 
@@ -195,7 +198,8 @@ def write_frame_cube(
     path : str or path-like
         Output FITS file.
     frames : sequence of Frame
-        The frames; all must share geometry, crpix, bandwidth, support and extra cards.
+        The frames; all must share geometry, crpix, bandwidth, support and extra cards, but
+        for ``NSATUR``, which the cube's header holds summed over its planes.
     phase_steps : sequence of float
         Reference-arm phase step of each frame, radians (stored as ``PHSTEP1..k``).
     overwrite : bool
@@ -212,24 +216,23 @@ def write_frame_cube(
     if len(phase_steps) != len(frames):
         raise ValueError(f"phase_steps has {len(phase_steps)} values for {len(frames)} frames")
     first = frames[0]
-    fields = (
-        "wavelength",
-        "focal_length",
-        "pixel_pitch",
-        "geometry",
-        "crpix",
-        "bandwidth",
-        "support",
-        "extra",
-    )
+    fields = ("wavelength", "focal_length", "pixel_pitch", "geometry", "crpix", "bandwidth",
+              "support")  # fmt: skip
     for index, frame in enumerate(frames[1:], start=1):
-        for name in fields:
-            if getattr(frame, name) != getattr(first, name):
+        for name, value, expected in [
+            *((name, getattr(frame, name), getattr(first, name)) for name in fields),
+            ("extra", _shared_cards(frame), _shared_cards(first)),
+        ]:
+            if value != expected:
                 raise ValueError(
-                    f"frames[{index}].{name} = {getattr(frame, name)!r} differs from "
-                    f"frames[0].{name} = {getattr(first, name)!r}"
+                    f"frames[{index}].{name} = {value!r} differs from frames[0].{name} = "
+                    f"{expected!r}"
                 )
     header = frame_header(first)
+    # A count of each plane (saturated pixels) is the cube's one card summed over its planes.
+    for card in _SUMMED_CARDS:
+        if card in first.extra:
+            header[card] = sum(frame.extra[card] for frame in frames)
     header["NSTEPS"] = (len(frames), "number of phase steps")
     for k, step in enumerate(phase_steps, start=1):
         if not math.isfinite(step):
@@ -239,6 +242,11 @@ def write_frame_cube(
     _write_hdu(
         path, fits.PrimaryHDU(cube.astype(_image_dtype(cube), copy=False), header=header), overwrite
     )
+
+
+def _shared_cards(frame: Frame) -> dict:
+    """The frame's extra cards that a cube's planes must share (all but :data:`_SUMMED_CARDS`)."""
+    return {k: v for k, v in frame.extra.items() if k not in _SUMMED_CARDS}
 
 
 def read_frame_cube(

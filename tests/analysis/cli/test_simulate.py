@@ -141,3 +141,22 @@ def test_too_few_pupil_samples_are_refused_before_a_frame_is_written(tmp_path, c
     assert exit_.value.code == 2
     assert f"argument --pupil-samples: '{samples}' is outside [3, inf)" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_saturated_cube_records_its_clipped_pixels_summed_over_the_planes(tmp_path, capsys):
+    # Each plane saturates a different number of pixels; the cube's one NSATUR card holds
+    # their sum (it refused to write the cube before), counted here from the data itself:
+    # clipped pixels sit at the cube's top value.
+    out = tmp_path / "cube.fits"
+    argv = ["simulate", "--n", "128", "--pupil-samples", "24", "--photons", "1e9",
+            "--phase-steps", "0", "2", "4", "--seed", "1", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    with fits.open(out) as hdul:
+        cube, header = hdul[0].data, hdul[0].header
+    clipped = [int(np.count_nonzero(plane == cube.max())) for plane in cube]
+    assert len(set(clipped)) > 1 and min(clipped) > 0
+    assert header["NSATUR"] == sum(clipped)
+    err = capsys.readouterr().err
+    assert all(f"warning: {count} saturated pixel(s)" in err for count in clipped)
+    frames, _ = read_frame_cube(out)
+    assert all(frame.extra["NSATUR"] == sum(clipped) for frame in frames)
