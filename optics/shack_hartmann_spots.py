@@ -30,6 +30,8 @@ ADC), the same model as the tiwfs frames.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import map_coordinates
@@ -57,26 +59,64 @@ def refinement(geometry: LensletGeometry, wavelength: float) -> int:
     return max(1, math.ceil((GUARD + 1) * array.pixels / period))
 
 
-def refined_phase(geometry: LensletGeometry, phase: np.ndarray, factor: int) -> np.ndarray:
-    """``phase`` (rad) interpolated bilinearly onto the grid ``factor`` times finer.
+class _SpotTransform(NamedTuple):
+    """What the spots of one geometry at one wavelength need besides the phase."""
+
+    factor: int  # pupil-sample split (:func:`refinement`)
+    fine: LensletGeometry  # the lenslets on the split grid
+    coordinates: np.ndarray  # (2, n k, n k) coarse-grid (row, column) of every split sample
+    weight: np.ndarray  # bilinear weight of the transmitting coarse samples at each of them
+    mft_y: np.ndarray  # (N, W, m) row transforms, complex64
+    mft_x: np.ndarray  # (N, m, W) column transforms, complex64
+    norm: float  # energy per |E|^2: a coarse unit-transmission sample carries one unit
+
+
+@lru_cache(maxsize=4)
+def _spot_transform(geometry: LensletGeometry, wavelength: float) -> _SpotTransform:
+    """The set-up of :func:`spot_windows`, built once per geometry and wavelength.
+
+    A sensor takes frame after frame with the same lenslets: the split grid, the
+    interpolation weights and the transform matrices do not depend on the phase.  The cache
+    is keyed on the geometry's identity (it is frozen and compares by identity).
+    """
+    factor = refinement(geometry, wavelength)
+    fine = geometry.refined(factor)
+    n = geometry.grid.n
+    index = (np.arange(n * factor) + 0.5) / factor - 0.5
+    coordinates = np.stack(np.meshgrid(index, index, indexing="ij"))
+    inside = (geometry.amplitude > 0).astype(float)
+    weight = map_coordinates(inside, coordinates, order=1, mode="nearest")
+    array = geometry.array
+    width = GUARD * array.pixels
+    u = (np.arange(width) - (width - 1) / 2) * array.pixel_pitch
+    scale = 2 * np.pi / (wavelength * array.focal_length * geometry.magnification)
+    dx, dy = fine.offsets()
+    # Single precision: its rounding (1e-7 of the peak) is far below any photon noise.
+    mft_y = np.exp(-1j * scale * u[None, :, None] * dy[:, None, :]).astype(np.complex64)
+    mft_x = np.exp(-1j * scale * dx[:, :, None] * u[None, None, :]).astype(np.complex64)
+    sample = fine.grid.pixel / geometry.magnification
+    # A coarse sample of unit transmission carries unit energy, shared by factor^2 fine ones.
+    norm = (sample * array.pixel_pitch / (wavelength * array.focal_length)) ** 2 / factor**2
+    return _SpotTransform(factor, fine, coordinates, weight, mft_y, mft_x, norm)
+
+
+def _refined_phase(
+    geometry: LensletGeometry, phase: np.ndarray, set_up: _SpotTransform
+) -> np.ndarray:
+    """``phase`` (rad) interpolated bilinearly onto the split grid of ``set_up``.
 
     Only transmitting samples enter (a normalised interpolation), so that a pupil edge does
     not mix in the values outside the support.
     """
-    if factor == 1:
+    if set_up.factor == 1:
         return phase
-    n = geometry.grid.n
-    index = (np.arange(n * factor) + 0.5) / factor - 0.5
-    rows, cols = np.meshgrid(index, index, indexing="ij")
-    inside = (geometry.amplitude > 0).astype(float)
-
-    def bilinear(values: np.ndarray) -> np.ndarray:
-        return map_coordinates(values, (rows, cols), order=1, mode="nearest")
-
-    weight = bilinear(inside)
+    inside = geometry.amplitude > 0
+    values = map_coordinates(
+        np.where(inside, phase, 0.0), set_up.coordinates, order=1, mode="nearest"
+    )
     with np.errstate(invalid="ignore", divide="ignore"):
-        fine = bilinear(np.where(inside > 0, phase, 0.0)) / weight
-    return np.where(weight > 0, fine, 0.0)
+        fine = values / set_up.weight
+    return np.where(set_up.weight > 0, fine, 0.0)
 
 
 def _separable_transform(blocks: np.ndarray, mft_y: np.ndarray, mft_x: np.ndarray) -> np.ndarray:
@@ -119,22 +159,12 @@ def spot_windows(geometry: LensletGeometry, phase: np.ndarray, wavelength: float
         raise ValueError(f"phase shape {phase.shape} differs from the grid {geometry.grid.shape}")
     if not np.all(np.isfinite(phase[geometry.amplitude > 0])):
         raise ValueError("phase must be finite wherever the pupil transmits")
-    factor = refinement(geometry, wavelength)
-    fine = geometry.refined(factor)
-    field = fine.amplitude * np.exp(1j * refined_phase(geometry, phase, factor))
-    array = geometry.array
-    width = GUARD * array.pixels
-    u = (np.arange(width) - (width - 1) / 2) * array.pixel_pitch
-    scale = 2 * np.pi / (wavelength * array.focal_length * geometry.magnification)
-    dx, dy = fine.offsets()
-    # Single precision: its rounding (1e-7 of the peak) is far below any photon noise.
-    mft_y = np.exp(-1j * scale * u[None, :, None] * dy[:, None, :]).astype(np.complex64)
-    mft_x = np.exp(-1j * scale * dx[:, :, None] * u[None, None, :]).astype(np.complex64)
-    focal = _separable_transform(fine.blocks(field).astype(np.complex64), mft_y, mft_x)
-    sample = fine.grid.pixel / geometry.magnification
-    # A coarse sample of unit transmission carries unit energy, shared by factor^2 fine ones.
-    norm = (sample * array.pixel_pitch / (wavelength * array.focal_length)) ** 2 / factor**2
-    return (focal.real.astype(float) ** 2 + focal.imag.astype(float) ** 2) * norm
+    set_up = _spot_transform(geometry, float(wavelength))
+    fine = set_up.fine
+    field = fine.amplitude * np.exp(1j * _refined_phase(geometry, phase, set_up))
+    blocks = fine.blocks(field).astype(np.complex64)
+    focal = _separable_transform(blocks, set_up.mft_y, set_up.mft_x)
+    return (focal.real.astype(float) ** 2 + focal.imag.astype(float) ** 2) * set_up.norm
 
 
 def detector_image(geometry: LensletGeometry, windows: np.ndarray) -> np.ndarray:
