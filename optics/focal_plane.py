@@ -66,25 +66,51 @@ class FocalPlane:
         """Focal samples (detector pixels) of one frame."""
         return self.size * self.size
 
-    def _start(self) -> int:
-        # Pupil index n // 2 lands on focal-array index size // 2, then ifftshift puts it on 0.
-        return self.size // 2 - self.n // 2
+    def _blocks(self) -> list[tuple[slice, slice]]:
+        """``(pupil, focal array)`` index ranges, per axis, of the pupil in FFT order.
+
+        Pupil index ``n // 2`` goes to array index 0 and the rows before it wrap to the end:
+        what ``ifftshift`` of the centred zero-padded pupil gives, without its ``N x N`` copy.
+        """
+        half = self.n // 2
+        return [
+            (slice(half, self.n), slice(0, self.n - half)),
+            (slice(0, half), slice(self.size - half, self.size)),
+        ]
+
+    def forward_fft_order(self, pupil_field: np.ndarray) -> np.ndarray:
+        """Focal field ``(size, size)`` in FFT order (zero frequency at index 0).
+
+        What the iterative retrievers use: they put their measured moduli in FFT order once
+        (:meth:`to_fft_order`) rather than shift two arrays per iteration.
+        """
+        padded = np.zeros((self.size, self.size), dtype=np.result_type(pupil_field, np.complex64))
+        for rows, focal_rows in self._blocks():
+            for cols, focal_cols in self._blocks():
+                padded[focal_rows, focal_cols] = pupil_field[rows, cols]
+        return scipy.fft.fft2(padded, norm="ortho", workers=-1, overwrite_x=True)
+
+    def backward_fft_order(self, focal_field: np.ndarray) -> np.ndarray:
+        """The adjoint of :meth:`forward_fft_order` (its inverse, cropped to ``n x n``)."""
+        padded = scipy.fft.ifft2(focal_field, norm="ortho", workers=-1)
+        pupil = np.empty((self.n, self.n), dtype=padded.dtype)
+        for rows, focal_rows in self._blocks():
+            for cols, focal_cols in self._blocks():
+                pupil[rows, cols] = padded[focal_rows, focal_cols]
+        return pupil
+
+    @staticmethod
+    def to_fft_order(focal: np.ndarray) -> np.ndarray:
+        """A centred focal array (zero frequency at ``size // 2``) in FFT order."""
+        return scipy.fft.ifftshift(focal)
 
     def forward(self, pupil_field: np.ndarray) -> np.ndarray:
         """Focal field ``(size, size)``, zero frequency at index ``size // 2``."""
-        padded = np.zeros((self.size, self.size), dtype=np.result_type(pupil_field, np.complex64))
-        start = self._start()
-        padded[start : start + self.n, start : start + self.n] = pupil_field
-        focal = scipy.fft.fft2(scipy.fft.ifftshift(padded), norm="ortho", workers=-1)
-        return scipy.fft.fftshift(focal)
+        return scipy.fft.fftshift(self.forward_fft_order(pupil_field))
 
     def backward(self, focal_field: np.ndarray) -> np.ndarray:
         """The adjoint of :meth:`forward` (its inverse, cropped to ``n x n``)."""
-        padded = scipy.fft.fftshift(
-            scipy.fft.ifft2(scipy.fft.ifftshift(focal_field), norm="ortho", workers=-1)
-        )
-        start = self._start()
-        return padded[start : start + self.n, start : start + self.n]
+        return self.backward_fft_order(self.to_fft_order(focal_field))
 
 
 def defocus_phase(grid: PupilGrid, radius: float, ptv_waves: float) -> np.ndarray:

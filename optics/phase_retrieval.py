@@ -77,7 +77,8 @@ class FocalRetrieval:
 def _check_inputs(
     plane: FocalPlane, images: Sequence[np.ndarray], amplitude: np.ndarray
 ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """``amplitude`` as float and each image's focal modulus scaled to ``sum(amplitude^2)``."""
+    """``amplitude`` as float and each image's focal modulus scaled to ``sum(amplitude^2)``,
+    in FFT order (:meth:`FocalPlane.forward_fft_order`, what the iterations compare with)."""
     amplitude = np.asarray(amplitude, dtype=float)
     if amplitude.shape != (plane.n, plane.n):
         raise ValueError(f"amplitude must be {plane.n} x {plane.n}, got {amplitude.shape}")
@@ -99,7 +100,7 @@ def _check_inputs(
         total = float(clipped.sum())
         if total <= 0:
             raise ValueError(f"image {k} has no positive signal")
-        moduli.append(np.sqrt(clipped * (flux / total)))
+        moduli.append(plane.to_fft_order(np.sqrt(clipped * (flux / total))))
     return amplitude, moduli
 
 
@@ -161,7 +162,7 @@ def error_reduction(
     field = (amplitude * np.exp(1j * (0.0 if start is None else start))).astype(np.complex64)
     previous, iterations = math.inf, 0
     while True:  # the misfit of the current field, then one projection cycle
-        focal = plane.forward(field)
+        focal = plane.forward_fft_order(field)
         magnitude = np.abs(focal)
         misfit = float(np.sum((magnitude - modulus) ** 2, dtype=float)) / norm
         if misfit < floor or previous - misfit < STALL_TOLERANCE * previous:
@@ -173,7 +174,8 @@ def error_reduction(
             break
         previous, iterations = misfit, iterations + 1
         focal *= modulus / np.maximum(magnitude, 1e-30)
-        field = (amplitude * np.exp(1j * np.angle(plane.backward(focal)))).astype(np.complex64)
+        pupil = plane.backward_fft_order(focal)
+        field = (amplitude * np.exp(1j * np.angle(pupil))).astype(np.complex64)
     phase = _finish(np.angle(field), amplitude > 0)
     return FocalRetrieval(
         phase, iterations, converged, stopping, misfit, time.perf_counter() - begin
@@ -256,11 +258,11 @@ def _diversity_misfit(
         for modulus, delta in zip(moduli, known, strict=True):
             pupil = np.zeros((plane.n, plane.n), dtype=complex)
             pupil[support] = amplitude[support] * np.exp(1j * (values + delta))
-            focal = plane.forward(pupil)
+            focal = plane.forward_fft_order(pupil)
             magnitude = np.abs(focal)
             total += float(np.sum((magnitude - modulus) ** 2))
             residual = focal * (1 - modulus / np.maximum(magnitude, 1e-30))
-            back = plane.backward(residual)[support]
+            back = plane.backward_fft_order(residual)[support]
             gradient += 2 * np.imag(np.conj(pupil[support]) * back)
         return total / norm, gradient / norm
 
