@@ -46,6 +46,20 @@ class Slopes:
     used: np.ndarray
 
 
+def check_centroid_rule(
+    threshold: float, window: int | None, pixels: int, separator: str = " "
+) -> None:
+    """Raise ``ValueError`` unless ``threshold`` lies in ``[0, 1)`` and ``window`` is None or
+    in ``[1, pixels]``; the messages name them ``centroid{separator}threshold`` and
+    ``centroid{separator}window`` (a caller's own parameter names)."""
+    if not 0 <= threshold < 1:
+        raise ValueError(f"centroid{separator}threshold must lie in [0, 1), got {threshold!r}")
+    if window is not None and (isinstance(window, bool) or not 1 <= window <= pixels):
+        raise ValueError(
+            f"centroid{separator}window must be None or in [1, {pixels}] pixels, got {window!r}"
+        )
+
+
 def centroid_offsets(
     geometry: LensletGeometry,
     electrons: np.ndarray,
@@ -73,11 +87,8 @@ def centroid_offsets(
         Spot offsets in pixels (``x`` along columns, ``y`` along rows); NaN where the window
         has no signal above the threshold.
     """
-    if not 0 <= threshold < 1:
-        raise ValueError(f"centroid threshold must lie in [0, 1), got {threshold!r}")
     count, pixels = geometry.array.subapertures, geometry.array.pixels
-    if window is not None and (isinstance(window, bool) or not 1 <= window <= pixels):
-        raise ValueError(f"centroid window must be None or in [1, {pixels}] pixels, got {window!r}")
+    check_centroid_rule(threshold, window, pixels)
     electrons = np.asarray(electrons, dtype=float)
     if electrons.shape != (count * pixels,) * 2:
         raise ValueError(

@@ -31,7 +31,7 @@ import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult
-from tiwfs.optics.centroiding import centroid_offsets, slopes_from_offsets
+from tiwfs.optics.centroiding import centroid_offsets, check_centroid_rule, slopes_from_offsets
 from tiwfs.optics.detector import Detector
 from tiwfs.optics.shack_hartmann import LensletArray, LensletGeometry
 from tiwfs.optics.shack_hartmann_spots import expose_spots
@@ -94,15 +94,7 @@ class ShackHartmannSensor:
         LensletArray.designed(
             self.subapertures, self.pixels, 1e-6, self.sampling, threshold=self.threshold
         )
-        if not 0 <= self.centroid_threshold < 1:
-            raise ValueError(
-                f"centroid_threshold must lie in [0, 1), got {self.centroid_threshold!r}"
-            )
-        window = self.centroid_window
-        if window is not None and (isinstance(window, bool) or not 1 <= window <= self.pixels):
-            raise ValueError(
-                f"centroid_window must be None or in [1, {self.pixels}] pixels, got {window!r}"
-            )
+        check_centroid_rule(self.centroid_threshold, self.centroid_window, self.pixels, "_")
 
     @property
     def name(self) -> str:
