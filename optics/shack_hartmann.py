@@ -226,8 +226,7 @@ class LensletGeometry:
             grid.n * factor, grid.pixel / factor, grid.origin * factor + (factor - 1) / 2
         )
         amplitude = np.repeat(np.repeat(self.amplitude, factor, axis=0), factor, axis=1)
-        centre = tuple(low + self.array.subapertures * self.size / 2 for low in self.low)
-        placed = self._placed(self.array, fine, amplitude, centre, self.size)
+        placed = self._placed(self.array, fine, amplitude, self.centre, self.size)
         return replace(placed, valid=self.valid)
 
     @staticmethod
@@ -241,6 +240,12 @@ class LensletGeometry:
     def magnification(self) -> float:
         """Pupil metres per lenslet-plane metre, ``M``."""
         return self.size / self.array.pitch
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        """Pupil coordinates ``(x, y)`` (m) of the array's centre."""
+        half = self.array.subapertures * self.size / 2
+        return self.low[0] + half, self.low[1] + half
 
     @property
     def centres(self) -> tuple[np.ndarray, np.ndarray]:

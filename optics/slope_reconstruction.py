@@ -181,9 +181,8 @@ class ZernikeReconstructor(_CachedByUsedSet):
     def __init__(self, geometry: LensletGeometry, radial_order: int) -> None:
         require_count("radial_order", radial_order, 1, 30)
         self.js = list(range(2, (radial_order + 1) * (radial_order + 2) // 2 + 1))
-        count = geometry.array.subapertures
-        self.centre = tuple(low + count * geometry.size / 2 for low in geometry.low)
-        self.radius = count * geometry.size / 2
+        self.centre = geometry.centre
+        self.radius = geometry.array.subapertures * geometry.size / 2
         support = geometry.amplitude > 0
         x, y = (c[support] for c in geometry.grid.mesh())
         self.modes = self._modes(x, y)
