@@ -24,6 +24,7 @@ import numpy as np
 
 from tiwfs.analysis.paper.cases import ARRAY_SIZE, CASES, PUPIL_DIAMETER, build_input
 from tiwfs.optics.apertures import Aperture, CircularPupil, HexSegmentedPupil
+from tiwfs.optics.focal_plane import defocus_phase
 from tiwfs.optics.grid import PupilGrid
 
 #: Pupil pixels left around the pupil on every side of a case grid (room for grey edges).
@@ -190,7 +191,7 @@ def defocus_case(ptv_waves: float) -> ComparisonCase:
     aperture = CircularPupil(radius)
     x, y = grid.coordinates()
     amplitude = aperture.inside(x, y).astype(float)
-    phase = 2 * math.pi * ptv_waves * (x**2 + y**2) / radius**2 * amplitude
+    phase = defocus_phase(grid, radius, ptv_waves) * amplitude
     return ComparisonCase(
         f"defocus-{_label(ptv_waves)}",
         DEFOCUS_WAVELENGTH,
