@@ -49,9 +49,10 @@ def noise_floor(pixels: int, photons: float) -> float:
     return pixels * (0.25 + DETECTOR.read_noise**2 / 2) / photons
 
 
-def _result(retrieval: FocalRetrieval, pixels: int, photons: float, frames: int) -> SensorResult:
-    """The sensor result of a retrieval, a stagnation above the noise floor as its failure."""
-    floor = noise_floor(pixels, photons)
+def _result(
+    retrieval: FocalRetrieval, pixels: int, photons: float, floor: float, frames: int
+) -> SensorResult:
+    """The sensor result of a retrieval, a stagnation above the noise ``floor`` as its failure."""
     failure = None
     if retrieval.misfit > 10 * floor:
         failure = (
@@ -90,7 +91,7 @@ class FocalPlaneSensor:
             frame = read_out(focal_image(plane, case.amplitude, case.phase), photons, rng)
             floor = noise_floor(plane.pixels, photons)
             retrieval = error_reduction(frame, case.amplitude, plane, GS_ITERATIONS, floor=floor)
-            return _result(retrieval, plane.pixels, photons, 1)
+            return _result(retrieval, plane.pixels, photons, floor, 1)
         # The pixel-centre radius of the pupil: the defocus and the modes span the pupil.
         x, y = case.grid.mesh()
         radius = float(np.hypot(x, y)[case.support].max())
@@ -105,7 +106,7 @@ class FocalPlaneSensor:
         retrieval = phase_diversity(
             frames, diversities, case.amplitude, plane, modes, PD_ITERATIONS, floor=floor
         )
-        return _result(retrieval, 2 * plane.pixels, photons, 2)
+        return _result(retrieval, 2 * plane.pixels, photons, floor, 2)
 
 
 def focal_plane_sensors() -> list[FocalPlaneSensor]:
