@@ -34,20 +34,14 @@ RAMP_PREFIX = "defocus-"
 
 
 def default_sensors() -> list[Sensor]:
-    """Every sensor of the comparison: tiwfs's four rows, Shack-Hartmann (when its adapter is
-    installed), Gerchberg-Saxton and phase diversity."""
+    """Every sensor of the comparison: tiwfs's four rows, Shack-Hartmann (zonal and modal),
+    Gerchberg-Saxton and phase diversity."""
     from tiwfs.analysis.comparison.focal_plane_sensors import focal_plane_sensors
+    from tiwfs.analysis.comparison.shack_hartmann_sensor import ShackHartmannSensor
     from tiwfs.analysis.comparison.tiwfs_sensors import tiwfs_sensors
 
-    sensors: list[Sensor] = tiwfs_sensors()
-    try:  # helper C1's adapter (analysis/comparison/shack_hartmann_sensor.py), merged apart
-        from tiwfs.analysis.comparison.shack_hartmann_sensor import ShackHartmannSensor
-    except ImportError:
-        pass
-    else:
-        sensors += [ShackHartmannSensor(), ShackHartmannSensor(reconstructor="modal")]
-    sensors += focal_plane_sensors()
-    return sensors
+    shack_hartmann = [ShackHartmannSensor(), ShackHartmannSensor(reconstructor="modal")]
+    return [*tiwfs_sensors(), *shack_hartmann, *focal_plane_sensors()]
 
 
 def applies(sensor: Sensor, case: ComparisonCase) -> bool:
