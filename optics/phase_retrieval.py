@@ -250,20 +250,22 @@ def _diversity_misfit(
 ) -> Callable[[np.ndarray], tuple[float, np.ndarray]]:
     """``L`` and its gradient (module docstring) as a function of the support pixels' phase."""
     support = amplitude > 0
+    transmitted = amplitude[support]
     known = [np.asarray(d, dtype=float)[support] for d in diversities]
     norm = float(sum(np.sum(m**2) for m in moduli))
 
     def misfit(values: np.ndarray) -> tuple[float, np.ndarray]:
         total, gradient = 0.0, np.zeros_like(values)
         for modulus, delta in zip(moduli, known, strict=True):
+            lit = transmitted * np.exp(1j * (values + delta))
             pupil = np.zeros((plane.n, plane.n), dtype=complex)
-            pupil[support] = amplitude[support] * np.exp(1j * (values + delta))
+            pupil[support] = lit
             focal = plane.forward_fft_order(pupil)
             magnitude = np.abs(focal)
             total += float(np.sum((magnitude - modulus) ** 2))
             residual = focal * (1 - modulus / np.maximum(magnitude, 1e-30))
             back = plane.backward_fft_order(residual)[support]
-            gradient += 2 * np.imag(np.conj(pupil[support]) * back)
+            gradient += 2 * np.imag(np.conj(lit) * back)
         return total / norm, gradient / norm
 
     return misfit
