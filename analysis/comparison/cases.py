@@ -17,7 +17,6 @@ build the field they measure (simulation), never in their reconstruction, and th
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,8 +226,3 @@ def build_case(name: str) -> ComparisonCase:
         f"case {name!r} is none of table1-case1..table1-case4, segments-A (A waves of piston, "
         "> 0) or defocus-W (W waves PTV, > 0)"
     )
-
-
-def build_cases(names: Sequence[str]) -> list[ComparisonCase]:
-    """:func:`build_case` of each name, in order."""
-    return [build_case(name) for name in names]
