@@ -191,7 +191,7 @@ def expose_spots(
     detector: Detector,
     rng: np.random.Generator | int,
 ) -> Exposure:
-    """One Shack-Hartmann frame: the spots of ``field`` read out by ``detector``.
+    """One Shack-Hartmann frame: the spots of ``phase`` read out by ``detector``.
 
     Parameters
     ----------
