@@ -17,13 +17,13 @@ build the field they measure (simulation), never in their reconstruction, and th
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from tiwfs.analysis.paper.cases import ARRAY_SIZE, CASES, PUPIL_DIAMETER, build_input
 from tiwfs.optics.apertures import Aperture, CircularPupil, HexSegmentedPupil
+from tiwfs.optics.focal_plane import defocus_phase
 from tiwfs.optics.grid import PupilGrid
 
 #: Pupil pixels left around the pupil on every side of a case grid (room for grey edges).
@@ -190,7 +190,7 @@ def defocus_case(ptv_waves: float) -> ComparisonCase:
     aperture = CircularPupil(radius)
     x, y = grid.coordinates()
     amplitude = aperture.inside(x, y).astype(float)
-    phase = 2 * math.pi * ptv_waves * (x**2 + y**2) / radius**2 * amplitude
+    phase = defocus_phase(grid, radius, ptv_waves) * amplitude
     return ComparisonCase(
         f"defocus-{_label(ptv_waves)}",
         DEFOCUS_WAVELENGTH,
@@ -226,8 +226,3 @@ def build_case(name: str) -> ComparisonCase:
         f"case {name!r} is none of table1-case1..table1-case4, segments-A (A waves of piston, "
         "> 0) or defocus-W (W waves PTV, > 0)"
     )
-
-
-def build_cases(names: Sequence[str]) -> list[ComparisonCase]:
-    """:func:`build_case` of each name, in order."""
-    return [build_case(name) for name in names]
