@@ -23,7 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from tiwfs.configurations.intermediate import IntermediateLayout, LensPrescription
+from tiwfs.configurations.intermediate import IntermediateLayout
 from tiwfs.optics.raytrace.materials import Medium, glass
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription_export import element_lines
@@ -122,11 +122,6 @@ def design_text(original: str, surfaces: Sequence[Surface]) -> str:
         tables = element_lines(replace(surface, aperture=None, stop=False), number)
         text += "\n[[telephoto.surface]]\n" + "\n".join(tables) + "\n"
     return text
-
-
-def prescription_layout(layout: IntermediateLayout, surfaces: Sequence[Surface]):
-    """``layout`` with its lens replaced by ``surfaces`` (a nominal design: balance solved)."""
-    return replace(layout, telephoto=LensPrescription(tuple(surfaces)), balance=None)
 
 
 def dispersion(layout: IntermediateLayout, band: Sequence[float], samples: int = 21) -> dict:
