@@ -114,8 +114,11 @@ def solve_model(
     return replace(outcome, scipy=scipy, extra={**outcome.extra, **extra}), initial, final
 
 
-def perturbation_text(layout, values: Mapping[str, float]) -> str:
-    """The ``[perturbation]`` table of ``values`` (SI), each written in its own unit."""
+def perturbation_text(
+    layout, values: Mapping[str, float], comment: str = "The optimised state (tiwfs optimize)."
+) -> str:
+    """The ``[perturbation]`` table of ``values`` (SI), each written in its own unit, under
+    the line ``# comment``: appended to a design file's text, ``tiwfs layout`` reads it."""
     entries = []
     for name, value in values.items():
         # The design reader refuses a non-zero length under SHORTEST (1e-12 m): what a solve
@@ -123,7 +126,7 @@ def perturbation_text(layout, values: Mapping[str, float]) -> str:
         value = 0.0 if abs(value) < SHORTEST else value
         unit = layout.degrees_of_freedom[name].unit.to_string()
         entries.append(f'{name} = "{value:.12g} {unit}"' if unit else f"{name} = {value:.12g}")
-    return "\n# The optimised state (tiwfs optimize).\n[perturbation]\n" + "\n".join(entries) + "\n"
+    return f"\n# {comment}\n[perturbation]\n" + "\n".join(entries) + "\n"
 
 
 def run_layout_study(

@@ -221,14 +221,8 @@ def corrected(
     return nominal.perturbed(**values)
 
 
-def perturbation_table(layout, values: Mapping[str, float]) -> str:
-    """A design file's ``[perturbation]`` table for ``values`` (SI), each in its unit."""
-    lines = ["", "# The realigned instrument: the misalignment plus the commanded M2 motions.",
-             "[perturbation]"]  # fmt: skip
-    for name, value in values.items():
-        unit = layout.degrees_of_freedom[name].unit
-        lines.append(f'{name} = "{f"{value:.12g} {unit.to_string()}".strip()}"')
-    return "\n".join(lines) + "\n"
+#: The comment over the realigned design's ``[perturbation]`` table.
+REALIGNED = "The realigned instrument: the misalignment plus the commanded M2 motions."
 
 
 def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, progress):
@@ -239,6 +233,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     ``study`` is the parsed study (a ``TomlDocument`` or its data); a true ``progress``
     prints one line per pass.
     """
+    from tiwfs.analysis.optimization.layout_design import perturbation_text
     from tiwfs.analysis.optimization.realign_report import write_realign_report
     from tiwfs.analysis.optimization.realign_study import load_realign_study
 
@@ -289,7 +284,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
         corrected(nominal, first["perturbation"], names, first["steps"][-1].command), BEFORE_FRAME
     )
     write_text_atomically(out / "design.toml", parsed.design_text.rstrip("\n") + "\n"
-                          + perturbation_table(nominal, final.perturbation))  # fmt: skip
+                          + perturbation_text(nominal, final.perturbation, REALIGNED))  # fmt: skip
     write_realign_report(out, parsed, trials, result)
     return result
 
