@@ -38,7 +38,7 @@ def main() -> None:
     for label, surfaces in design.candidates(spec, layout, focal):
         model, problem = design.build(spec, layout, surfaces, focal)
         started = time.perf_counter()
-        ours = problem.solve(max_iterations=spec.max_iterations, tolerance=spec.tolerance)
+        ours = design.solve_ipopt(spec, problem)
         seconds = time.perf_counter() - started
         rows.append((label, "IPOPT, exact derivatives", ours.objective_final, ours.iterations,
                      "", seconds))  # fmt: skip

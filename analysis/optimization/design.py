@@ -26,6 +26,7 @@ from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem, Variable
 from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.optimization.study import (
+    HESSIANS,
     LAYOUT_ARMS,
     PRESCRIPTION,
     DesignStudy,
@@ -122,6 +123,35 @@ def problem_on(study: DesignStudy, model: ArmModel, focal_length: float | None) 
     return problem
 
 
+def solve_ipopt(
+    study: DesignStudy, problem: DesignProblem, progress: Progress | None = None
+) -> OptimizationOutcome:
+    """IPOPT on ``problem`` with the study's ``[solver]`` settings (iterations, tolerance,
+    Hessian)."""
+    return problem.solve(
+        max_iterations=study.max_iterations,
+        tolerance=study.tolerance,
+        progress=progress,
+        options=HESSIANS[study.hessian],
+    )
+
+
+def variable_values(outcome: OptimizationOutcome, key: str = "final") -> np.ndarray:
+    """The variables' ``key`` values (``"initial"`` or ``"final"``, SI) in the study's order."""
+    return np.array([v[key] for v in outcome.variables.values()])
+
+
+def retrace(study: DesignStudy, model: ArmModel, outcome: OptimizationOutcome) -> dict:
+    """The optimum's objective re-traced by the numpy engine (``objective_retraced_numpy``)
+    and its relative difference from IPOPT's (``retrace_relative_difference``)."""
+    retraced = study.objective.value(model, variable_values(outcome))
+    difference = abs(retraced - outcome.objective_final)
+    return {
+        "objective_retraced_numpy": retraced,
+        "retrace_relative_difference": difference / max(abs(outcome.objective_final), 1e-300),
+    }
+
+
 def numeric_functions(
     study: DesignStudy, model: ArmModel
 ) -> dict[str, Callable[[np.ndarray], float]]:
@@ -180,21 +210,15 @@ def run_study(
     runs = []
     for label, surfaces in candidates(spec, layout, focal):
         model, problem = build(spec, layout, surfaces, focal)
-        outcome = problem.solve(
-            max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
-        )
-        runs.append((label, surfaces, model, outcome))
+        runs.append((label, surfaces, model, solve_ipopt(spec, problem, progress)))
     feasible = [run for run in runs if run[3].solved] or runs
     label, surfaces, model, outcome = min(feasible, key=lambda run: run[3].objective_final)
-    final = np.array([v["final"] for v in outcome.variables.values()])
-    retraced = spec.objective.value(model, final)
+    final = variable_values(outcome)
     extra = {
         "glass_pair": label,
         "pairs": {r[0]: {"objective_final": r[3].objective_final, "status": r[3].solver_status}
                   for r in runs},
-        "objective_retraced_numpy": retraced,
-        "retrace_relative_difference": abs(retraced - outcome.objective_final)
-        / abs(outcome.objective_final),
+        **retrace(spec, model, outcome),
     }  # fmt: skip
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
     scipy = _compare(spec, layout, focal, runs, outcome) if compare == "scipy" else None

@@ -23,13 +23,16 @@ from tiwfs.analysis.optimization.design import (
     numeric_functions,
     problem_on,
     refuse_failing_chief_rays,
+    retrace,
+    solve_ipopt,
+    variable_values,
 )
 from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
 from tiwfs.analysis.optimization.quantities import NotAnExpression
 from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.study import HESSIANS, DesignStudy
+from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.configurations.design_file import load_design
@@ -88,21 +91,11 @@ def solve_model(
     initial, final : ndarray
         The start and the optimum (SI, the variables' order).
     """
-    outcome = layout_problem(spec, model, focal).solve(
-        max_iterations=spec.max_iterations,
-        tolerance=spec.tolerance,
-        progress=progress,
-        options=HESSIANS[spec.hessian],
-    )
-    initial = np.array([v["initial"] for v in outcome.variables.values()])
-    final = np.array([v["final"] for v in outcome.variables.values()])
-    retraced = spec.objective.value(model, final)
+    outcome = solve_ipopt(spec, layout_problem(spec, model, focal), progress)
     extra = {
         "arm": spec.arm,
         "fields_rad": [list(f) for f in spec.fields],
-        "objective_retraced_numpy": retraced,
-        "retrace_relative_difference": abs(retraced - outcome.objective_final)
-        / max(abs(outcome.objective_final), 1e-300),
+        **retrace(spec, model, outcome),
     }
     scipy = None
     if compare == "scipy":
@@ -111,7 +104,8 @@ def solve_model(
             max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
         )
         scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
-    return replace(outcome, scipy=scipy, extra={**outcome.extra, **extra}), initial, final
+    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    return outcome, variable_values(outcome, "initial"), variable_values(outcome)
 
 
 def perturbation_text(
