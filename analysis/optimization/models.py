@@ -19,6 +19,7 @@ that objectives and constraints use (RMS WFE, Zernike terms, first-order data).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -137,10 +138,16 @@ class TwoArmModel:
         The design at the start (its own perturbation included).
     names : tuple of str
         The variables, the order of ``p`` (SI, added to the layout's perturbation).
+    bound : mapping of str to callable
+        Arms already bound on these variables (the study's own arm, by :func:`layout_arm`),
+        not probed again.
     """
 
     layout: Any
     names: tuple[str, ...]
+    bound: Mapping[str, Callable[[Any], OpticalSystem]] = dataclasses.field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     @cached_property
     def main_of(self) -> Callable[[Any], OpticalSystem]:
@@ -154,6 +161,8 @@ class TwoArmModel:
 
     def _bound(self, arm: str) -> Callable[[Any], OpticalSystem]:
         """:func:`bound_arm`, its refusal naming the arm (a study binds only its own)."""
+        if arm in self.bound:
+            return self.bound[arm]
         try:
             return bound_arm(self.layout, arm, self.names)
         except ValueError as error:
@@ -349,9 +358,8 @@ def layout_arm(
         fields,
         **extra,
     )
-    return ArmModel(
-        tuple(names), np.zeros(len(names)), grid, system_of, TwoArmModel(layout, tuple(names))
-    )
+    two_arms = TwoArmModel(layout, tuple(names), {arm: system_of})
+    return ArmModel(tuple(names), np.zeros(len(names)), grid, system_of, two_arms)
 
 
 def bound_arm(layout, arm: str, names: Sequence[str]) -> Callable[[Any], OpticalSystem]:
