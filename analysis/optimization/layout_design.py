@@ -155,23 +155,47 @@ def run_layout_study(
         out / "design.toml",
         spec.design_text.rstrip("\n") + "\n" + perturbation_text(layout, values),
     )
-    maps = Figure(
-        f"The {spec.arm} arm's OPD before and after",
-        maps_figure(model, [initial, final], spec),
-        maps_caption(spec, "the start"),
-    )
-    summary = (
-        f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied to minimise "
-        f"{spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
+    write_maps_report(
+        out, spec, outcome, model, [initial, final],
+        title="Layout design optimisation",
+        summary=f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied "
+        + solve_summary(spec, outcome),
+        maps_title=f"The {spec.arm} arm's OPD before and after",
+        start="the start",
+    )  # fmt: skip
+    return outcome
+
+
+def solve_summary(spec: DesignStudy, outcome: OptimizationOutcome) -> str:
+    """The report summary's account of the solve, after what was varied: the objective, the
+    wavelengths and field points it covers, start -> optimum and the numpy re-trace."""
+    return (
+        f"to minimise {spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
         f"{len(spec.fields)} field point(s): {outcome.objective_initial:.6g} -> "
         f"{outcome.objective_final:.6g} {spec.objective.unit}; numpy re-trace of the optimum "
         f"{outcome.extra['objective_retraced_numpy']:.6g}."
     )
+
+
+def write_maps_report(
+    out: Path,
+    spec: DesignStudy,
+    outcome: OptimizationOutcome,
+    model: ArmModel,
+    points: list[np.ndarray],
+    *,
+    title: str,
+    summary: str,
+    maps_title: str,
+    start: str,
+) -> None:
+    """``out/report.html`` of a layout or prescription study: the outcome, then one section
+    of OPD maps at ``points`` (:func:`maps_figure`; ``start`` names the first row)."""
+    maps = Figure(maps_title, maps_figure(model, points, spec), maps_caption(spec, start))
     write_outcome_report(
-        out, "Layout design optimisation", summary, outcome, [Section("Maps", "", [], [maps])],
+        out, title, summary, outcome, [Section("Maps", "", [], [maps])],
         spec.text, spec.source, spec.seed,
     )  # fmt: skip
-    return outcome
 
 
 def field_labels(fields) -> list[str]:

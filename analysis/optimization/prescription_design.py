@@ -16,12 +16,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from tiwfs.analysis.optimization.design import Progress, refuse_failing_chief_rays
-from tiwfs.analysis.optimization.layout_design import maps_caption, maps_figure, solve_model
+from tiwfs.analysis.optimization.layout_design import (
+    solve_model,
+    solve_summary,
+    write_maps_report,
+)
 from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
-from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.optimization.study import DesignStudy
-from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.optics.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.prescription_export import format_prescription
@@ -61,14 +63,12 @@ def run_prescription_study(
     # the system's numbers are the optimum's, to 17 digits.
     write_text_atomically(out / PRESCRIPTION_FILE, format_prescription(model.numeric(final)))
     outcome = replace(outcome, extra={**outcome.extra, "prescription": PRESCRIPTION_FILE})
-    maps = Figure(
-        "OPD before and after",
-        maps_figure(model, [initial, final], spec),
-        maps_caption(spec, "the prescription as given"),
-    )
-    write_outcome_report(
-        out, f"Prescription optimisation: {spec.design_path.name}", _summary(spec, outcome),
-        outcome, [Section("Maps", "", [], [maps])], spec.text, spec.source, spec.seed,
+    write_maps_report(
+        out, spec, outcome, model, [initial, final],
+        title=f"Prescription optimisation: {spec.design_path.name}",
+        summary=_summary(spec, outcome),
+        maps_title="OPD before and after",
+        start="the prescription as given",
     )  # fmt: skip
     return outcome
 
@@ -77,10 +77,7 @@ def _summary(spec: DesignStudy, outcome: OptimizationOutcome) -> str:
     """The report's one-paragraph summary."""
     solve = " (the paraxial-focus solve re-solved at every iterate)" if spec.refocus else ""
     return (
-        f"{len(spec.variables)} surface field(s) of {spec.design_path.name} varied{solve} to "
-        f"minimise {spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
-        f"{len(spec.fields)} field point(s): {outcome.objective_initial:.6g} -> "
-        f"{outcome.objective_final:.6g} {spec.objective.unit}; numpy re-trace of the optimum "
-        f"{outcome.extra['objective_retraced_numpy']:.6g}. The optimised system is "
-        f"{PRESCRIPTION_FILE}, for tiwfs trace."
+        f"{len(spec.variables)} surface field(s) of {spec.design_path.name} varied{solve} "
+        f"{solve_summary(spec, outcome)} The optimised system is {PRESCRIPTION_FILE}, for "
+        "tiwfs trace."
     )
