@@ -234,14 +234,14 @@ class SymbolicGrid:
         spheres = chief.map(cases)(lam[None, :], directions, p)
         # Every ray of case k sees that case's sphere: repeat its column ``count`` times.
         repeat = casadi.DM(np.kron(np.eye(cases), np.ones((1, count))))
-        opd, valid = ray.map(count * cases)(
+        per_ray = casadi.mtimes(spheres, repeat)
+        rays = (
             np.tile(x + samples.center[0], cases)[None, :],
             np.tile(y + samples.center[1], cases)[None, :],
             np.repeat(lam, count)[None, :],
             np.repeat(directions, count, axis=1),
-            p,
-            casadi.mtimes(spheres, repeat),
         )
+        opd, valid = ray.map(count * cases)(*rays, p, per_ray)
         self.function = casadi.Function(
             "grid_opd",
             [p],
@@ -249,14 +249,8 @@ class SymbolicGrid:
             ["p"],
             ["opd", "valid"],
         )
-        rays = (
-            np.tile(x + samples.center[0], cases)[None, :],
-            np.tile(y + samples.center[1], cases)[None, :],
-            np.repeat(lam, count)[None, :],
-            np.repeat(directions, count, axis=1),
-        )
         self.jacobian_function = _grid_jacobian(
-            chief, ray, p, rays, casadi.mtimes(spheres, repeat), (lam, directions), count
+            chief, ray, p, rays, per_ray, (lam, directions), count
         )
 
     @property
