@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.analysis.optimization.realignment import corrected
 from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
@@ -31,13 +30,13 @@ def traced_map(layout, n: int = 96) -> tuple[np.ndarray, float]:
     return remove_tilt(np.nan_to_num(opd), np.isfinite(opd), axis, axis), radius
 
 
-def maps_figure(nominal, trial: dict, names, sensor_error: float):
+def maps_figure(trial: dict, sensor_error: float):
     """Trial 0: the retrieved map of the first pass, that of the last, and the traced
     residual after the last correction."""
     steps = trial["steps"]
     fig = agg_figure(figsize=(12, 3.8))
     axes = fig.subplots(1, 3)
-    after, radius = traced_map(corrected(nominal, trial["perturbation"], names, steps[-1].command))
+    after, radius = traced_map(steps[-1].layout)
     panels = [
         (steps[0].measurement.retrieval, "retrieved, pass 1 (misaligned)"),
         (steps[-1].measurement.retrieval, f"retrieved, pass {len(steps)}"),
@@ -114,8 +113,7 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
     )
     sections = [
         Section("Residual maps", "Trial 0 (every toleranced motion at +3 sigma).", [],
-                [Figure("Before and after", maps_figure(parsed.nominal, trials[0], names,
-                                                        parsed.sensor_error),
+                [Figure("Before and after", maps_figure(trials[0], parsed.sensor_error),
                         "Left and middle: the sensor's retrieved maps (piston removed, tilt "
                         "kept: the sensor measures the tilt between the arms); right: the "
                         "traced main-arm residual, piston and tilt removed.")]),

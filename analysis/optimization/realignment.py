@@ -172,13 +172,15 @@ class Realigner:
 
 @dataclass
 class Step:
-    """One pass of the loop: what was measured, commanded and left."""
+    """One pass of the loop: what was measured, commanded and left (``layout``: the
+    instrument after the command, whose traced WFE is ``residual``)."""
 
     measured: np.ndarray
     command: np.ndarray
     residual: float
     outcome: object
     measurement: Measurement = field(repr=False)
+    layout: Layout = field(repr=False)
 
 
 def realign(
@@ -195,15 +197,17 @@ def realign(
     (SI, :attr:`Realigner.names` order) and ``residual`` the traced WFE after it.
     """
     command = np.zeros(len(realigner.names))
+    current = corrected(nominal, perturbation, realigner.names, command)
     steps = []
     for k in range(iterations):
-        current = corrected(nominal, perturbation, realigner.names, command)
         measurement = sensor.measure(current)
         measured = measurement.nulled(realigner.nulled)
         estimate, outcome = realigner.estimate(measured)
         command = command - estimate
-        after = corrected(nominal, perturbation, realigner.names, command)
-        steps.append(Step(measured, command.copy(), residual_wfe(after), outcome, measurement))
+        # The next pass measures the instrument this one leaves.
+        current = corrected(nominal, perturbation, realigner.names, command)
+        steps.append(Step(measured, command.copy(), residual_wfe(current), outcome, measurement,
+                          current))  # fmt: skip
         if progress is not None:
             progress(f"pass {k + 1}: measured |Z4, Z7, Z8| {np.linalg.norm(measured) * 1e9:.3f}"
                      f" nm, residual WFE {steps[-1].residual * 1e9:.3f} nm RMS "
@@ -280,9 +284,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # As the instrument would leave it: re-pointed and delay re-zeroed after the last motion.
-    final = compensate(
-        corrected(nominal, first["perturbation"], names, first["steps"][-1].command), BEFORE_FRAME
-    )
+    final = compensate(first["steps"][-1].layout, BEFORE_FRAME)
     write_text_atomically(out / "design.toml", parsed.design_text.rstrip("\n") + "\n"
                           + perturbation_text(nominal, final.perturbation, REALIGNED))  # fmt: skip
     write_realign_report(out, parsed, trials, result)
