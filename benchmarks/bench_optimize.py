@@ -46,7 +46,7 @@ def main() -> None:
             ("SLSQP, FD of the numpy engine", design.numeric_functions(spec, model)),
             ("SLSQP, FD of casadi values", None),
         ):
-            _, again = design.build(spec, layout, surfaces, focal)
+            again = design.problem_on(spec, model, focal)
             scipy = again.solve_scipy(max_iterations=spec.max_iterations, numeric=numeric)
             rows.append((label, name, scipy["objective_final"], scipy["iterations"],
                          scipy["function_evaluations"], scipy["seconds"]))  # fmt: skip

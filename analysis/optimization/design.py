@@ -47,7 +47,7 @@ def build(
     study: DesignStudy, layout: IntermediateLayout, surfaces, focal_length: float
 ) -> tuple[ArmModel, DesignProblem]:
     """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
-    solve: IPOPT and scipy each get their own)."""
+    solve, :func:`problem_on` on the same model: IPOPT and scipy each get their own)."""
     model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
     refuse_failing_chief_rays(study, model)
     return model, problem_on(study, model, focal_length)
@@ -221,7 +221,7 @@ def run_study(
         **retrace(spec, model, outcome),
     }  # fmt: skip
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
-    scipy = _compare(spec, layout, focal, runs, outcome) if compare == "scipy" else None
+    scipy = _compare(spec, focal, runs, outcome) if compare == "scipy" else None
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lens = _final_surfaces(model, final)
@@ -240,14 +240,14 @@ def run_study(
     return outcome
 
 
-def _compare(spec: DesignStudy, layout, focal: float, runs: list, ours: OptimizationOutcome):
+def _compare(spec: DesignStudy, focal: float, runs: list, ours: OptimizationOutcome):
     """The same problem (every glass pair, same starts) by scipy's SLSQP with finite
     differences of the numpy engine; the ``scipy`` block: the best pair's figures, the time
     over every pair."""
     results = {}
-    for label, surfaces, model, _ in runs:
-        _, again = build(spec, layout, surfaces, focal)
-        results[label] = again.solve_scipy(
+    for label, _, model, _ in runs:
+        # A fresh problem on the same model: IPOPT's Opti instance is not reused.
+        results[label] = problem_on(spec, model, focal).solve_scipy(
             max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
         )
     feasible = [
