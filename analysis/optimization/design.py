@@ -24,7 +24,7 @@ from tiwfs.analysis.optimization import achromat
 from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem, Variable
-from tiwfs.analysis.optimization.report import write_outcome_report
+from tiwfs.analysis.optimization.report import opd_rows, write_outcome_report
 from tiwfs.analysis.optimization.study import (
     HESSIANS,
     LAYOUT_ARMS,
@@ -341,19 +341,12 @@ def _sections(spec: DesignStudy, model: ArmModel, final: np.ndarray, extra: dict
 def maps_figure(systems, wavelengths):
     """OPD maps of two lens systems (before, after) at three wavelengths of the band."""
     figure = agg_figure(figsize=(10, 6.2), layout="constrained")
-    axes = figure.subplots(2, 3)
     picks = [wavelengths[0], wavelengths[len(wavelengths) // 2], wavelengths[-1]]
+    rows = []
     for row, system in enumerate(systems):
+        label = "as designed" if row == 0 else "optimised"
         maps = [pupil_map(system, 64, wavelength=w) for w in picks]
-        extent = max(float(np.abs(m.opd[m.mask]).max()) for m in maps) * 1e9
-        for column, (w, m) in enumerate(zip(picks, maps, strict=True)):
-            shown = np.where(m.mask, m.opd * 1e9, np.nan)
-            image = axes[row, column].imshow(
-                shown, cmap="RdBu_r", vmin=-extent, vmax=extent, origin="lower"
-            )
-            label = "as designed" if row == 0 else "optimised"
-            axes[row, column].set_title(f"{label}, {w * 1e9:.0f} nm")
-            axes[row, column].set_xticks([])
-            axes[row, column].set_yticks([])
-        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+        rows.append([(m.opd * 1e9, m.mask, f"{label}, {w * 1e9:.0f} nm")
+                     for w, m in zip(picks, maps, strict=True)])  # fmt: skip
+    opd_rows(figure, rows)
     return figure

@@ -31,7 +31,7 @@ from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
 from tiwfs.analysis.optimization.quantities import NotAnExpression
-from tiwfs.analysis.optimization.report import write_outcome_report
+from tiwfs.analysis.optimization.report import opd_rows, write_outcome_report
 from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
@@ -228,23 +228,18 @@ def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
     fields = spec.fields[:SHOWN_FIELDS]
     modes = shown_modes(spec)
     figure = agg_figure(figsize=(3.4 * len(fields) + 1.2, 6.2), layout="constrained")
-    axes = np.asarray(figure.subplots(len(points), len(fields), squeeze=False))
+    rows = []
     for row, p in enumerate(points):
         system = model.numeric(p)
         pupils = [pupil_map(system, 64, field=f, wavelength=spec.wavelengths[0]) for f in fields]
-        maps = [(without_modes(m, modes) * 1e9, m.mask) for m in pupils]
-        extent = max(float(np.abs(opd[mask]).max()) for opd, mask in maps) or 1.0
-        for column, ((opd, mask), label) in enumerate(zip(maps, field_labels(fields), strict=True)):
-            image = axes[row, column].imshow(
-                np.where(mask, opd, np.nan), cmap="RdBu_r", vmin=-extent, vmax=extent,
-                origin="lower",
-            )  # fmt: skip
-            state = "start" if row == 0 else "optimum"
-            rms = float(np.sqrt(np.mean(opd[mask] ** 2)))
-            axes[row, column].set_title(f"{state}, field {label}\nRMS {rms:.3g} nm")
-            axes[row, column].set_xticks([])
-            axes[row, column].set_yticks([])
-        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+        state = "start" if row == 0 else "optimum"
+        maps = []
+        for pupil, label in zip(pupils, field_labels(fields), strict=True):
+            opd = without_modes(pupil, modes) * 1e9
+            rms = float(np.sqrt(np.mean(opd[pupil.mask] ** 2)))
+            maps.append((opd, pupil.mask, f"{state}, field {label}\nRMS {rms:.3g} nm"))
+        rows.append(maps)
+    opd_rows(figure, rows)
     return figure
 
 

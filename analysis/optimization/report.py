@@ -120,6 +120,23 @@ def _objective_panel(axes, history: dict, unit: str) -> None:
     axes.grid(True, alpha=0.3)
 
 
+def opd_rows(figure, rows: Sequence[Sequence[tuple[np.ndarray, np.ndarray, str]]]) -> None:
+    """Draw rows of OPD maps on ``figure``, each ``(opd in nm, mask, title)``: one colour scale
+    per row, symmetric about zero, and one colour bar per row."""
+    axes = np.asarray(figure.subplots(len(rows), len(rows[0]), squeeze=False))
+    for row, maps in enumerate(rows):
+        extent = max(float(np.abs(opd[mask]).max()) for opd, mask, _ in maps) or 1.0
+        for column, (opd, mask, title) in enumerate(maps):
+            image = axes[row, column].imshow(
+                np.where(mask, opd, np.nan), cmap="RdBu_r", vmin=-extent, vmax=extent,
+                origin="lower",
+            )  # fmt: skip
+            axes[row, column].set_title(title)
+            axes[row, column].set_xticks([])
+            axes[row, column].set_yticks([])
+        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+
+
 def write_outcome_report(
     out_dir: str | Path,
     title: str,
