@@ -24,8 +24,9 @@ from tiwfs.analysis.optimization import achromat
 from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem, Variable
-from tiwfs.analysis.optimization.report import write_outcome_report
+from tiwfs.analysis.optimization.report import opd_rows, write_outcome_report
 from tiwfs.analysis.optimization.study import (
+    HESSIANS,
     LAYOUT_ARMS,
     PRESCRIPTION,
     DesignStudy,
@@ -46,7 +47,7 @@ def build(
     study: DesignStudy, layout: IntermediateLayout, surfaces, focal_length: float
 ) -> tuple[ArmModel, DesignProblem]:
     """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
-    solve: IPOPT and scipy each get their own)."""
+    solve, :func:`problem_on` on the same model: IPOPT and scipy each get their own)."""
     model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
     refuse_failing_chief_rays(study, model)
     return model, problem_on(study, model, focal_length)
@@ -122,6 +123,35 @@ def problem_on(study: DesignStudy, model: ArmModel, focal_length: float | None) 
     return problem
 
 
+def solve_ipopt(
+    study: DesignStudy, problem: DesignProblem, progress: Progress | None = None
+) -> OptimizationOutcome:
+    """IPOPT on ``problem`` with the study's ``[solver]`` settings (iterations, tolerance,
+    Hessian)."""
+    return problem.solve(
+        max_iterations=study.max_iterations,
+        tolerance=study.tolerance,
+        progress=progress,
+        options=HESSIANS[study.hessian],
+    )
+
+
+def variable_values(outcome: OptimizationOutcome, key: str = "final") -> np.ndarray:
+    """The variables' ``key`` values (``"initial"`` or ``"final"``, SI) in the study's order."""
+    return np.array([v[key] for v in outcome.variables.values()])
+
+
+def retrace(study: DesignStudy, model: ArmModel, outcome: OptimizationOutcome) -> dict:
+    """The optimum's objective re-traced by the numpy engine (``objective_retraced_numpy``)
+    and its relative difference from IPOPT's (``retrace_relative_difference``)."""
+    retraced = study.objective.value(model, variable_values(outcome))
+    difference = abs(retraced - outcome.objective_final)
+    return {
+        "objective_retraced_numpy": retraced,
+        "retrace_relative_difference": difference / max(abs(outcome.objective_final), 1e-300),
+    }
+
+
 def numeric_functions(
     study: DesignStudy, model: ArmModel
 ) -> dict[str, Callable[[np.ndarray], float]]:
@@ -180,24 +210,18 @@ def run_study(
     runs = []
     for label, surfaces in candidates(spec, layout, focal):
         model, problem = build(spec, layout, surfaces, focal)
-        outcome = problem.solve(
-            max_iterations=spec.max_iterations, tolerance=spec.tolerance, progress=progress
-        )
-        runs.append((label, surfaces, model, outcome))
+        runs.append((label, surfaces, model, solve_ipopt(spec, problem, progress)))
     feasible = [run for run in runs if run[3].solved] or runs
     label, surfaces, model, outcome = min(feasible, key=lambda run: run[3].objective_final)
-    final = np.array([v["final"] for v in outcome.variables.values()])
-    retraced = spec.objective.value(model, final)
+    final = variable_values(outcome)
     extra = {
         "glass_pair": label,
         "pairs": {r[0]: {"objective_final": r[3].objective_final, "status": r[3].solver_status}
                   for r in runs},
-        "objective_retraced_numpy": retraced,
-        "retrace_relative_difference": abs(retraced - outcome.objective_final)
-        / abs(outcome.objective_final),
+        **retrace(spec, model, outcome),
     }  # fmt: skip
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
-    scipy = _compare(spec, layout, focal, runs, outcome) if compare == "scipy" else None
+    scipy = _compare(spec, focal, runs, outcome) if compare == "scipy" else None
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     lens = _final_surfaces(model, final)
@@ -216,14 +240,14 @@ def run_study(
     return outcome
 
 
-def _compare(spec: DesignStudy, layout, focal: float, runs: list, ours: OptimizationOutcome):
+def _compare(spec: DesignStudy, focal: float, runs: list, ours: OptimizationOutcome):
     """The same problem (every glass pair, same starts) by scipy's SLSQP with finite
     differences of the numpy engine; the ``scipy`` block: the best pair's figures, the time
     over every pair."""
     results = {}
-    for label, surfaces, model, _ in runs:
-        _, again = build(spec, layout, surfaces, focal)
-        results[label] = again.solve_scipy(
+    for label, _, model, _ in runs:
+        # A fresh problem on the same model: IPOPT's Opti instance is not reused.
+        results[label] = problem_on(spec, model, focal).solve_scipy(
             max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
         )
     feasible = [
@@ -317,19 +341,12 @@ def _sections(spec: DesignStudy, model: ArmModel, final: np.ndarray, extra: dict
 def maps_figure(systems, wavelengths):
     """OPD maps of two lens systems (before, after) at three wavelengths of the band."""
     figure = agg_figure(figsize=(10, 6.2), layout="constrained")
-    axes = figure.subplots(2, 3)
     picks = [wavelengths[0], wavelengths[len(wavelengths) // 2], wavelengths[-1]]
+    rows = []
     for row, system in enumerate(systems):
+        label = "as designed" if row == 0 else "optimised"
         maps = [pupil_map(system, 64, wavelength=w) for w in picks]
-        extent = max(float(np.abs(m.opd[m.mask]).max()) for m in maps) * 1e9
-        for column, (w, m) in enumerate(zip(picks, maps, strict=True)):
-            shown = np.where(m.mask, m.opd * 1e9, np.nan)
-            image = axes[row, column].imshow(
-                shown, cmap="RdBu_r", vmin=-extent, vmax=extent, origin="lower"
-            )
-            label = "as designed" if row == 0 else "optimised"
-            axes[row, column].set_title(f"{label}, {w * 1e9:.0f} nm")
-            axes[row, column].set_xticks([])
-            axes[row, column].set_yticks([])
-        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+        rows.append([(m.opd * 1e9, m.mask, f"{label}, {w * 1e9:.0f} nm")
+                     for w, m in zip(picks, maps, strict=True)])  # fmt: skip
+    opd_rows(figure, rows)
     return figure

@@ -23,13 +23,16 @@ from tiwfs.analysis.optimization.design import (
     numeric_functions,
     problem_on,
     refuse_failing_chief_rays,
+    retrace,
+    solve_ipopt,
+    variable_values,
 )
 from tiwfs.analysis.optimization.models import ArmModel, layout_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.problem import DesignProblem
 from tiwfs.analysis.optimization.quantities import NotAnExpression
-from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.study import HESSIANS, DesignStudy
+from tiwfs.analysis.optimization.report import opd_rows, write_outcome_report
+from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.configurations.design_file import load_design
@@ -88,21 +91,11 @@ def solve_model(
     initial, final : ndarray
         The start and the optimum (SI, the variables' order).
     """
-    outcome = layout_problem(spec, model, focal).solve(
-        max_iterations=spec.max_iterations,
-        tolerance=spec.tolerance,
-        progress=progress,
-        options=HESSIANS[spec.hessian],
-    )
-    initial = np.array([v["initial"] for v in outcome.variables.values()])
-    final = np.array([v["final"] for v in outcome.variables.values()])
-    retraced = spec.objective.value(model, final)
+    outcome = solve_ipopt(spec, layout_problem(spec, model, focal), progress)
     extra = {
         "arm": spec.arm,
         "fields_rad": [list(f) for f in spec.fields],
-        "objective_retraced_numpy": retraced,
-        "retrace_relative_difference": abs(retraced - outcome.objective_final)
-        / max(abs(outcome.objective_final), 1e-300),
+        **retrace(spec, model, outcome),
     }
     scipy = None
     if compare == "scipy":
@@ -111,11 +104,15 @@ def solve_model(
             max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
         )
         scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
-    return replace(outcome, scipy=scipy, extra={**outcome.extra, **extra}), initial, final
+    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    return outcome, variable_values(outcome, "initial"), variable_values(outcome)
 
 
-def perturbation_text(layout, values: Mapping[str, float]) -> str:
-    """The ``[perturbation]`` table of ``values`` (SI), each written in its own unit."""
+def perturbation_text(
+    layout, values: Mapping[str, float], comment: str = "The optimised state (tiwfs optimize)."
+) -> str:
+    """The ``[perturbation]`` table of ``values`` (SI), each written in its own unit, under
+    the line ``# comment``: appended to a design file's text, ``tiwfs layout`` reads it."""
     entries = []
     for name, value in values.items():
         # The design reader refuses a non-zero length under SHORTEST (1e-12 m): what a solve
@@ -123,7 +120,7 @@ def perturbation_text(layout, values: Mapping[str, float]) -> str:
         value = 0.0 if abs(value) < SHORTEST else value
         unit = layout.degrees_of_freedom[name].unit.to_string()
         entries.append(f'{name} = "{value:.12g} {unit}"' if unit else f"{name} = {value:.12g}")
-    return "\n# The optimised state (tiwfs optimize).\n[perturbation]\n" + "\n".join(entries) + "\n"
+    return f"\n# {comment}\n[perturbation]\n" + "\n".join(entries) + "\n"
 
 
 def run_layout_study(
@@ -158,23 +155,47 @@ def run_layout_study(
         out / "design.toml",
         spec.design_text.rstrip("\n") + "\n" + perturbation_text(layout, values),
     )
-    maps = Figure(
-        f"The {spec.arm} arm's OPD before and after",
-        maps_figure(model, [initial, final], spec),
-        maps_caption(spec, "the start"),
-    )
-    summary = (
-        f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied to minimise "
-        f"{spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
+    write_maps_report(
+        out, spec, outcome, model, [initial, final],
+        title="Layout design optimisation",
+        summary=f"{len(spec.variables)} degrees of freedom of the {spec.arm} arm varied "
+        + solve_summary(spec, outcome),
+        maps_title=f"The {spec.arm} arm's OPD before and after",
+        start="the start",
+    )  # fmt: skip
+    return outcome
+
+
+def solve_summary(spec: DesignStudy, outcome: OptimizationOutcome) -> str:
+    """The report summary's account of the solve, after what was varied: the objective, the
+    wavelengths and field points it covers, start -> optimum and the numpy re-trace."""
+    return (
+        f"to minimise {spec.objective.name} over {len(spec.wavelengths)} wavelength(s) and "
         f"{len(spec.fields)} field point(s): {outcome.objective_initial:.6g} -> "
         f"{outcome.objective_final:.6g} {spec.objective.unit}; numpy re-trace of the optimum "
         f"{outcome.extra['objective_retraced_numpy']:.6g}."
     )
+
+
+def write_maps_report(
+    out: Path,
+    spec: DesignStudy,
+    outcome: OptimizationOutcome,
+    model: ArmModel,
+    points: list[np.ndarray],
+    *,
+    title: str,
+    summary: str,
+    maps_title: str,
+    start: str,
+) -> None:
+    """``out/report.html`` of a layout or prescription study: the outcome, then one section
+    of OPD maps at ``points`` (:func:`maps_figure`; ``start`` names the first row)."""
+    maps = Figure(maps_title, maps_figure(model, points, spec), maps_caption(spec, start))
     write_outcome_report(
-        out, "Layout design optimisation", summary, outcome, [Section("Maps", "", [], [maps])],
+        out, title, summary, outcome, [Section("Maps", "", [], [maps])],
         spec.text, spec.source, spec.seed,
     )  # fmt: skip
-    return outcome
 
 
 def field_labels(fields) -> list[str]:
@@ -207,23 +228,18 @@ def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
     fields = spec.fields[:SHOWN_FIELDS]
     modes = shown_modes(spec)
     figure = agg_figure(figsize=(3.4 * len(fields) + 1.2, 6.2), layout="constrained")
-    axes = np.asarray(figure.subplots(len(points), len(fields), squeeze=False))
+    rows = []
     for row, p in enumerate(points):
         system = model.numeric(p)
         pupils = [pupil_map(system, 64, field=f, wavelength=spec.wavelengths[0]) for f in fields]
-        maps = [(without_modes(m, modes) * 1e9, m.mask) for m in pupils]
-        extent = max(float(np.abs(opd[mask]).max()) for opd, mask in maps) or 1.0
-        for column, ((opd, mask), label) in enumerate(zip(maps, field_labels(fields), strict=True)):
-            image = axes[row, column].imshow(
-                np.where(mask, opd, np.nan), cmap="RdBu_r", vmin=-extent, vmax=extent,
-                origin="lower",
-            )  # fmt: skip
-            state = "start" if row == 0 else "optimum"
-            rms = float(np.sqrt(np.mean(opd[mask] ** 2)))
-            axes[row, column].set_title(f"{state}, field {label}\nRMS {rms:.3g} nm")
-            axes[row, column].set_xticks([])
-            axes[row, column].set_yticks([])
-        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+        state = "start" if row == 0 else "optimum"
+        maps = []
+        for pupil, label in zip(pupils, field_labels(fields), strict=True):
+            opd = without_modes(pupil, modes) * 1e9
+            rms = float(np.sqrt(np.mean(opd[pupil.mask] ** 2)))
+            maps.append((opd, pupil.mask, f"{state}, field {label}\nRMS {rms:.3g} nm"))
+        rows.append(maps)
+    opd_rows(figure, rows)
     return figure
 
 

@@ -172,13 +172,15 @@ class Realigner:
 
 @dataclass
 class Step:
-    """One pass of the loop: what was measured, commanded and left."""
+    """One pass of the loop: what was measured, commanded and left (``layout``: the
+    instrument after the command, whose traced WFE is ``residual``)."""
 
     measured: np.ndarray
     command: np.ndarray
     residual: float
     outcome: object
     measurement: Measurement = field(repr=False)
+    layout: Layout = field(repr=False)
 
 
 def realign(
@@ -195,15 +197,17 @@ def realign(
     (SI, :attr:`Realigner.names` order) and ``residual`` the traced WFE after it.
     """
     command = np.zeros(len(realigner.names))
+    current = corrected(nominal, perturbation, realigner.names, command)
     steps = []
     for k in range(iterations):
-        current = corrected(nominal, perturbation, realigner.names, command)
         measurement = sensor.measure(current)
         measured = measurement.nulled(realigner.nulled)
         estimate, outcome = realigner.estimate(measured)
         command = command - estimate
-        after = corrected(nominal, perturbation, realigner.names, command)
-        steps.append(Step(measured, command.copy(), residual_wfe(after), outcome, measurement))
+        # The next pass measures the instrument this one leaves.
+        current = corrected(nominal, perturbation, realigner.names, command)
+        steps.append(Step(measured, command.copy(), residual_wfe(current), outcome, measurement,
+                          current))  # fmt: skip
         if progress is not None:
             progress(f"pass {k + 1}: measured |Z4, Z7, Z8| {np.linalg.norm(measured) * 1e9:.3f}"
                      f" nm, residual WFE {steps[-1].residual * 1e9:.3f} nm RMS "
@@ -221,14 +225,8 @@ def corrected(
     return nominal.perturbed(**values)
 
 
-def perturbation_table(layout, values: Mapping[str, float]) -> str:
-    """A design file's ``[perturbation]`` table for ``values`` (SI), each in its unit."""
-    lines = ["", "# The realigned instrument: the misalignment plus the commanded M2 motions.",
-             "[perturbation]"]  # fmt: skip
-    for name, value in values.items():
-        unit = layout.degrees_of_freedom[name].unit
-        lines.append(f'{name} = "{f"{value:.12g} {unit.to_string()}".strip()}"')
-    return "\n".join(lines) + "\n"
+#: The comment over the realigned design's ``[perturbation]`` table.
+REALIGNED = "The realigned instrument: the misalignment plus the commanded M2 motions."
 
 
 def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, progress):
@@ -239,6 +237,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     ``study`` is the parsed study (a ``TomlDocument`` or its data); a true ``progress``
     prints one line per pass.
     """
+    from tiwfs.analysis.optimization.layout_design import perturbation_text
     from tiwfs.analysis.optimization.realign_report import write_realign_report
     from tiwfs.analysis.optimization.realign_study import load_realign_study
 
@@ -285,11 +284,9 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # As the instrument would leave it: re-pointed and delay re-zeroed after the last motion.
-    final = compensate(
-        corrected(nominal, first["perturbation"], names, first["steps"][-1].command), BEFORE_FRAME
-    )
+    final = compensate(first["steps"][-1].layout, BEFORE_FRAME)
     write_text_atomically(out / "design.toml", parsed.design_text.rstrip("\n") + "\n"
-                          + perturbation_table(nominal, final.perturbation))  # fmt: skip
+                          + perturbation_text(nominal, final.perturbation, REALIGNED))  # fmt: skip
     write_realign_report(out, parsed, trials, result)
     return result
 
