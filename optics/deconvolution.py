@@ -241,8 +241,6 @@ class DeconvolutionSolver:
         # to 9x slower while other processes loaded its cores (each transform waits for a
         # descheduled thread).
         filters = CirculantFilter(shape, unknown, threads=1, backend=backend)
-        # The prediction A U for the data residuals: the same transforms, no projection.
-        predictor = CirculantFilter(shape, np.ones(shape), threads=1, backend=backend)
         bx, by = self.grid.geometry.baseline_vector
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
         shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
@@ -255,7 +253,6 @@ class DeconvolutionSolver:
             (ky, kx),
             self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape),
             self._placement(shift, shape),
-            predictor,
         )
         model.set_kernel(kernel, shape)
         return model
@@ -288,7 +285,8 @@ class DeconvolutionSolver:
         model = model or self.model
         grid = np.zeros(model.filters.shape, dtype=np.complex64)
         grid[: field.shape[0], : field.shape[1]] = field
-        return model.predictor.apply(grid, model.prediction)
+        # The same transforms as the solve's, without the support projection.
+        return model.filters.apply(grid, model.prediction, project=False)
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""

@@ -135,18 +135,20 @@ class CirculantFilter:
             transfer = transfer / transfer.size
         return np.asarray(transfer, dtype=np.complex64)
 
-    def apply(self, field: np.ndarray, response: np.ndarray) -> np.ndarray:
+    def apply(self, field: np.ndarray, response: np.ndarray, project: bool = True) -> np.ndarray:
         """``mask * IFFT(response * FFT(field))``, a new array; ``response`` from
-        :meth:`response`."""
+        :meth:`response`.  ``project=False`` leaves the mask out: the same plans then serve
+        the unprojected filter (the deconvolution's prediction of the lobe)."""
         if self.backend == "scipy":
             spectrum = sfft.fft2(field, workers=1)
             spectrum *= response
             filtered = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
-            filtered *= self.mask
+            if project:
+                filtered *= self.mask
             return filtered
         space, spectrum, forward, backward = self._plans()
         np.copyto(space, field)
         forward.execute()
         spectrum *= response
         backward.execute()
-        return np.multiply(space, self.mask)
+        return np.multiply(space, self.mask) if project else space.copy()

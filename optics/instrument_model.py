@@ -125,11 +125,9 @@ class KernelModel:
         The kernel's (row, column) pupil-pixel indices around ``B``.
     data_slices, start_slices
         Where the lobe goes on the padded grid as data and as the plain warm start.
-    predictor : CirculantFilter
-        The unprojected filter that predicts the lobe ``A U`` (the data residuals).
     gain, matched, matched_response, prediction : ndarray
-        ``|K|^2``, ``conj(K)``, the latter in the filters' form and ``K`` in the
-        predictor's (:meth:`set_kernel`).
+        ``|K|^2``, ``conj(K)``, the latter and ``K`` in the filters' form (:meth:`set_kernel`;
+        ``K`` predicts the lobe ``A U`` through the unprojected filter).
     """
 
     sampling: int | str
@@ -140,7 +138,6 @@ class KernelModel:
     kernel_box: tuple[np.ndarray, np.ndarray]
     data_slices: tuple
     start_slices: tuple
-    predictor: CirculantFilter
     gain: np.ndarray | None = None
     matched: np.ndarray | None = None
     matched_response: np.ndarray | None = None
@@ -160,4 +157,4 @@ class KernelModel:
         self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
         self.matched = spectrum.conj().astype(np.complex64)
         self.matched_response = self.filters.response(self.matched)
-        self.prediction = self.predictor.response(spectrum.astype(np.complex64))
+        self.prediction = self.filters.response(spectrum.astype(np.complex64))

@@ -51,6 +51,19 @@ def test_the_filter_matches_its_definition(backend):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_the_unprojected_filter_leaves_the_mask_out(backend):
+    field, transfer, mask = _inputs()
+    circulant = CirculantFilter(SHAPE, mask, backend=backend)
+    response = circulant.response(transfer)
+    out = circulant.apply(field, response, project=False)
+    expected = _direct(field, transfer, np.ones(SHAPE, bool))
+    np.testing.assert_allclose(out, expected, atol=2e-6 * np.abs(expected).max())
+    # A fresh array: the next call must not overwrite it (FFTW reuses its buffers).
+    circulant.apply(2 * field, response, project=False)
+    np.testing.assert_allclose(out, expected, atol=2e-6 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_the_filter_leaves_its_input_alone_and_returns_fresh_arrays(backend):
     field, transfer, mask = _inputs()
     before = field.copy()
