@@ -244,6 +244,7 @@ class DeconvolutionSolver:
         bx, by = self.grid.geometry.baseline_vector
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
         shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
+        data_slices = self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape)
         model = KernelModel(
             sampling,
             unknown,
@@ -251,8 +252,9 @@ class DeconvolutionSolver:
             origin,
             touched.shape,
             (ky, kx),
-            self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape),
+            data_slices,
             self._placement(shift, shape),
+            self._place(self.grid.cut.astype(np.complex64), data_slices, shape),
         )
         model.set_kernel(kernel, shape)
         return model
@@ -387,11 +389,10 @@ class DeconvolutionSolver:
     def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
         """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
         samples in the cut ``W`` (the lags the lobe source read)."""
-        model, shape = self.model, self.model.filters.shape
-        cut = self._place(self.grid.cut.astype(np.complex64), model.data_slices, shape)
-        data = self._place(lobe, model.data_slices, shape)
-        misfit = (self.predict(field) - data) * cut
-        return _inner(misfit, misfit), int(np.count_nonzero(cut))
+        model = self.model
+        data = self._place(lobe, model.data_slices, model.filters.shape)
+        misfit = (self.predict(field) - data) * model.cut
+        return _inner(misfit, misfit), int(np.count_nonzero(model.cut))
 
     def discrepancy_search(
         self, lobe: np.ndarray, field: np.ndarray, tau: float, noise_power: float

@@ -125,6 +125,8 @@ class KernelModel:
         The kernel's (row, column) pupil-pixel indices around ``B``.
     data_slices, start_slices
         Where the lobe goes on the padded grid as data and as the plain warm start.
+    cut : ndarray of complex64
+        The lobe's cut ``W`` placed as data on the padded grid (1 on the lags read).
     gain, matched, matched_response, prediction : ndarray
         ``|K|^2``, ``conj(K)``, the latter and ``K`` in the filters' form (:meth:`set_kernel`;
         ``K`` predicts the lobe ``A U`` through the unprojected filter).
@@ -138,6 +140,7 @@ class KernelModel:
     kernel_box: tuple[np.ndarray, np.ndarray]
     data_slices: tuple
     start_slices: tuple
+    cut: np.ndarray
     gain: np.ndarray | None = None
     matched: np.ndarray | None = None
     matched_response: np.ndarray | None = None
