@@ -51,7 +51,7 @@ from tiwfs.optics.instrument_model import (
     taper_blur,
     with_edge_ring,
 )
-from tiwfs.optics.lobe_sources import LobeGrid, lobe_powers
+from tiwfs.optics.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval_options import RetrievalOptions
 
 
@@ -314,12 +314,12 @@ class DeconvolutionSolver:
         the lobe's power less the noise's."""
         return noise_power / max(lobe_power - noise_power, noise_power)
 
-    def field(
-        self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
-    ) -> np.ndarray:
+    def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
         """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) or the
-        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) measured
-        on the ``noise_rows`` of its source's ``spectrum``.
+        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) set by its
+        ``powers``: the lobe's and the noise's mean power per lag sample
+        (:func:`~tiwfs.optics.lobe_sources.lobe_powers`, which the retriever's fringe check
+        measures), ``None`` for a source without lags of noise alone (taken as noiseless).
 
         With several candidate models (``oversample="auto"``) the first frame lets them
         compete (:meth:`_solve_chosen`) and the winner, recorded in :attr:`model`, is kept for
@@ -332,9 +332,7 @@ class DeconvolutionSolver:
         solution and of the plain estimate in that model; :attr:`last_iterations`: the kept
         model's iterations (the trials not included).
         """
-        lobe_power, noise_power = 1.0, 0.0
-        if noise_rows.size:
-            lobe_power, noise_power = lobe_powers(spectrum, total, lobe, self.grid.cut, noise_rows)
+        lobe_power, noise_power = powers or (1.0, 0.0)
         self.last_noise_residual = math.sqrt(noise_power / lobe_power)
         if self.regularization == "auto":
             tau = self.wiener_weight(lobe_power, noise_power)

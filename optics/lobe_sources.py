@@ -359,10 +359,14 @@ class FringeCheck:
         self.rows = _rows_of_noise_alone(grid, noise_rows)
         self.limit = 1 + FRINGE_SIGMAS / math.sqrt(int(grid.cut.sum()))
 
-    def __call__(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> None:
-        """Raise ``ValueError`` when the lobe's power does not exceed the noise's."""
+    def __call__(
+        self, spectrum: np.ndarray, total: float, lobe: np.ndarray
+    ) -> tuple[float, float] | None:
+        """Raise ``ValueError`` when the lobe's power does not exceed the noise's; else the
+        two powers of :func:`lobe_powers` (``None`` where nothing is checked), which the
+        deconvolution's Wiener weight reads too."""
         if self.rows.size == 0:
-            return
+            return None
         signal, noise = lobe_powers(spectrum, total, lobe, self.cut, self.rows)
         if not signal > self.limit * noise:
             raise ValueError(
@@ -371,6 +375,7 @@ class FringeCheck:
                 f"{noise:.3g} ({FRINGE_SIGMAS:g} standard deviations of noise alone); is the "
                 "reference arm open and the geometry (BASELINE, BASEANGL, CRPIX) right?"
             )
+        return signal, noise
 
 
 def _frames_cube(frames: np.ndarray | Sequence[Frame | np.ndarray]) -> np.ndarray:

@@ -159,10 +159,8 @@ class PlainSolver:
         if not self.mask.any():
             raise ValueError("the main pupil support is empty on the retrieval grid")
 
-    def field(
-        self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
-    ) -> np.ndarray:
-        """The lobe itself (the spectrum and its noise rows are not needed)."""
+    def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
+        """The lobe itself (its ``powers`` are not needed)."""
         return lobe
 
 
@@ -329,10 +327,10 @@ class Retriever:
 
         Raises ``ValueError`` when the lobe is noise alone (no measurable fringes, see
         :class:`~tiwfs.optics.lobe_sources.FringeCheck`)."""
-        self.fringe_check(spectrum, total, lobe)
-        # The Wiener weight reads the rows of noise alone: the source's noise rows also cross
-        # the central term and the twin lobe when the baseline lies mostly along y.
-        field = self.solver.field(spectrum, total, lobe, self.fringe_check.rows)
+        # The Wiener weight reads the powers the check measured on the rows of noise alone
+        # (the source's noise rows also cross the central term and the twin lobe when the
+        # baseline lies mostly along y).
+        field = self.solver.field(lobe, self.fringe_check(spectrum, total, lobe))
         if self.fallback is None:
             return self._finish(field, self.solver)
         residual, plain = self.solver.last_residual, self.solver.last_plain_residual
