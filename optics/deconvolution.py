@@ -47,7 +47,7 @@ from tiwfs.optics.instrument_model import (
     KernelModel,
     blur_kernel,
     inner_region,
-    phase_difference,
+    phase_differences,
     taper_blur,
     with_edge_ring,
 )
@@ -356,8 +356,7 @@ class DeconvolutionSolver:
         model = self.model
         plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
-        self.last_difference = self._difference(field, plain, self.mask)
-        self.last_inner_difference = self._difference(field, plain, self.inner)
+        self.last_difference, self.last_inner_difference = self._differences(field, plain)
         # The model's box of unknowns into the output grid.
         (oy, ox), (ny, nx) = model.origin, model.size
         output = np.zeros(self.mask.shape, dtype=np.complex64)
@@ -503,11 +502,12 @@ class DeconvolutionSolver:
             )
         return None
 
-    def _difference(self, field: np.ndarray, plain: np.ndarray, region: np.ndarray) -> float:
-        """RMS phase difference (waves) of two fields over a ``region`` of the output grid."""
+    def _differences(self, field: np.ndarray, plain: np.ndarray) -> tuple[float, float]:
+        """RMS phase differences (waves) of two fields on the current model's box over the
+        support :attr:`mask` and over its :attr:`inner` region."""
         (oy, ox), (ny, nx) = self.model.origin, self.model.size
-        box = region[oy : oy + ny, ox : ox + nx]
-        return phase_difference(field[:ny, :nx], plain[:ny, :nx], box)
+        box = (slice(oy, oy + ny), slice(ox, ox + nx))
+        return phase_differences(field[:ny, :nx], plain[:ny, :nx], self.mask[box], self.inner[box])
 
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid

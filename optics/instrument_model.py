@@ -6,7 +6,7 @@ candidate sampling (:data:`SAMPLINGS` for ``oversample="auto"``): its unknown pi
 padded grid and filters, and the spectra of its reference kernel.  A frame taper (the
 ``apodization`` of :class:`~tiwfs.optics.retrieval_options.RetrievalOptions`) convolves the
 lobe with the taper's spectrum, :func:`taper_blur`, which the solver folds into every kernel.
-:func:`inner_region` and :func:`phase_difference` measure a solution against the plain
+:func:`inner_region` and :func:`phase_differences` measure a solution against the plain
 estimate for the solver's guard.  Only the known geometry and sampling enter here.
 """
 
@@ -61,10 +61,13 @@ def inner_region(mask: np.ndarray, pixel: float, reach: float) -> np.ndarray:
     return inner if inner.sum() >= mask.sum() / 2 else mask
 
 
-def phase_difference(field: np.ndarray, other: np.ndarray, region: np.ndarray) -> float:
-    """RMS phase difference (waves, piston removed) of two fields over ``region``."""
+def phase_differences(
+    field: np.ndarray, other: np.ndarray, region: np.ndarray, inner: np.ndarray
+) -> tuple[float, float]:
+    """RMS phase differences (waves, piston removed) of two fields over ``region`` and over
+    its part ``inner`` (a subset of ``region``): one phase map serves both."""
     delta = np.angle(field[region] * other[region].conj())
-    return float(np.std(delta) / (2 * np.pi))
+    return float(np.std(delta) / (2 * np.pi)), float(np.std(delta[inner[region]]) / (2 * np.pi))
 
 
 def taper_blur(grid: LobeGrid) -> tuple[np.ndarray, np.ndarray] | None:
