@@ -302,6 +302,13 @@ class DeconvolutionSolver:
             target.append(slice(low, high))
         return tuple(source), tuple(target)
 
+    def _plain(self, lobe: np.ndarray, model: KernelModel) -> np.ndarray:
+        """The plain estimate on ``model``'s padded grid, the solve's warm start: the lobe
+        read at ``q = m + round(B / pixel)``, on the model's unknowns."""
+        field = self._place(lobe, model.start_slices, model.filters.shape)
+        field *= model.unknown
+        return field
+
     def _place(self, lobe: np.ndarray, slices, shape: tuple[int, int]) -> np.ndarray:
         grid = np.zeros(shape, dtype=np.complex64)
         source, target = slices
@@ -354,7 +361,7 @@ class DeconvolutionSolver:
             self.last_residual = self.relative_residual(lobe, field, self.model)
         self.last_regularization = tau
         model = self.model
-        plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
+        plain = self._plain(lobe, model)
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
         self.last_difference, self.last_inner_difference = self._differences(field, plain)
         # The model's box of unknowns into the output grid.
@@ -553,11 +560,11 @@ class DeconvolutionSolver:
         shape = model.filters.shape
         rhs = apply(self._place(lobe, model.data_slices, shape), model.matched_response)
         if start is None:
-            field = self._place(lobe, model.start_slices, shape)
+            field = self._plain(lobe, model)
         else:
             field = np.zeros(shape, dtype=np.complex64)
             field[: start.shape[0], : start.shape[1]] = start
-        field *= model.unknown
+            field *= model.unknown
         residual = rhs - apply(field, gain)
         preconditioned = apply(residual, inverse_gain)
         direction = preconditioned.copy()
