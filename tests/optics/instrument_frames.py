@@ -109,14 +109,14 @@ def instrument_frame(
 
 def _binned_frame(arms, n, fine):
     """Average each arm's fine field over the retrieval pixels, then a periodic FFT."""
+    if fine % 2 == 0:
+        raise ValueError("binned frames need an odd fine factor (pixel centres on fine ones)")
     pupil = np.zeros((n, n), dtype=complex)
     for field, index_y, index_x in arms:
         # Fine index i lies in retrieval pixel round(i / fine): pad the box to whole pixels.
         low_y, low_x = (np.floor(index_y[0] / fine + 0.5), np.floor(index_x[0] / fine + 0.5))
-        start_y = int(round(low_y * fine - (fine - 1) / 2)) if fine % 2 else None
-        start_x = int(round(low_x * fine - (fine - 1) / 2)) if fine % 2 else None
-        if start_y is None:
-            raise ValueError("binned frames need an odd fine factor (pixel centres on fine ones)")
+        start_y = int(round(low_y * fine - (fine - 1) / 2))
+        start_x = int(round(low_x * fine - (fine - 1) / 2))
         pad_y0, pad_x0 = index_y[0] - start_y, index_x[0] - start_x
         rows = -(-(field.shape[0] + pad_y0) // fine) * fine
         cols = -(-(field.shape[1] + pad_x0) // fine) * fine
