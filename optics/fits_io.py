@@ -60,7 +60,9 @@ _WRONG_NAXIS_HINT = {
 
 def _open(path: PathType) -> fits.HDUList:
     """``fits.open`` of a file that must be FITS: anything else is named as such (a ValueError)
-    instead of astropy's advice to ignore the missing SIMPLE card."""
+    instead of astropy's advice to ignore the missing SIMPLE card.  Every card of the primary
+    header is parsed here (:func:`~tiwfs.optics.fits_header.check_cards`), once for all
+    readers."""
     not_fits = f"{path} is not a FITS file: it does not begin with a FITS header (SIMPLE = T)"
     try:
         header = fits.Header.fromfile(path)
@@ -93,7 +95,6 @@ def _read_primary(path: PathType, naxis: int) -> tuple[fits.Header, np.ndarray]:
             header = hdul[0].header.copy()
         except (KeyError, TypeError, ValueError, IndexError) as error:
             raise ValueError(f"{path} has no readable primary header: {error}") from None
-        check_cards(header, path)
         found = header.get("NAXIS", 0)
         if found != naxis:
             hint = _WRONG_NAXIS_HINT.get((naxis, found), "")
@@ -422,7 +423,6 @@ def read_wfe(path: PathType) -> WfeMap:
     """
     with _open(path) as hdul:
         header = hdul[0].header
-        check_cards(header, path)
         if hdul[0].data is None or header["NAXIS"] != 2:
             raise ValueError(f"FITS keyword NAXIS = {header['NAXIS']} in {path}, expected 2")
         wfe = _as_float(hdul[0].data)
