@@ -351,14 +351,13 @@ class DeconvolutionSolver:
             tau = float(self.regularization)
         if self.tilt_ramps is not None:
             lobe = lobe * self.tilt_ramps[0]
-        field, self.last_iterations = self._solve_chosen(lobe, tau, self.decided is None)
+        field, self.last_iterations, error = self._solve_chosen(lobe, tau, self.decided is None)
         if self._misfit() > self.redecide_factor * max(self.decided, 1e-6):
             # This frame fits the kept model worse than the frame that chose it: choose again.
-            field, self.last_iterations = self._solve_chosen(lobe, tau, True)
+            field, self.last_iterations, error = self._solve_chosen(lobe, tau, True)
         self.last_solves, self.last_discrepancy = 1, math.nan
         if self.regularization == "discrepancy":
-            field, tau = self.discrepancy_search(lobe, field, tau, noise_power)
-            self.last_residual = self.relative_residual(lobe, field, self.model)
+            field, tau = self.discrepancy_search(lobe, field, tau, noise_power, error)
         self.last_regularization = tau
         model = self.model
         plain = self._plain(lobe, model)
@@ -371,11 +370,14 @@ class DeconvolutionSolver:
         field = output
         return field if self.tilt_ramps is None else field * self.tilt_ramps[1]
 
-    def _solve_chosen(self, lobe: np.ndarray, tau: float, choose: bool) -> tuple[np.ndarray, int]:
+    def _solve_chosen(
+        self, lobe: np.ndarray, tau: float, choose: bool
+    ) -> tuple[np.ndarray, int, np.ndarray]:
         """Solve in the kept model, or first let the candidate models compete (``choose``):
         each runs :attr:`trial_iterations` and the best fit is kept, with its misfit.  The
         kept model then solves from the plain estimate, as on every later frame, so that a
-        frame's map does not depend on the frames before it."""
+        frame's map does not depend on the frames before it.  Returns the field, its
+        iterations and its ``A U - L`` (:meth:`_lobe_error`)."""
         if choose and len(self.models) > 1:
             misfits = []
             for model in self.models:
@@ -383,28 +385,31 @@ class DeconvolutionSolver:
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
         field, iterations = self.solve(lobe, tau, self.model)
-        self.last_residual = self.last_fit_residual = self.relative_residual(
-            lobe, field, self.model
-        )
+        error = self._lobe_error(lobe, field, self.model)
+        self.last_residual = self.last_fit_residual = self._relative(lobe, error, self.model)
         if choose:
             self.decided = self._misfit()
-        return field, iterations
+        return field, iterations, error
 
     def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
         """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
         samples in the cut ``W`` (the lags the lobe source read)."""
-        model = self.model
-        data = self._place(lobe, model.data_slices, model.filters.shape)
-        misfit = (self.predict(field) - data) * model.cut
-        return _inner(misfit, misfit), int(np.count_nonzero(model.cut))
+        error = self._lobe_error(lobe, field, self.model)
+        return self._cut_energy(error), int(np.count_nonzero(self.model.cut))
 
     def discrepancy_search(
-        self, lobe: np.ndarray, field: np.ndarray, tau: float, noise_power: float
+        self,
+        lobe: np.ndarray,
+        field: np.ndarray,
+        tau: float,
+        noise_power: float,
+        error: np.ndarray | None = None,
     ) -> tuple[np.ndarray, float]:
         """Morozov's discrepancy principle: the field and ``tau`` whose data residual on the
         cut equals :attr:`discrepancy_factor` times the noise energy ``noise_power * samples``.
 
-        ``field`` is the solution at ``tau`` (the start).  The residual energy grows
+        ``field`` is the solution at ``tau`` (the start), ``error`` its ``A U - L`` where
+        the caller has it (:meth:`_lobe_error`; it saves a prediction).  The residual energy grows
         monotonically with ``tau`` from its least-squares floor ``E0``, and its excess about
         as a power of ``tau`` (``tau^2`` for Tikhonov at small ``tau``), so the search
         interpolates ``log(E - E0)`` linearly in ``log tau`` (:meth:`_next_log_tau`), ``E0``
@@ -414,9 +419,13 @@ class DeconvolutionSolver:
         lowest ``tau`` of :attr:`tau_range` (a noiseless frame, whose noise power is at the
         rounding floor, or a model misfit above the noise) keeps that lowest ``tau``; one
         below the target at the highest keeps the highest.  Sets :attr:`last_iterations` (all
-        solves), :attr:`last_solves` and :attr:`last_discrepancy` (energy over target).
+        solves), :attr:`last_solves`, :attr:`last_discrepancy` (energy over target) and
+        :attr:`last_residual` (the relative residual of the field returned).
         """
-        energy, samples = self.cut_residual_energy(lobe, field)
+        model = self.model
+        if error is None:
+            error = self._lobe_error(lobe, field, model)
+        energy, samples = self._cut_energy(error), int(np.count_nonzero(model.cut))
         target = self.discrepancy_factor * noise_power * samples
         low, high = (math.log(t) for t in self.tau_range)
         x, trials = math.log(tau), []  # (log tau, energy) of every solve
@@ -429,10 +438,12 @@ class DeconvolutionSolver:
             if at_bound or self.last_solves >= self.discrepancy_solves:
                 break
             x = min(max(self._next_log_tau(trials, target), low), high)
-            field, iterations = self.solve(lobe, math.exp(x), self.model, start=field)
+            field, iterations = self.solve(lobe, math.exp(x), model, start=field)
             self.last_iterations += iterations
             self.last_solves += 1
-            energy, _ = self.cut_residual_energy(lobe, field)
+            error = self._lobe_error(lobe, field, model)
+            energy = self._cut_energy(error)
+        self.last_residual = self._relative(lobe, error, model)
         return field, math.exp(x)
 
     def _next_log_tau(self, trials: list[tuple[float, float]], target: float) -> float:
@@ -519,9 +530,24 @@ class DeconvolutionSolver:
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid
         (the whole grid is data: the lobe is zero outside its cut)."""
+        return self._relative(lobe, self._lobe_error(lobe, field, model), model)
+
+    def _lobe_error(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> np.ndarray:
+        """``A U - L`` of a pupil field ``U`` in one model, on the padded grid: one prediction
+        serves both measures of the fit (:meth:`_relative`, :meth:`_cut_energy`)."""
+        return self.predict(field, model) - self._place(
+            lobe, model.data_slices, model.filters.shape
+        )
+
+    def _relative(self, lobe: np.ndarray, error: np.ndarray, model: KernelModel) -> float:
+        """``||A U - L|| / ||L||`` from the ``error`` ``A U - L`` of :meth:`_lobe_error`."""
         data = self._place(lobe, model.data_slices, model.filters.shape)
-        misfit = self.predict(field, model) - data
-        return float(np.sqrt(_inner(misfit, misfit) / _inner(data, data)))
+        return float(np.sqrt(_inner(error, error) / _inner(data, data)))
+
+    def _cut_energy(self, error: np.ndarray) -> float:
+        """``||P_W (A U - L)||^2`` from the current model's ``error`` ``A U - L``."""
+        cut = error * self.model.cut
+        return _inner(cut, cut)
 
     def solve(
         self,
