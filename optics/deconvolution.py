@@ -426,6 +426,7 @@ class DeconvolutionSolver:
         if error is None:
             error = self._lobe_error(lobe, field, model)
         energy, samples = self._cut_energy(error), int(np.count_nonzero(model.cut))
+        rhs = None  # P_S A^H L, the same at every tau: made once, for the first solve
         target = self.discrepancy_factor * noise_power * samples
         low, high = (math.log(t) for t in self.tau_range)
         x, trials = math.log(tau), []  # (log tau, energy) of every solve
@@ -438,7 +439,9 @@ class DeconvolutionSolver:
             if at_bound or self.last_solves >= self.discrepancy_solves:
                 break
             x = min(max(self._next_log_tau(trials, target), low), high)
-            field, iterations = self.solve(lobe, math.exp(x), model, start=field)
+            if rhs is None:
+                rhs = self.normal_rhs(lobe, model)
+            field, iterations = self.solve(lobe, math.exp(x), model, start=field, rhs=rhs)
             self.last_iterations += iterations
             self.last_solves += 1
             error = self._lobe_error(lobe, field, model)
@@ -549,6 +552,12 @@ class DeconvolutionSolver:
         cut = error * self.model.cut
         return _inner(cut, cut)
 
+    def normal_rhs(self, lobe: np.ndarray, model: KernelModel) -> np.ndarray:
+        """``P_S A^H L``, the normal equations' right-hand side of a lobe in ``model`` (it
+        does not depend on ``tau``)."""
+        data = self._place(lobe, model.data_slices, model.filters.shape)
+        return model.filters.apply(data, model.matched_response)
+
     def solve(
         self,
         lobe: np.ndarray,
@@ -556,12 +565,14 @@ class DeconvolutionSolver:
         model: KernelModel | None = None,
         max_iterations: int | None = None,
         start: np.ndarray | None = None,
+        rhs: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
 
         ``model`` defaults to the current :attr:`model`, ``max_iterations`` to the option's;
         the start is ``start`` (a field on the model's box of unknowns, e.g. the solution at
-        a nearby ``tau``), else the plain estimate.
+        a nearby ``tau``), else the plain estimate.  ``rhs``: the lobe's right-hand side
+        :meth:`normal_rhs` in ``model`` where the caller solves the same lobe several times.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
 
@@ -584,7 +595,8 @@ class DeconvolutionSolver:
         inverse_gain = model.filters.response(1 / (plain_gain + floor))
         apply = model.filters.apply
         shape = model.filters.shape
-        rhs = apply(self._place(lobe, model.data_slices, shape), model.matched_response)
+        if rhs is None:
+            rhs = self.normal_rhs(lobe, model)
         if start is None:
             field = self._plain(lobe, model)
         else:
