@@ -97,15 +97,9 @@ def blur_kernel(kernel: np.ndarray, blur: tuple[np.ndarray, np.ndarray]) -> np.n
     :func:`taper_blur` gives (complex where the optical axis is off the taper's centre)."""
     blurred = kernel.astype(complex)
     for axis, weights in zip((0, 1), blur, strict=True):
-        real = [
-            ndimage.correlate1d(blurred.real, w, axis, mode="constant")
-            for w in (weights.real, weights.imag)
-        ]
-        imag = [
-            ndimage.correlate1d(blurred.imag, w, axis, mode="constant")
-            for w in (weights.real, weights.imag)
-        ]
-        blurred = (real[0] - imag[1]) + 1j * (real[1] + imag[0])
+        # scipy correlates complex arrays by four real correlations, conjugating complex
+        # weights (numpy.correlate's convention): conj() gives the sum above.
+        blurred = ndimage.correlate1d(blurred, weights.conj(), axis, mode="constant")
     return blurred
 
 
