@@ -124,9 +124,9 @@ class KernelModel:
         Where the lobe goes on the padded grid as data and as the plain warm start.
     cut : ndarray of complex64
         The lobe's cut ``W`` placed as data on the padded grid (1 on the lags read).
-    gain, matched, matched_response, prediction : ndarray
-        ``|K|^2``, ``conj(K)``, the latter and ``K`` in the filters' form (:meth:`set_kernel`;
-        ``K`` predicts the lobe ``A U`` through the unprojected filter).
+    gain, matched_response, prediction : ndarray
+        ``|K|^2``, and ``conj(K)`` and ``K`` in the filters' form (:meth:`set_kernel`; ``K``
+        predicts the lobe ``A U`` through the unprojected filter).
     """
 
     sampling: int | str
@@ -139,7 +139,6 @@ class KernelModel:
     start_slices: tuple
     cut: np.ndarray
     gain: np.ndarray | None = None
-    matched: np.ndarray | None = None
     matched_response: np.ndarray | None = None
     prediction: np.ndarray | None = None
 
@@ -155,6 +154,5 @@ class KernelModel:
         # Stored as complex64 although |K|^2 is real: numpy multiplies complex64 by complex64
         # twice as fast as by float32.
         self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
-        self.matched = spectrum.conj().astype(np.complex64)
-        self.matched_response = self.filters.response(self.matched)
+        self.matched_response = self.filters.response(spectrum.conj().astype(np.complex64))
         self.prediction = self.filters.response(spectrum.astype(np.complex64))
