@@ -354,7 +354,8 @@ class DeconvolutionSolver:
         field, self.last_iterations, error = self._solve_chosen(lobe, tau, self.decided is None)
         if self._misfit() > self.redecide_factor * max(self.decided, 1e-6):
             # This frame fits the kept model worse than the frame that chose it: choose again.
-            field, self.last_iterations, error = self._solve_chosen(lobe, tau, True)
+            kept = (field, self.last_iterations, error)
+            field, self.last_iterations, error = self._solve_chosen(lobe, tau, True, kept)
         self.last_solves, self.last_discrepancy = 1, math.nan
         if self.regularization == "discrepancy":
             field, tau = self.discrepancy_search(lobe, field, tau, noise_power, error)
@@ -371,21 +372,30 @@ class DeconvolutionSolver:
         return field if self.tilt_ramps is None else field * self.tilt_ramps[1]
 
     def _solve_chosen(
-        self, lobe: np.ndarray, tau: float, choose: bool
+        self,
+        lobe: np.ndarray,
+        tau: float,
+        choose: bool,
+        kept: tuple[np.ndarray, int, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, int, np.ndarray]:
         """Solve in the kept model, or first let the candidate models compete (``choose``):
         each runs :attr:`trial_iterations` and the best fit is kept, with its misfit.  The
         kept model then solves from the plain estimate, as on every later frame, so that a
         frame's map does not depend on the frames before it.  Returns the field, its
-        iterations and its ``A U - L`` (:meth:`_lobe_error`)."""
+        iterations and its ``A U - L`` (:meth:`_lobe_error`); ``kept``, those of this frame
+        in the current model, stand if the competition keeps that model (no second solve)."""
+        current = self.model
         if choose and len(self.models) > 1:
             misfits = []
             for model in self.models:
                 trial, _ = self.solve(lobe, tau, model, max_iterations=self.trial_iterations)
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
-        field, iterations = self.solve(lobe, tau, self.model)
-        error = self._lobe_error(lobe, field, self.model)
+        if kept is not None and self.model is current:
+            field, iterations, error = kept
+        else:
+            field, iterations = self.solve(lobe, tau, self.model)
+            error = self._lobe_error(lobe, field, self.model)
         self.last_residual = self.last_fit_residual = self._relative(lobe, error, self.model)
         if choose:
             self.decided = self._misfit()
