@@ -47,11 +47,11 @@ from tiwfs.optics.instrument_model import (
     KernelModel,
     blur_kernel,
     inner_region,
-    phase_difference,
+    phase_differences,
     taper_blur,
     with_edge_ring,
 )
-from tiwfs.optics.lobe_sources import LobeGrid, lobe_powers
+from tiwfs.optics.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval_options import RetrievalOptions
 
 
@@ -241,11 +241,10 @@ class DeconvolutionSolver:
         # to 9x slower while other processes loaded its cores (each transform waits for a
         # descheduled thread).
         filters = CirculantFilter(shape, unknown, threads=1, backend=backend)
-        # The prediction A U for the data residuals: the same transforms, no projection.
-        predictor = CirculantFilter(shape, np.ones(shape), threads=1, backend=backend)
         bx, by = self.grid.geometry.baseline_vector
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
         shift = (round(by / pixel) - qy[0], round(bx / pixel) - qx[0])
+        data_slices = self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape)
         model = KernelModel(
             sampling,
             unknown,
@@ -253,9 +252,9 @@ class DeconvolutionSolver:
             origin,
             touched.shape,
             (ky, kx),
-            self._placement((ky[-1] - qy[0], kx[-1] - qx[0]), shape),
+            data_slices,
             self._placement(shift, shape),
-            predictor,
+            self._place(self.grid.cut.astype(np.complex64), data_slices, shape),
         )
         model.set_kernel(kernel, shape)
         return model
@@ -288,7 +287,8 @@ class DeconvolutionSolver:
         model = model or self.model
         grid = np.zeros(model.filters.shape, dtype=np.complex64)
         grid[: field.shape[0], : field.shape[1]] = field
-        return model.predictor.apply(grid, model.prediction)
+        # The same transforms as the solve's, without the support projection.
+        return model.filters.apply(grid, model.prediction, project=False)
 
     def _placement(self, offset: tuple[int, int], shape: tuple[int, int]):
         """Slices placing the lobe (lag m) at grid index m + offset, clipped to the grid."""
@@ -302,6 +302,13 @@ class DeconvolutionSolver:
             target.append(slice(low, high))
         return tuple(source), tuple(target)
 
+    def _plain(self, lobe: np.ndarray, model: KernelModel) -> np.ndarray:
+        """The plain estimate on ``model``'s padded grid, the solve's warm start: the lobe
+        read at ``q = m + round(B / pixel)``, on the model's unknowns."""
+        field = self._place(lobe, model.start_slices, model.filters.shape)
+        field *= model.unknown
+        return field
+
     def _place(self, lobe: np.ndarray, slices, shape: tuple[int, int]) -> np.ndarray:
         grid = np.zeros(shape, dtype=np.complex64)
         source, target = slices
@@ -314,12 +321,12 @@ class DeconvolutionSolver:
         the lobe's power less the noise's."""
         return noise_power / max(lobe_power - noise_power, noise_power)
 
-    def field(
-        self, spectrum: np.ndarray, total: float, lobe: np.ndarray, noise_rows: np.ndarray
-    ) -> np.ndarray:
+    def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
         """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) or the
-        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) measured
-        on the ``noise_rows`` of its source's ``spectrum``.
+        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) set by its
+        ``powers``: the lobe's and the noise's mean power per lag sample
+        (:func:`~tiwfs.optics.lobe_sources.lobe_powers`, which the retriever's fringe check
+        measures), ``None`` for a source without lags of noise alone (taken as noiseless).
 
         With several candidate models (``oversample="auto"``) the first frame lets them
         compete (:meth:`_solve_chosen`) and the winner, recorded in :attr:`model`, is kept for
@@ -332,9 +339,7 @@ class DeconvolutionSolver:
         solution and of the plain estimate in that model; :attr:`last_iterations`: the kept
         model's iterations (the trials not included).
         """
-        lobe_power, noise_power = 1.0, 0.0
-        if noise_rows.size:
-            lobe_power, noise_power = lobe_powers(spectrum, total, lobe, self.grid.cut, noise_rows)
+        lobe_power, noise_power = powers or (1.0, 0.0)
         self.last_noise_residual = math.sqrt(noise_power / lobe_power)
         if self.regularization == "auto":
             tau = self.wiener_weight(lobe_power, noise_power)
@@ -346,20 +351,19 @@ class DeconvolutionSolver:
             tau = float(self.regularization)
         if self.tilt_ramps is not None:
             lobe = lobe * self.tilt_ramps[0]
-        field, self.last_iterations = self._solve_chosen(lobe, tau, self.decided is None)
+        field, self.last_iterations, error = self._solve_chosen(lobe, tau, self.decided is None)
         if self._misfit() > self.redecide_factor * max(self.decided, 1e-6):
             # This frame fits the kept model worse than the frame that chose it: choose again.
-            field, self.last_iterations = self._solve_chosen(lobe, tau, True)
+            kept = (field, self.last_iterations, error)
+            field, self.last_iterations, error = self._solve_chosen(lobe, tau, True, kept)
         self.last_solves, self.last_discrepancy = 1, math.nan
         if self.regularization == "discrepancy":
-            field, tau = self.discrepancy_search(lobe, field, tau, noise_power)
-            self.last_residual = self.relative_residual(lobe, field, self.model)
+            field, tau = self.discrepancy_search(lobe, field, tau, noise_power, error)
         self.last_regularization = tau
         model = self.model
-        plain = self._place(lobe, model.start_slices, model.filters.shape) * model.unknown
+        plain = self._plain(lobe, model)
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
-        self.last_difference = self._difference(field, plain, self.mask)
-        self.last_inner_difference = self._difference(field, plain, self.inner)
+        self.last_difference, self.last_inner_difference = self._differences(field, plain)
         # The model's box of unknowns into the output grid.
         (oy, ox), (ny, nx) = model.origin, model.size
         output = np.zeros(self.mask.shape, dtype=np.complex64)
@@ -367,41 +371,55 @@ class DeconvolutionSolver:
         field = output
         return field if self.tilt_ramps is None else field * self.tilt_ramps[1]
 
-    def _solve_chosen(self, lobe: np.ndarray, tau: float, choose: bool) -> tuple[np.ndarray, int]:
+    def _solve_chosen(
+        self,
+        lobe: np.ndarray,
+        tau: float,
+        choose: bool,
+        kept: tuple[np.ndarray, int, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, int, np.ndarray]:
         """Solve in the kept model, or first let the candidate models compete (``choose``):
         each runs :attr:`trial_iterations` and the best fit is kept, with its misfit.  The
         kept model then solves from the plain estimate, as on every later frame, so that a
-        frame's map does not depend on the frames before it."""
+        frame's map does not depend on the frames before it.  Returns the field, its
+        iterations and its ``A U - L`` (:meth:`_lobe_error`); ``kept``, those of this frame
+        in the current model, stand if the competition keeps that model (no second solve)."""
+        current = self.model
         if choose and len(self.models) > 1:
             misfits = []
             for model in self.models:
                 trial, _ = self.solve(lobe, tau, model, max_iterations=self.trial_iterations)
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
-        field, iterations = self.solve(lobe, tau, self.model)
-        self.last_residual = self.last_fit_residual = self.relative_residual(
-            lobe, field, self.model
-        )
+        if kept is not None and self.model is current:
+            field, iterations, error = kept
+        else:
+            field, iterations = self.solve(lobe, tau, self.model)
+            error = self._lobe_error(lobe, field, self.model)
+        self.last_residual = self.last_fit_residual = self._relative(lobe, error, self.model)
         if choose:
             self.decided = self._misfit()
-        return field, iterations
+        return field, iterations, error
 
     def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
         """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
         samples in the cut ``W`` (the lags the lobe source read)."""
-        model, shape = self.model, self.model.filters.shape
-        cut = self._place(self.grid.cut.astype(np.complex64), model.data_slices, shape)
-        data = self._place(lobe, model.data_slices, shape)
-        misfit = (self.predict(field) - data) * cut
-        return _inner(misfit, misfit), int(np.count_nonzero(cut))
+        error = self._lobe_error(lobe, field, self.model)
+        return self._cut_energy(error), int(np.count_nonzero(self.model.cut))
 
     def discrepancy_search(
-        self, lobe: np.ndarray, field: np.ndarray, tau: float, noise_power: float
+        self,
+        lobe: np.ndarray,
+        field: np.ndarray,
+        tau: float,
+        noise_power: float,
+        error: np.ndarray | None = None,
     ) -> tuple[np.ndarray, float]:
         """Morozov's discrepancy principle: the field and ``tau`` whose data residual on the
         cut equals :attr:`discrepancy_factor` times the noise energy ``noise_power * samples``.
 
-        ``field`` is the solution at ``tau`` (the start).  The residual energy grows
+        ``field`` is the solution at ``tau`` (the start), ``error`` its ``A U - L`` where
+        the caller has it (:meth:`_lobe_error`; it saves a prediction).  The residual energy grows
         monotonically with ``tau`` from its least-squares floor ``E0``, and its excess about
         as a power of ``tau`` (``tau^2`` for Tikhonov at small ``tau``), so the search
         interpolates ``log(E - E0)`` linearly in ``log tau`` (:meth:`_next_log_tau`), ``E0``
@@ -411,9 +429,14 @@ class DeconvolutionSolver:
         lowest ``tau`` of :attr:`tau_range` (a noiseless frame, whose noise power is at the
         rounding floor, or a model misfit above the noise) keeps that lowest ``tau``; one
         below the target at the highest keeps the highest.  Sets :attr:`last_iterations` (all
-        solves), :attr:`last_solves` and :attr:`last_discrepancy` (energy over target).
+        solves), :attr:`last_solves`, :attr:`last_discrepancy` (energy over target) and
+        :attr:`last_residual` (the relative residual of the field returned).
         """
-        energy, samples = self.cut_residual_energy(lobe, field)
+        model = self.model
+        if error is None:
+            error = self._lobe_error(lobe, field, model)
+        energy, samples = self._cut_energy(error), int(np.count_nonzero(model.cut))
+        rhs = None  # P_S A^H L, the same at every tau: made once, for the first solve
         target = self.discrepancy_factor * noise_power * samples
         low, high = (math.log(t) for t in self.tau_range)
         x, trials = math.log(tau), []  # (log tau, energy) of every solve
@@ -426,10 +449,14 @@ class DeconvolutionSolver:
             if at_bound or self.last_solves >= self.discrepancy_solves:
                 break
             x = min(max(self._next_log_tau(trials, target), low), high)
-            field, iterations = self.solve(lobe, math.exp(x), self.model, start=field)
+            if rhs is None:
+                rhs = self.normal_rhs(lobe, model)
+            field, iterations = self.solve(lobe, math.exp(x), model, start=field, rhs=rhs)
             self.last_iterations += iterations
             self.last_solves += 1
-            energy, _ = self.cut_residual_energy(lobe, field)
+            error = self._lobe_error(lobe, field, model)
+            energy = self._cut_energy(error)
+        self.last_residual = self._relative(lobe, error, model)
         return field, math.exp(x)
 
     def _next_log_tau(self, trials: list[tuple[float, float]], target: float) -> float:
@@ -506,18 +533,40 @@ class DeconvolutionSolver:
             )
         return None
 
-    def _difference(self, field: np.ndarray, plain: np.ndarray, region: np.ndarray) -> float:
-        """RMS phase difference (waves) of two fields over a ``region`` of the output grid."""
+    def _differences(self, field: np.ndarray, plain: np.ndarray) -> tuple[float, float]:
+        """RMS phase differences (waves) of two fields on the current model's box over the
+        support :attr:`mask` and over its :attr:`inner` region."""
         (oy, ox), (ny, nx) = self.model.origin, self.model.size
-        box = region[oy : oy + ny, ox : ox + nx]
-        return phase_difference(field[:ny, :nx], plain[:ny, :nx], box)
+        box = (slice(oy, oy + ny), slice(ox, ox + nx))
+        return phase_differences(field[:ny, :nx], plain[:ny, :nx], self.mask[box], self.inner[box])
 
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid
         (the whole grid is data: the lobe is zero outside its cut)."""
+        return self._relative(lobe, self._lobe_error(lobe, field, model), model)
+
+    def _lobe_error(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> np.ndarray:
+        """``A U - L`` of a pupil field ``U`` in one model, on the padded grid: one prediction
+        serves both measures of the fit (:meth:`_relative`, :meth:`_cut_energy`)."""
+        return self.predict(field, model) - self._place(
+            lobe, model.data_slices, model.filters.shape
+        )
+
+    def _relative(self, lobe: np.ndarray, error: np.ndarray, model: KernelModel) -> float:
+        """``||A U - L|| / ||L||`` from the ``error`` ``A U - L`` of :meth:`_lobe_error`."""
         data = self._place(lobe, model.data_slices, model.filters.shape)
-        misfit = self.predict(field, model) - data
-        return float(np.sqrt(_inner(misfit, misfit) / _inner(data, data)))
+        return float(np.sqrt(_inner(error, error) / _inner(data, data)))
+
+    def _cut_energy(self, error: np.ndarray) -> float:
+        """``||P_W (A U - L)||^2`` from the current model's ``error`` ``A U - L``."""
+        cut = error * self.model.cut
+        return _inner(cut, cut)
+
+    def normal_rhs(self, lobe: np.ndarray, model: KernelModel) -> np.ndarray:
+        """``P_S A^H L``, the normal equations' right-hand side of a lobe in ``model`` (it
+        does not depend on ``tau``)."""
+        data = self._place(lobe, model.data_slices, model.filters.shape)
+        return model.filters.apply(data, model.matched_response)
 
     def solve(
         self,
@@ -526,12 +575,14 @@ class DeconvolutionSolver:
         model: KernelModel | None = None,
         max_iterations: int | None = None,
         start: np.ndarray | None = None,
+        rhs: np.ndarray | None = None,
     ) -> tuple[np.ndarray, int]:
         """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
 
         ``model`` defaults to the current :attr:`model`, ``max_iterations`` to the option's;
         the start is ``start`` (a field on the model's box of unknowns, e.g. the solution at
-        a nearby ``tau``), else the plain estimate.
+        a nearby ``tau``), else the plain estimate.  ``rhs``: the lobe's right-hand side
+        :meth:`normal_rhs` in ``model`` where the caller solves the same lobe several times.
 
         Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
 
@@ -554,13 +605,14 @@ class DeconvolutionSolver:
         inverse_gain = model.filters.response(1 / (plain_gain + floor))
         apply = model.filters.apply
         shape = model.filters.shape
-        rhs = apply(self._place(lobe, model.data_slices, shape), model.matched_response)
+        if rhs is None:
+            rhs = self.normal_rhs(lobe, model)
         if start is None:
-            field = self._place(lobe, model.start_slices, shape)
+            field = self._plain(lobe, model)
         else:
             field = np.zeros(shape, dtype=np.complex64)
             field[: start.shape[0], : start.shape[1]] = start
-        field *= model.unknown
+            field *= model.unknown
         residual = rhs - apply(field, gain)
         preconditioned = apply(residual, inverse_gain)
         direction = preconditioned.copy()

@@ -6,7 +6,7 @@ candidate sampling (:data:`SAMPLINGS` for ``oversample="auto"``): its unknown pi
 padded grid and filters, and the spectra of its reference kernel.  A frame taper (the
 ``apodization`` of :class:`~tiwfs.optics.retrieval_options.RetrievalOptions`) convolves the
 lobe with the taper's spectrum, :func:`taper_blur`, which the solver folds into every kernel.
-:func:`inner_region` and :func:`phase_difference` measure a solution against the plain
+:func:`inner_region` and :func:`phase_differences` measure a solution against the plain
 estimate for the solver's guard.  Only the known geometry and sampling enter here.
 """
 
@@ -61,10 +61,13 @@ def inner_region(mask: np.ndarray, pixel: float, reach: float) -> np.ndarray:
     return inner if inner.sum() >= mask.sum() / 2 else mask
 
 
-def phase_difference(field: np.ndarray, other: np.ndarray, region: np.ndarray) -> float:
-    """RMS phase difference (waves, piston removed) of two fields over ``region``."""
+def phase_differences(
+    field: np.ndarray, other: np.ndarray, region: np.ndarray, inner: np.ndarray
+) -> tuple[float, float]:
+    """RMS phase differences (waves, piston removed) of two fields over ``region`` and over
+    its part ``inner`` (a subset of ``region``): one phase map serves both."""
     delta = np.angle(field[region] * other[region].conj())
-    return float(np.std(delta) / (2 * np.pi))
+    return float(np.std(delta) / (2 * np.pi)), float(np.std(delta[inner[region]]) / (2 * np.pi))
 
 
 def taper_blur(grid: LobeGrid) -> tuple[np.ndarray, np.ndarray] | None:
@@ -94,15 +97,9 @@ def blur_kernel(kernel: np.ndarray, blur: tuple[np.ndarray, np.ndarray]) -> np.n
     :func:`taper_blur` gives (complex where the optical axis is off the taper's centre)."""
     blurred = kernel.astype(complex)
     for axis, weights in zip((0, 1), blur, strict=True):
-        real = [
-            ndimage.correlate1d(blurred.real, w, axis, mode="constant")
-            for w in (weights.real, weights.imag)
-        ]
-        imag = [
-            ndimage.correlate1d(blurred.imag, w, axis, mode="constant")
-            for w in (weights.real, weights.imag)
-        ]
-        blurred = (real[0] - imag[1]) + 1j * (real[1] + imag[0])
+        # scipy correlates complex arrays by four real correlations, conjugating complex
+        # weights (numpy.correlate's convention): conj() gives the sum above.
+        blurred = ndimage.correlate1d(blurred, weights.conj(), axis, mode="constant")
     return blurred
 
 
@@ -125,11 +122,11 @@ class KernelModel:
         The kernel's (row, column) pupil-pixel indices around ``B``.
     data_slices, start_slices
         Where the lobe goes on the padded grid as data and as the plain warm start.
-    predictor : CirculantFilter
-        The unprojected filter that predicts the lobe ``A U`` (the data residuals).
-    gain, matched, matched_response, prediction : ndarray
-        ``|K|^2``, ``conj(K)``, the latter in the filters' form and ``K`` in the
-        predictor's (:meth:`set_kernel`).
+    cut : ndarray of complex64
+        The lobe's cut ``W`` placed as data on the padded grid (1 on the lags read).
+    gain, matched_response, prediction : ndarray
+        ``|K|^2``, and ``conj(K)`` and ``K`` in the filters' form (:meth:`set_kernel`; ``K``
+        predicts the lobe ``A U`` through the unprojected filter).
     """
 
     sampling: int | str
@@ -140,9 +137,8 @@ class KernelModel:
     kernel_box: tuple[np.ndarray, np.ndarray]
     data_slices: tuple
     start_slices: tuple
-    predictor: CirculantFilter
+    cut: np.ndarray
     gain: np.ndarray | None = None
-    matched: np.ndarray | None = None
     matched_response: np.ndarray | None = None
     prediction: np.ndarray | None = None
 
@@ -158,6 +154,5 @@ class KernelModel:
         # Stored as complex64 although |K|^2 is real: numpy multiplies complex64 by complex64
         # twice as fast as by float32.
         self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
-        self.matched = spectrum.conj().astype(np.complex64)
-        self.matched_response = self.filters.response(self.matched)
-        self.prediction = self.predictor.response(spectrum.astype(np.complex64))
+        self.matched_response = self.filters.response(spectrum.conj().astype(np.complex64))
+        self.prediction = self.filters.response(spectrum.astype(np.complex64))
