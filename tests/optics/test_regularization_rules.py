@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from instrument_frames import full_and_inner
+from instrument_frames import full_and_inner, instrument_frame
 
 from tiwfs.optics.forward import ForwardModel
 from tiwfs.optics.imaging import propagator, two_arm_pupil
@@ -106,7 +106,16 @@ def test_the_result_is_reproducible_for_a_seed(clean):
     np.testing.assert_array_equal(first.wfe, second.wfe)
 
 
-def test_inside_r_minus_r_the_error_is_no_worse_than_plain(clean):
+@pytest.fixture(scope="module")
+def binned():
+    """The same instrument drawn by another path: continuous disks on a 3x finer grid,
+    propagated there and binned to the detector (tests/optics/instrument_frames.py)."""
+    return instrument_frame(GEOMETRY, SAMPLING, opd, "binned").astype(np.float64)
+
+
+@pytest.mark.parametrize("source", ["clean", "binned"])
+def test_inside_r_minus_r_the_error_is_no_worse_than_plain(source, request):
+    clean = request.getfixturevalue(source)
     frame = poisson(clean, 1e8, seed=1)
     plain = Retriever(GEOMETRY, SAMPLING).retrieve(frame)
     solved = discrepancy().retrieve(frame)
