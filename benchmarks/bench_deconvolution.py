@@ -7,9 +7,9 @@ Run from the repository root::
 Three tables, quoted by docs/methods.md §2.4, §3.6 and §2.8:
 
 1. Iterations and whole-pupil difference RMS against the stopping ``tolerance``, on the four
-   cases and on the grey-edged frame of ``tests/optics/test_deconvolution.py``.
+   cases and on the grey-edged frame of ``tests/optics/retrieval/test_deconvolution.py``.
 2. Phase shifting alone and with the deconvolution at B = 1.75 R (the set-up of
-   ``tests/optics/test_retrieval_methods.py``), noiseless, segmented and with photon
+   ``tests/optics/retrieval/test_retrieval_methods.py``), noiseless, segmented and with photon
    noise.
 3. Time per 1024^2 frame of ``tiwfs paper``'s four cases (no unwrapping) for each FFT
    back-end of the solver, the back-ends interleaved frame by frame so that a change in the
@@ -22,14 +22,15 @@ import numpy as np
 
 from tiwfs.analysis.bench.timing import call_seconds
 from tiwfs.analysis.paper.cases import CASES, simulate_case
-from tiwfs.optics import fft_plans
-from tiwfs.optics.apertures import HexSegmentedPupil
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.imaging import propagator, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.truth import compare_to_truth, on_retrieval_grid
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.evaluation.truth import compare_to_truth, on_retrieval_grid
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.imaging import propagator
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.apertures import HexSegmentedPupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval import fft_plans
+from tiwfs.optics.retrieval.retriever import Retriever
 
 TOLERANCES = (4e-3, 3e-3, 2.5e-3, 2e-3)
 

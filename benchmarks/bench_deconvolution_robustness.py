@@ -14,7 +14,7 @@ whether its guard fell back to the plain map.  Frames:
 - the simulator's own (``two_arm_pupil`` and ``psf``): binary pupil, the optical axis
   between pixels, grey edges with 2, 4 and 8 sub-pixels, and a phase-stepped cube at
   B = 0.6 m with grey edges (4 sub-pixels, steps 0, pi/2, pi, 3 pi/2);
-- frames from tests/optics/instrument_frames.py (continuous disks on a 3x finer grid):
+- frames from tests/instrument_frames.py (continuous disks on a 3x finer grid):
   (b) binned to the retrieval grid, (c) propagated by MFT onto the 1024-pixel detector (a
   third of the fine grid's FFT field) with the axis at (512.37, 511.71), bare and with
   ``apodization=0.5``, (d) with the reference hole 2 % larger and 0.2 pixel off, bare and
@@ -29,13 +29,14 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.optics.calibration import calibrate_reference
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.imaging import propagator, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.imaging import propagator
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.calibration import calibrate_reference
+from tiwfs.optics.retrieval.retriever import Retriever
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "optics"))
 from instrument_frames import full_and_inner, instrument_frame  # noqa: E402

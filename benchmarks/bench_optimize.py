@@ -24,8 +24,8 @@ from pathlib import Path
 from tiwfs.analysis.optimization import design
 from tiwfs.analysis.optimization.study import parse_design_study
 from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.io.toml_input import TomlDocument
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.toml_input import TomlDocument
 
 STUDY = Path(__file__).resolve().parents[1] / "analysis/examples/optimize_achromat.toml"
 

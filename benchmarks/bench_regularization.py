@@ -11,7 +11,7 @@ frames, each drawn with Poisson noise at 1e7, 1e8 and 1e9 photons (seeds 0 to ``
 as the tests draw them: ``rng.poisson(frame / frame.sum() * photons)``):
 
 - the simulator's binary pupil (``two_arm_pupil`` and ``propagator``);
-- a grey-edged frame from tests/optics/instrument_frames.py: continuous disks on a 3x finer
+- a grey-edged frame from tests/instrument_frames.py: continuous disks on a 3x finer
   grid binned to the retrieval grid (the deconvolution's ``"exact"`` model);
 - the four Table 1 cases of ``tiwfs paper`` (docs/paper.md), with their known supports.
 
@@ -35,12 +35,13 @@ from pathlib import Path
 import numpy as np
 
 from tiwfs.analysis.paper.cases import CASES, simulate_case
-from tiwfs.optics.apertures import Aperture
-from tiwfs.optics.imaging import propagator, two_arm_pupil
-from tiwfs.optics.retrieval import Retrieval, Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.truth import on_retrieval_grid
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.evaluation.truth import on_retrieval_grid
+from tiwfs.optics.propagation.imaging import propagator
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.apertures import Aperture
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "optics"))
 from instrument_frames import instrument_frame  # noqa: E402

@@ -13,7 +13,8 @@ by
 
 * single wavelength + quality-guided unwrapping: per-segment median of the ``lambda_1`` map;
 * single wavelength + least-squares unwrapping: the same with ``unwrap="least-squares"``;
-* two wavelengths: :func:`tiwfs.optics.two_wavelength.two_wavelength_estimate` on both maps
+* two wavelengths: :func:`tiwfs.optics.retrieval.two_wavelength.two_wavelength_estimate` on both
+maps
   (retrieved without unwrapping, which it does not need).
 
 A run fails when any piston errs by more than ``lambda_1 / 10``.  Times are medians over the
@@ -30,11 +31,12 @@ from collections.abc import Callable
 import numpy as np
 
 from tiwfs.analysis.execution.executors import usable_cores
-from tiwfs.optics.apertures import HexSegmentedPupil
-from tiwfs.optics.imaging import psf, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.two_wavelength import segment_labels, two_wavelength_estimate
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.apertures import HexSegmentedPupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.retrieval.retriever import Retriever
+from tiwfs.optics.retrieval.two_wavelength import segment_labels, two_wavelength_estimate
 
 SEEDS = range(20)
 N = 256

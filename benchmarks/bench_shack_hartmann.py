@@ -30,10 +30,10 @@ import time
 
 import numpy as np
 
-from tiwfs.optics.centroiding import centroid_offsets
-from tiwfs.optics.grid import PupilGrid
-from tiwfs.optics.shack_hartmann import LensletArray, LensletGeometry
-from tiwfs.optics.shack_hartmann_spots import detector_image, spot_windows
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.sensors.centroiding import centroid_offsets
+from tiwfs.optics.sensors.shack_hartmann import LensletArray, LensletGeometry
+from tiwfs.optics.sensors.shack_hartmann_spots import detector_image, spot_windows
 
 WAVELENGTH = 1e-6
 LENSLETS = 16

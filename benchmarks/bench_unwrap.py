@@ -1,5 +1,5 @@
-"""Timing and failure rate of the phase unwrappers in ``tiwfs.optics.unwrap`` (a script, not a
-test).
+"""Timing and failure rate of the phase unwrappers in ``tiwfs.optics.retrieval.unwrap`` (a script,
+not a test).
 
 Run from the repository root::
 
@@ -22,7 +22,7 @@ import numpy as np
 from scipy import ndimage
 
 from tiwfs.analysis.execution.executors import usable_cores
-from tiwfs.optics.unwrap import unwrap_least_squares, unwrap_quality
+from tiwfs.optics.retrieval.unwrap import unwrap_least_squares, unwrap_quality
 
 SEEDS = range(20)
 FAILURE_RAD = 0.1

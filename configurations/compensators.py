@@ -15,8 +15,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from tiwfs.configurations.layout import Layout
-from tiwfs.optics import zernike
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.grid import PupilGrid
 
 NAMES = ("delay", "focus", "pointing")
 

@@ -179,7 +179,7 @@ MICHELSON = MAIN | DegreesOfFreedom(
 def segment_pistons(count: int) -> DegreesOfFreedom:
     """``segment_piston_0`` ... ``segment_piston_{count - 1}``: one piston per M1 segment.
 
-    ``k`` numbers the segments as :class:`~tiwfs.optics.apertures.HexSegmentedPupil` does (0
+    ``k`` numbers the segments as :class:`~tiwfs.optics.pupil.apertures.HexSegmentedPupil` does (0
     is the centre).  The value is the wavefront's OPD piston: a mirror piston ``p`` gives
     ``2 p``.
 

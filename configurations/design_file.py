@@ -6,7 +6,7 @@ Top-level keys: ``layout`` (``"fizeau"``, ``"intermediate"`` or ``"michelson"``)
 (intermediate: thin-lens focal lengths, or ``[[telephoto.surface]]`` prescription tables),
 ``[auxiliary_telescope]``, ``[fiber]`` and ``[injection]`` (Michelson), ``[perturbation]``.
 Lengths and angles carry units (``"0.5 m"``, ``"100 um"``); docs/configurations.md lists
-every key.  Unknown keys and bad values raise :class:`~tiwfs.optics.toml_input.InputError` naming
+every key.  Unknown keys and bad values raise :class:`~tiwfs.optics.io.toml_input.InputError` naming
 the key, the value and the line.
 """
 
@@ -29,14 +29,14 @@ from tiwfs.configurations.intermediate import IntermediateLayout, LensPrescripti
 from tiwfs.configurations.layout import Layout
 from tiwfs.configurations.michelson import MichelsonLayout
 from tiwfs.configurations.telescope import Telescope
+from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument
+from tiwfs.optics.pupil.support import MAX_SEGMENT_RINGS, MAX_SPIDERS, PupilSupport
 from tiwfs.optics.raytrace.materials import glass
 from tiwfs.optics.raytrace.prescription import read_element
 from tiwfs.optics.raytrace.system import Surface
-from tiwfs.optics.support import MAX_SEGMENT_RINGS, MAX_SPIDERS, PupilSupport
-from tiwfs.optics.toml_input import InputError, Section, TomlDocument
 
 #: Cap on the reflections a design may ask for (the support counts' caps, MAX_SPIDERS and
-#: MAX_SEGMENT_RINGS, live with the support in tiwfs.optics.support).
+#: MAX_SEGMENT_RINGS, live with the support in tiwfs.optics.pupil.support).
 MAX_REFLECTIONS = 100
 
 LAYOUTS = {"fizeau": FizeauLayout, "intermediate": IntermediateLayout, "michelson": MichelsonLayout}

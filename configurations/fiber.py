@@ -24,9 +24,9 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from tiwfs.configurations.checks import require_fraction, require_positive
-from tiwfs.optics import zernike
-from tiwfs.optics.apertures import CircularPupil, transmission
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+from tiwfs.optics.pupil.grid import PupilGrid
 
 SPEED_OF_LIGHT = 299_792_458.0
 

@@ -24,14 +24,15 @@ import numpy as np
 from tiwfs.configurations.checks import require_fraction
 from tiwfs.configurations.degrees_of_freedom import DegreesOfFreedom
 from tiwfs.configurations.telescope import Telescope
-from tiwfs.optics import metrics, zernike
-from tiwfs.optics.apertures import Aperture
-from tiwfs.optics.grid import PupilGrid
-from tiwfs.optics.imaging import TwoArmPupil, two_arm_pupil
+from tiwfs.optics.evaluation import metrics
+from tiwfs.optics.propagation.two_arm import TwoArmPupil, two_arm_pupil
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.apertures import Aperture
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.pupil.sampling import Geometry
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.wavefront import ReferenceSphere, launch, opd, reference_sphere
-from tiwfs.optics.sampling import Geometry
 
 
 class cached_property:

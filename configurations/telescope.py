@@ -23,10 +23,10 @@ from typing import Literal
 
 from tiwfs.configurations.checks import require_positive
 from tiwfs.configurations.degrees_of_freedom import DegreesOfFreedom, segment_pistons
-from tiwfs.optics.apertures import Aperture
+from tiwfs.optics.pupil.apertures import Aperture
+from tiwfs.optics.pupil.support import PupilSupport
 from tiwfs.optics.raytrace.surfaces import CircularAperture, Shape
 from tiwfs.optics.raytrace.system import Surface
-from tiwfs.optics.support import PupilSupport
 
 Kind = Literal["ritchey-chretien", "cassegrain"]
 
@@ -139,13 +139,13 @@ class Telescope:
     @property
     def segment_degrees_of_freedom(self) -> DegreesOfFreedom:
         """One piston per M1 segment, ``segment_piston_k`` (:func:`segment_pistons`, ``k`` as
-        in :class:`~tiwfs.optics.apertures.HexSegmentedPupil`); none if monolithic."""
+        in :class:`~tiwfs.optics.pupil.apertures.HexSegmentedPupil`); none if monolithic."""
         return segment_pistons(self.segment_count)
 
     def pupil_support(self) -> Aperture:
         """The main pupil (obscuration, spiders, segments) for the Fourier engine: the
         :attr:`support` inside ``R``, built as ``tiwfs retrieve`` rebuilds it from a frame's
-        cards (:meth:`~tiwfs.optics.support.PupilSupport.aperture`)."""
+        cards (:meth:`~tiwfs.optics.pupil.support.PupilSupport.aperture`)."""
         return self.support.aperture(self.radius)
 
     def mirrors(

@@ -14,7 +14,8 @@ def python_files(*folders: str) -> list[Path]:
 
 
 def module_name(path: Path) -> str:
-    """The dotted name a file imports as: ``optics/unwrap.py`` is ``tiwfs.optics.unwrap``."""
+    """The dotted name a file imports as: ``optics/retrieval/unwrap.py`` is
+    ``tiwfs.optics.retrieval.unwrap``."""
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
@@ -51,3 +52,56 @@ def _is_module(name: str) -> bool:
         return False
     path = ROOT.joinpath(*parts[1:])
     return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def import_graph(*folders: str) -> dict[str, set[str]]:
+    """Module -> the repository modules it imports (any depth, relative imports resolved).
+
+    A name that is not itself a module (``from tiwfs.optics.pupil.grid import PupilGrid`` also
+    names ``...grid.PupilGrid``) counts as its longest prefix that is one; a package's own
+    ``__init__`` imported by one of its modules is not an edge (importing a submodule always
+    runs it).
+    """
+    modules = {module_name(path): path for path in python_files(*folders)}
+    graph = {}
+    for name, path in modules.items():
+        edges = set()
+        for imported in imported_modules(path):
+            while imported and imported not in modules:
+                imported = imported.rpartition(".")[0]
+            if imported and imported != name and not name.startswith(imported + "."):
+                edges.add(imported)
+        graph[name] = edges
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for other in graph.get(node, ()):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return sorted(found)

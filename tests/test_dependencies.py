@@ -69,33 +69,77 @@ def test_dependencies_point_down(layer):
     assert violations(layer) == {}, f"{layer} must not import {FORBIDDEN[layer]}"
 
 
-#: The retrievers, and the simulation side they must never reach (retrieval sees frames only).
-RETRIEVERS = (
-    "retrieval",
-    "lobe_sources",
-    "deconvolution",
-    "instrument_model",
-    "phase_shift",
-    "retrieval_options",
-    "calibration",
-    "two_wavelength",
-    "unwrap",
-    "phase_retrieval",
-    "shack_hartmann",
-    "centroiding",
-    "slope_reconstruction",
+#: The rooms of ``tiwfs.optics`` and the rooms each may import: the dependency direction.
+ROOM_IMPORTS = {
+    "pupil": set(),
+    "io": {"pupil"},
+    "propagation": {"pupil", "io"},
+    "retrieval": {"pupil", "io"},
+    "sensors": {"pupil", "io", "propagation", "retrieval"},
+    "evaluation": {"pupil", "io", "retrieval"},
+    "raytrace": {"pupil", "io", "evaluation"},
+}
+
+
+def room_of(module: str) -> str | None:
+    """The room of ``tiwfs.optics.<room>.<module>``; None for anything else."""
+    parts = module.split(".")
+    return parts[2] if parts[:2] == ["tiwfs", "optics"] and len(parts) > 2 else None
+
+
+def test_every_room_is_listed():
+    folders = {p.parent.name for p in (ROOT / "optics").glob("*/__init__.py")}
+    assert folders == set(ROOM_IMPORTS)
+
+
+def test_rooms_import_only_the_rooms_below_them():
+    reached = {}
+    for path in python_files("optics"):
+        room = room_of(module_name(path))
+        if room is None:
+            continue
+        bad = sorted(
+            name
+            for name in imported_modules(path)
+            if room_of(name) not in (None, room, *ROOM_IMPORTS[room])
+        )
+        if bad:
+            reached[str(path.relative_to(ROOT))] = bad
+    assert reached == {}
+
+
+#: The retrievers (ours, and the sensors compared with it), and the simulation side they must
+#: never reach: retrieval sees frames only.
+RETRIEVERS = [
+    *sorted((ROOT / "optics" / "retrieval").glob("*.py")),
+    *(
+        ROOT / "optics" / "sensors" / f"{name}.py"
+        for name in ("phase_retrieval", "shack_hartmann", "centroiding", "slope_reconstruction")
+    ),
+]
+SIMULATION = (
+    "tiwfs.optics.propagation",
+    "tiwfs.optics.pupil.screens",
+    "tiwfs.optics.evaluation",
 )
-SIMULATION = ("imaging", "forward", "detector", "source", "spectrum", "screens", "truth")
 
 
 def test_retrievers_import_nothing_of_the_simulation_or_the_truth():
     reached = {}
-    for name in RETRIEVERS:
-        imported = imported_modules(ROOT / "optics" / f"{name}.py")
-        bad = sorted(m for m in imported if m.rsplit(".", 1)[-1] in SIMULATION)
+    for path in RETRIEVERS:
+        bad = sorted(
+            m
+            for m in imported_modules(path)
+            if any(m == s or m.startswith(s + ".") for s in SIMULATION)
+        )
         if bad:
-            reached[name] = bad
+            reached[path.name] = bad
     assert reached == {}
+
+
+def test_the_retriever_list_holds_the_retrieval_room():
+    assert ROOT / "optics" / "retrieval" / "retriever.py" in RETRIEVERS
+    assert len(RETRIEVERS) > 10
 
 
 def loaded_after(code: str, libraries: tuple[str, ...] = HEAVY) -> list[str]:

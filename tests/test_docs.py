@@ -1,7 +1,7 @@
 """The documentation names files and tests that exist.
 
-``docs/*.md`` and ``README.md`` cite source files (``optics/retrieval.py``) and the tests that
-pin a statement (``tests/optics/test_sign_conventions.py::test_...``).  A moved module or a
+``docs/*.md`` and ``README.md`` cite source files (``optics/retrieval/retriever.py``) and the tests
+that pin a statement (``tests/optics/test_sign_conventions.py::test_...``).  A moved module or a
 renamed test must take its citations along, or the docs would point at nothing.
 """
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from tiwfs.optics import ROOMS
+
 pytest.importorskip("mkdocs", reason="mkdocs is not installed (pip install -e '.[docs]')")
 pytest.importorskip("mkdocstrings", reason="mkdocstrings is not installed (the docs extra)")
 pytest.importorskip("markdown_exec", reason="markdown-exec is not installed (the docs extra)")
@@ -23,7 +25,7 @@ pytest.importorskip("markdown_exec", reason="markdown-exec is not installed (the
 ROOT = Path(__file__).resolve().parents[1]
 #: API page -> the packages whose modules it documents (analysis.cli: see docs/api/analysis.md).
 API_PAGES = {
-    "optics": ["tiwfs.optics"],
+    "optics": ["tiwfs.optics", *(f"tiwfs.optics.{room}" for room in ROOMS)],
     "raytrace": ["tiwfs.optics.raytrace"],
     "configurations": ["tiwfs.configurations", "tiwfs.configurations.geometry3d"],
     "analysis": [
@@ -75,8 +77,8 @@ def test_api_page_has_every_module(site, page):
 def test_api_renders_numpydoc_parameters(site):
     # Retriever's numpydoc "Parameters" section became a parameter table, not raw text.
     html = (site / "api" / "optics" / "index.html").read_text()
-    assert 'id="tiwfs.optics.retrieval.Retriever"' in html
-    start = html.index('id="tiwfs.optics.retrieval.Retriever"')
+    assert 'id="tiwfs.optics.retrieval.retriever.Retriever"' in html
+    start = html.index('id="tiwfs.optics.retrieval.retriever.Retriever"')
     assert "Parameters:" in html[start : start + 20000]
 
 

@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from source_scan import ROOT, TOP_PACKAGES, imported_modules, python_files
 
+from tiwfs.optics import ROOMS
+
 #: Where an import of a bare ``optics``, ``configurations`` or ``analysis`` must not appear.
 SOURCE_FOLDERS = (*TOP_PACKAGES, "tests", "benchmarks")
 
@@ -59,7 +61,10 @@ def test_every_package_has_a_docstring_and_a_curated_all(package):
     assert set(module.__all__) <= set(namespace)
 
 
-@pytest.mark.parametrize("package", ["tiwfs.optics", "tiwfs.configurations"])
+@pytest.mark.parametrize(
+    "package",
+    ["tiwfs.optics", *(f"tiwfs.optics.{room}" for room in ROOMS), "tiwfs.configurations"],
+)
 def test_re_exported_names_come_from_the_package_and_shadow_no_module(package):
     module = importlib.import_module(package)
     folder = package_folders()[package]

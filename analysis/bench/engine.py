@@ -18,12 +18,13 @@ from tiwfs.analysis.bench.timing import call_seconds
 from tiwfs.analysis.bench.tolerance import monte_carlo_bench
 from tiwfs.analysis.execution.executors import usable_cores
 from tiwfs.analysis.paper.cases import CASES, build_input, simulate_case
-from tiwfs.optics import fft_plans
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.imaging import psf, two_arm_pupil
-from tiwfs.optics.phase_shift import FOUR_STEPS
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.unwrap import unwrap_least_squares, unwrap_quality
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.retrieval import fft_plans
+from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS
+from tiwfs.optics.retrieval.retriever import Retriever
+from tiwfs.optics.retrieval.unwrap import unwrap_least_squares, unwrap_quality
 
 
 def median_ms(function: Callable[[], object], repeats: int, warmup: int = 3) -> float:

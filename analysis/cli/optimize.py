@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from tiwfs.analysis.optimization.study import KIND_MODULES, read_kind
-    from tiwfs.optics.atomic_files import write_text_atomically
+    from tiwfs.optics.io.atomic_files import write_text_atomically
 
     kind, document = read_kind(args.study)
     try:

@@ -1,6 +1,6 @@
 """Option groups and argument types that several ``tiwfs`` commands share.
 
-Only the standard library and :mod:`tiwfs.optics.unwrap_methods` are imported here: every
+Only the standard library and :mod:`tiwfs.optics.retrieval.unwrap_methods` are imported here: every
 command's parser is built for ``tiwfs --help``, which must not wait for numpy or scipy.
 """
 
@@ -12,14 +12,14 @@ import os
 from collections.abc import Callable, Sequence
 
 # The unwrapping choices of every command that retrieves: the library's own list.
-from tiwfs.optics.unwrap_methods import UNWRAP_METHODS as UNWRAP_CHOICES
+from tiwfs.optics.retrieval.unwrap_methods import UNWRAP_METHODS as UNWRAP_CHOICES
 
-#: The four retrieval methods (:data:`tiwfs.optics.retrieval.METHODS`), named here so that the
-#: parsers are built without importing the optics.
+#: The four retrieval methods (:data:`tiwfs.optics.retrieval.retriever.METHODS`), named here so that
+#: the parsers are built without importing the optics.
 METHOD_NAMES = ("plain", "deconvolve", "phase-shift", "phase-shift-deconvolve")
 
 #: The deconvolution's rules for its weight
-#: (:data:`tiwfs.optics.retrieval_options.REGULARIZATION_RULES`), named here for the same reason.
+#: (:data:`tiwfs.optics.retrieval.options.REGULARIZATION_RULES`), named here for the same reason.
 REGULARIZATION_RULES = ("auto", "discrepancy")
 
 #: The help text of every ``--unwrap`` option.
@@ -57,7 +57,7 @@ __all__ = [
 ]
 
 #: The wavelengths accepted unless ``--wavelength-limits`` says otherwise, metres: the value
-#: of :data:`tiwfs.optics.toml_input.WAVELENGTHS` (not imported: it would load astropy).
+#: of :data:`tiwfs.optics.io.toml_input.WAVELENGTHS` (not imported: it would load astropy).
 WAVELENGTHS = (100e-9, 30e-6)
 
 
@@ -335,11 +335,11 @@ def support_options(parser: argparse.ArgumentParser) -> None:
 
 
 #: The most spider vanes and segment rings a support may have: the values of
-#: :data:`tiwfs.optics.support.MAX_SPIDERS` and ``MAX_SEGMENT_RINGS`` (tests check), written
+#: :data:`tiwfs.optics.pupil.support.MAX_SPIDERS` and ``MAX_SEGMENT_RINGS`` (tests check), written
 #: out so that the parser loads no numpy.
 MAX_SPIDERS, MAX_SEGMENT_RINGS = 64, 30
 
-#: ``support_options`` destinations and the :class:`~tiwfs.optics.support.PupilSupport`
+#: ``support_options`` destinations and the :class:`~tiwfs.optics.pupil.support.PupilSupport`
 #: fields they set.
 _SUPPORT_FIELDS = {
     "obscuration": "obscuration",
@@ -353,12 +353,12 @@ _SUPPORT_FIELDS = {
 def support_from_options(args: argparse.Namespace, recorded=None):
     """The ``support_options`` given on the command line on top of ``recorded``.
 
-    ``recorded`` is a :class:`~tiwfs.optics.support.PupilSupport` (a frame's
+    ``recorded`` is a :class:`~tiwfs.optics.pupil.support.PupilSupport` (a frame's
     ``frame.support``); default a clear disk.  Options left out keep its values.
     """
     from dataclasses import replace
 
-    from tiwfs.optics.support import PupilSupport
+    from tiwfs.optics.pupil.support import PupilSupport
 
     given = {
         name: getattr(args, option)

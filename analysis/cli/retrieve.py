@@ -86,7 +86,7 @@ OVERRIDES = {
 
 def _warn_saturation(frames) -> None:
     """Warn of saturated pixels: the NSATUR card's count, else a clipped peak in the data."""
-    from tiwfs.optics.frame import clipped_pixels
+    from tiwfs.optics.io.frame import clipped_pixels
 
     recorded = frames[0].extra.get("NSATUR", 0)
     found = sum(clipped_pixels(frame.data) for frame in frames)
@@ -101,10 +101,10 @@ def _warn_saturation(frames) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tiwfs.optics.fits_io import read_frame, read_frame_cube, write_wfe
-    from tiwfs.optics.metrics import ptv, rms
-    from tiwfs.optics.retrieval import Retriever
-    from tiwfs.optics.retrieval_options import RetrievalOptions
+    from tiwfs.optics.evaluation.metrics import ptv, rms
+    from tiwfs.optics.io.fits_io import read_frame, read_frame_cube, write_wfe
+    from tiwfs.optics.retrieval.options import RetrievalOptions
+    from tiwfs.optics.retrieval.retriever import Retriever
 
     refuse_overwriting_input(args.out, frame=args.frame)
     overrides = {key: getattr(args, name) for name, key in OVERRIDES.items()}

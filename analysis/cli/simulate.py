@@ -2,7 +2,7 @@
 
 Parse the options, build the forward model's inputs (a two-arm pupil from the geometry and
 Zernike options, or a traced design's pupil per phase step), let
-:class:`~tiwfs.optics.forward.ForwardModel` make the frames, write them.
+:class:`~tiwfs.optics.propagation.forward.ForwardModel` make the frames, write them.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from tiwfs.analysis.cli.options import (
 #: The largest ``--n``: a 8192 x 8192 complex frame is 1 GiB, and a run holds several.
 MAX_N = 8192
 #: The fewest pupil samples across 2R: the value of
-#: :data:`tiwfs.optics.retrieval.MIN_PUPIL_SAMPLES` (tests check), written out so that the
+#: :data:`tiwfs.optics.retrieval.retriever.MIN_PUPIL_SAMPLES` (tests check), written out so that the
 #: parser loads no numpy; fewer would write a frame that tiwfs retrieve refuses.
 MIN_PUPIL_SAMPLES = 3
 
@@ -145,9 +145,9 @@ def register(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from tiwfs.optics.fits_io import write_frame, write_frame_cube
-    from tiwfs.optics.forward import ForwardModel
-    from tiwfs.optics.spectrum import Spectrum
+    from tiwfs.optics.io.fits_io import write_frame, write_frame_cube
+    from tiwfs.optics.propagation.forward import ForwardModel
+    from tiwfs.optics.propagation.spectrum import Spectrum
 
     refuse_overwriting_input(args.out, design=args.design, wfe=args.wfe)
     build = _design_inputs if args.design else _option_inputs
@@ -183,11 +183,11 @@ def run(args: argparse.Namespace) -> int:
 
 def _option_inputs(args: argparse.Namespace) -> tuple:
     """Pupil, sampling, geometry, support and optical axis of the geometry and WFE options."""
-    from tiwfs.optics.fits_io import read_wfe
-    from tiwfs.optics.grid import PupilGrid
-    from tiwfs.optics.imaging import two_arm_pupil
-    from tiwfs.optics.sampling import Geometry, Sampling
-    from tiwfs.optics.zernike import synthesize
+    from tiwfs.optics.io.fits_io import read_wfe
+    from tiwfs.optics.propagation.two_arm import two_arm_pupil
+    from tiwfs.optics.pupil.grid import PupilGrid
+    from tiwfs.optics.pupil.sampling import Geometry, Sampling
+    from tiwfs.optics.pupil.zernike import synthesize
 
     geometry = Geometry(
         args.pupil_diameter / 2,
@@ -223,9 +223,9 @@ def _design_inputs(args: argparse.Namespace) -> tuple:
     """``tiwfs simulate DESIGN.toml``: the traced layout's pupil at each phase step (its own
     geometry, wavelength, focal length and support), the sampling, and no axis offset."""
     from tiwfs.configurations.design_file import load_design
-    from tiwfs.optics.grid import PupilGrid
+    from tiwfs.optics.pupil.grid import PupilGrid
+    from tiwfs.optics.pupil.sampling import Sampling
     from tiwfs.optics.raytrace.paraxial import first_order
-    from tiwfs.optics.sampling import Sampling
 
     layout = load_design(args.design, limits(args))
     arms = layout.arms
@@ -254,7 +254,7 @@ def _check_geometry(args: argparse.Namespace, geometry, sampling) -> None:
     """The baseline the frames need: ``B > 3R + r`` for one frame (eq. 14; ``--allow-overlap``
     warns instead), ``B > R + r`` for a phase-stepped cube, whose combination cancels the
     central OTF term."""
-    from tiwfs.optics.lobe_sources import FrameLobe, PhaseSteppedLobe
+    from tiwfs.optics.retrieval.lobe_sources import FrameLobe, PhaseSteppedLobe
 
     source = PhaseSteppedLobe if args.phase_steps else FrameLobe
     source.check_geometry(geometry, sampling, args.allow_overlap)
@@ -264,8 +264,8 @@ def _detector(args: argparse.Namespace, geometry, amplitude_ratio: float) -> tup
     """The detector of the options and the photons per frame (both arms collect: the
     reference with ``C_A = amplitude_ratio``); ``(None, None)`` (a noiseless frame) when no
     flux is given."""
-    from tiwfs.optics.detector import Detector
-    from tiwfs.optics.source import collecting_area, photons_per_frame
+    from tiwfs.optics.propagation.detector import Detector
+    from tiwfs.optics.propagation.source import collecting_area, photons_per_frame
 
     if args.photons is None and args.magnitude is None:
         return None, None

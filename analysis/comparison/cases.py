@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from tiwfs.analysis.paper.cases import ARRAY_SIZE, CASES, PUPIL_DIAMETER, build_input
-from tiwfs.optics.apertures import Aperture, CircularPupil, HexSegmentedPupil
-from tiwfs.optics.focal_plane import defocus_phase
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, HexSegmentedPupil
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.sensors.focal_plane import defocus_phase
 
 #: Pupil pixels left around the pupil on every side of a case grid (room for grey edges).
 MARGIN = 2

@@ -1,12 +1,13 @@
 """The focal-plane rows of the comparison: Gerchberg-Saxton and phase diversity.
 
 Configuration: the case's pupil map zero-padded to the smallest fast FFT size at least twice
-the grid (:meth:`~tiwfs.optics.focal_plane.FocalPlane.nyquist`: 270 x 270 for 134-pixel grids,
-Nyquist-sampled images, no aliasing of the intensity); every focal pixel is read.
+the grid (:meth:`~tiwfs.optics.sensors.focal_plane.FocalPlane.nyquist`: 270 x 270 for 134-pixel
+grids, Nyquist-sampled images, no aliasing of the intensity); every focal pixel is read.
 
-* Gerchberg-Saxton (:func:`~tiwfs.optics.phase_retrieval.error_reduction`): one in-focus frame
+* Gerchberg-Saxton (:func:`~tiwfs.optics.sensors.phase_retrieval.error_reduction`): one in-focus
+frame
   receives the whole budget; at most :data:`GS_ITERATIONS` iterations from a flat start.
-* Phase diversity (:func:`~tiwfs.optics.phase_retrieval.phase_diversity`): an in-focus and a
+* Phase diversity (:func:`~tiwfs.optics.sensors.phase_retrieval.phase_diversity`): an in-focus and a
   frame defocused by :data:`DIVERSITY_WAVES` waves PTV, half the budget each; Zernike modes 2
   to 11 fitted first (:data:`DIVERSITY_MODES`), then every pupil pixel.
 
@@ -26,9 +27,9 @@ import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult, photon_density, read_out
-from tiwfs.optics.focal_plane import FocalPlane, defocus_phase, focal_image
-from tiwfs.optics.phase_retrieval import FocalRetrieval, error_reduction, phase_diversity
-from tiwfs.optics.zernike import zernike_basis
+from tiwfs.optics.pupil.zernike import zernike_basis
+from tiwfs.optics.sensors.focal_plane import FocalPlane, defocus_phase, focal_image
+from tiwfs.optics.sensors.phase_retrieval import FocalRetrieval, error_reduction, phase_diversity
 
 #: Error-reduction iteration limit.
 GS_ITERATIONS = 200

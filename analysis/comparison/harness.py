@@ -6,7 +6,7 @@
 
 * ``rms_waves``: RMS of retrieved minus true over the pixels the sensor covers, piston
   removed, each isolated pupil region moved by the whole waves that best match the truth
-  (:func:`~tiwfs.optics.truth.align_whole_waves`, as Table 1 is scored): the best any
+  (:func:`~tiwfs.optics.evaluation.truth.align_whole_waves`, as Table 1 is scored): the best any
   single-wavelength sensor can do, since no such measurement sees whole waves between
   separated segments;
 * ``raw_rms_waves``: the same without that alignment;
@@ -25,7 +25,7 @@ import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase, build_case
 from tiwfs.analysis.comparison.sensors import Sensor, SensorResult
-from tiwfs.optics.truth import align_whole_waves
+from tiwfs.optics.evaluation.truth import align_whole_waves
 
 #: The seed of the default run.
 DEFAULT_SEED = 15

@@ -26,8 +26,8 @@ from typing import Protocol
 import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
-from tiwfs.optics.detector import Detector
-from tiwfs.optics.sampling import require_positive
+from tiwfs.optics.propagation.detector import Detector
+from tiwfs.optics.pupil.sampling import require_positive
 
 #: The detector every sensor reads its frames out with: QE 1, 1 e- RMS read noise per pixel
 #: per frame, photon noise, no dark current, no pixel MTF, no ADC.  It has no full well: a

@@ -1,9 +1,9 @@
 """The Shack-Hartmann row of the comparison: the optics modules behind the Sensor interface.
 
-Simulation: :func:`tiwfs.optics.shack_hartmann_spots.expose_spots` (the case's field through
+Simulation: :func:`tiwfs.optics.sensors.shack_hartmann_spots.expose_spots` (the case's field through
 the lenslets, read out by the comparison's shared detector).  Reconstruction, which sees the
-frame and the known pupil only: :func:`tiwfs.optics.centroiding.measure_slopes` and a
-:mod:`tiwfs.optics.slope_reconstruction` reconstructor.  The default configuration, and how
+frame and the known pupil only: :func:`tiwfs.optics.sensors.centroiding.measure_slopes` and a
+:mod:`tiwfs.optics.sensors.slope_reconstruction` reconstructor.  The default configuration, and how
 it was chosen, is in docs/comparison_shack_hartmann.md:
 
 * 16 x 16 lenslets across the pupil (6 and 8 pupil samples per lenslet on Table 1's 99- and
@@ -31,11 +31,15 @@ import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult
-from tiwfs.optics.centroiding import centroid_offsets, check_centroid_rule, slopes_from_offsets
-from tiwfs.optics.detector import Detector
-from tiwfs.optics.shack_hartmann import LensletArray, LensletGeometry
-from tiwfs.optics.shack_hartmann_spots import expose_spots
-from tiwfs.optics.slope_reconstruction import SouthwellReconstructor, ZernikeReconstructor
+from tiwfs.optics.propagation.detector import Detector
+from tiwfs.optics.sensors.centroiding import (
+    centroid_offsets,
+    check_centroid_rule,
+    slopes_from_offsets,
+)
+from tiwfs.optics.sensors.shack_hartmann import LensletArray, LensletGeometry
+from tiwfs.optics.sensors.shack_hartmann_spots import expose_spots
+from tiwfs.optics.sensors.slope_reconstruction import SouthwellReconstructor, ZernikeReconstructor
 
 #: The reconstructor names :class:`ShackHartmannSensor` accepts.
 RECONSTRUCTORS = ("zonal", "modal")

@@ -28,18 +28,18 @@ from scipy.interpolate import RegularGridInterpolator
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import SensorResult, photon_density, read_out
 from tiwfs.analysis.paper.cases import ARRAY_SIZE, BASELINE, CASES, FOCAL_LENGTH
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.imaging import two_arm_pupil
-from tiwfs.optics.phase_shift import FOUR_STEPS
-from tiwfs.optics.retrieval import Retrieval, Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.two_wavelength import (
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS
+from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
+from tiwfs.optics.retrieval.two_wavelength import (
     segment_labels,
     segment_phases,
     two_wavelength_estimate,
 )
-from tiwfs.optics.unwrap import wrap_phase
+from tiwfs.optics.retrieval.unwrap import wrap_phase
 
 #: lambda_2 / lambda_1 of the two-wavelength row.
 SECOND_WAVELENGTH_RATIO = 1.1
@@ -140,7 +140,8 @@ def on_case_grid(retrieval: Retrieval, case: ComparisonCase) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TiwfsSensor:
-    """One retrieval method of :data:`~tiwfs.optics.retrieval.METHODS` on the paper's layout."""
+    """One retrieval method of :data:`~tiwfs.optics.retrieval.retriever.METHODS` on the paper's
+    layout."""
 
     name: str
     method: str = "plain"
@@ -172,7 +173,7 @@ class TiwfsSensor:
 @dataclass(frozen=True)
 class TwoWavelengthSensor:
     """Plain retrievals at ``lambda_1`` and ``1.1 lambda_1``, segment pistons by the synthetic
-    wavelength (:func:`~tiwfs.optics.two_wavelength.two_wavelength_estimate`).
+    wavelength (:func:`~tiwfs.optics.retrieval.two_wavelength.two_wavelength_estimate`).
 
     The map returned is, on each segment, the two-wavelength piston plus the ``lambda_1``
     map's wrapped residual about the segment's circular-median phase; pixels of the

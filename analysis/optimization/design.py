@@ -36,9 +36,9 @@ from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section, Table
 from tiwfs.configurations.design_file import load_design
 from tiwfs.configurations.intermediate import IntermediateLayout
+from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.wavefront import pupil_map, reference_sphere
-from tiwfs.optics.toml_input import InputError
 
 Progress = Callable[[int, float, float], None]
 

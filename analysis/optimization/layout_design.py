@@ -36,11 +36,11 @@ from tiwfs.analysis.optimization.study import DesignStudy
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics import zernike
-from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.optics.io.atomic_files import write_text_atomically
+from tiwfs.optics.io.toml_input import SHORTEST, InputError
+from tiwfs.optics.pupil import zernike
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.toml_input import SHORTEST, InputError
 
 #: Field points shown in the report's maps (the first ones of the study).
 SHOWN_FIELDS = 3

@@ -24,7 +24,7 @@ from tiwfs.analysis.optimization.layout_design import (
 from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.study import DesignStudy
-from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.optics.io.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.prescription_export import format_prescription
 

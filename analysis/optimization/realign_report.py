@@ -12,7 +12,7 @@ import numpy as np
 from tiwfs.analysis.optimization.report import write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
-from tiwfs.optics.metrics import remove_tilt
+from tiwfs.optics.evaluation.metrics import remove_tilt
 
 NM = 1e9
 

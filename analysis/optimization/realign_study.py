@@ -36,7 +36,7 @@ from tiwfs.analysis.tolerancing.analyses import Tolerance
 from tiwfs.analysis.tolerancing.criterion import Evaluator
 from tiwfs.analysis.tolerancing.study import load_study
 from tiwfs.configurations.design_file import load_design, read_dof
-from tiwfs.optics.toml_input import Section, TomlDocument
+from tiwfs.optics.io.toml_input import Section, TomlDocument
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,8 @@ The loop an instrument would run, in simulation:
    re-pointing, the reference image lands beside the main one and its tilt reads as coma),
    is traced, the frame simulated as ``tiwfs simulate DESIGN.toml`` does (the forward model
    on the traced pupil), retrieved from the frame and its geometry alone
-   (:meth:`~tiwfs.optics.retrieval.Retriever.for_frame`), and Zernike terms are fitted to the
-   retrieved map over its mask.
+   (:meth:`~tiwfs.optics.retrieval.retriever.Retriever.for_frame`), and Zernike terms are fitted to
+   the retrieved map over its mask.
 2. **Solve** (:class:`Realigner`): the M2 motions ``p`` whose traced main-arm terms equal the
    measured ones, ``min sum_j (Z_j(p) - z_j)^2 + lambda sum_k (p_k / s_k)^2``, by IPOPT with
    the exact Jacobian of the symbolic trace
@@ -34,13 +34,13 @@ import numpy as np
 
 from tiwfs.configurations.compensators import compensate
 from tiwfs.configurations.layout import Layout
-from tiwfs.optics import zernike
-from tiwfs.optics.atomic_files import write_text_atomically
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.io.atomic_files import write_text_atomically
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.pupil.sampling import Sampling
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.retrieval import Retrieval, Retriever
-from tiwfs.optics.sampling import Sampling
+from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
 
 #: The M2 motions the loop commands (the Fizeau registry's names).
 M2_MOTIONS = ("m2_decenter_x", "m2_decenter_y", "m2_tilt_x", "m2_tilt_y", "m2_despace")

@@ -38,7 +38,7 @@ from tiwfs.analysis.optimization.sensor_laws import (
     SensorLaws,
     fit_laws,
 )
-from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.optics.io.atomic_files import write_text_atomically
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from scipy.optimize import least_squares
 from tiwfs.analysis.execution.seeding import trial_generator
 from tiwfs.analysis.tolerancing.criterion import Evaluator, Settings
 from tiwfs.configurations.layout import Layout
-from tiwfs.optics.source import get_band, photons_per_frame
+from tiwfs.optics.propagation.source import get_band, photons_per_frame
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class Star:
     magnitude : float
         Apparent magnitude in ``band`` (Vega system).
     band : str
-        Photometric band letter (:data:`tiwfs.optics.source.BANDS`).
+        Photometric band letter (:data:`tiwfs.optics.propagation.source.BANDS`).
     exposure : float
         Seconds per frame.
     throughput : float
@@ -66,8 +66,8 @@ class Star:
     def photons_per_area(self) -> float:
         """Detected photons per m^2 of collecting area per unit fractional bandwidth ``f``.
 
-        :func:`~tiwfs.optics.source.photons_per_frame` is linear in both the area and the
-        filter width, so one evaluation at the band's own width gives the factor.
+        :func:`~tiwfs.optics.propagation.source.photons_per_frame` is linear in both the area and
+        the filter width, so one evaluation at the band's own width gives the factor.
         """
         width = get_band(self.band).fractional_width
         count = photons_per_frame(

@@ -32,9 +32,9 @@ from tiwfs.analysis.optimization.sensor_configuration import Bounds
 from tiwfs.analysis.optimization.sensor_laws import Conditions, Star, Sweep
 from tiwfs.analysis.tolerancing.study import _settings
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.retrieval import METHODS
-from tiwfs.optics.source import BANDS, get_band
-from tiwfs.optics.toml_input import Section, TomlDocument
+from tiwfs.optics.io.toml_input import Section, TomlDocument
+from tiwfs.optics.propagation.source import BANDS, get_band
+from tiwfs.optics.retrieval.retriever import METHODS
 
 #: Methods whose lobes must stay apart (``B > 3R + r``): the constraint the study applies.
 SEPARATED = tuple(m for m in METHODS if not m.startswith("phase-shift"))

@@ -43,7 +43,7 @@ degree of freedom's unit), added to the design's own state, each ``[lower, upper
 ``{bounds = [lower, upper], start = value}`` (default start 0: the design as given).
 ``fields = [["0 deg", "0 deg"], ...]`` lists field angles (x, y) the objective covers.
 Unknown keys, unknown variables or quantities, inverted bounds and a constraint without a
-bound are :class:`~tiwfs.optics.toml_input.InputError` naming the file, the key and the line.
+bound are :class:`~tiwfs.optics.io.toml_input.InputError` naming the file, the key and the line.
 """
 
 from __future__ import annotations
@@ -57,8 +57,8 @@ from typing import Any
 import astropy.units as u
 
 from tiwfs.analysis.optimization.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
+from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument, read_text
 from tiwfs.optics.raytrace.symbolic import FIELDS
-from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
 
 #: Study kinds and the module (of this package) whose ``run_study`` runs each.
 KIND_MODULES = {"design": "design", "sensor": "sensor_configuration", "realign": "realignment"}

@@ -2,13 +2,13 @@
 
 Common parameters (section 3): 2R = 500 mm, F = 5 m, B = 1 m, C_A = 1, a 1024 x 1024 array;
 per case the pupil sampling, wavelength and reference diameter of Table 1.  Each case is
-simulated (forward model), reduced to a detector :class:`~tiwfs.optics.frame.Frame`, and retrieved
-by a :class:`~tiwfs.optics.retrieval.Retriever` that sees only that frame and the known pupil
-support.  The truth is used afterwards, for the comparison only.  Besides this plain retrieval
-(eq. 17, the paper's own), each case may be retrieved by the other methods of
-:data:`~tiwfs.optics.retrieval.METHODS` (:data:`EXTRA_METHODS`): the deconvolution solves eq. 15
-on the same frame; the phase-shift methods read four frames with the reference arm stepped by
-0, pi/2, pi and 3 pi/2 (:data:`~tiwfs.optics.phase_shift.FOUR_STEPS`).
+simulated (forward model), reduced to a detector :class:`~tiwfs.optics.io.frame.Frame`, and
+retrieved by a :class:`~tiwfs.optics.retrieval.retriever.Retriever` that sees only that frame and
+the known pupil support.  The truth is used afterwards, for the comparison only.  Besides this plain
+retrieval (eq. 17, the paper's own), each case may be retrieved by the other methods of
+:data:`~tiwfs.optics.retrieval.retriever.METHODS` (:data:`EXTRA_METHODS`): the deconvolution solves
+eq. 15 on the same frame; the phase-shift methods read four frames with the reference arm stepped by
+0, pi/2, pi and 3 pi/2 (:data:`~tiwfs.optics.retrieval.phase_shift.FOUR_STEPS`).
 
 Cases 1 and 3 are fully specified by the paper (a one-wave PTV defocus; seven hexagons with
 published pistons).  The inputs of cases 2 and 4 are not published: we build a coma +
@@ -27,18 +27,18 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from tiwfs.optics.apertures import Aperture, CircularPupil, HexSegmentedPupil
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.grid import PupilGrid
-from tiwfs.optics.imaging import TwoArmPupil, two_arm_pupil
-from tiwfs.optics.metrics import Comparison
-from tiwfs.optics.phase_shift import FOUR_STEPS
-from tiwfs.optics.retrieval import Retrieval, Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.screens import phase_screen
-from tiwfs.optics.truth import compare_to_truth, on_retrieval_grid
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.evaluation.metrics import Comparison
+from tiwfs.optics.evaluation.truth import compare_to_truth, on_retrieval_grid
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.two_arm import TwoArmPupil, two_arm_pupil
+from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, HexSegmentedPupil
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.screens import phase_screen
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS
+from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
 
 PUPIL_DIAMETER = 0.5  # m
 FOCAL_LENGTH = 5.0  # m
@@ -278,11 +278,11 @@ def run_case(case: PaperCase, unwrap: str = "auto", methods: Sequence[str] = ())
     case : PaperCase
         One column of Table 1.
     unwrap : str
-        Unwrapping of every retrieval (:class:`~tiwfs.optics.retrieval_options.RetrievalOptions`).
+        Unwrapping of every retrieval (:class:`~tiwfs.optics.retrieval.options.RetrievalOptions`).
     methods : sequence of str
         Methods of :data:`EXTRA_METHODS` to run besides the plain one, each compared in
         ``CaseResult.extra``: ``"deconvolve"`` on the same frame, the phase-shift methods on
-        the four frames of :data:`~tiwfs.optics.phase_shift.FOUR_STEPS` (simulated once).
+        the four frames of :data:`~tiwfs.optics.retrieval.phase_shift.FOUR_STEPS` (simulated once).
 
     Raises
     ------

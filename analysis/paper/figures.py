@@ -14,8 +14,8 @@ import scipy.fft as sfft
 from matplotlib.figure import Figure
 
 from tiwfs.analysis.reporting.canvas import agg_figure
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.retrieval import Retrieval
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.retrieval.retriever import Retrieval
 
 #: Colour of the pixels outside the support in the grey-scale maps: not a grey, so that a
 #: segment at the top of the scale (white) stays visible against it.

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from tiwfs.analysis.paper.cases import AMPLITUDE_RATIO, CASES, run_case
-from tiwfs.optics.detector import Detector
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.truth import align_whole_waves, compare_to_truth, on_retrieval_grid
+from tiwfs.optics.evaluation.truth import align_whole_waves, compare_to_truth, on_retrieval_grid
+from tiwfs.optics.propagation.detector import Detector
+from tiwfs.optics.retrieval.retriever import Retriever
 
 
 def photon_noise_wfe(

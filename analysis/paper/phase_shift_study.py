@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.optics.forward import ForwardModel
-from tiwfs.optics.imaging import TwoArmPupil, two_arm_pupil
-from tiwfs.optics.metrics import rms
-from tiwfs.optics.retrieval import Retrieval, Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.evaluation.metrics import rms
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.two_arm import TwoArmPupil, two_arm_pupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
 
 STEPS = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
 #: Frame whose step or flux is perturbed.

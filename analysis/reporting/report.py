@@ -37,7 +37,7 @@ from tiwfs.analysis.reporting.page import figure_view, render_page, table_view, 
 from tiwfs.analysis.reporting.provenance import software_versions
 
 # Text files are written whole or not at all (the FITS writers share the same function).
-from tiwfs.optics.atomic_files import write_text_atomically as write_atomically
+from tiwfs.optics.io.atomic_files import write_text_atomically as write_atomically
 
 __all__ = [
     "PNG_SIGNATURE",

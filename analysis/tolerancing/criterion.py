@@ -4,7 +4,7 @@ An :class:`Evaluator` is built once per design and set of settings: the pupil gr
 arms' static amplitudes, the forward model, the retriever and the sub-pupil masks.
 Each call of :meth:`Evaluator.evaluate` then takes a (perturbed) layout, traces its two arms
 on the pupil pixels only, adds the study's reference aberration to the main arm, forms the
-fringed frame (:class:`~tiwfs.optics.forward.ForwardModel` on the support box, with
+fringed frame (:class:`~tiwfs.optics.propagation.forward.ForwardModel` on the support box, with
 bandwidth, source size and detector noise if asked), retrieves it from
 the frame alone and compares the retrieved map with the true main-arm WFE.
 
@@ -25,20 +25,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tiwfs.configurations.layout import Layout
-from tiwfs.optics import zernike
-from tiwfs.optics.apertures import transmission
-from tiwfs.optics.detector import Detector
-from tiwfs.optics.forward import CroppedPupil, ForwardModel
-from tiwfs.optics.fourier import support_slices
-from tiwfs.optics.grid import PupilGrid
-from tiwfs.optics.metrics import compare
-from tiwfs.optics.phase_shift import FOUR_STEPS, phase_shift_weights
+from tiwfs.optics.evaluation.metrics import compare
+from tiwfs.optics.evaluation.truth import align_whole_waves, on_retrieval_grid
+from tiwfs.optics.propagation.detector import Detector
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.fourier import support_slices
+from tiwfs.optics.propagation.source import UniformDisk
+from tiwfs.optics.propagation.spectrum import Spectrum
+from tiwfs.optics.propagation.two_arm import CroppedPupil
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.apertures import transmission
+from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.pupil.sampling import Sampling
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.retrieval import METHODS, Retriever
-from tiwfs.optics.sampling import Sampling
-from tiwfs.optics.source import UniformDisk
-from tiwfs.optics.spectrum import Spectrum
-from tiwfs.optics.truth import align_whole_waves, on_retrieval_grid
+from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS, phase_shift_weights
+from tiwfs.optics.retrieval.retriever import METHODS, Retriever
 
 
 @dataclass(frozen=True)
@@ -52,8 +53,8 @@ class Settings:
     pupil_samples : float
         Pupil pixels across ``2R`` (adjusted so that ``B`` is a whole number of pixels).
     method : {"plain", "deconvolve", "phase-shift", "phase-shift-deconvolve"}
-        Retrieval method (:data:`tiwfs.optics.retrieval.METHODS`).  The phase-shift methods
-        retrieve a set of frames, one per ``phase_steps`` value, each with the layout's path
+        Retrieval method (:data:`tiwfs.optics.retrieval.retriever.METHODS`).  The phase-shift
+        methods retrieve a set of frames, one per ``phase_steps`` value, each with the layout's path
         actuator moved by ``step * lambda / (2 pi)``; they need only ``B > R + r``.
     phase_steps : tuple of float
         Reference-arm phase steps (radians) of the phase-shift methods (at least 3, distinct

@@ -29,7 +29,7 @@ Example (``analysis/examples/fizeau_tolerances.toml`` has a full one)::
 Unknown keys, unknown or repeated tolerance names, a distribution without its width, counts
 that are not whole numbers or exceed their caps (:data:`MAX_TRIALS`, :data:`MAX_N`, the memory
 of :func:`frame_bytes` against :data:`MAX_TRIAL_BYTES`), a bandwidth wider than the wavelength,
-a spec or budget <= 0, and a missing design are :class:`~tiwfs.optics.toml_input.InputError`
+a spec or budget <= 0, and a missing design are :class:`~tiwfs.optics.io.toml_input.InputError`
 naming the file, the key, the value, the limit and the line.
 """
 
@@ -42,9 +42,9 @@ from tiwfs.analysis.tolerancing.analyses import CRITERIA, DISTRIBUTIONS, Study, 
 from tiwfs.analysis.tolerancing.criterion import Settings
 from tiwfs.analysis.tolerancing.sweeps import SWEEPS
 from tiwfs.configurations.design_file import load_design, read_dof
-from tiwfs.optics.phase_shift import FOUR_STEPS, phase_shift_weights
-from tiwfs.optics.retrieval import METHODS
-from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
+from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument, read_text
+from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS, phase_shift_weights
+from tiwfs.optics.retrieval.retriever import METHODS
 
 ANALYSES = ("sensitivity", "inverse", "monte_carlo", *SWEEPS)
 

@@ -26,8 +26,8 @@ coefficients in SI units, e.g. ``r4 = "1e-3 m-3"``), ``thickness``, ``material``
 ``semi_diameter``, ``inner_radius``, ``aperture_center`` (``[x, y]``), ``half_width_x`` and
 ``half_width_y`` (a rectangular aperture), ``decenter_x/y/z``, ``tilt_x/y/z``, ``after``
 (``"return"``, ``"follow"``, ``"fold"``) and ``stop``.  Lengths and angles carry units; a bare
-angle is in degrees.  Unknown keys and bad values raise :class:`~tiwfs.optics.toml_input.InputError`
-naming the key, the value and the line.
+angle is in degrees.  Unknown keys and bad values raise
+:class:`~tiwfs.optics.io.toml_input.InputError` naming the key, the value and the line.
 """
 
 from __future__ import annotations
@@ -37,11 +37,11 @@ from pathlib import Path
 
 import astropy.units as u
 
+from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument
 from tiwfs.optics.raytrace.materials import ConstantIndex, Sellmeier, glass
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
-from tiwfs.optics.toml_input import InputError, Section, TomlDocument
 
 PARAXIAL_FOCUS = "paraxial focus"
 

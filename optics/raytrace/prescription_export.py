@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.optics.io.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.agf import AgfGlass
 from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, Sellmeier
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture
@@ -65,7 +65,7 @@ def element_lines(element: CoordinateBreak | Surface, number: int) -> list[str]:
 
 def write_prescription(system: OpticalSystem, path: str | Path) -> Path:
     """Write ``system`` as a TOML prescription file, whole or not at all
-    (:func:`~tiwfs.optics.atomic_files.write_text_atomically`)."""
+    (:func:`~tiwfs.optics.io.atomic_files.write_text_atomically`)."""
     path = Path(path)
     write_text_atomically(path, format_prescription(system))
     return path

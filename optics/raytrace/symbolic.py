@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.optics import zernike
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.raytrace.namespace import casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
@@ -280,8 +280,8 @@ def residual_rms(opd: Any, basis: np.ndarray) -> Any:
     """RMS over the rows of each column of ``opd`` after the least-squares fit of ``basis``.
 
     ``basis`` is ``(points, modes)`` (:meth:`PupilSamples.basis`); with piston in it, the
-    result is :func:`tiwfs.optics.metrics.rms` of the map with those modes removed.  Works on
-    numbers and casadi expressions alike; returns a row of one RMS per column (metres).
+    result is :func:`tiwfs.optics.evaluation.metrics.rms` of the map with those modes removed.
+    Works on numbers and casadi expressions alike; returns a row of one RMS per column (metres).
     """
     import casadi
 

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.optics import zernike
-from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult

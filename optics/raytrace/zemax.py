@@ -21,13 +21,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.agf import AgfCatalogue, read_agf, read_zemax_text
 from tiwfs.optics.raytrace.materials import AIR, CATALOGUE, ConstantIndex, Medium, glass
 from tiwfs.optics.raytrace.paraxial import first_order, marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import Aperture, CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
-from tiwfs.optics.toml_input import InputError
 
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from tiwfs.optics.atomic_files import replace_atomically
+from tiwfs.optics.io.atomic_files import replace_atomically
 from tiwfs.optics.raytrace.agf import AgfGlass
 from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, abbe_number
 from tiwfs.optics.raytrace.surfaces import RectangularAperture
@@ -82,7 +82,7 @@ def format_zmx(system: OpticalSystem) -> str:
 
 def write_zmx(system: OpticalSystem, path: str | Path) -> Path:
     """Write ``system`` to ``path`` as OpticStudio writes a ``.zmx`` (UTF-16 LE, BOM, CRLF),
-    whole or not at all (:func:`~tiwfs.optics.atomic_files.replace_atomically`)."""
+    whole or not at all (:func:`~tiwfs.optics.io.atomic_files.replace_atomically`)."""
     path = Path(path)
     data = b"\xff\xfe" + format_zmx(system).replace("\n", "\r\n").encode("utf-16-le")
     replace_atomically(path, lambda temporary: temporary.write_bytes(data))

@@ -4,7 +4,7 @@ from tiwfs.configurations.fizeau import FizeauLayout
 from tiwfs.configurations.intermediate import IntermediateLayout
 from tiwfs.configurations.michelson import MichelsonLayout
 from tiwfs.configurations.telescope import Telescope
-from tiwfs.optics.support import PupilSupport
+from tiwfs.optics.pupil.support import PupilSupport
 
 HENE = 632.8e-9
 SCOPE = Telescope.design(0.5, 5.0, 1.25, 0.25, support=PupilSupport(obscuration=0.25))

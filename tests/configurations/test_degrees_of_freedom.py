@@ -18,9 +18,9 @@ from tiwfs.configurations.fizeau import FizeauLayout
 from tiwfs.configurations.intermediate import IntermediateLayout
 from tiwfs.configurations.michelson import MichelsonLayout
 from tiwfs.configurations.telescope import Telescope
-from tiwfs.optics.apertures import HexSegmentedPupil
-from tiwfs.optics.support import PupilSupport
-from tiwfs.optics.toml_input import InputError, Section, TomlDocument
+from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument
+from tiwfs.optics.pupil.apertures import HexSegmentedPupil
+from tiwfs.optics.pupil.support import PupilSupport
 
 LAYOUT_CLASSES = (FizeauLayout, IntermediateLayout, MichelsonLayout)
 

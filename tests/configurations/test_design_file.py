@@ -8,8 +8,8 @@ import pytest
 from tiwfs.configurations.design_file import load_design, parse_design
 from tiwfs.configurations.fizeau import FizeauLayout
 from tiwfs.configurations.michelson import MichelsonLayout
-from tiwfs.optics.support import PupilSupport
-from tiwfs.optics.toml_input import InputError, TomlDocument
+from tiwfs.optics.io.toml_input import InputError, TomlDocument
+from tiwfs.optics.pupil.support import PupilSupport
 
 FIZEAU = """
 layout = "fizeau"

@@ -7,7 +7,7 @@ import textwrap
 import pytest
 
 from tiwfs.configurations.design_file import load_design, parse_design
-from tiwfs.optics.toml_input import InputError, TomlDocument
+from tiwfs.optics.io.toml_input import InputError, TomlDocument
 
 FIZEAU = open("configurations/examples/fizeau_0p5m.toml").read()
 INTERMEDIATE = open("configurations/examples/intermediate_0p5m.toml").read()

@@ -8,12 +8,12 @@ from layout_designs import HENE, PAPER, fizeau, intermediate, michelson
 
 from tiwfs.configurations.fizeau import main_arm
 from tiwfs.configurations.telescope import Telescope
-from tiwfs.optics import zernike
-from tiwfs.optics.imaging import psf
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.sampling import Sampling
+from tiwfs.optics.pupil.support import PupilSupport
 from tiwfs.optics.raytrace.wavefront import opd, pupil_map
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Sampling
-from tiwfs.optics.support import PupilSupport
+from tiwfs.optics.retrieval.retriever import Retriever
 
 LAYOUTS = {"fizeau": fizeau, "intermediate": intermediate, "michelson": michelson}
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.toml_input import InputError
 
 ROOT = Path(__file__).resolve().parents[2]
 DESIGN = (ROOT / "configurations/examples/intermediate_0p5m.toml").read_text()

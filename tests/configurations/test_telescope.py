@@ -3,10 +3,10 @@
 import pytest
 
 from tiwfs.configurations.telescope import Telescope, two_mirror_conics
-from tiwfs.optics.apertures import CircularPupil, HexSegmentedPupil
+from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil
+from tiwfs.optics.pupil.support import PupilSupport
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
-from tiwfs.optics.support import PupilSupport
 
 
 def test_design_gives_the_requested_focal_length_and_back_focus():

@@ -20,13 +20,14 @@ import math
 import numpy as np
 import pytest
 
-from tiwfs.optics.apertures import CircularPupil, transmission
-from tiwfs.optics.fourier import FocalPropagator
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.imaging import psf, two_arm_pupil
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Geometry, Sampling
-from tiwfs.optics.zernike import fit
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.propagation.fourier import FocalPropagator
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import fit
+from tiwfs.optics.retrieval.retriever import Retriever
 
 N = 256
 LAM = 1.0e-6

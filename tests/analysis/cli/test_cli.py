@@ -12,8 +12,8 @@ from astropy.io import fits
 from cli_helpers import fails, rejected_by_argparse
 
 from tiwfs.analysis.cli import main
-from tiwfs.optics.fits_io import read_frame, read_wfe, write_wfe
-from tiwfs.optics.zernike import synthesize
+from tiwfs.optics.io.fits_io import read_frame, read_wfe, write_wfe
+from tiwfs.optics.pupil.zernike import synthesize
 
 WAVELENGTH = 632.8e-9
 SMALL = ["--n", "256", "--pupil-samples", "40"]  # pupil pixel 12.5 mm; B + R + r fits

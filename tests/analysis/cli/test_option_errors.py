@@ -5,7 +5,8 @@ import pytest
 from cli_helpers import fails, rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options, simulate
-from tiwfs.optics import retrieval, support
+from tiwfs.optics.pupil import support
+from tiwfs.optics.retrieval import retriever as retrieval
 
 SMALL = ["--n", "128", "--pupil-samples", "24"]
 

@@ -12,7 +12,8 @@ from tiwfs.analysis.cli.options import (
     terms_option,
     zernike_term,
 )
-from tiwfs.optics import retrieval_options, unwrap
+from tiwfs.optics.retrieval import options as retrieval_options
+from tiwfs.optics.retrieval import unwrap
 
 
 def test_unwrap_choices_are_the_librarys_own_list():

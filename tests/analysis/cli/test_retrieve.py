@@ -8,8 +8,8 @@ from cli_helpers import rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options
 from tiwfs.analysis.cli.retrieve import METHOD_NAMES
-from tiwfs.optics.retrieval import METHODS
-from tiwfs.optics.retrieval_options import REGULARIZATION_RULES
+from tiwfs.optics.retrieval.options import REGULARIZATION_RULES
+from tiwfs.optics.retrieval.retriever import METHODS
 
 SMALL = ["--n", "256", "--pupil-samples", "40"]
 

@@ -6,8 +6,8 @@ import pytest
 from astropy.io import fits
 
 from tiwfs.analysis.cli import main
-from tiwfs.optics.atomic_files import replace_atomically
-from tiwfs.optics.frame import PLATEAU_PIXELS, clipped_pixels
+from tiwfs.optics.io.atomic_files import replace_atomically
+from tiwfs.optics.io.frame import PLATEAU_PIXELS, clipped_pixels
 
 SMALL = ["--n", "256", "--pupil-samples", "40", "--zernike", "4=0.05"]
 

@@ -13,12 +13,12 @@ from astropy.io import fits
 
 from tiwfs.analysis.cli import main
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.fits_io import read_frame, read_frame_cube
-from tiwfs.optics.imaging import psf
+from tiwfs.optics.io.fits_io import read_frame, read_frame_cube
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.source import collecting_area, photons_per_frame
+from tiwfs.optics.pupil.sampling import Geometry
+from tiwfs.optics.pupil.support import PupilSupport
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.sampling import Geometry
-from tiwfs.optics.source import collecting_area, photons_per_frame
-from tiwfs.optics.support import PupilSupport
 
 FIZEAU = "configurations/examples/fizeau_0p5m.toml"
 SMALL = ["--n", "256", "--pupil-samples", "40"]

@@ -10,9 +10,9 @@ from cli_helpers import fails, rejected_by_argparse
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.tolerancing.study import load_study
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.fits_io import read_frame
+from tiwfs.optics.io.fits_io import read_frame
+from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.prescription import load_prescription
-from tiwfs.optics.toml_input import InputError
 
 FIZEAU = Path("configurations/examples/fizeau_0p5m.toml")
 STUDY = Path("analysis/examples/fizeau_tolerances.toml")

@@ -11,8 +11,8 @@ import pytest
 from tiwfs.analysis.comparison.cases import build_case
 from tiwfs.analysis.comparison.sensors import DETECTOR
 from tiwfs.analysis.comparison.shack_hartmann_sensor import ShackHartmannSensor
-from tiwfs.optics.detector import Detector
-from tiwfs.optics.shack_hartmann_spots import expose_spots
+from tiwfs.optics.propagation.detector import Detector
+from tiwfs.optics.sensors.shack_hartmann_spots import expose_spots
 
 
 def error_waves(case, phase) -> float:

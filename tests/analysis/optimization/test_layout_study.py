@@ -18,8 +18,8 @@ from tiwfs.analysis.optimization.models import layout_arm
 from tiwfs.analysis.optimization.quantities import Quantity
 from tiwfs.analysis.optimization.study import parse_design_study
 from tiwfs.configurations.design_file import load_design
+from tiwfs.optics.io.toml_input import TomlDocument
 from tiwfs.optics.raytrace.wavefront import reference_sphere
-from tiwfs.optics.toml_input import TomlDocument
 
 ROOT = Path(__file__).resolve().parents[3]
 STUDY = (ROOT / "analysis/examples/optimize_m2.toml").read_text()
@@ -144,7 +144,7 @@ def test_the_report_maps_remove_what_the_objective_removes():
     # A map of focus + coma with the objective's piston and focus fitted out is the coma
     # alone; field labels share one unit across a figure.
     from tiwfs.analysis.optimization.layout_design import field_labels, without_modes
-    from tiwfs.optics import zernike
+    from tiwfs.optics.pupil import zernike
     from tiwfs.optics.raytrace.wavefront import PupilMap
 
     n, radius = 64, 0.25

@@ -103,7 +103,7 @@ def test_the_example_is_shipped_by_tiwfs_examples():
 
 def test_wavelengths_and_fields_default_to_the_prescriptions(tmp_path):
     from tiwfs.analysis.optimization.study import parse_design_study
-    from tiwfs.optics.toml_input import TomlDocument
+    from tiwfs.optics.io.toml_input import TomlDocument
 
     path = study_file(tmp_path, STUDY)
     spec = parse_design_study(TomlDocument.read(path), path)

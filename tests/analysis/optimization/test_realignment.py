@@ -19,9 +19,9 @@ from tiwfs.analysis.optimization.realign_study import load_realign_study, sigma
 from tiwfs.analysis.optimization.realignment import NULLED, Realigner, Sensor, run_study
 from tiwfs.analysis.tolerancing.analyses import Tolerance
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics import zernike
-from tiwfs.optics.grid import PupilGrid
-from tiwfs.optics.toml_input import InputError, TomlDocument
+from tiwfs.optics.io.toml_input import InputError, TomlDocument
+from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.grid import PupilGrid
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "analysis" / "examples" / "optimize_realign.toml"

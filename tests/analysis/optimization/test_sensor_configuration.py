@@ -31,7 +31,7 @@ from tiwfs.analysis.optimization.sensor_laws import (
 from tiwfs.analysis.optimization.sensor_study import load_sensor_study
 from tiwfs.analysis.paper.noise_curve import photon_noise_wfe
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.toml_input import InputError
+from tiwfs.optics.io.toml_input import InputError
 
 ROOT = Path(__file__).resolve().parents[3]
 EXAMPLE = ROOT / "analysis" / "examples" / "optimize_sensor.toml"

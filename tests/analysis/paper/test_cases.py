@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from tiwfs.analysis.paper import cases as paper
-from tiwfs.optics.apertures import HexSegmentedPupil
-from tiwfs.optics.frame import Frame
-from tiwfs.optics.retrieval import Retriever
-from tiwfs.optics.sampling import Geometry
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.pupil.apertures import HexSegmentedPupil
+from tiwfs.optics.pupil.sampling import Geometry
+from tiwfs.optics.retrieval.retriever import Retriever
 
 # Henault 2005, Table 1 "Synthesis of simulation results" (WFE in waves, ratios in percent).
 TABLE_1 = {

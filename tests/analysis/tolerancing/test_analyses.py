@@ -18,7 +18,7 @@ from tiwfs.analysis.tolerancing.analyses import (
     summarize,
 )
 from tiwfs.configurations.telescope import Telescope
-from tiwfs.optics.support import PupilSupport
+from tiwfs.optics.pupil.support import PupilSupport
 
 
 def test_distributions_have_the_documented_widths():

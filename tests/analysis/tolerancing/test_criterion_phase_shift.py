@@ -10,7 +10,7 @@ from study_fixtures import FIZEAU, SMALL
 
 from tiwfs.analysis.tolerancing.criterion import FOUR_STEPS, Evaluator, Settings
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.retrieval import DeconvolutionWarning
+from tiwfs.optics.retrieval.retriever import DeconvolutionWarning
 
 WAVELENGTH = 632.8e-9
 # Every copy of a layout below 3R + r (perturbed, or its actuator stepped) says so.

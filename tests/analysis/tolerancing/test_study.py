@@ -8,7 +8,7 @@ import pytest
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.tolerancing.criterion import FOUR_STEPS
 from tiwfs.analysis.tolerancing.study import load_study
-from tiwfs.optics.toml_input import InputError
+from tiwfs.optics.io.toml_input import InputError
 
 STUDY = """
 name = "small"

@@ -6,7 +6,7 @@ from test_study import STUDY, write
 
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.tolerancing.study import MAX_TRIAL_BYTES, frame_bytes, load_study
-from tiwfs.optics.toml_input import InputError
+from tiwfs.optics.io.toml_input import InputError
 
 
 def test_memory_cap_names_the_setting_to_lower(tmp_path):

@@ -6,10 +6,10 @@ import pytest
 
 from tiwfs.configurations.fizeau import FizeauLayout
 from tiwfs.configurations.telescope import Telescope
+from tiwfs.optics.pupil.support import PupilSupport
 from tiwfs.optics.raytrace.materials import glass
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
-from tiwfs.optics.support import PupilSupport
 
 
 @pytest.fixture(scope="module")

@@ -5,9 +5,9 @@ import textwrap
 
 import pytest
 
+from tiwfs.optics.io.toml_input import InputError, TomlDocument
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
-from tiwfs.optics.toml_input import InputError, TomlDocument
 
 SINGLET = """
 name = "test"

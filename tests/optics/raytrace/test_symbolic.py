@@ -4,7 +4,7 @@ finite differences of the numpy engine's trace."""
 import numpy as np
 import pytest
 
-from tiwfs.optics import metrics
+from tiwfs.optics.evaluation import metrics
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.symbolic import (

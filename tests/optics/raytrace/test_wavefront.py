@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tiwfs.optics.imaging import two_arm_pupil
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.sampling import Geometry
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.wavefront import (
@@ -17,7 +18,6 @@ from tiwfs.optics.raytrace.wavefront import (
     reference_sphere,
     spot_diagram,
 )
-from tiwfs.optics.sampling import Geometry
 
 from .systems import WAVELENGTH, mirror, two_mirror
 

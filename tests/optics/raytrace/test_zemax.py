@@ -17,13 +17,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tiwfs.optics.io.toml_input import InputError, TomlDocument
 from tiwfs.optics.raytrace.agf import read_agf, read_zemax_text
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.wavefront import pupil_map
 from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx
-from tiwfs.optics.toml_input import InputError, TomlDocument
 
 from .systems import rays_at_image
 

@@ -8,13 +8,13 @@ import textwrap
 import numpy as np
 import pytest
 
+from tiwfs.optics.io.toml_input import TomlDocument
 from tiwfs.optics.raytrace.agf import read_agf
 from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.prescription_export import format_prescription
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture
 from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx
 from tiwfs.optics.raytrace.zemax_export import format_zmx, write_zmx
-from tiwfs.optics.toml_input import TomlDocument
 
 from .systems import rays_at_image
 

@@ -1,0 +1,389 @@
+"""Crossed-OTF wavefront retrieval (Henault 2005, eqs. 11-17): a lobe source and a solver.
+
+The OTF of the fringed PSF (its inverse Fourier transform) holds, centred at ``-B``, the main
+pupil field convolved with the reference disk (eq. 15).  A :class:`Retriever` composes
+
+- a lobe source (:mod:`tiwfs.optics.retrieval.lobe_sources`), which reads that lobe on its ``R + r``
+  cut from one frame (:class:`~tiwfs.optics.retrieval.lobe_sources.FrameLobe`, ``B > 3R + r``) or
+  from a set of frames with known reference-arm phase steps
+  (:class:`~tiwfs.optics.retrieval.lobe_sources.PhaseSteppedLobe`, ``B > R + r``), and
+- a solver, which turns the lobe into the complex pupil map whose phase is the WFE: the lobe
+  itself (:class:`PlainSolver`, eq. 17) or the field that solves eq. 15 on the known support
+  (:class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver`),
+
+both configured by one :class:`~tiwfs.optics.retrieval.options.RetrievalOptions`.  The four
+combinations are the :data:`METHODS`, named as FITS headers and JSON reports record them.  A
+retriever is built once per geometry (lag window, gather indices, optical-axis phase ramp,
+solver grids), so that each frame costs its transforms, a gather and an ``angle``.
+
+Only what an instrument knows enters here: the frames, their sampling, the pupil and reference
+geometry, the phase steps and the main pupil support.  The true wavefront never does.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from tiwfs.optics.io.frame import Frame
+from tiwfs.optics.pupil.apertures import CircularPupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
+from tiwfs.optics.retrieval.lobe_sources import (
+    FrameLobe,
+    FringeCheck,
+    LobeGrid,
+    PhaseSteppedLobe,
+    check_frame_set,
+)
+from tiwfs.optics.retrieval.options import RetrievalOptions
+from tiwfs.optics.retrieval.unwrap import unwrap as unwrap_phase
+
+#: Fewest map pixels across the pupil diameter 2R a retrieval accepts: below three, the map has
+#: no interior pixel and no pixel pitch (a single column), so not even a tilt is measured.
+MIN_PUPIL_SAMPLES = 3
+
+
+def check_pupil_samples(geometry: Geometry, sampling: Sampling) -> None:
+    """Raise ``ValueError`` when the pupil spans fewer than :data:`MIN_PUPIL_SAMPLES` OTF
+    pixels (the pupil pixel is ``wavelength * focal_length / (n * pixel_pitch)``)."""
+    pixel = sampling.pupil_pixel
+    samples = 2 * geometry.pupil_radius / pixel
+    if samples * (1 + 1e-9) < MIN_PUPIL_SAMPLES:  # 2R n p / (lambda F) rounds below 3
+        raise ValueError(
+            f"the pupil spans {samples:.3g} OTF pixels across 2R = {2 * geometry.pupil_radius:g}"
+            f" m (pupil pixel {pixel:.3g} m = wavelength * focal length / (n * pixel pitch)); "
+            f"a retrieval needs at least {MIN_PUPIL_SAMPLES}: use a larger frame or a finer "
+            "detector pitch"
+        )
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """A retrieved wavefront map on its own pupil grid.
+
+    Attributes
+    ----------
+    wfe : ndarray
+        Wavefront error in metres, piston removed over ``mask``, NaN outside it.
+    mask : ndarray of bool
+        Main pupil support on the map grid.
+    field : ndarray of complex
+        The complex map whose phase gave the WFE: the crossed OTF lobe read at pupil
+        coordinates (OTF normalised to 1 at the origin, zero outside the ``R + r`` cut) for
+        the plain and phase-shifting methods, the deconvolved pupil field for "deconvolve" and
+        "phase-shift-deconvolve".
+    x, y : ndarray
+        Pupil coordinates (m) of the map columns and rows; the origin is the main pupil centre.
+        They are exact even when the baseline is not a whole number of OTF pixels.
+    wavelength : float
+        Wavelength (m) the phase was converted with.
+    method : str
+        Retrieval method, one of :data:`METHODS` (``"plain"``: eq. 17).
+    unwrap : str
+        Unwrapping actually applied (``"none"``, ``"quality"`` or ``"least-squares"``).
+    data_residual, plain_residual : float or None
+        Deconvolving methods: the relative data residual ``||A U - L|| / ||L||`` of the
+        deconvolved field and of the plain estimate, in the solver's chosen model of the
+        instrument; ``None`` for the plain methods.
+    fell_back : bool
+        True when the deconvolution was not kept (it fitted the data no better than the plain
+        estimate, or worse than the frame's noise allows): the map, mask and coordinates are
+        then the plain method's, and a :class:`DeconvolutionWarning` was issued.
+    regularization : float or None
+        Deconvolving methods: the Tikhonov weight ``tau`` the solver used (the rule's choice
+        for ``"auto"`` and ``"discrepancy"``); ``None`` for the plain methods.
+    """
+
+    wfe: np.ndarray
+    mask: np.ndarray
+    field: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    wavelength: float
+    method: str
+    unwrap: str
+    data_residual: float | None = None
+    plain_residual: float | None = None
+    fell_back: bool = False
+    regularization: float | None = None
+
+    @property
+    def pixel(self) -> float:
+        """Map pixel in metres."""
+        return float(self.x[1] - self.x[0])
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """0-based fractional ``(y, x)`` position of the pupil origin in the map."""
+        return (-self.y[0] / self.pixel, -self.x[0] / self.pixel)
+
+    @property
+    def modulus(self) -> np.ndarray:
+        """Modulus of ``field`` scaled to 1 at its maximum: a quality map (low = unreliable
+        phase; for "deconvolve", the retrieved pupil amplitude)."""
+        modulus = np.abs(self.field)
+        return modulus / modulus.max()
+
+
+class DeconvolutionWarning(UserWarning):
+    """The deconvolved map was not kept: it fitted the data no better than the plain
+    estimate, or worse than the frame's noise allows (see
+    :meth:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver.distrust`)."""
+
+
+class PlainSolver:
+    """The plain method's solver: the lobe is the map, its phase the WFE (eq. 17).
+
+    Eq. 16 takes the reference disk for a Dirac, so the phase is blurred by ``r`` near the rim
+    and the segment edges.
+
+    Parameters
+    ----------
+    grid : LobeGrid
+        The lobe's lags (no cut margin).
+    options : RetrievalOptions
+        ``support`` (default a disk of radius ``R``) masks the map.
+    """
+
+    #: Pixels added to the ``R + r`` cut radius: none for eq. 15's cut.
+    cut_margin = 0.0
+
+    def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
+        support = options.support or CircularPupil(grid.geometry.pupil_radius)
+        self.x, self.y = grid.x, grid.y
+        self.mask = support.inside(self.x[None, :], self.y[:, None]) & grid.cut
+        if not self.mask.any():
+            raise ValueError("the main pupil support is empty on the retrieval grid")
+
+    def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
+        """The lobe itself (its ``powers`` are not needed)."""
+        return lobe
+
+
+#: What a retriever reads: one frame, or a phase-stepped set (a ``(K, n, n)`` cube or K frames).
+Frames = Frame | np.ndarray | Sequence[Frame | np.ndarray]
+
+#: Method name -> (lobe source, solver): the names FITS headers and JSON reports record.
+METHODS = {
+    "plain": (FrameLobe, PlainSolver),
+    "deconvolve": (FrameLobe, DeconvolutionSolver),
+    "phase-shift": (PhaseSteppedLobe, PlainSolver),
+    "phase-shift-deconvolve": (PhaseSteppedLobe, DeconvolutionSolver),
+}
+
+
+class Retriever:
+    """Crossed-OTF retrieval by one method for one geometry, reusable over many frames.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        Pupil and reference radii and baseline: ``B > 3R + r`` for one frame (eq. 14),
+        ``B > R + r`` for a phase-stepped set.
+    sampling : Sampling
+        Frame size, wavelength, focal length and detector pitch.
+    method : str
+        One of :data:`METHODS`: ``"plain"`` (eq. 17 on one frame), ``"deconvolve"`` (eq. 15
+        solved on the support), ``"phase-shift"`` (eq. 17 on a phase-stepped set) or
+        ``"phase-shift-deconvolve"`` (both).
+    steps : sequence of float, optional
+        The phase-shift methods' known reference-arm phase steps (radians), one per frame;
+        ``None`` for the single-frame methods.
+    optical_axis : tuple of float, optional
+        0-based ``(y, x)`` frame position of the optical axis, fractional allowed; default the
+        FFT centre ``(n // 2, n // 2)``.
+    options : RetrievalOptions, optional
+        Support, unwrapping, apodization and the solver's and phase shifting's settings.
+    **settings
+        Fields of :class:`~tiwfs.optics.retrieval.options.RetrievalOptions` that replace those
+        of ``options`` (``Retriever(g, s, unwrap="none")``).
+
+    Attributes
+    ----------
+    source : FrameLobe or PhaseSteppedLobe
+        Reads the lobe from the frames.
+    solver : PlainSolver or DeconvolutionSolver
+        Turns the lobe into the map (the deconvolution's ``last_iterations`` and
+        ``last_regularization`` describe the last retrieval).
+    mask, x, y : ndarray
+        The map's support and pupil coordinates (m), from the solver's grid.
+    optical_axis : tuple of float
+        The optical axis used, 0-based ``(y, x)``.
+    method : str
+    options : RetrievalOptions
+        The options after ``settings`` were applied.
+    """
+
+    def __init__(
+        self,
+        geometry: Geometry,
+        sampling: Sampling,
+        method: str = "plain",
+        *,
+        steps: Sequence[float] | np.ndarray | None = None,
+        optical_axis: tuple[float, float] | None = None,
+        options: RetrievalOptions | None = None,
+        **settings,
+    ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
+        options = replace(options or RetrievalOptions(), **settings)
+        source_type, solver_type = METHODS[method]
+        stepped = source_type is PhaseSteppedLobe
+        if stepped == (steps is None):
+            needs = "the phase steps (steps=...)" if stepped else "one frame: steps=None"
+            raise ValueError(f"method {method!r} takes {needs}, got steps={steps!r}")
+        source_type.check_geometry(geometry, sampling, options.allow_overlap)
+        check_pupil_samples(geometry, sampling)
+        grid = LobeGrid(
+            geometry, sampling, optical_axis, solver_type.cut_margin, options.apodization
+        )
+        if stepped:
+            self.source = PhaseSteppedLobe(
+                grid, steps, options.normalise_flux, options.max_condition, options.workers
+            )
+        else:
+            self.source = FrameLobe(grid, options.workers)
+        self.solver = solver_type(grid, options)
+        self.fringe_check = FringeCheck(grid, self.source.noise_rows)
+        if (
+            solver_type is DeconvolutionSolver
+            and options.regularization == "discrepancy"
+            and not self.fringe_check.rows.size
+        ):
+            raise ValueError(
+                "regularization='discrepancy' needs OTF lags of noise alone to measure the "
+                f"noise energy, and this {sampling.n}-pixel frame has none beside the lobes "
+                "and the central term: use a larger frame or regularization='auto'"
+            )
+        # The guard's fallback: the plain map on the same lobe grid.
+        self.fallback = None if solver_type is PlainSolver else PlainSolver(grid, options)
+        self.geometry, self.sampling = geometry, sampling
+        self.method, self.options = method, options
+        self.optical_axis = grid.optical_axis
+        self.mask, self.x, self.y = self.solver.mask, self.solver.x, self.solver.y
+
+    @classmethod
+    def for_frame(cls, frame: Frame, method: str = "plain", **keywords) -> Retriever:
+        """A single-frame retriever for the geometry, sampling, optical axis and main-pupil
+        support a frame carries; ``keywords`` as for the constructor (``options`` and its
+        fields; a ``support`` given there replaces the frame's)."""
+        return cls(
+            frame.geometry,
+            frame.sampling,
+            method,
+            optical_axis=frame.optical_axis,
+            **_with_support(frame, keywords),
+        )
+
+    @classmethod
+    def for_frames(
+        cls,
+        frames: Sequence[Frame],
+        steps: Sequence[float] | np.ndarray,
+        method: str = "phase-shift",
+        **keywords,
+    ) -> Retriever:
+        """A phase-shift retriever for the geometry, sampling and optical axis a set of frames
+        shares; ``frames`` and ``steps`` are what :func:`tiwfs.optics.io.fits_io.read_frame_cube`
+        returns, ``keywords`` as for the constructor (the frames' support unless one is
+        given)."""
+        check_frame_set(frames, steps)
+        first = frames[0]
+        return cls(
+            first.geometry,
+            first.sampling,
+            method,
+            steps=steps,
+            optical_axis=first.optical_axis,
+            **_with_support(first, keywords),
+        )
+
+    def spectrum(self, frames: Frames) -> tuple[np.ndarray, float]:
+        """The source's spectrum of a frame (or phase-stepped set) and its flux ``OTF(0)``."""
+        return self.source.spectrum(frames)
+
+    def lobe_from_spectrum(self, spectrum: np.ndarray, total: float) -> np.ndarray:
+        """The crossed lobe read from :meth:`spectrum`'s output, normalised to ``OTF(0) = 1``."""
+        return self.source.lobe(spectrum, total)
+
+    def lobe(self, frames: Frames) -> np.ndarray:
+        """The crossed lobe (eq. 15 without its real factors) on the source's grid."""
+        return self.source.lobe(*self.source.spectrum(frames))
+
+    def retrieve(self, frames: Frames) -> Retrieval:
+        """Retrieve the WFE of one frame, or of a phase-stepped set (a ``(K, n, n)`` cube or
+        K frames in step order): lobe, solver, unwrapping and piston removal."""
+        spectrum, total = self.source.spectrum(frames)
+        return self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
+
+    def retrieve_lobe(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> Retrieval:
+        """Finish a retrieval from a :meth:`spectrum` and its lobe, both computed once (a
+        caller that also needs the lobe, e.g. for the fringe visibility, pays one FFT).
+
+        Raises ``ValueError`` when the lobe is noise alone (no measurable fringes, see
+        :class:`~tiwfs.optics.retrieval.lobe_sources.FringeCheck`)."""
+        # The Wiener weight reads the powers the check measured on the rows of noise alone
+        # (the source's noise rows also cross the central term and the twin lobe when the
+        # baseline lies mostly along y).
+        field = self.solver.field(lobe, self.fringe_check(spectrum, total, lobe))
+        if self.fallback is None:
+            return self._finish(field, self.solver)
+        residual, plain = self.solver.last_residual, self.solver.last_plain_residual
+        reason = self.solver.distrust()
+        if reason is None:
+            result = self._finish(field, self.solver)
+        else:
+            warnings.warn(
+                f"deconvolution not kept: {reason}; returning the plain map",
+                DeconvolutionWarning,
+                stacklevel=2,
+            )
+            result = replace(self._finish(lobe, self.fallback), fell_back=True)
+        return replace(
+            result,
+            data_residual=residual,
+            plain_residual=plain,
+            regularization=self.solver.last_regularization,
+        )
+
+    def _finish(self, field: np.ndarray, solver) -> Retrieval:
+        """The retrieval of a complex map on ``solver``'s grid."""
+        return field_to_retrieval(
+            field,
+            solver.mask,
+            solver.x,
+            solver.y,
+            self.sampling.wavelength,
+            self.method,
+            self.options.unwrap,
+        )
+
+
+def _with_support(frame: Frame, keywords: dict) -> dict:
+    """``keywords`` with the frame's recorded main-pupil support, unless they name one."""
+    options = keywords.get("options")
+    if "support" in keywords or (options is not None and options.support is not None):
+        return keywords
+    return {**keywords, "support": frame.aperture}
+
+
+def field_to_retrieval(
+    field: np.ndarray,
+    mask: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    wavelength: float,
+    method: str,
+    unwrap: str,
+) -> Retrieval:
+    """Phase of a complex map -> unwrapped WFE in metres, piston removed over ``mask``."""
+    # The angle in double precision: a single-precision pi rounds above pi.
+    phase, used = unwrap_phase(np.angle(field.astype(np.complex128)), mask, unwrap)
+    wfe = phase * (wavelength / (2 * np.pi))
+    wfe = np.where(mask, wfe - wfe[mask].mean(), np.nan)
+    return Retrieval(wfe, mask, field, x, y, wavelength, method, used)
