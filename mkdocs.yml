@@ -36,6 +36,7 @@ nav:
       - tiwfs.optics.raytrace: api/raytrace.md
       - tiwfs.configurations: api/configurations.md
       - tiwfs.analysis: api/analysis.md
+      - tiwfs.analysis.optimization: api/optimization.md
 markdown_extensions:
   - toc:
       # GitHub's heading anchors: the guides link each other with them (conventions.md#1-units).

@@ -21,8 +21,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from tiwfs.analysis.optimization import design
-from tiwfs.analysis.optimization.study import parse_design_study
+from tiwfs.analysis.optimization.design import reference_lens, solve
+from tiwfs.analysis.optimization.design.study import parse_design_study
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.toml_input import TomlDocument
@@ -35,18 +35,18 @@ def main() -> None:
     layout = load_design(spec.design_path)
     focal = first_order(layout.arms.main, layout.wavelength).efl
     rows = []
-    for label, surfaces in design.candidates(spec, layout, focal):
-        model, problem = design.build(spec, layout, surfaces, focal)
+    for label, surfaces in reference_lens.candidates(spec, layout, focal):
+        model, problem = reference_lens.build(spec, layout, surfaces, focal)
         started = time.perf_counter()
-        ours = design.solve_ipopt(spec, problem)
+        ours = solve.solve_ipopt(spec, problem)
         seconds = time.perf_counter() - started
         rows.append((label, "IPOPT, exact derivatives", ours.objective_final, ours.iterations,
                      "", seconds))  # fmt: skip
         for name, numeric in (
-            ("SLSQP, FD of the numpy engine", design.numeric_functions(spec, model)),
+            ("SLSQP, FD of the numpy engine", solve.numeric_functions(spec, model)),
             ("SLSQP, FD of casadi values", None),
         ):
-            again = design.problem_on(spec, model, focal)
+            again = solve.problem_on(spec, model, focal)
             scipy = again.solve_scipy(max_iterations=spec.max_iterations, numeric=numeric)
             rows.append((label, name, scipy["objective_final"], scipy["iterations"],
                          scipy["function_evaluations"], scipy["seconds"]))  # fmt: skip

@@ -33,6 +33,13 @@ API_PAGES = {
             for name in ("tolerancing", "execution", "reporting", "paper", "bench")
         ),
     ],
+    "optimization": [
+        "tiwfs.analysis.optimization",
+        *(
+            f"tiwfs.analysis.optimization.{name}"
+            for name in ("solver", "design", "realign", "sensor")
+        ),
+    ],
 }
 SUBPACKAGES = {name for names in API_PAGES.values() for name in names} | {"tiwfs.analysis.cli"}
 

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from tiwfs.analysis.optimization.study import KIND_MODULES, read_kind
+    from tiwfs.analysis.optimization.kinds import KIND_MODULES, read_kind
     from tiwfs.optics.atomic_files import write_text_atomically
 
     kind, document = read_kind(args.study)

@@ -14,12 +14,12 @@ parameters; :func:`substitute` builds the common kind (element fields replaced b
 expressions).  :func:`chief_opd` is one chief ray's OPD against a sphere whose centre and
 path are themselves expressions (a two-arm layout's main image point).  This module knows
 nothing of layouts: the named degrees of freedom of a layout
-are bound to surfaces in :mod:`tiwfs.analysis.optimization.models`.
+are bound to surfaces in :mod:`tiwfs.analysis.optimization.solver.models`.
 
 Example: the Zernike terms of the Fizeau main arm as functions of the M2 motions::
 
     from tiwfs.configurations.design_file import load_design
-    from tiwfs.analysis.optimization.models import layout_arm
+    from tiwfs.analysis.optimization.solver.models import layout_arm
 
     layout = load_design("configurations/examples/fizeau_0p5m.toml")
     arm = layout_arm(layout, "main", ["m2_decenter_x", "m2_decenter_y", "m2_tilt_x",

@@ -15,15 +15,17 @@ import casadi
 import numpy as np
 import pytest
 
-from tiwfs.analysis.optimization.realign_study import load_realign_study, sigma
-from tiwfs.analysis.optimization.realignment import NULLED, Realigner, Sensor, run_study
+from tiwfs.analysis.optimization.realign.measurement import NULLED, Sensor
+from tiwfs.analysis.optimization.realign.run import run_study
+from tiwfs.analysis.optimization.realign.solve import Realigner
+from tiwfs.analysis.optimization.realign.study import load_realign_study, sigma
 from tiwfs.analysis.tolerancing.analyses import Tolerance
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
 from tiwfs.optics.toml_input import InputError, TomlDocument
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 EXAMPLE = ROOT / "analysis" / "examples" / "optimize_realign.toml"
 DESIGN = ROOT / "configurations" / "examples" / "fizeau_0p5m.toml"
 ARCSEC = math.pi / 180 / 3600

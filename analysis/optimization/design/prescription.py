@@ -1,10 +1,10 @@
 """Design studies whose source is a ``tiwfs trace`` prescription (``prescription = "..."``).
 
 :func:`run_prescription_study` reads the prescription, binds the study's ``surface.K.FIELD``
-variables to its elements (:func:`~tiwfs.analysis.optimization.models.prescription_arm`,
+variables to its elements (:func:`~tiwfs.analysis.optimization.solver.models.prescription_arm`,
 over the study's wavelengths and field points; a ``"paraxial focus"`` solve re-solved at
 every iterate), solves the problem the other design studies solve
-(:func:`~tiwfs.analysis.optimization.layout_design.solve_model`: IPOPT, the numpy re-trace,
+(:func:`~tiwfs.analysis.optimization.design.solve.solve_model`: IPOPT, the numpy re-trace,
 the optional scipy run), and writes ``prescription.toml`` (the optimised system, by
 :func:`~tiwfs.optics.raytrace.prescription_export.write_prescription`: ``tiwfs trace`` reads
 it as is) and ``report.html`` (before/after OPD maps).
@@ -15,15 +15,16 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from tiwfs.analysis.optimization.design import Progress, refuse_failing_chief_rays
-from tiwfs.analysis.optimization.layout_design import (
+from tiwfs.analysis.optimization.design.report import write_maps_report
+from tiwfs.analysis.optimization.design.solve import (
+    Progress,
+    refuse_failing_chief_rays,
     solve_model,
     solve_summary,
-    write_maps_report,
 )
-from tiwfs.analysis.optimization.models import ArmModel, prescription_arm
-from tiwfs.analysis.optimization.outcome import OptimizationOutcome
-from tiwfs.analysis.optimization.study import DesignStudy
+from tiwfs.analysis.optimization.design.study import DesignStudy
+from tiwfs.analysis.optimization.solver.models import ArmModel, prescription_arm
+from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 from tiwfs.optics.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.prescription_export import format_prescription

@@ -1,5 +1,5 @@
 """The report of a realignment study (problem 3), through the shared writer of
-:mod:`tiwfs.analysis.optimization.report` (trial 0's motions, each trial's residual as a
+:mod:`tiwfs.analysis.optimization.solver.report` (trial 0's motions, each trial's residual as a
 constraint, the first solve's convergence): then the maps before and after, the residual per
 pass against twice the sensor's own error, and each trial's motions."""
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.analysis.optimization.report import write_outcome_report
+from tiwfs.analysis.optimization.solver.report import write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
 from tiwfs.optics.metrics import remove_tilt

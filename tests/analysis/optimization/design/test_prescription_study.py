@@ -11,13 +11,13 @@ import pytest
 from study_runs import run_study, write_study
 
 from tiwfs.analysis.cli import main
-from tiwfs.analysis.optimization.models import prescription_arm
-from tiwfs.analysis.optimization.quantities import Quantity
+from tiwfs.analysis.optimization.solver.models import prescription_arm
+from tiwfs.analysis.optimization.solver.quantities import Quantity
 from tiwfs.optics.raytrace.materials import glass
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 STUDY = (ROOT / "analysis/examples/optimize_singlet.toml").read_text()
 SINGLET = ROOT / "optics/raytrace/examples/singlet.toml"
 #: The study on axis at the d line alone: what the bending changes is spherical aberration.
@@ -102,7 +102,7 @@ def test_the_example_is_shipped_by_tiwfs_examples():
 
 
 def test_wavelengths_and_fields_default_to_the_prescriptions(tmp_path):
-    from tiwfs.analysis.optimization.study import parse_design_study
+    from tiwfs.analysis.optimization.design.study import parse_design_study
     from tiwfs.optics.toml_input import TomlDocument
 
     path = study_file(tmp_path, STUDY)

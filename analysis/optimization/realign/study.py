@@ -19,7 +19,7 @@ Keys (errors name the key and its line)::
                motion at sigmas sigma
 
 :func:`load_realign_study` gives a :class:`RealignStudy`;
-:func:`tiwfs.analysis.optimization.realignment.run_study` runs it.
+:func:`tiwfs.analysis.optimization.realign.run.run_study` runs it.
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tiwfs.analysis.execution.seeding import trial_generator
-from tiwfs.analysis.optimization.realignment import M2_MOTIONS, Sensor
-from tiwfs.analysis.optimization.sensor_study import study_section
+from tiwfs.analysis.optimization.realign.measurement import Sensor
+from tiwfs.analysis.optimization.realign.solve import M2_MOTIONS
+from tiwfs.analysis.optimization.solver.study_file import study_section
 from tiwfs.analysis.tolerancing.analyses import Tolerance
 from tiwfs.analysis.tolerancing.criterion import Evaluator
 from tiwfs.analysis.tolerancing.study import load_study

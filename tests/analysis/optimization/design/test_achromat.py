@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from tiwfs.analysis.cli import main
-from tiwfs.analysis.optimization import achromat
+from tiwfs.analysis.optimization.design import achromat
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.raytrace.paraxial import first_order
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 STUDY = ROOT / "analysis/examples/optimize_achromat.toml"
 LAMBDA_100 = 632.8e-9 / 100
 
@@ -84,8 +84,8 @@ def test_glass_dispersion_left_between_the_arms_and_its_visibility(run):
 
 
 def test_numpy_objective_equals_casadi_to_1e9_away_from_the_optimum():
-    from tiwfs.analysis.optimization.models import prescription_arm
-    from tiwfs.analysis.optimization.quantities import Quantity
+    from tiwfs.analysis.optimization.solver.models import prescription_arm
+    from tiwfs.analysis.optimization.solver.quantities import Quantity
 
     layout = load_design(ROOT / "configurations/examples/intermediate_0p5m.toml")
     system = achromat.lens_system(

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.analysis.optimization.models import ArmModel, TwoArmModel
+from tiwfs.analysis.optimization.solver.models import ArmModel, TwoArmModel
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem

@@ -4,8 +4,8 @@ import casadi
 import numpy as np
 import pytest
 
-from tiwfs.analysis.optimization.models import layout_arm, prescription_arm
-from tiwfs.analysis.optimization.problem import DesignProblem, Variable
+from tiwfs.analysis.optimization.solver.models import layout_arm, prescription_arm
+from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 from tiwfs.configurations.design_file import load_design
 from tiwfs.configurations.layout import arm_statistics
 from tiwfs.optics.raytrace.materials import glass

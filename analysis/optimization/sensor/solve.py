@@ -1,10 +1,10 @@
 """Problem 2 of issue 12: the sensor configuration (``r / R``, ``B``, bandwidth) for a star.
 
-The fitted laws of :mod:`tiwfs.analysis.optimization.sensor_laws` give the total error as a
+The fitted laws of :mod:`tiwfs.analysis.optimization.sensor.laws` give the total error as a
 smooth function of ``rho = r / R``, ``b = B / R`` and ``f = Delta lambda / lambda``;
 :func:`problem` states its minimisation over the variables' bounds and
 ``B >= (3R + r)(1 + margin)``, the plain method's lobe separation (eq. 14), as a
-:class:`~tiwfs.analysis.optimization.problem.DesignProblem` (casadi ``Opti`` and IPOPT, exact
+:class:`~tiwfs.analysis.optimization.solver.problem.DesignProblem` (casadi ``Opti`` and IPOPT, exact
 derivatives of the laws).  :func:`verify` then asks the Fourier engine itself, at the optimum and
 at ``1 +- step`` times each variable, with the star's photon noise (seeded), the band and the
 residual delay.
@@ -17,8 +17,8 @@ Script use::
     outcome = design.solve()                       # an OptimizationOutcome
     rows = verify(conditions, laws, optimum_point(outcome, conditions), seeds=range(6))
 
-:func:`run_study` is the ``kind = "sensor"`` entry of ``tiwfs optimize`` (its study file is
-read by :mod:`tiwfs.analysis.optimization.sensor_study`).
+:func:`~tiwfs.analysis.optimization.sensor.run.run_study` is the ``kind = "sensor"`` entry of
+``tiwfs optimize`` (its study file is read by :mod:`tiwfs.analysis.optimization.sensor.study`).
 """
 
 from __future__ import annotations
@@ -26,19 +26,17 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
-from tiwfs.analysis.optimization.sensor_laws import (
+from tiwfs.analysis.optimization.sensor.laws import (
     TERMS,
     Conditions,
     Point,
     SensorLaws,
-    fit_laws,
 )
-from tiwfs.optics.atomic_files import write_text_atomically
+from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 
 
 @dataclass(frozen=True)
@@ -62,13 +60,11 @@ def problem(laws: SensorLaws, conditions: Conditions, bounds: Bounds, start: Poi
     """The design problem in the study's variables (``r / R``, ``B`` and the bandwidth, SI):
     minimise the modelled total error (m) subject to ``B >= (3R + r)(1 + margin)``.
 
-    Returns a :class:`~tiwfs.analysis.optimization.problem.DesignProblem`: its ``solve``
+    Returns a :class:`~tiwfs.analysis.optimization.solver.problem.DesignProblem`: its ``solve``
     (IPOPT, exact derivatives of the laws) and ``solve_scipy`` (finite differences) both
     give the optimisation's figures.
     """
     import casadi
-
-    from tiwfs.analysis.optimization.problem import DesignProblem, Variable
 
     start = start or bounds.start()
     radius, wavelength = conditions.radius, conditions.wavelength
@@ -172,53 +168,3 @@ def design_text(text: str, values: dict[str, str]) -> str:
         else:
             lines[hit] = entry
     return "\n".join(lines) + "\n"
-
-
-def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, progress):
-    """``tiwfs optimize`` for ``kind = "sensor"``: fit the laws, optimise, verify with the
-    Fourier engine, write ``design.toml`` and ``report.html``; the outcome's ``extra`` holds
-    the laws, the check and its acceptance.
-
-    ``study`` is the parsed study (a ``TomlDocument`` or its data); ``progress`` a callable
-    ``(iteration, objective, violation)`` or a bool (print this module's lines or not).
-    """
-    from tiwfs.analysis.optimization.sensor_report import write_sensor_report
-    from tiwfs.analysis.optimization.sensor_study import load_sensor_study
-
-    parsed = load_sensor_study(study, Path(study_path))
-    conditions = parsed.conditions
-    say = print if progress else None
-    if say:
-        say(f"fitting the error laws to Fourier-engine sweeps ({parsed.name})")
-    laws = fit_laws(conditions, parsed.sweep, parsed.seed)
-    design = problem(laws, conditions, parsed.bounds)
-    # tiwfs optimize passes its per-iteration printer; True asks for this module's own.
-    iteration = progress if callable(progress) else (
-        (lambda i, f, v: say(f"iteration {i:3d}: total {f * 1e9:.4f} nm, violation {v:.2e}"))
-        if say else None)  # fmt: skip
-    outcome = design.solve(max_iterations=parsed.max_iterations, progress=iteration)
-    scipy = design.solve_scipy(max_iterations=parsed.max_iterations) if compare else None
-    point = optimum_point(outcome, conditions)
-    if say:
-        say(f"checking with the Fourier engine at the optimum and +-{parsed.step:.0%}")
-    seeds = [parsed.seed * 1000 + 500 + k for k in range(parsed.verify_seeds)]
-    rows = verify(conditions, laws, point, seeds, parsed.step)
-    check = acceptance(rows, parsed.tolerance)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    text = design_text(parsed.design_path.read_text(), {
-        "baseline": f"{point.b * conditions.radius:.9g} m",
-        "reference_diameter": f"{2 * point.rho * conditions.radius:.9g} m",
-    })  # fmt: skip
-    write_text_atomically(out / "design.toml", text)
-    extra = {
-        **outcome.extra,
-        "laws": laws.table(),
-        "breakdown": breakdown(laws, conditions, point),
-        "verification": rows,
-        "acceptance": check,
-        "bandwidth_fraction": point.f,
-    }
-    result = replace(outcome, scipy=scipy, extra=extra)
-    write_sensor_report(out, parsed, laws, result, rows, check)
-    return result

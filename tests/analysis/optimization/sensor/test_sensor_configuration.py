@@ -16,24 +16,24 @@ import casadi
 import numpy as np
 import pytest
 
-from tiwfs.analysis.optimization.sensor_configuration import (
-    acceptance,
-    design_text,
-    optimum_point,
-    problem,
-    run_study,
-)
-from tiwfs.analysis.optimization.sensor_laws import (
+from tiwfs.analysis.optimization.sensor.laws import (
     Sweep,
     fit_laws,
     photon_noise,
 )
-from tiwfs.analysis.optimization.sensor_study import load_sensor_study
+from tiwfs.analysis.optimization.sensor.run import run_study
+from tiwfs.analysis.optimization.sensor.solve import (
+    acceptance,
+    design_text,
+    optimum_point,
+    problem,
+)
+from tiwfs.analysis.optimization.sensor.study import load_sensor_study
 from tiwfs.analysis.paper.noise_curve import photon_noise_wfe
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.toml_input import InputError
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 EXAMPLE = ROOT / "analysis" / "examples" / "optimize_sensor.toml"
 REDUCED = Sweep(rhos=(0.05, 0.1, 0.2), bs=(3.4, 4.5), fractions=(0.02, 0.1),
                 photons=(1e6, 3e6), seeds=3)  # fmt: skip

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.analysis.optimization.outcome import OptimizationOutcome
+from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 
 #: IPOPT's return statuses in words; anything else is passed on as IPOPT spells it.
 STATUS = {

@@ -5,7 +5,8 @@
 variable table, the constraint table, the convergence of the objective and of the
 constraint violation, and the scipy comparison when there is one), then the kind's sections
 (maps, measured figures).  ``results.json`` is the outcome's
-(:meth:`~tiwfs.analysis.optimization.outcome.OptimizationOutcome.to_json`), written by the CLI.
+(:meth:`~tiwfs.analysis.optimization.solver.outcome.OptimizationOutcome.to_json`), written by
+the CLI.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.analysis.optimization.outcome import OptimizationOutcome
+from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section, Table, write_report
 

@@ -10,7 +10,7 @@ import pytest
 
 from tiwfs.analysis.cli import main
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 STUDY = (ROOT / "analysis/examples/optimize_achromat.toml").read_text()
 DESIGN = str(ROOT / "configurations/examples/intermediate_0p5m.toml")
 
@@ -60,7 +60,7 @@ def test_an_iteration_limit_is_reported_in_words_and_the_last_iterate_saved(tmp_
 
 
 def test_an_infeasible_problem_is_reported_in_words():
-    from tiwfs.analysis.optimization.problem import DesignProblem, Variable
+    from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 
     problem = DesignProblem([Variable("x", 0.5, 0.0, 1.0)])
     problem.minimize(problem.p[0] ** 2, "x2")

@@ -13,15 +13,15 @@ import pytest
 from study_runs import run_study, write_study
 
 from tiwfs.analysis.cli import main
-from tiwfs.analysis.optimization.layout_design import layout_model
-from tiwfs.analysis.optimization.models import layout_arm
-from tiwfs.analysis.optimization.quantities import Quantity
-from tiwfs.analysis.optimization.study import parse_design_study
+from tiwfs.analysis.optimization.design.layout import layout_model
+from tiwfs.analysis.optimization.design.study import parse_design_study
+from tiwfs.analysis.optimization.solver.models import layout_arm
+from tiwfs.analysis.optimization.solver.quantities import Quantity
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.raytrace.wavefront import reference_sphere
 from tiwfs.optics.toml_input import TomlDocument
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 STUDY = (ROOT / "analysis/examples/optimize_m2.toml").read_text()
 DESIGN = ROOT / "configurations/examples/fizeau_0p5m.toml"
 ARCSEC = math.radians(1 / 3600)
@@ -143,7 +143,7 @@ def test_the_chief_ray_landing_equals_the_numpy_trace_and_its_gradient_fd(tilted
 def test_the_report_maps_remove_what_the_objective_removes():
     # A map of focus + coma with the objective's piston and focus fitted out is the coma
     # alone; field labels share one unit across a figure.
-    from tiwfs.analysis.optimization.layout_design import field_labels, without_modes
+    from tiwfs.analysis.optimization.design.report import field_labels, without_modes
     from tiwfs.optics import zernike
     from tiwfs.optics.raytrace.wavefront import PupilMap
 

@@ -1,5 +1,5 @@
 """The report of a sensor-configuration study (problem 2), through the shared writer of
-:mod:`tiwfs.analysis.optimization.report` (variables, constraint, convergence): then the
+:mod:`tiwfs.analysis.optimization.solver.report` (variables, constraint, convergence): then the
 fitted laws against their sweeps, the optimum's error budget and the Fourier-engine check."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
-from tiwfs.analysis.optimization.report import write_outcome_report
-from tiwfs.analysis.optimization.sensor_configuration import model_grid, optimum_point
-from tiwfs.analysis.optimization.sensor_laws import TERMS, SensorLaws
+from tiwfs.analysis.optimization.sensor.laws import TERMS, SensorLaws
+from tiwfs.analysis.optimization.sensor.solve import model_grid, optimum_point
+from tiwfs.analysis.optimization.solver.report import write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from tiwfs.analysis.cli import main
-from tiwfs.analysis.optimization.models import layout_arm
-from tiwfs.analysis.optimization.quantities import Quantity
+from tiwfs.analysis.optimization.solver.models import layout_arm
+from tiwfs.analysis.optimization.solver.quantities import Quantity
 from tiwfs.configurations.design_file import load_design
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 EXAMPLES = ROOT / "configurations/examples"
 
 #: (design, fixed start perturbation, variables, a perturbed point of them). The

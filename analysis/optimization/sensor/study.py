@@ -28,8 +28,9 @@ from pathlib import Path
 
 import astropy.units as u
 
-from tiwfs.analysis.optimization.sensor_configuration import Bounds
-from tiwfs.analysis.optimization.sensor_laws import Conditions, Star, Sweep
+from tiwfs.analysis.optimization.sensor.laws import Conditions, Star, Sweep
+from tiwfs.analysis.optimization.sensor.solve import Bounds
+from tiwfs.analysis.optimization.solver.study_file import study_section
 from tiwfs.analysis.tolerancing.study import _settings
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.retrieval import METHODS
@@ -55,14 +56,6 @@ class SensorStudy:
     max_iterations: int
     design_path: Path
     text: str
-
-
-def study_section(study: Mapping | TomlDocument, study_path: Path) -> Section:
-    """The study's top level as a :class:`Section` whose errors name lines of the file:
-    ``study`` is the parsed document (as ``tiwfs optimize`` passes it) or its data."""
-    if isinstance(study, TomlDocument):
-        return Section(study, study.data)
-    return Section(TomlDocument.read(study_path), study)
 
 
 def load_sensor_study(study: Mapping | TomlDocument, study_path: Path) -> SensorStudy:

@@ -15,7 +15,7 @@ Example (``analysis/examples/optimize_achromat.toml`` is problem 1)::
     "lens.2.thickness" = ["50 mm", "1 m"]
 
     [objective]
-    quantity = "rms_wfe"            # tiwfs.analysis.optimization.quantities
+    quantity = "rms_wfe"            # tiwfs.analysis.optimization.solver.quantities
     removed = ["piston"]
 
     [[constraint]]
@@ -56,13 +56,10 @@ from typing import Any
 
 import astropy.units as u
 
-from tiwfs.analysis.optimization.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
+from tiwfs.analysis.optimization.solver.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
 from tiwfs.optics.raytrace.symbolic import FIELDS
 from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
 
-#: Study kinds and the module (of this package) whose ``run_study`` runs each.
-KIND_MODULES = {"design": "design", "sensor": "sensor_configuration", "realign": "realignment"}
-KINDS = tuple(KIND_MODULES)
 ARMS = ("reference_lens", "main", "reference")
 #: The ``arm`` of a study whose source is a prescription: the prescription's one system.
 PRESCRIPTION = "prescription"
@@ -141,13 +138,6 @@ class DesignStudy:
     tolerance: float
     refocus: bool = False
     hessian: str = "gauss-newton"
-
-
-def read_kind(path: str | Path) -> tuple[str, TomlDocument]:
-    """The study's ``kind`` and its parsed document."""
-    document = TomlDocument.read(path)
-    kind = Section(document, document.data).choice("kind", KINDS, "design")
-    return kind, document
 
 
 def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:
@@ -356,7 +346,7 @@ def _glass_pairs(top: Section) -> tuple[tuple[str, str], ...]:
 def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
     """A ``design`` study from its parsed document (``path``: where it was read)."""
     top = Section(document, document.data)
-    top.choice("kind", KINDS, "design")
+    top.choice("kind", ("design",), "design")
     key, source_path = _source(top, path)
     layout = registry = system = solve = None
     if key == "prescription":

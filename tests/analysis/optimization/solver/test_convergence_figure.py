@@ -3,7 +3,7 @@ study has constraints (an unconstrained study's violation is IPOPT's zero, not a
 
 import numpy as np
 
-from tiwfs.analysis.optimization.report import convergence_figure
+from tiwfs.analysis.optimization.solver.report import convergence_figure
 
 HISTORY = {"objective": [1e-7, 8e-9, 6e-10], "violation": [0.0, 0.0, 0.0]}
 

@@ -1,0 +1,16 @@
+"""Design studies (``tiwfs optimize``, kind ``"design"``): a design's variables optimised for
+its wavefront over a band and field points.
+
+:mod:`~tiwfs.analysis.optimization.design.study` reads the study file;
+:mod:`~tiwfs.analysis.optimization.design.solve` states and solves the problem every source
+shares; by source, :mod:`~tiwfs.analysis.optimization.design.reference_lens` (with
+:mod:`~tiwfs.analysis.optimization.design.achromat`, its first-order predesign) is problem 1,
+the intermediate layout's achromatic reference lens,
+:mod:`~tiwfs.analysis.optimization.design.layout` a layout's degrees of freedom (``arm =
+"main"`` or ``"reference"``) and :mod:`~tiwfs.analysis.optimization.design.prescription` a
+``tiwfs trace`` prescription; :mod:`~tiwfs.analysis.optimization.design.report` writes their
+reports and :mod:`~tiwfs.analysis.optimization.design.run` runs a study by its source.
+"""
+
+__all__ = ["achromat", "layout", "prescription", "reference_lens", "report", "run", "solve",
+           "study"]  # fmt: skip

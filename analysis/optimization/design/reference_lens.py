@@ -1,0 +1,177 @@
+"""Design studies of the intermediate layout's reference lens (``arm = "reference_lens"``):
+problem 1, the achromatic reference lens.
+
+:func:`run_reference_lens_study` builds one problem per glass pair (an outer loop; each
+starts from its first-order achromat,
+:func:`~tiwfs.analysis.optimization.design.achromat.predesign`), solves each with IPOPT, keeps the
+best feasible one, re-traces it with the numpy engine, optionally solves the same problem
+with scipy (``compare="scipy"``: SLSQP with finite differences of the numpy engine, the way
+one would optimise without this layer), and writes ``design.toml`` (the intermediate design
+with the optimised lens as ``[[telephoto.surface]]`` tables) and ``report.html``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from tiwfs.analysis.optimization.design import achromat
+from tiwfs.analysis.optimization.design.report import lens_sections, lens_summary
+from tiwfs.analysis.optimization.design.solve import (
+    Progress,
+    numeric_functions,
+    problem_on,
+    refuse_failing_chief_rays,
+    retrace,
+    solve_ipopt,
+    variable_values,
+)
+from tiwfs.analysis.optimization.design.study import DesignStudy
+from tiwfs.analysis.optimization.solver.models import ArmModel, prescription_arm
+from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
+from tiwfs.analysis.optimization.solver.problem import DesignProblem
+from tiwfs.analysis.optimization.solver.report import write_outcome_report
+from tiwfs.configurations.design_file import load_design
+from tiwfs.configurations.intermediate import IntermediateLayout
+from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.toml_input import InputError
+
+
+def build(
+    study: DesignStudy, layout: IntermediateLayout, surfaces, focal_length: float
+) -> tuple[ArmModel, DesignProblem]:
+    """The lens model of ``surfaces`` and the study's problem on it (a fresh problem per
+    solve, :func:`problem_on` on the same model: IPOPT and scipy each get their own)."""
+    model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
+    refuse_failing_chief_rays(study, model)
+    return model, problem_on(study, model, focal_length)
+
+
+def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> ArmModel:
+    """The lens alone with the study's variables (``lens.K.FIELD`` -> element ``K - 1``)."""
+    system = achromat.lens_system(surfaces, radius, wavelength)
+    for spec in study.variables:
+        if spec.surface > len(surfaces):
+            raise InputError(
+                f"{study.source}: variable {spec.name}: the lens has {len(surfaces)} surfaces"
+            )
+    variables = {spec.name: (spec.surface - 1, spec.field) for spec in study.variables}
+    return prescription_arm(
+        system, variables, n=study.grid, wavelengths=study.wavelengths, fields=study.fields
+    )
+
+
+def candidates(study: DesignStudy, layout: IntermediateLayout, focal_length: float) -> list:
+    """``(label, surfaces)`` starts: the design's lens, or one predesign per glass pair."""
+    surfaces = achromat.lens_surfaces(layout)
+    if not study.glass_pairs:
+        return [("design glasses", surfaces)]
+    starts = []
+    for pair in study.glass_pairs:
+        try:
+            start = achromat.predesign(
+                surfaces, pair, focal_length, study.wavelengths, layout.wavelength
+            )
+        except ValueError as error:
+            raise InputError(f"{study.source}: glass_pairs: {error}") from None
+        starts.append((f"{pair[0]} + {pair[1]}", start))
+    return starts
+
+
+def _final_surfaces(model: ArmModel, values: np.ndarray) -> list:
+    """The optimised lens surfaces (the image surface left out)."""
+    return list(model.numeric(values).surfaces[:-1])
+
+
+def run_reference_lens_study(
+    spec: DesignStudy,
+    out: Path,
+    *,
+    compare: str | None = None,
+    progress: Progress | None = None,
+    started: float | None = None,
+) -> OptimizationOutcome:
+    """Solve a reference-lens study; write ``out/design.toml`` and ``out/report.html``;
+    return the outcome of the best glass pair, its ``seconds`` IPOPT's wall time over every
+    pair (the whole problem, as the scipy comparison's), ``extra["total_seconds"]`` the wall
+    time since ``started`` (a ``time.perf_counter()`` value; default: this call's start)."""
+    started = time.perf_counter() if started is None else started
+    layout = load_design(spec.design_path)
+    if not isinstance(layout, IntermediateLayout):
+        raise InputError(f"{spec.source}: arm reference_lens needs an intermediate layout design")
+    focal = first_order(layout.arms.main, layout.wavelength).efl
+    runs = []
+    for label, surfaces in candidates(spec, layout, focal):
+        model, problem = build(spec, layout, surfaces, focal)
+        runs.append((label, surfaces, model, solve_ipopt(spec, problem, progress)))
+    feasible = [run for run in runs if run[3].solved] or runs
+    label, surfaces, model, outcome = min(feasible, key=lambda run: run[3].objective_final)
+    final = variable_values(outcome)
+    extra = {
+        "glass_pair": label,
+        "pairs": {r[0]: {"objective_final": r[3].objective_final, "status": r[3].solver_status}
+                  for r in runs},
+        **retrace(spec, model, outcome),
+    }  # fmt: skip
+    outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
+    scipy = _compare(spec, focal, runs, outcome) if compare == "scipy" else None
+    out.mkdir(parents=True, exist_ok=True)
+    lens = _final_surfaces(model, final)
+    (out / "design.toml").write_text(achromat.design_text(spec.design_text, lens), encoding="utf-8")
+    optimised = load_design(out / "design.toml")
+    extra |= _measured(spec, layout, optimised)
+    extra["total_seconds"] = time.perf_counter() - started
+    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    radius = layout.reference_radius
+    before = achromat.lens_system(achromat.lens_surfaces(layout), radius, layout.wavelength)
+    sections = lens_sections(spec, model, final, extra, before)
+    write_outcome_report(
+        out, "Achromatic reference lens", lens_summary(spec, outcome), outcome, sections,
+        spec.text, spec.source, spec.seed,
+    )  # fmt: skip
+    return outcome
+
+
+def _compare(spec: DesignStudy, focal: float, runs: list, ours: OptimizationOutcome):
+    """The same problem (every glass pair, same starts) by scipy's SLSQP with finite
+    differences of the numpy engine; the ``scipy`` block: the best pair's figures, the time
+    over every pair."""
+    results = {}
+    for label, _, model, _ in runs:
+        # A fresh problem on the same model: IPOPT's Opti instance is not reused.
+        results[label] = problem_on(spec, model, focal).solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        )
+    feasible = [
+        k for k, r in results.items() if all(c["satisfied"] for c in r["constraints"].values())
+    ]
+    best = min(feasible or results, key=lambda k: results[k]["objective_final"])
+    seconds = sum(r["seconds"] for r in results.values())
+    pairs = {k: {"objective_final": r["objective_final"], "seconds": r["seconds"],
+                 "status": r["solver_status"]} for k, r in results.items()}  # fmt: skip
+    return {
+        **results[best],
+        "glass_pair": best,
+        "seconds": seconds,
+        "speed_ratio": seconds / ours.seconds,
+        "pairs": pairs,
+    }
+
+
+def _measured(spec: DesignStudy, before: IntermediateLayout, after) -> dict:
+    """The whole reference arm of each design at each wavelength, and the dispersion."""
+    rows = {}
+    for w in spec.wavelengths:
+        rows[f"{w * 1e9:.1f} nm"] = {
+            name: layout.at_wavelength(w).summary(terms=4, n=spec.grid)["reference"]["rms_wfe"]
+            for name, layout in (("before", before), ("after", after))
+        }
+    band = (spec.wavelengths[0], spec.wavelengths[-1])
+    return {
+        "reference_rms_wfe_by_wavelength": rows,
+        "dispersion_before": achromat.dispersion(before, band),
+        "dispersion_after": achromat.dispersion(after, band),
+    }

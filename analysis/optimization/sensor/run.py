@@ -1,0 +1,67 @@
+"""``tiwfs optimize`` for ``kind = "sensor"`` (:func:`run_study`): fit the laws, optimise,
+check with the Fourier engine, write the design and the report."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+from tiwfs.analysis.optimization.sensor.laws import fit_laws
+from tiwfs.analysis.optimization.sensor.report import write_sensor_report
+from tiwfs.analysis.optimization.sensor.solve import (
+    acceptance,
+    breakdown,
+    design_text,
+    optimum_point,
+    problem,
+    verify,
+)
+from tiwfs.analysis.optimization.sensor.study import load_sensor_study
+from tiwfs.optics.atomic_files import write_text_atomically
+
+
+def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, progress):
+    """``tiwfs optimize`` for ``kind = "sensor"``: fit the laws, optimise, verify with the
+    Fourier engine, write ``design.toml`` and ``report.html``; the outcome's ``extra`` holds
+    the laws, the check and its acceptance.
+
+    ``study`` is the parsed study (a ``TomlDocument`` or its data); ``progress`` a callable
+    ``(iteration, objective, violation)`` or a bool (print this module's lines or not).
+    """
+    parsed = load_sensor_study(study, Path(study_path))
+    conditions = parsed.conditions
+    say = print if progress else None
+    if say:
+        say(f"fitting the error laws to Fourier-engine sweeps ({parsed.name})")
+    laws = fit_laws(conditions, parsed.sweep, parsed.seed)
+    design = problem(laws, conditions, parsed.bounds)
+    # tiwfs optimize passes its per-iteration printer; True asks for this module's own.
+    iteration = progress if callable(progress) else (
+        (lambda i, f, v: say(f"iteration {i:3d}: total {f * 1e9:.4f} nm, violation {v:.2e}"))
+        if say else None)  # fmt: skip
+    outcome = design.solve(max_iterations=parsed.max_iterations, progress=iteration)
+    scipy = design.solve_scipy(max_iterations=parsed.max_iterations) if compare else None
+    point = optimum_point(outcome, conditions)
+    if say:
+        say(f"checking with the Fourier engine at the optimum and +-{parsed.step:.0%}")
+    seeds = [parsed.seed * 1000 + 500 + k for k in range(parsed.verify_seeds)]
+    rows = verify(conditions, laws, point, seeds, parsed.step)
+    check = acceptance(rows, parsed.tolerance)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    text = design_text(parsed.design_path.read_text(), {
+        "baseline": f"{point.b * conditions.radius:.9g} m",
+        "reference_diameter": f"{2 * point.rho * conditions.radius:.9g} m",
+    })  # fmt: skip
+    write_text_atomically(out / "design.toml", text)
+    extra = {
+        **outcome.extra,
+        "laws": laws.table(),
+        "breakdown": breakdown(laws, conditions, point),
+        "verification": rows,
+        "acceptance": check,
+        "bandwidth_fraction": point.f,
+    }
+    result = replace(outcome, scipy=scipy, extra=extra)
+    write_sensor_report(out, parsed, laws, result, rows, check)
+    return result

@@ -1,0 +1,15 @@
+"""The pieces every ``tiwfs optimize`` study kind shares.
+
+:mod:`~tiwfs.analysis.optimization.solver.models` binds named variables to a traced arm (a
+layout's degrees of freedom or a prescription's fields);
+:mod:`~tiwfs.analysis.optimization.solver.quantities` are what objectives and constraints use;
+:mod:`~tiwfs.analysis.optimization.solver.problem` holds a problem (variables with bounds, an
+objective, constraints) and solves it with IPOPT (or scipy, for comparison);
+:mod:`~tiwfs.analysis.optimization.solver.outcome` is what every solve returns
+(``results.json``); :mod:`~tiwfs.analysis.optimization.solver.report` writes every kind's
+``report.html``; :mod:`~tiwfs.analysis.optimization.solver.study_file` reads a study file's
+top level and :mod:`~tiwfs.analysis.optimization.solver.perturbation` writes an optimised
+state as a design's ``[perturbation]``.  Nothing here imports a study kind.
+"""
+
+__all__ = ["models", "outcome", "perturbation", "problem", "quantities", "report", "study_file"]
