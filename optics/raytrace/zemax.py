@@ -157,6 +157,8 @@ def parse_zmx(
         # FNUM and FLOA depend on the solved thicknesses; zero-height solves do not depend on
         # the pupil's size, so one more pass is exact.
         return replace(system, entrance_pupil_diameter=_pupil(reader, header, system, scale))
+    except InputError:
+        raise  # already names the file
     except ValueError as error:
         raise InputError(f"{source}: {error}") from None
 
@@ -432,7 +434,7 @@ def _wavelengths(reader: _Reader, header: _Block) -> tuple[float, ...]:
             table[int(reader.number(line, 0))] = reader.number(line, 1) * 1e-6
         elif line.keyword == "WAVL":
             table.update({i + 1: float(v) * 1e-6 for i, v in enumerate(line.fields)})
-    count = _ftyp(reader, header, 3) or len(table)
+    count = _ftyp(reader, header, 4) or len(table)
     values = [table[i] for i in sorted(table)[:count]]
     if not values:
         raise reader.error(None, "no wavelength (WAVM or WAVL)")

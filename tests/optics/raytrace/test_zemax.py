@@ -300,3 +300,34 @@ def test_a_stock_lens_file_matches_the_plano_convex_formula_and_opticstudio_solv
     assert data.efl == pytest.approx(radius / (n - 1.0), rel=1e-12)  # plano-convex, any thickness
     assert data.bfl == pytest.approx(data.efl - thickness / n, rel=1e-12)
     assert system.surfaces[1].thickness == pytest.approx(13.262120360019384e-3, rel=1e-12)
+
+
+@pytest.mark.parametrize(("fields", "wavelengths"), [(1, 3), (3, 1), (2, 3)])
+def test_ftyp_counts_fields_in_slot_3_and_wavelengths_in_slot_4(fields, wavelengths):
+    """``FTYP type norm nfields nwavelengths``: fewer fields than wavelengths and vice versa."""
+    text = (
+        zmx_text(BACK)
+        .replace("FTYP 0 0 1 1", f"FTYP 0 0 {fields} {wavelengths}")
+        .replace("YFLN 0\n", "YFLN 0 1 2 3 0 0\n")
+        .replace("WAVM 1 0.5875618 1\nPWAV 1", "WAVM 1 0.5 1\nWAVM 2 0.6 1\nWAVM 3 0.7 1\nPWAV 1")
+    )
+    text = text.replace("PWAV 1", f"PWAV {wavelengths}")
+    system = parse_zmx(text, "counts.zmx")
+    assert len(system.field_angles) == fields
+    assert system.field_angles[-1] == pytest.approx((0.0, math.radians(fields - 1)))
+    expected = [0.5e-6, 0.6e-6, 0.7e-6][:wavelengths]
+    # the primary (PWAV, here the last one) comes first
+    assert system.wavelengths == pytest.approx((expected[-1], *expected[:-1]))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        zmx_text(BACK).replace("ENPD 20\n", ""),
+        zmx_text(BACK).replace("ENPD 20", "FLOA"),
+    ],
+)
+def test_aperture_errors_name_the_file_once(text):
+    with pytest.raises(InputError) as caught:
+        parse_zmx(text, "once.zmx")
+    assert str(caught.value).count("once.zmx") == 1
