@@ -167,6 +167,19 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
     )
 
 
+def paraxial_data(system: OpticalSystem, wavelength: float | None = None) -> FirstOrder:
+    """:func:`first_order` of a numeric system, computed once per system and wavelength:
+    every launch of rays needs the entrance pupil.
+
+    The cache lives on the (frozen) system itself, so it goes with it.
+    """
+    wavelength = system.resolve_wavelength(wavelength)
+    cache = system.__dict__.setdefault("_paraxial", {})
+    if wavelength not in cache:
+        cache[wavelength] = first_order(system, wavelength)
+    return cache[wavelength]
+
+
 def _is_number(value) -> bool:
     """True for a plain number (a casadi expression is never compared with a value)."""
     return isinstance(value, int | float)

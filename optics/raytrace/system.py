@@ -194,17 +194,6 @@ class OpticalSystem:
         """``wavelength`` in metres, or the primary (first) wavelength when it is ``None``."""
         return self.wavelengths[0] if wavelength is None else wavelength
 
-    def paraxial(self, wavelength: float | None = None):
-        """First-order data at ``wavelength`` (:func:`~tiwfs.optics.raytrace.paraxial.first_order`),
-        computed once per wavelength: every launch of rays needs the entrance pupil."""
-        from tiwfs.optics.raytrace.paraxial import first_order
-
-        wavelength = self.resolve_wavelength(wavelength)
-        cache = self.__dict__.setdefault("_paraxial", {})
-        if wavelength not in cache:
-            cache[wavelength] = first_order(self, wavelength)
-        return cache[wavelength]
-
     @property
     def surfaces(self) -> tuple[Surface, ...]:
         """The traced surfaces, coordinate breaks left out."""

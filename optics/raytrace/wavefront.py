@@ -30,7 +30,7 @@ import numpy as np
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.raytrace.paraxial import first_order, paraxial_data
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 
 
@@ -69,7 +69,7 @@ def launch(
         Keep the global intersection points (for layout plots).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    z_pupil = system.paraxial(wavelength).entrance_pupil_position
+    z_pupil = paraxial_data(system, wavelength).entrance_pupil_position
     dx, dy, dz = field_direction(field)
     z = np.full(x.shape, z_pupil)
     # Optical path from the plane wavefront through the origin, perpendicular to the beam.
@@ -188,7 +188,7 @@ def reference_sphere(
         sphere_center = np.array(system.frames[-1].inverse().to_global(center), dtype=float)
     travel = 1.0 if direction[2] > 0 else -1.0
     # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
-    z_exit = -travel * system.paraxial(wavelength).exit_pupil_position
+    z_exit = -travel * paraxial_data(system, wavelength).exit_pupil_position
     exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
     offset = sphere_center - exit_point
     # Positive when the exit pupil precedes the centre along the light (a real image).
