@@ -51,6 +51,11 @@ def register(commands) -> None:
     )
     trace.add_argument("--json", action="store_true", help="one JSON object per field angle")
     trace.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also list the .zmx records skipped as carrying no optics",
+    )
+    trace.add_argument(
         "--plot", type=output_folder, metavar="DIR", help="write layout, spot and OPD map PNGs"
     )
     terms_option(trace)
@@ -62,7 +67,11 @@ def run(args: argparse.Namespace) -> int:
     """Print each field's report (text or JSON) and write the figures asked for."""
     from tiwfs.optics.raytrace.report import field_report, format_trace, write_trace_figures
 
-    system = load_system(args.prescription, args.glass_catalogue, limits(args))
+    notes = sys.stderr if args.json else sys.stdout
+    system, skipped = load_system(args.prescription, args.glass_catalogue, limits(args))
+    if args.verbose and skipped:
+        print("skipped records (no optics):", file=notes)
+        print("\n".join(f"  {line}" for line in skipped), file=notes)
     wavelength = system.resolve_wavelength(args.wavelength)
     fields = system.field_angles
     if args.field_angle:
@@ -72,7 +81,6 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(reports, indent=2))
     else:
         print(format_trace(system, wavelength, reports, system.name or args.prescription))
-    notes = sys.stderr if args.json else sys.stdout
     if args.export_zmx:
         from tiwfs.optics.raytrace.zemax_export import write_zmx
 
@@ -88,13 +96,15 @@ def run(args: argparse.Namespace) -> int:
 
 def load_system(path: str, catalogues: list[str], wavelengths: tuple[float, float] | None = None):
     """A ``.zmx`` file (with its ``.agf`` catalogues) or a TOML prescription (its wavelengths
-    within ``wavelengths``, default 100 nm to 30 um)."""
+    within ``wavelengths``, default 100 nm to 30 um), and the notes of the ``.zmx`` records
+    skipped (none for a TOML)."""
     if Path(path).suffix.lower() == ".zmx":
-        from tiwfs.optics.raytrace.zemax import load_zmx
+        from tiwfs.optics.raytrace.zemax import read_zmx
 
-        return load_zmx(path, catalogues)
+        read = read_zmx(path, catalogues)
+        return read.system, read.notes
     if catalogues:
         raise ValueError("--glass-catalogue is for .zmx files; a TOML gives Sellmeier tables")
     from tiwfs.optics.raytrace.prescription import load_prescription
 
-    return load_prescription(path, wavelengths)
+    return load_prescription(path, wavelengths), ()

@@ -31,7 +31,9 @@ def field_report(
         ``field_angle_deg`` ``[x, y]``, ``wavelength`` (m), ``efl`` and ``bfl`` (m),
         ``rms_wfe`` (waves, to the chief ray), ``rms_wfe_centroid`` (waves, piston and tilt
         removed), ``pv_wfe`` (waves), ``rms_spot_radius`` (m) and ``zernike``: Noll index
-        (as a string) to coefficient in waves (unit-RMS terms).
+        (as a string) to coefficient in waves (unit-RMS terms); ``pupil_lost``, the fraction
+        of the pupil map's samples whose ray failed (the figures cover the others), and
+        ``pupil_lost_by``, that fraction by reason.
 
     Raises
     ------
@@ -53,6 +55,8 @@ def field_report(
         "pv_wfe": wavefront.peak_to_valley / wavelength,
         "rms_spot_radius": spot_diagram(system, field, wavelength).rms_radius,
         "zernike": {str(j): c / wavelength for j, c in coefficients.items()},
+        "pupil_lost": wavefront.lost_fraction,
+        "pupil_lost_by": dict(wavefront.lost),
     }
 
 
@@ -94,7 +98,14 @@ def format_field(report: dict, terms_per_line: int = 6) -> str:
         f"{report['rms_wfe_centroid']:.5f} to centroid, PV {report['pv_wfe']:.5f}; "
         f"RMS spot radius {report['rms_spot_radius'] * 1e6:.3f} um"
     )
-    return "\n".join([headline, *format_zernike_terms(report["zernike"], terms_per_line)])
+    lines = [headline, *format_zernike_terms(report["zernike"], terms_per_line)]
+    if report["pupil_lost"] > 0:
+        reasons = ", ".join(f"{why} {part:.1%}" for why, part in report["pupil_lost_by"].items())
+        lines.append(
+            f"    warning: {report['pupil_lost']:.1%} of the pupil lost ({reasons}); "
+            "the figures above cover the rays that arrived"
+        )
+    return "\n".join(lines)
 
 
 def format_trace(

@@ -20,6 +20,7 @@ exit pupil is ignored, as in OpticStudio's OPD map.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -225,6 +226,12 @@ def opd(
     valid : ndarray of bool
         Rays that reached the image without a failure.
     """
+    traced, valid, _ = _opd_and_rays(system, x, y, field, wavelength, sphere)
+    return traced, valid
+
+
+def _opd_and_rays(system, x, y, field, wavelength, sphere) -> tuple:
+    """:func:`opd`, and the traced rays (their failure codes)."""
     wavelength = system.resolve_wavelength(wavelength)
     sphere = reference_sphere(system, field, wavelength) if sphere is None else sphere
     rays = launch(system, x, y, field, wavelength)
@@ -238,7 +245,7 @@ def opd(
     valid = rays.valid & crosses
     n_image = system.media(wavelength)[-1][1]
     result = rays.opl + n_image * step - sphere.chief_opl
-    return np.where(valid, result, 0.0), valid
+    return np.where(valid, result, 0.0), valid, rays
 
 
 def step_to_sphere(position, direction, center, radius, side: float, ns: ArrayNamespace = NUMPY):
@@ -283,6 +290,9 @@ class PupilMap:
         Metres.
     field : tuple of float
         Field angles in radians.
+    lost : dict
+        Why rays of the pupil failed: reason (``FAILURE_NAMES``, or "missed the reference
+        sphere") -> fraction of the pupil's samples; empty when every ray arrived.
     """
 
     opd: np.ndarray
@@ -292,6 +302,12 @@ class PupilMap:
     radius: float
     wavelength: float
     field: tuple[float, float]
+    lost: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    @property
+    def lost_fraction(self) -> float:
+        """Fraction of the pupil's samples whose ray did not reach the image."""
+        return sum(self.lost.values())
 
     def zernike(self, terms: int | Sequence[int] = 11) -> dict[int, float]:
         """Noll Zernike coefficients (unit RMS) in metres: ``terms`` = count or Noll indices."""
@@ -349,17 +365,29 @@ def pupil_map(
     inside = x**2 + y**2 <= radius**2
     values = np.zeros((n, n))
     mask = np.zeros((n, n), dtype=bool)
-    traced, valid = opd(
+    traced, valid, rays = _opd_and_rays(
         system,
         np.broadcast_to(x, (n, n))[inside],
         np.broadcast_to(y, (n, n))[inside],
         field,
         wavelength,
+        None,
     )
     values[inside], mask[inside] = traced, valid
     if not mask.any():
         raise ValueError("no ray of the pupil grid reaches the image surface")
-    return PupilMap(values, mask, x, y, radius, wavelength, tuple(field))
+    return PupilMap(values, mask, x, y, radius, wavelength, tuple(field), _lost(rays, valid))
+
+
+def _lost(rays: TraceResult, valid: np.ndarray) -> dict[str, float]:
+    """Fraction of the rays lost, by reason (a ray that reached the image but missed the
+    reference sphere counts as such)."""
+    failed = np.asarray(rays.failure)[~np.asarray(rays.valid)]
+    lost = {FAILURE_NAMES[int(c)]: float(np.sum(failed == c)) / valid.size for c in set(failed)}
+    beyond = float(np.mean(rays.valid & ~valid))
+    if beyond:
+        lost["missed the reference sphere"] = beyond
+    return lost
 
 
 def opd_function(

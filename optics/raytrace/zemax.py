@@ -18,15 +18,29 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tiwfs.optics.raytrace.agf import AgfCatalogue, read_agf, read_zemax_text
 from tiwfs.optics.raytrace.materials import AIR, CATALOGUE, ConstantIndex, Medium, glass
-from tiwfs.optics.raytrace.paraxial import first_order, marginal_ray
+from tiwfs.optics.raytrace.paraxial import marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import Aperture, CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
+from tiwfs.optics.raytrace.zemax_header import (
+    check_header,
+    check_object,
+    pupil_diameter,
+    read_fields,
+    read_wavelengths,
+)
+from tiwfs.optics.raytrace.zemax_records import (
+    READ_KEYWORDS,
+    SKIPPED_KEYWORDS,
+    Block,
+    Reader,
+    split,
+)
 from tiwfs.optics.toml_input import InputError
 
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
@@ -34,67 +48,25 @@ LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 
 SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK")
 
-READ_KEYWORDS = frozenset(
-    "TYPE CURV CONI PARM DISZ GLAS STOP DIAM CLAP OBSC FLAP SQAP OBDC COMM MAZH".split()
-)
-"""Surface keywords that set the optics."""
 
-SKIPPED_KEYWORDS = frozenset(
-    "HIDE MIRR SLAB POPS COAT MEMA OEMA FIMP TCE VPAR VCRV VDSZ BLNK NAME PZUP PPAR".split()
-)
-"""Surface keywords that are drawing, coating, thermal or optimisation-variable data only, and
-the pickups ``PZUP``, ``PPAR`` (the file stores the value picked up)."""
+EXTRA_DATA_TYPES = frozenset()
+"""Surface types that read extra data (``XDAT``); on the others it is left-over editor data."""
 
 
-@dataclass
-class _Line:
-    """One record: its line number, keyword and fields."""
+@dataclass(frozen=True)
+class ZmxFile:
+    """What a ``.zmx`` file gave: the system, and notes on what was skipped.
 
-    number: int
-    keyword: str
-    fields: list[str]
+    Attributes
+    ----------
+    system : OpticalSystem
+    notes : tuple of str
+        One line per skipped keyword: its count and why it carries no optics
+        (``tiwfs trace --verbose`` prints them).
+    """
 
-
-@dataclass
-class _Block:
-    """The records of one ``SURF`` block."""
-
-    number: int
-    lines: list[_Line] = field(default_factory=list)
-
-    def get(self, keyword: str) -> _Line | None:
-        """The (last) record with ``keyword``, or ``None``."""
-        found = [line for line in self.lines if line.keyword == keyword]
-        return found[-1] if found else None
-
-
-class _Reader:
-    """Number parsing and errors that name the file, the line, the surface and the keyword."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def error(self, line: _Line | None, message: str, surface: int | None = None) -> InputError:
-        where = self.source if line is None else f"{self.source}, line {line.number}"
-        if surface is not None:
-            where += f": surface {surface}"
-        if line is not None:
-            where += f", {line.keyword} {' '.join(line.fields)}".rstrip()
-        return InputError(f"{where}: {message}")
-
-    def number(self, line: _Line, index: int, surface: int | None = None, default=None) -> float:
-        try:
-            text = line.fields[index]
-        except IndexError:
-            if default is not None:
-                return default
-            raise self.error(line, f"expected a number in field {index + 1}", surface) from None
-        if text.upper() == "INFINITY":
-            return math.inf
-        try:
-            return float(text)
-        except ValueError:
-            raise self.error(line, f"{text!r} is not a number", surface) from None
+    system: OpticalSystem
+    notes: tuple[str, ...] = ()
 
 
 def load_zmx(path: str | Path, catalogues: Sequence[str | Path] = ()) -> OpticalSystem:
@@ -107,15 +79,27 @@ def load_zmx(path: str | Path, catalogues: Sequence[str | Path] = ()) -> Optical
     catalogues : sequence of str or Path
         ``.agf`` glass catalogues searched, in order, before the built-in glasses.
     """
-    return parse_zmx(read_zemax_text(path), str(path), [read_agf(c) for c in catalogues])
+    return read_zmx(path, catalogues).system
+
+
+def read_zmx(path: str | Path, catalogues: Sequence[str | Path] = ()) -> ZmxFile:
+    """:func:`load_zmx`, with the notes of what was skipped."""
+    return read_zmx_text(read_zemax_text(path), str(path), [read_agf(c) for c in catalogues])
 
 
 def parse_zmx(
     text: str, source: str = "<zmx>", catalogues: Sequence[AgfCatalogue] = ()
 ) -> OpticalSystem:
     """Build the system a ``.zmx`` text describes (see :func:`load_zmx`)."""
-    reader = _Reader(source)
-    header, blocks = _split(text)
+    return read_zmx_text(text, source, catalogues).system
+
+
+def read_zmx_text(
+    text: str, source: str = "<zmx>", catalogues: Sequence[AgfCatalogue] = ()
+) -> ZmxFile:
+    """:func:`parse_zmx`, with the notes of what was skipped."""
+    reader = Reader(source)
+    header, blocks = split(text)
     if len(blocks) < 3:
         raise reader.error(
             None,
@@ -130,7 +114,8 @@ def parse_zmx(
     if unit not in LENS_UNITS:
         raise reader.error(unit_line, f"lens unit {unit!r} is not one of {', '.join(LENS_UNITS)}")
     scale = LENS_UNITS[unit]
-    _check_object(reader, blocks[0])
+    check_header(reader, header)
+    check_object(reader, blocks[0])
     gcat = header.get("GCAT")
     wanted = gcat.fields if gcat else []
     elements, solves = [], []
@@ -144,55 +129,26 @@ def parse_zmx(
         # OpticStudio's default stop is surface 1.
         first = next(i for i, e in enumerate(elements) if isinstance(e, Surface))
         elements[first] = replace(elements[first], stop=True)
-    wavelengths = _wavelengths(reader, header)
-    fields = _fields(reader, header)
+    wavelengths = read_wavelengths(reader, header)
+    fields = read_fields(reader, header)
     name_line = header.get("NAME")
     name = " ".join(name_line.fields) if name_line else ""
     try:
         system = OpticalSystem(tuple(elements), 1.0, wavelengths, fields, name)
-        system = replace(system, entrance_pupil_diameter=_pupil(reader, header, system, scale))
+        diameter = pupil_diameter(reader, header, system, scale)
+        system = replace(system, entrance_pupil_diameter=diameter)
         if header.get("ENPD") is None and any(height for _, _, height in solves):
             raise reader.error(None, "a MAZH solve to a non-zero height needs the aperture as ENPD")
         system = _apply_solves(system, solves, scale)
         # FNUM and FLOA depend on the solved thicknesses; zero-height solves do not depend on
         # the pupil's size, so one more pass is exact.
-        return replace(system, entrance_pupil_diameter=_pupil(reader, header, system, scale))
+        diameter = pupil_diameter(reader, header, system, scale)
+        system = replace(system, entrance_pupil_diameter=diameter)
+        return ZmxFile(system, reader.notes())
     except InputError:
         raise  # already names the file
     except ValueError as error:
         raise InputError(f"{source}: {error}") from None
-
-
-def _split(text: str) -> tuple[_Block, list[_Block]]:
-    """Header records (as a block numbered -1) and the SURF blocks.
-
-    A record belongs to the surface above it when it is indented, as OpticStudio writes it,
-    or when its keyword is a surface keyword (hand-written files are often not indented).
-    """
-    header, blocks, current = _Block(-1), [], None
-    for number, raw in enumerate(text.splitlines(), start=1):
-        words = raw.split()
-        if not words:
-            continue
-        line = _Line(number, words[0].upper(), words[1:])
-        if line.keyword == "SURF":
-            current = _Block(len(blocks))
-            blocks.append(current)
-        elif current is not None and (
-            raw[:1].isspace() or line.keyword in READ_KEYWORDS | SKIPPED_KEYWORDS
-        ):
-            current.lines.append(line)
-        else:
-            current = None
-            header.lines.append(line)
-    return header, blocks
-
-
-def _check_object(reader: _Reader, block: _Block) -> None:
-    """Surface 0 must be an object at infinity: the tracer has no finite conjugates."""
-    disz = block.get("DISZ")
-    if disz is not None and not math.isinf(reader.number(disz, 0, 0)):
-        raise reader.error(disz, "only an object at infinity (DISZ INFINITY) is supported", 0)
 
 
 def _medium_before(elements: list[Element]) -> Medium:
@@ -207,11 +163,15 @@ def _medium_before(elements: list[Element]) -> Medium:
 def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element, tuple | None]:
     """One SURF block: a surface or a coordinate break, and its thickness solve if any."""
     k = block.number
-    for line in block.lines:
-        if line.keyword not in READ_KEYWORDS | SKIPPED_KEYWORDS:
-            raise reader.error(line, f"keyword {line.keyword} is not supported", k)
     kind_line = block.get("TYPE")
     kind = kind_line.fields[0].upper() if kind_line and kind_line.fields else "STANDARD"
+    for line in block.lines:
+        if line.keyword in SKIPPED_KEYWORDS:
+            reader.skip(line, SKIPPED_KEYWORDS[line.keyword])
+        elif line.keyword == "XDAT" and kind not in EXTRA_DATA_TYPES:
+            reader.skip(line, f"extra data, unused by a {kind} surface")
+        elif line.keyword not in READ_KEYWORDS:
+            raise reader.error(line, f"keyword {line.keyword} is not supported", k)
     if kind not in SURFACE_TYPES:
         raise reader.error(
             kind_line,
@@ -259,7 +219,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     return surface, solve
 
 
-def _parameters(reader: _Reader, block: _Block) -> dict[int, float]:
+def _parameters(reader: Reader, block: Block) -> dict[int, float]:
     """``PARM n value`` records."""
     parms = {}
     for line in block.lines:
@@ -327,7 +287,7 @@ def _glass(reader, block, catalogues, wanted, before) -> tuple[bool, Medium]:
         ) from None
 
 
-def _aperture(reader: _Reader, block: _Block, scale: float) -> Aperture | None:
+def _aperture(reader: Reader, block: Block, scale: float) -> Aperture | None:
     """CLAP (min, max radius), FLAP (floating: the semi-diameter), SQAP (half widths), OBSC
     (a central obscuration), and OBDC, the decenter of the surface's aperture.
 
@@ -366,7 +326,7 @@ def _aperture(reader: _Reader, block: _Block, scale: float) -> Aperture | None:
         raise reader.error(given[0] if given else obsc, str(error), k) from None
 
 
-def _solve(reader: _Reader, block: _Block) -> tuple | None:
+def _solve(reader: Reader, block: Block) -> tuple | None:
     """A paraxial marginal-ray-height thickness solve ``MAZH height zone``; ``None`` if none."""
     line = block.get("MAZH")
     if line is None:
@@ -404,70 +364,3 @@ def _apply_solves(system: OpticalSystem, solves: list, scale: float) -> OpticalS
         solved = replace(elements[position], thickness=(height * scale - y) / u - others)
         system = replace(system, elements=(*elements[:position], solved, *elements[position + 1 :]))
     return system
-
-
-def _pupil(reader: _Reader, header: _Block, system: OpticalSystem, scale: float) -> float:
-    """Entrance-pupil diameter from ENPD, FNUM (image-space F/#) or FLOA (stop size)."""
-    enpd, fnum, floa = header.get("ENPD"), header.get("FNUM"), header.get("FLOA")
-    if enpd:
-        value = reader.number(enpd, 0) * scale
-    elif fnum:
-        value = first_order(system).efl / reader.number(fnum, 0)
-    elif floa:
-        stop = system.surfaces[system.stop_index].aperture
-        if not isinstance(stop, CircularAperture):
-            raise reader.error(floa, "float by stop size needs a CLAP or FLAP on the stop")
-        ratio = stop.semi_diameter / first_order(system).stop_semi_diameter
-        value = ratio * system.entrance_pupil_diameter
-    else:
-        raise reader.error(None, "no system aperture: ENPD, FNUM or FLOA is needed")
-    if not value > 0:
-        raise reader.error(enpd or fnum or floa, "the entrance pupil diameter must be > 0")
-    return abs(value)
-
-
-def _wavelengths(reader: _Reader, header: _Block) -> tuple[float, ...]:
-    """WAVM (or the older WAVL) wavelengths in metres, the primary (PWAV) first."""
-    table = {}
-    for line in header.lines:
-        if line.keyword == "WAVM":
-            table[int(reader.number(line, 0))] = reader.number(line, 1) * 1e-6
-        elif line.keyword == "WAVL":
-            table.update({i + 1: float(v) * 1e-6 for i, v in enumerate(line.fields)})
-    count = _ftyp(reader, header, 4) or len(table)
-    values = [table[i] for i in sorted(table)[:count]]
-    if not values:
-        raise reader.error(None, "no wavelength (WAVM or WAVL)")
-    pwav = header.get("PWAV")
-    primary = int(reader.number(pwav, 0)) if pwav else 1
-    if not 1 <= primary <= len(values):
-        raise reader.error(pwav, f"primary wavelength {primary} of {len(values)}")
-    return (values[primary - 1], *values[: primary - 1], *values[primary:])
-
-
-def _ftyp(reader: _Reader, header: _Block, index: int) -> int:
-    """Field ``index`` of FTYP (type, normalisation, fields, wavelengths), 0 when absent."""
-    line = header.get("FTYP")
-    return int(reader.number(line, index - 1, default=0.0)) if line else 0
-
-
-def _fields(reader: _Reader, header: _Block) -> tuple[tuple[float, float], ...]:
-    """XFLN / YFLN angles (FTYP type 0, degrees) as radians."""
-    ftyp = header.get("FTYP")
-    if ftyp and int(reader.number(ftyp, 0)) != 0:
-        raise reader.error(ftyp, "only angle fields (FTYP type 0) are supported")
-    columns = []
-    for key in ("XFLN", "YFLN"):
-        line = header.get(key)
-        columns.append([reader.number(line, i) for i in range(len(line.fields))] if line else [])
-    count = _ftyp(reader, header, 3)
-    if not count:
-        used = [i for c in columns for i, v in enumerate(c) if v != 0.0]
-        count = max(used, default=0) + 1
-    fields = []
-    for i in range(count):
-        x, y = (c[i] if i < len(c) else 0.0 for c in columns)
-        if max(abs(x), abs(y)) >= 90.0:
-            raise reader.error(header.get("YFLN"), f"field {i + 1} is not below 90 degrees")
-        fields.append((math.radians(x), math.radians(y)))
-    return tuple(fields)

@@ -4,7 +4,7 @@ import json
 import math
 
 import pytest
-from cli_helpers import fails, rejected_by_argparse
+from cli_helpers import fails, rejected_by_argparse, run_json
 
 from tiwfs.analysis.cli import main
 
@@ -111,3 +111,39 @@ def test_trace_zmx_with_a_glass_catalogue_and_its_errors(capsys):
     assert "--glass-catalogue is for .zmx" in fails(
         capsys, ["trace", HUBBLE, "--glass-catalogue", folder + "TEST.AGF"]
     )
+
+
+def _stopped_down_singlet(tmp_path, extra: str = "") -> str:
+    """A singlet of EPD 20 mm whose stop has a 5 mm radius clear aperture: 3/4 of the pupil's
+    area is lost (vignetted); ``extra`` adds surface records to the lens."""
+    path = tmp_path / "stopped.zmx"
+    path.write_text(
+        "MODE SEQ\nUNIT MM X W X CM MR CPMM\nENPD 20\nFTYP 0 0 1 1 0 0 0\nXFLN 0\nYFLN 0\n"
+        "WAVM 1 0.5875618 1\nPWAV 1\nSURF 0\n  DISZ INFINITY\nSURF 1\n  STOP\n  CURV 0.02\n"
+        f"  DISZ 5\n  GLAS N-BK7 0 0\n  CLAP 0 5 0\n{extra}SURF 2\n  DISZ 90\nSURF 3\n  DISZ 0\n"
+    )
+    return str(path)
+
+
+def test_trace_warns_of_the_fraction_of_the_pupil_lost(capsys, tmp_path):
+    path = _stopped_down_singlet(tmp_path)
+    assert main(["trace", path]) == 0
+    text = capsys.readouterr().out
+    assert "% of the pupil lost (vignetted" in text
+    report = run_json(capsys, ["trace", path, "--json"])[0]
+    # area ratio of the 5 mm aperture in the 10 mm pupil, to the grid's sampling
+    assert report["pupil_lost"] == pytest.approx(0.75, abs=0.02)
+    assert report["pupil_lost_by"] == {"vignetted": report["pupil_lost"]}
+    assert f"{report['pupil_lost']:.1%} of the pupil lost" in text
+    assert run_json(capsys, ["trace", SINGLET, "--json"])[0]["pupil_lost"] == 0.0
+
+
+def test_trace_verbose_lists_the_records_skipped(capsys, tmp_path):
+    path = _stopped_down_singlet(tmp_path, "  SSID 4\n  SSID 5\n")
+    assert main(["trace", path, "--verbose"]) == 0
+    assert "SSID x2: surface id" in capsys.readouterr().out
+    assert main(["trace", path]) == 0
+    assert "SSID" not in capsys.readouterr().out
+    assert main(["trace", path, "--json", "--verbose"]) == 0
+    captured = capsys.readouterr()
+    assert "SSID x2" in captured.err and json.loads(captured.out)

@@ -22,7 +22,7 @@ from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx
+from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx, read_zmx_text
 from tiwfs.optics.toml_input import InputError, TomlDocument
 
 from .systems import rays_at_image
@@ -226,8 +226,8 @@ def test_lens_units_scale_every_length(unit, metres):
             r"surface 2, TYPE TOROIDAL: surface type TOROIDAL",
         ),
         (
-            zmx_text(BACK + "  XDAT 1 0 0 0 0\n"),
-            r"surface 2, XDAT 1 0 0 0 0: keyword XDAT is not supported",
+            zmx_text(BACK + "  SCBD 1 0 0 0 0 90 0 0\n"),
+            r"surface 2, SCBD 1 0 0 0 0 90 0 0: keyword SCBD is not supported",
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
         (zmx_text(BACK, glass="___BLANK 1 0 1.5 50"), r"surface 1.*model glass with dispersion"),
@@ -331,3 +331,23 @@ def test_aperture_errors_name_the_file_once(text):
     with pytest.raises(InputError) as caught:
         parse_zmx(text, "once.zmx")
     assert str(caught.value).count("once.zmx") == 1
+
+
+def test_records_without_optics_are_skipped_and_listed():
+    """SSID (OpticStudio 2022+), TOLE and tolerance data, and XDAT on a surface type that
+    has no extra data: the same system as without them, and a note for each keyword."""
+    extra = '  SSID 7\n  TOLE 0 0\n  XDAT 1 0 0 0 1 0 0 ""\n  XDAT 2 1E+2 0 0 1 0 0 ""\n'
+    text = zmx_text(BACK + extra).replace("PWAV 1", "PWAV 1\nTOL TOFF 0 0 0 0 0 0\nFOOB 1")
+    read = read_zmx_text(text, "skip.zmx")
+    assert read.system == parse_zmx(zmx_text(BACK), "plain.zmx")
+    notes = "\n".join(read.notes)
+    for expected in ("SSID x1: surface id", "TOLE x1: tolerance", "TOL x1: tolerance"):
+        assert expected in notes
+    assert "XDAT x2: extra data, unused by a STANDARD surface" in notes
+    assert "FOOB x1: header record not read" in notes
+
+
+def test_vignetting_factors_are_refused():
+    text = zmx_text(BACK).replace("PWAV 1", "PWAV 1\nVDYN 0 0.05 0")
+    with pytest.raises(InputError, match=r"line \d+, VDYN 0 0.05 0: vignetting factors"):
+        parse_zmx(text, "vig.zmx")
