@@ -70,7 +70,10 @@ def run(args: argparse.Namespace) -> int:
     notes = sys.stderr if args.json else sys.stdout
     system, skipped = load_system(args.prescription, args.glass_catalogue, limits(args))
     if args.verbose and skipped:
-        print("skipped records (no optics):", file=notes)
+        print(
+            "notes on the .zmx file (records skipped as carrying no optics, glass sources):",
+            file=notes,
+        )
         print("\n".join(f"  {line}" for line in skipped), file=notes)
     wavelength = system.resolve_wavelength(args.wavelength)
     fields = system.field_angles

@@ -80,6 +80,16 @@ CATALOGUE: dict[str, Sellmeier] = {
 
 Medium = Sellmeier | ConstantIndex
 
+ZEMAX_NAMES = {
+    "N-BK7": ("N-BK7", "SCHOTT"),
+    "N-SF11": ("N-SF11", "SCHOTT"),
+    "F2": ("F2", "SCHOTT"),
+    "N-LAK9": ("N-LAK9", "SCHOTT"),
+    "FUSED_SILICA": ("F_SILICA", "MISC"),
+    "CAF2": ("CAF2", "MISC"),
+}
+"""Each catalogue glass's name in Zemax's catalogues, and that catalogue."""
+
 
 def glass(name: str) -> Sellmeier:
     """Catalogue glass by name (case-insensitive; "SILICA" and "F_SILICA" mean fused silica).

@@ -31,17 +31,18 @@ from pathlib import Path
 
 from tiwfs.optics.atomic_files import replace_atomically
 from tiwfs.optics.raytrace.agf import AgfGlass
-from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, abbe_number
+from tiwfs.optics.raytrace.materials import (
+    CATALOGUE,
+    ZEMAX_NAMES,
+    ConstantIndex,
+    Medium,
+    abbe_number,
+)
 from tiwfs.optics.raytrace.surfaces import RectangularAperture
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
 
 MM = 1e-3
 """Metres per lens unit of the written file."""
-
-# Our catalogue's glasses in Zemax's SCHOTT catalogue (same names) and in its MISC catalogue
-# (renamed).
-_SCHOTT = ("N-BK7", "N-SF11", "F2", "N-LAK9")
-_MISC = {"FUSED_SILICA": "F_SILICA", "CAF2": "CAF2"}
 
 D_LINE = 587.5618e-9
 """The helium d line (m), where a GLAS record's model ``nd`` is taken."""
@@ -176,9 +177,7 @@ def _glass_lines(medium: Medium, catalogues: list[str], number: int) -> list[str
     if isinstance(medium, AgfGlass):
         catalogues.append(medium.catalogue)
         return [_named_glass(medium.name, medium)]
-    known = (medium.name, "SCHOTT") if medium.name in _SCHOTT else None
-    if medium.name in _MISC:
-        known = (_MISC[medium.name], "MISC")
+    known = ZEMAX_NAMES.get(medium.name)
     if known is None or CATALOGUE.get(medium.name) != medium:
         raise ValueError(
             f"surface {number}: glass {medium.name!r} has no catalogue name Zemax knows; "

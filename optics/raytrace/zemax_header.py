@@ -15,7 +15,8 @@ from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.zemax_records import HEADER_SKIPPED, Block, Reader
 
 HEADER_READ = frozenset(
-    "MODE NAME UNIT ENPD FNUM FLOA FTYP XFLN YFLN WAVM WAVL PWAV VDXN VDYN VCXN VCYN VANN".split()
+    "MODE NAME UNIT GCAT ENPD FNUM FLOA FTYP XFLN YFLN WAVM WAVL PWAV".split()
+    + ["VDXN", "VDYN", "VCXN", "VCYN", "VANN"]
 )
 """Header records the reader reads (the vignetting factors: to check they are zero)."""
 

@@ -51,7 +51,7 @@ tolerance data; pickups, whose picked-up value the file stores), and why each is
 
 HEADER_SKIPPED = {
     **{key: "file data" for key in ("VERS", "LANG", "NOTE", "BLNK")},
-    **{key: "glass settings" for key in ("GCAT", "GFAC", "GLRS", "GSTD")},
+    **{key: "glass settings" for key in ("GFAC", "GLRS", "GSTD")},
     **{key: "field or wavelength weights" for key in ("FWGN", "FWGT", "WWGT", "WWGN")},
     "SDMA": "semi-diameter margin",
     "POLS": "polarisation",
@@ -99,21 +99,27 @@ class Reader:
         The file, for messages.
     skipped : Counter
         ``(keyword, why)`` -> number of records skipped.
+    remarks : dict
+        Other notes, in order, each once (where a glass came from).
     """
 
     def __init__(self, source: str):
         self.source = source
         self.skipped: Counter = Counter()
+        self.remarks: dict[str, None] = {}
 
     def skip(self, line: Line, why: str) -> None:
         """Count ``line`` as skipped, for :meth:`notes`."""
         self.skipped[(line.keyword, why)] += 1
 
+    def note(self, text: str) -> None:
+        """Keep a remark for :meth:`notes` (once, however often it is made)."""
+        self.remarks[text] = None
+
     def notes(self) -> tuple[str, ...]:
-        """One line per skipped keyword: ``"SSID x12: surface id"``."""
-        return tuple(
-            f"{keyword} x{count}: {why}" for (keyword, why), count in sorted(self.skipped.items())
-        )
+        """One line per skipped keyword (``"SSID x12: surface id"``), then the remarks."""
+        skipped = (f"{key} x{count}: {why}" for (key, why), count in sorted(self.skipped.items()))
+        return (*skipped, *self.remarks)
 
     def error(self, line: Line | None, message: str, surface: int | None = None) -> InputError:
         """An :class:`InputError` naming the file, and the line, surface and record if any."""

@@ -7,6 +7,7 @@ import pytest
 from cli_helpers import fails, rejected_by_argparse, run_json
 
 from tiwfs.analysis.cli import main
+from tiwfs.optics.raytrace.agf import read_zemax_text
 
 HUBBLE = "optics/raytrace/examples/hubble.toml"
 SINGLET = "optics/raytrace/examples/singlet.toml"
@@ -101,13 +102,21 @@ def test_trace_reads_a_zmx_like_the_same_toml_and_exports_one(capsys, tmp_path):
             assert b["zernike"][j] == pytest.approx(value, rel=1e-9, abs=1e-12)
 
 
-def test_trace_zmx_with_a_glass_catalogue_and_its_errors(capsys):
+def test_trace_zmx_with_a_glass_catalogue_and_its_errors(capsys, tmp_path):
     folder = "tests/optics/raytrace/zmx/"
     triplet = folder + "cooke_triplet.zmx"
     assert main(["trace", triplet, "--glass-catalogue", folder + "TEST.AGF", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)[0]["efl"] == pytest.approx(0.05, rel=1e-4)
-    message = fails(capsys, ["trace", triplet])
-    assert "surface 1" in message and "N-SK16 not found" in message
+    with_agf = json.loads(capsys.readouterr().out)[0]["efl"]
+    assert with_agf == pytest.approx(0.05, rel=1e-4)
+    # without it, N-SK16 comes from the vendor catalogue the file's GCAT names (same SCHOTT
+    # data, stored in float32)
+    assert run_json(capsys, ["trace", triplet, "--json"])[0]["efl"] == pytest.approx(
+        with_agf, rel=1e-6
+    )
+    unknown = tmp_path / "unknown.zmx"
+    unknown.write_text(read_zemax_text(triplet).replace("N-SK16", "N-FOO16"))
+    message = fails(capsys, ["trace", str(unknown)])
+    assert "surface 1" in message and "N-FOO16 not found" in message
     assert "--glass-catalogue is for .zmx" in fails(
         capsys, ["trace", HUBBLE, "--glass-catalogue", folder + "TEST.AGF"]
     )
