@@ -20,6 +20,7 @@ exit pupil is ignored, as in OpticStudio's OPD map.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ import numpy as np
 from tiwfs.optics.pupil import zernike
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.raytrace.paraxial import first_order, paraxial_data
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 
 
@@ -69,7 +70,7 @@ def launch(
         Keep the global intersection points (for layout plots).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    z_pupil = system.paraxial(wavelength).entrance_pupil_position
+    z_pupil = paraxial_data(system, wavelength).entrance_pupil_position
     dx, dy, dz = field_direction(field)
     z = np.full(x.shape, z_pupil)
     # Optical path from the plane wavefront through the origin, perpendicular to the beam.
@@ -188,7 +189,7 @@ def reference_sphere(
         sphere_center = np.array(system.frames[-1].inverse().to_global(center), dtype=float)
     travel = 1.0 if direction[2] > 0 else -1.0
     # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
-    z_exit = -travel * system.paraxial(wavelength).exit_pupil_position
+    z_exit = -travel * paraxial_data(system, wavelength).exit_pupil_position
     exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
     offset = sphere_center - exit_point
     # Positive when the exit pupil precedes the centre along the light (a real image).
@@ -225,6 +226,12 @@ def opd(
     valid : ndarray of bool
         Rays that reached the image without a failure.
     """
+    traced, valid, _ = _opd_and_rays(system, x, y, field, wavelength, sphere)
+    return traced, valid
+
+
+def _opd_and_rays(system, x, y, field, wavelength, sphere) -> tuple:
+    """:func:`opd`, and the traced rays (their failure codes)."""
     wavelength = system.resolve_wavelength(wavelength)
     sphere = reference_sphere(system, field, wavelength) if sphere is None else sphere
     rays = launch(system, x, y, field, wavelength)
@@ -238,7 +245,7 @@ def opd(
     valid = rays.valid & crosses
     n_image = system.media(wavelength)[-1][1]
     result = rays.opl + n_image * step - sphere.chief_opl
-    return np.where(valid, result, 0.0), valid
+    return np.where(valid, result, 0.0), valid, rays
 
 
 def step_to_sphere(position, direction, center, radius, side: float, ns: ArrayNamespace = NUMPY):
@@ -283,6 +290,9 @@ class PupilMap:
         Metres.
     field : tuple of float
         Field angles in radians.
+    lost : dict
+        Why rays of the pupil failed: reason (``FAILURE_NAMES``, or "missed the reference
+        sphere") -> fraction of the pupil's samples; empty when every ray arrived.
     """
 
     opd: np.ndarray
@@ -292,6 +302,12 @@ class PupilMap:
     radius: float
     wavelength: float
     field: tuple[float, float]
+    lost: dict[str, float] = dataclasses.field(default_factory=dict)
+
+    @property
+    def lost_fraction(self) -> float:
+        """Fraction of the pupil's samples whose ray did not reach the image."""
+        return sum(self.lost.values())
 
     def zernike(self, terms: int | Sequence[int] = 11) -> dict[int, float]:
         """Noll Zernike coefficients (unit RMS) in metres: ``terms`` = count or Noll indices."""
@@ -349,17 +365,29 @@ def pupil_map(
     inside = x**2 + y**2 <= radius**2
     values = np.zeros((n, n))
     mask = np.zeros((n, n), dtype=bool)
-    traced, valid = opd(
+    traced, valid, rays = _opd_and_rays(
         system,
         np.broadcast_to(x, (n, n))[inside],
         np.broadcast_to(y, (n, n))[inside],
         field,
         wavelength,
+        None,
     )
     values[inside], mask[inside] = traced, valid
     if not mask.any():
         raise ValueError("no ray of the pupil grid reaches the image surface")
-    return PupilMap(values, mask, x, y, radius, wavelength, tuple(field))
+    return PupilMap(values, mask, x, y, radius, wavelength, tuple(field), _lost(rays, valid))
+
+
+def _lost(rays: TraceResult, valid: np.ndarray) -> dict[str, float]:
+    """Fraction of the rays lost, by reason (a ray that reached the image but missed the
+    reference sphere counts as such)."""
+    failed = np.asarray(rays.failure)[~np.asarray(rays.valid)]
+    lost = {FAILURE_NAMES[int(c)]: float(np.sum(failed == c)) / valid.size for c in set(failed)}
+    beyond = float(np.mean(rays.valid & ~valid))
+    if beyond:
+        lost["missed the reference sphere"] = beyond
+    return lost
 
 
 def opd_function(
