@@ -9,7 +9,8 @@ It sees only what an instrument measures, never the simulation or the truth
   or of a phase-stepped set (:mod:`.phase_shift`, ``B > R + r``);
 - solvers: the plain estimate (eq. 17) in :mod:`.retriever`, and the rim-free deconvolution of
   eq. 15, :mod:`.deconvolution`, over the reference kernel of :mod:`.instrument_model` and the
-  transforms of :mod:`.fft_plans`;
+  transforms of :mod:`.fft_plans`, with its PCG (:mod:`.conjugate_gradients`), its choice of
+  the regularisation (:mod:`.regularization`) and its acceptance guard (:mod:`.acceptance`);
 - after the solver: :mod:`.unwrap` (phase unwrapping, its methods named in
   :mod:`.unwrap_methods`), :mod:`.calibration` (the reference arm fitted to a frame) and
   :mod:`.two_wavelength` (segment pistons beyond half a wave).

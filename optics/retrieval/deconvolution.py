@@ -28,18 +28,24 @@ number of pixels.  The reference kernel must be sampled the way the frame's pupi
 :class:`DeconvolutionSolver` is the solver of the ``"deconvolve"`` and
 ``"phase-shift-deconvolve"`` methods of :class:`~tiwfs.optics.retrieval.retriever.Retriever`: it
 solves the lobe of either lobe source (:mod:`tiwfs.optics.retrieval.lobe_sources`), with the Wiener
-weight measured on the spectrum rows that source names as noise.
+weight measured on the spectrum rows that source names as noise.  Its parts, one concern per
+module: this one sets up the models of the instrument and runs one lobe through them
+(:meth:`DeconvolutionSolver.field`); :mod:`tiwfs.optics.retrieval.conjugate_gradients` solves
+the normal equations; :mod:`tiwfs.optics.retrieval.regularization` chooses ``tau``;
+:mod:`tiwfs.optics.retrieval.acceptance` judges whether the solution may replace the plain
+estimate.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from collections import deque
 
 import numpy as np
 
 from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, transmission
+from tiwfs.optics.retrieval.acceptance import AcceptanceGuard
+from tiwfs.optics.retrieval.conjugate_gradients import ConjugateGradients, inner_product
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 from tiwfs.optics.retrieval.instrument_model import (
     EDGE_SAMPLES,
@@ -47,17 +53,12 @@ from tiwfs.optics.retrieval.instrument_model import (
     KernelModel,
     blur_kernel,
     inner_region,
-    phase_differences,
     taper_blur,
     with_edge_ring,
 )
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
-
-
-def _inner(a: np.ndarray, b: np.ndarray) -> float:
-    """``Re <a, b>``: the real dot product of the interleaved (re, im) views."""
-    return float(np.dot(a.view(np.float32).ravel(), b.view(np.float32).ravel()))
+from tiwfs.optics.retrieval.regularization import RegularizationRules
 
 
 def _trim(values: np.ndarray, *axes_indices: np.ndarray):
@@ -73,7 +74,7 @@ def _index_range(low: float, high: float) -> np.ndarray:
     return np.arange(math.floor(low) - 1, math.ceil(high) + 2)
 
 
-class DeconvolutionSolver:
+class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGuard):
     """Support-constrained least-squares solution of eq. 15 for one lobe grid, reusable over
     many lobes (module docstring).
 
@@ -104,43 +105,12 @@ class DeconvolutionSolver:
 
     #: Grey edge pixels reach past R and r, so the lobe reaches past R + r: keep 2 more pixels.
     cut_margin = 2.0
-    #: Floor added to the kernel's power spectrum (1 at zero frequency) in the preconditioner,
-    #: so that its zeros do not blow up the frequencies the support constraint must fix.
-    preconditioner_floor = 3e-2
-    #: Iterations over which the decay rate of the PCG steps is measured (two halves compared):
-    #: fewer let the steps' jitter fake a fast decay, more delay the stop.
-    error_window = 6
     #: PCG iterations each candidate model runs before ``oversample="auto"`` compares their
     #: data residuals (the mismatched model's residual stalls 10-30x above the other's).
     trial_iterations = 8
     #: ``oversample="auto"`` chooses on the first frame and keeps the model (frames of one
     #: instrument share it) until a frame's misfit exceeds this multiple of the chooser's.
     redecide_factor = 3.0
-    #: The guard (:meth:`distrust`): waves of phase error per unit of relative data residual
-    #: left by a model mismatch.  Measured 5 to 18 (reference 2 % too large and 0.2 pixel
-    #: off; grey edges; finite detectors; the ray-traced Fizeau layout): the median.
-    misfit_gain = 10.0
-    #: Predicted errors (waves) below which plain's smaller error inside R - r cannot matter.
-    inner_floor = 1e-3
-    #: Morozov's safety factor: the discrepancy rule's data residual is this multiple of the
-    #: noise energy.  1: the noise power is measured on the frame, not guessed, and without
-    #: bias (0.97 to 1.04 of the Poisson law 1/N on average over 8 seeds at 1e7 to 1e9
-    #: photons, 9-10 % scatter per frame: the lags' noise is correlated, docs/noise.md §1.3);
-    #: a factor above 1, the classical margin for an underestimated noise level, would only
-    #: add bias to a rule that already regularises more than the Wiener weight.
-    discrepancy_factor = 1.0
-    #: Relative tolerance on the residual energy at which the search stops: well below the
-    #: 9-10 % scatter of the noise energy it aims at.
-    discrepancy_tolerance = 0.02
-    #: Most PCG solves of one search (each warm-started from the last).
-    discrepancy_solves = 8
-    #: The search's range of ``tau``: below 1e-10 single precision cannot tell ``tau`` from 0
-    #: even on the kernel's weakest frequencies (|K|^2 ~ 1e-5); at 1 the weight matches the
-    #: kernel's whole gain.
-    tau_range = (1e-10, 1.0)
-    #: Decades ``log tau`` moves down while every trial lies above the target (or up from a
-    #: single trial at the floor).
-    discrepancy_step = 2.0
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid, self.regularization = grid, options.regularization
@@ -315,12 +285,6 @@ class DeconvolutionSolver:
         grid[target] = lobe[source]
         return grid
 
-    @staticmethod
-    def wiener_weight(lobe_power: float, noise_power: float) -> float:
-        """``tau = noise power / signal power`` of one lobe (per lag sample), the signal being
-        the lobe's power less the noise's."""
-        return noise_power / max(lobe_power - noise_power, noise_power)
-
     def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
         """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) or the
         discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) set by its
@@ -401,145 +365,6 @@ class DeconvolutionSolver:
             self.decided = self._misfit()
         return field, iterations, error
 
-    def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
-        """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
-        samples in the cut ``W`` (the lags the lobe source read)."""
-        error = self._lobe_error(lobe, field, self.model)
-        return self._cut_energy(error), int(np.count_nonzero(self.model.cut))
-
-    def discrepancy_search(
-        self,
-        lobe: np.ndarray,
-        field: np.ndarray,
-        tau: float,
-        noise_power: float,
-        error: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, float]:
-        """Morozov's discrepancy principle: the field and ``tau`` whose data residual on the
-        cut equals :attr:`discrepancy_factor` times the noise energy ``noise_power * samples``.
-
-        ``field`` is the solution at ``tau`` (the start), ``error`` its ``A U - L`` where
-        the caller has it (:meth:`_lobe_error`; it saves a prediction).  The residual energy grows
-        monotonically with ``tau`` from its least-squares floor ``E0``, and its excess about
-        as a power of ``tau`` (``tau^2`` for Tikhonov at small ``tau``), so the search
-        interpolates ``log(E - E0)`` linearly in ``log tau`` (:meth:`_next_log_tau`), ``E0``
-        being the smallest energy seen.  Each trial is a PCG solve warm-started from the
-        last, at most :attr:`discrepancy_solves` in all; it stops when the energy is within
-        :attr:`discrepancy_tolerance` of the target.  A residual above the target at the
-        lowest ``tau`` of :attr:`tau_range` (a noiseless frame, whose noise power is at the
-        rounding floor, or a model misfit above the noise) keeps that lowest ``tau``; one
-        below the target at the highest keeps the highest.  Sets :attr:`last_iterations` (all
-        solves), :attr:`last_solves`, :attr:`last_discrepancy` (energy over target) and
-        :attr:`last_residual` (the relative residual of the field returned).
-        """
-        model = self.model
-        if error is None:
-            error = self._lobe_error(lobe, field, model)
-        energy, samples = self._cut_energy(error), int(np.count_nonzero(model.cut))
-        rhs = None  # P_S A^H L, the same at every tau: made once, for the first solve
-        target = self.discrepancy_factor * noise_power * samples
-        low, high = (math.log(t) for t in self.tau_range)
-        x, trials = math.log(tau), []  # (log tau, energy) of every solve
-        while True:
-            trials.append((x, energy))
-            self.last_discrepancy = energy / target if target > 0 else math.inf
-            if abs(energy - target) <= self.discrepancy_tolerance * target:
-                break
-            at_bound = x <= low if energy > target else x >= high
-            if at_bound or self.last_solves >= self.discrepancy_solves:
-                break
-            x = min(max(self._next_log_tau(trials, target), low), high)
-            if rhs is None:
-                rhs = self.normal_rhs(lobe, model)
-            field, iterations = self.solve(lobe, math.exp(x), model, start=field, rhs=rhs)
-            self.last_iterations += iterations
-            self.last_solves += 1
-            error = self._lobe_error(lobe, field, model)
-            energy = self._cut_energy(error)
-        self.last_residual = self._relative(lobe, error, model)
-        return field, math.exp(x)
-
-    def _next_log_tau(self, trials: list[tuple[float, float]], target: float) -> float:
-        """The next trial ``log tau`` of :meth:`discrepancy_search` from its ``trials``.
-
-        No trial below the target yet: :attr:`discrepancy_step` decades down.  Otherwise the
-        excess ``E - E0`` over the smallest energy ``E0`` is interpolated as a power of ``tau``
-        through the two trials nearest the target (power 2, Tikhonov's, with only one), kept
-        strictly inside the bracket of the root where there is one (bisection otherwise).
-        """
-        decade = math.log(10.0)
-        x_low, e_low = min(trials, key=lambda trial: trial[1])
-        if e_low > target:
-            return x_low - self.discrepancy_step * decade
-        # (distance from the target, log tau, log excess); a trial within the tolerance has
-        # already ended the search, so the target lies above e_low.
-        excess = sorted(
-            (abs(math.log(e / target)), x, math.log(e - e_low)) for x, e in trials if e > e_low
-        )
-        if not excess:
-            return x_low + self.discrepancy_step * decade
-        goal = math.log(target - e_low)
-        _, x1, h1 = excess[0]
-        slope = 2.0
-        if len(excess) > 1 and excess[1][1] != x1:
-            _, x2, h2 = excess[1]
-            # A flat or falling pair is the solves' own rounding: keep Tikhonov's power.
-            slope = max((h2 - h1) / (x2 - x1), 0.5)
-        guess = x1 + (goal - h1) / slope
-        below = [x for x, e in trials if e < target]
-        above = [x for x, e in trials if e > target]
-        if below and above:
-            left, right = max(below), min(above)
-            margin = 0.05 * (right - left)
-            if not left + margin <= guess <= right - margin:
-                guess = 0.5 * (left + right)
-        return guess
-
-    def _misfit(self) -> float:
-        """The part of :attr:`last_fit_residual` the frame's noise does not explain."""
-        return math.sqrt(max(self.last_fit_residual**2 - self.last_noise_residual**2, 0.0))
-
-    def distrust(self) -> str | None:
-        """Why the last :meth:`field` should not replace the plain estimate, or ``None``.
-
-        The rule, from the data alone: the deconvolved field must fit the lobe better than
-        the plain estimate does in the same model, and the phase error its misfit predicts
-        must be smaller than its difference from the plain estimate, both over the support
-        and, above :attr:`inner_floor`, inside ``R - r`` (:attr:`inner`, where plain is good:
-        a gain on the rim must not cost accuracy there).  The misfit is the part of the
-        relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
-        (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample; the
-        residual is :attr:`last_fit_residual`, see :meth:`field`); a model
-        that is not the instrument (a reference of another size or place, an aberrated
-        reference arm) turns it into about ``misfit_gain`` times as many waves of error.
-        Where that exceeds either difference (waves RMS) the plain estimate is the better bet.
-        """
-        residual, plain = self.last_residual, self.last_plain_residual
-        if not residual < plain:
-            return (
-                f"it fits the data no better than the plain estimate (relative residual "
-                f"{residual:.3g} >= {plain:.3g})"
-            )
-        misfit = self._misfit()
-        predicted = self.misfit_gain * misfit
-        inner = self.last_inner_difference if predicted > self.inner_floor else math.inf
-        difference = min(self.last_difference, inner)
-        if predicted > difference:
-            return (
-                f"its data misfit {misfit:.3g} predicts {predicted:.3g} waves RMS of error, more "
-                f"than its {difference:.3g} waves of difference from the plain estimate (over "
-                "the support or inside R - r): the model of the reference does not fit this "
-                "frame; calibrate it (tiwfs.optics.retrieval.calibration.calibrate_reference)"
-            )
-        return None
-
-    def _differences(self, field: np.ndarray, plain: np.ndarray) -> tuple[float, float]:
-        """RMS phase differences (waves) of two fields on the current model's box over the
-        support :attr:`mask` and over its :attr:`inner` region."""
-        (oy, ox), (ny, nx) = self.model.origin, self.model.size
-        box = (slice(oy, oy + ny), slice(ox, ox + nx))
-        return phase_differences(field[:ny, :nx], plain[:ny, :nx], self.mask[box], self.inner[box])
-
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid
         (the whole grid is data: the lobe is zero outside its cut)."""
@@ -555,101 +380,7 @@ class DeconvolutionSolver:
     def _relative(self, lobe: np.ndarray, error: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` from the ``error`` ``A U - L`` of :meth:`_lobe_error`."""
         data = self._place(lobe, model.data_slices, model.filters.shape)
-        return float(np.sqrt(_inner(error, error) / _inner(data, data)))
-
-    def _cut_energy(self, error: np.ndarray) -> float:
-        """``||P_W (A U - L)||^2`` from the current model's ``error`` ``A U - L``."""
-        cut = error * self.model.cut
-        return _inner(cut, cut)
-
-    def normal_rhs(self, lobe: np.ndarray, model: KernelModel) -> np.ndarray:
-        """``P_S A^H L``, the normal equations' right-hand side of a lobe in ``model`` (it
-        does not depend on ``tau``)."""
-        data = self._place(lobe, model.data_slices, model.filters.shape)
-        return model.filters.apply(data, model.matched_response)
-
-    def solve(
-        self,
-        lobe: np.ndarray,
-        tau: float = 0.0,
-        model: KernelModel | None = None,
-        max_iterations: int | None = None,
-        start: np.ndarray | None = None,
-        rhs: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, int]:
-        """PCG solution of the normal equations of eq. 15: the pupil field, iterations used.
-
-        ``model`` defaults to the current :attr:`model`, ``max_iterations`` to the option's;
-        the start is ``start`` (a field on the model's box of unknowns, e.g. the solution at
-        a nearby ``tau``), else the plain estimate.  ``rhs``: the lobe's right-hand side
-        :meth:`normal_rhs` in ``model`` where the caller solves the same lobe several times.
-
-        Single precision throughout: its rounding (~1e-7) is far below the lambda/1000 goal.
-
-        The stopping rule estimates the remaining error from the steps themselves.  Once PCG
-        has settled on its slow modes the step norms ``s_k`` decay about geometrically, by a
-        factor ``rho`` per iteration, and the error left is the sum of the steps to come,
-        about ``s_k / (1 - rho)``.  ``rho`` is measured by comparing the squared steps of the
-        two halves of the last ``error_window`` iterations, which smooths their jitter; a
-        stalled solve (``rho >= 1``, e.g. at the single-precision floor) runs to
-        ``max_iterations``.  The normal-equation residual is no such measure: on the paper's
-        cases a residual of 1e-5 of the right-hand side meant lambda/2300 in one case and
-        lambda/700 in another.
-        """
-        # P_S (|K|^2 + tau) P_S is one filter: tau U stays on the support.
-        model = model or self.model
-        cap = self.max_iterations if max_iterations is None else max_iterations
-        plain_gain = model.gain + np.float32(tau)
-        gain = model.filters.response(plain_gain)
-        floor = np.float32(self.preconditioner_floor)
-        inverse_gain = model.filters.response(1 / (plain_gain + floor))
-        apply = model.filters.apply
-        shape = model.filters.shape
-        if rhs is None:
-            rhs = self.normal_rhs(lobe, model)
-        if start is None:
-            field = self._plain(lobe, model)
-        else:
-            field = np.zeros(shape, dtype=np.complex64)
-            field[: start.shape[0], : start.shape[1]] = start
-            field *= model.unknown
-        residual = rhs - apply(field, gain)
-        preconditioned = apply(residual, inverse_gain)
-        direction = preconditioned.copy()
-        rz = _inner(residual, preconditioned)
-        half = self.error_window // 2
-        steps = deque(maxlen=2 * half)  # squared step norms ||step * direction||^2
-        scratch = np.empty_like(field)  # the scaled updates, without a temporary per update
-        iterations = 0
-        # rz = 0 only for an exact solution (e.g. an empty lobe): nothing left to do.
-        while iterations < cap and rz > 0:
-            iterations += 1
-            image = apply(direction, gain)
-            step = rz / _inner(direction, image)
-            field += np.multiply(direction, step, out=scratch)
-            residual -= np.multiply(image, step, out=scratch)
-            steps.append(step * step * _inner(direction, direction))
-            if len(steps) == steps.maxlen and self._converged(steps, half, field):
-                break
-            preconditioned = apply(residual, inverse_gain)
-            rz_next = _inner(residual, preconditioned)
-            direction *= rz_next / rz
-            direction += preconditioned
-            rz = rz_next
-        ny, nx = model.size
-        return field[:ny, :nx], iterations
-
-    def _converged(self, steps: deque, half: int, field: np.ndarray) -> bool:
-        """Whether the extrapolated error ``s / (1 - rho)`` is below ``tolerance * ||U||``."""
-        history = list(steps)
-        recent, older = sum(history[half:]), sum(history[:half])
-        if recent <= 0:
-            return True
-        rho = (recent / older) ** (0.5 / half)
-        if rho >= 1:
-            return False
-        error = math.sqrt(recent / half) / (1 - rho)
-        return error <= self.tolerance * math.sqrt(_inner(field, field))
+        return float(np.sqrt(inner_product(error, error) / inner_product(data, data)))
 
     def _tilt_ramps(self, tilt: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """Phase ramps of a reference-arm OPD slope ``tilt`` on the lobe and the pupil grids."""

@@ -1,0 +1,148 @@
+"""The deconvolution's regularisation: the Wiener weight and Morozov's discrepancy search.
+
+:class:`RegularizationRules` is the part of
+:class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver` that chooses the Tikhonov
+weight ``tau`` from the frame (``regularization="auto"``: the Wiener ratio of the noise power
+to the signal power; ``"discrepancy"``: the ``tau`` whose data residual on the cut equals the
+noise energy, found by a few warm-started solves; docs/methods.md §2.3).  The host class
+provides ``model``, ``solve``, ``normal_rhs``, ``_lobe_error`` and ``_relative``, and the
+``last_*`` attributes the search sets.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tiwfs.optics.retrieval.conjugate_gradients import inner_product
+
+
+class RegularizationRules:
+    """The rules for ``tau`` (module docstring); a base of
+    :class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver`."""
+
+    #: Morozov's safety factor: the discrepancy rule's data residual is this multiple of the
+    #: noise energy.  1: the noise power is measured on the frame, not guessed, and without
+    #: bias (0.97 to 1.04 of the Poisson law 1/N on average over 8 seeds at 1e7 to 1e9
+    #: photons, 9-10 % scatter per frame: the lags' noise is correlated, docs/noise.md §1.3);
+    #: a factor above 1, the classical margin for an underestimated noise level, would only
+    #: add bias to a rule that already regularises more than the Wiener weight.
+    discrepancy_factor = 1.0
+    #: Relative tolerance on the residual energy at which the search stops: well below the
+    #: 9-10 % scatter of the noise energy it aims at.
+    discrepancy_tolerance = 0.02
+    #: Most PCG solves of one search (each warm-started from the last).
+    discrepancy_solves = 8
+    #: The search's range of ``tau``: below 1e-10 single precision cannot tell ``tau`` from 0
+    #: even on the kernel's weakest frequencies (|K|^2 ~ 1e-5); at 1 the weight matches the
+    #: kernel's whole gain.
+    tau_range = (1e-10, 1.0)
+    #: Decades ``log tau`` moves down while every trial lies above the target (or up from a
+    #: single trial at the floor).
+    discrepancy_step = 2.0
+
+    @staticmethod
+    def wiener_weight(lobe_power: float, noise_power: float) -> float:
+        """``tau = noise power / signal power`` of one lobe (per lag sample), the signal being
+        the lobe's power less the noise's."""
+        return noise_power / max(lobe_power - noise_power, noise_power)
+
+    def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
+        """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data
+        samples in the cut ``W`` (the lags the lobe source read)."""
+        error = self._lobe_error(lobe, field, self.model)
+        return self._cut_energy(error), int(np.count_nonzero(self.model.cut))
+
+    def discrepancy_search(
+        self,
+        lobe: np.ndarray,
+        field: np.ndarray,
+        tau: float,
+        noise_power: float,
+        error: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, float]:
+        """Morozov's discrepancy principle: the field and ``tau`` whose data residual on the
+        cut equals :attr:`discrepancy_factor` times the noise energy ``noise_power * samples``.
+
+        ``field`` is the solution at ``tau`` (the start), ``error`` its ``A U - L`` where
+        the caller has it (:meth:`_lobe_error`; it saves a prediction).  The residual energy grows
+        monotonically with ``tau`` from its least-squares floor ``E0``, and its excess about
+        as a power of ``tau`` (``tau^2`` for Tikhonov at small ``tau``), so the search
+        interpolates ``log(E - E0)`` linearly in ``log tau`` (:meth:`_next_log_tau`), ``E0``
+        being the smallest energy seen.  Each trial is a PCG solve warm-started from the
+        last, at most :attr:`discrepancy_solves` in all; it stops when the energy is within
+        :attr:`discrepancy_tolerance` of the target.  A residual above the target at the
+        lowest ``tau`` of :attr:`tau_range` (a noiseless frame, whose noise power is at the
+        rounding floor, or a model misfit above the noise) keeps that lowest ``tau``; one
+        below the target at the highest keeps the highest.  Sets :attr:`last_iterations` (all
+        solves), :attr:`last_solves`, :attr:`last_discrepancy` (energy over target) and
+        :attr:`last_residual` (the relative residual of the field returned).
+        """
+        model = self.model
+        if error is None:
+            error = self._lobe_error(lobe, field, model)
+        energy, samples = self._cut_energy(error), int(np.count_nonzero(model.cut))
+        rhs = None  # P_S A^H L, the same at every tau: made once, for the first solve
+        target = self.discrepancy_factor * noise_power * samples
+        low, high = (math.log(t) for t in self.tau_range)
+        x, trials = math.log(tau), []  # (log tau, energy) of every solve
+        while True:
+            trials.append((x, energy))
+            self.last_discrepancy = energy / target if target > 0 else math.inf
+            if abs(energy - target) <= self.discrepancy_tolerance * target:
+                break
+            at_bound = x <= low if energy > target else x >= high
+            if at_bound or self.last_solves >= self.discrepancy_solves:
+                break
+            x = min(max(self._next_log_tau(trials, target), low), high)
+            if rhs is None:
+                rhs = self.normal_rhs(lobe, model)
+            field, iterations = self.solve(lobe, math.exp(x), model, start=field, rhs=rhs)
+            self.last_iterations += iterations
+            self.last_solves += 1
+            error = self._lobe_error(lobe, field, model)
+            energy = self._cut_energy(error)
+        self.last_residual = self._relative(lobe, error, model)
+        return field, math.exp(x)
+
+    def _next_log_tau(self, trials: list[tuple[float, float]], target: float) -> float:
+        """The next trial ``log tau`` of :meth:`discrepancy_search` from its ``trials``.
+
+        No trial below the target yet: :attr:`discrepancy_step` decades down.  Otherwise the
+        excess ``E - E0`` over the smallest energy ``E0`` is interpolated as a power of ``tau``
+        through the two trials nearest the target (power 2, Tikhonov's, with only one), kept
+        strictly inside the bracket of the root where there is one (bisection otherwise).
+        """
+        decade = math.log(10.0)
+        x_low, e_low = min(trials, key=lambda trial: trial[1])
+        if e_low > target:
+            return x_low - self.discrepancy_step * decade
+        # (distance from the target, log tau, log excess); a trial within the tolerance has
+        # already ended the search, so the target lies above e_low.
+        excess = sorted(
+            (abs(math.log(e / target)), x, math.log(e - e_low)) for x, e in trials if e > e_low
+        )
+        if not excess:
+            return x_low + self.discrepancy_step * decade
+        goal = math.log(target - e_low)
+        _, x1, h1 = excess[0]
+        slope = 2.0
+        if len(excess) > 1 and excess[1][1] != x1:
+            _, x2, h2 = excess[1]
+            # A flat or falling pair is the solves' own rounding: keep Tikhonov's power.
+            slope = max((h2 - h1) / (x2 - x1), 0.5)
+        guess = x1 + (goal - h1) / slope
+        below = [x for x, e in trials if e < target]
+        above = [x for x, e in trials if e > target]
+        if below and above:
+            left, right = max(below), min(above)
+            margin = 0.05 * (right - left)
+            if not left + margin <= guess <= right - margin:
+                guess = 0.5 * (left + right)
+        return guess
+
+    def _cut_energy(self, error: np.ndarray) -> float:
+        """``||P_W (A U - L)||^2`` from the current model's ``error`` ``A U - L``."""
+        cut = error * self.model.cut
+        return inner_product(cut, cut)
