@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import warnings
+from dataclasses import replace
 
 from tiwfs.analysis.cli.options import (
     add_check,
@@ -41,8 +42,9 @@ def register(commands) -> None:
     simulate.add_argument(
         "design",
         nargs="?",
-        help="layout design TOML: its traced arms and geometry replace the geometry and "
-        "WFE options (wavelength, focal length, diameters, baseline, Zernike terms, support)",
+        help="layout design TOML: its traced arms and geometry replace the geometry options "
+        "(wavelength, focal length, diameters, baseline, support); --zernike, "
+        "--reference-zernike and --wfe add to its traced arms",
     )
     simulate.add_argument("--out", type=output_file, required=True, help="FRAME.fits to write")
     simulate.add_argument("--n", type=count(2, MAX_N), default=1024, help="array size (even)")
@@ -138,8 +140,37 @@ def register(commands) -> None:
     # A band wider than the wavelength is no longer quasi-monochromatic light.  With a design
     # the wavelength is the design's, checked once it is read (_design_inputs).
     wider = ordered("--bandwidth", "--wavelength")
-    add_check(simulate, lambda args: "" if args.design else wider(args))
+    add_check(
+        simulate, lambda args: _design_replaced(simulate, args) if args.design else wider(args)
+    )
     simulate.set_defaults(run=run)
+
+
+#: The options a design replaces (its geometry, amplitude ratio and support), refused with one.
+DESIGN_REPLACES = (
+    "--wavelength", "--focal-length", "--pupil-diameter", "--reference-diameter", "--baseline",
+    "--baseline-angle", "--crpix", "--amplitude-ratio", "--obscuration", "--spiders",
+    "--spider-width", "--segments", "--segment-gap",
+)  # fmt: skip
+
+
+def _design_replaced(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """A usage error naming the options given beside a design that its own values replace."""
+    given = [
+        option
+        for option in DESIGN_REPLACES
+        if getattr(args, _dest(option)) != parser.get_default(_dest(option))
+    ]
+    if not given:
+        return ""
+    return (
+        f"{', '.join(given)}: {args.design} sets these itself (its geometry, arms and support); "
+        "leave them out, or edit the design"
+    )
+
+
+def _dest(option: str) -> str:
+    return option.lstrip("-").replace("-", "_")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -183,11 +214,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _option_inputs(args: argparse.Namespace) -> tuple:
     """Pupil, sampling, geometry, support and optical axis of the geometry and WFE options."""
-    from tiwfs.optics.fits_io import read_wfe
     from tiwfs.optics.grid import PupilGrid
     from tiwfs.optics.imaging import two_arm_pupil
     from tiwfs.optics.sampling import Geometry, Sampling
-    from tiwfs.optics.zernike import synthesize
 
     geometry = Geometry(
         args.pupil_diameter / 2,
@@ -198,19 +227,14 @@ def _option_inputs(args: argparse.Namespace) -> tuple:
     grid = PupilGrid.from_samples(args.n, args.pupil_diameter, args.pupil_samples)
     sampling = Sampling.from_pupil_pixel(args.n, args.wavelength, args.focal_length, grid.pixel)
     _check_geometry(args, geometry, sampling)
-    x, y = grid.coordinates()
-    terms = parse_zernike(args.zernike, args.zernike_unit, args.wavelength)
-    wfe = synthesize(terms, x, y, geometry.pupil_radius)
-    if args.wfe:
-        wfe = wfe + read_wfe(args.wfe).on_grid(grid)
-    reference_terms = parse_zernike(args.reference_zernike, args.zernike_unit, args.wavelength)
+    main_opd, reference_opd = _added_opd(args, grid, geometry, args.wavelength)
     support = support_from_options(args)
     pupil = two_arm_pupil(
         args.n,
         grid.pixel,
         geometry,
-        main_opd=wfe,
-        reference_opd=lambda rx, ry: synthesize(reference_terms, rx, ry, geometry.reference_radius),
+        main_opd=main_opd,
+        reference_opd=reference_opd,
         main_aperture=support.aperture(geometry.pupil_radius),
         amplitude_ratio=args.amplitude_ratio,
         oversample=args.oversample,
@@ -240,14 +264,50 @@ def _design_inputs(args: argparse.Namespace) -> tuple:
     sampling = Sampling.from_pupil_pixel(args.n, arms.wavelength, focal, grid.pixel)
     _check_geometry(args, geometry, sampling)
     name, current, _, _ = layout.actuator()
+    main_opd, reference_opd = _added_opd(args, grid, geometry, arms.wavelength)
+    x, y = grid.coordinates()
+    bx, by = geometry.baseline_vector
+    reference_opd = reference_opd(x - bx, y - by)
 
     def pupil_at(step: float):
-        """The design's pupil with the path actuator moved by ``step`` radians."""
+        """The design's pupil with the path actuator moved by ``step`` radians, plus the
+        Zernike and WFE options on each arm where it transmits."""
         delay = step * arms.wavelength / (2 * math.pi)
         stepped = layout.with_settings(**{name: current + delay}) if step else layout
-        return stepped.arms.pupil(args.n, grid.pixel, args.oversample)
+        pupil = stepped.arms.pupil(args.n, grid.pixel, args.oversample)
+        return replace(
+            pupil,
+            main=_with_added(pupil.main, main_opd),
+            reference=_with_added(pupil.reference, reference_opd),
+        )
 
     return pupil_at, sampling, geometry, layout.telescope.support, None, arms.amplitude_ratio
+
+
+def _added_opd(args: argparse.Namespace, grid, geometry, wavelength: float) -> tuple:
+    """The OPD (m) of ``--zernike`` plus ``--wfe`` on ``grid``, and the reference arm's
+    ``--reference-zernike`` as a function of coordinates about the reference centre."""
+    from tiwfs.optics.fits_io import read_wfe
+    from tiwfs.optics.zernike import synthesize
+
+    x, y = grid.coordinates()
+    terms = parse_zernike(args.zernike, args.zernike_unit, wavelength)
+    main_opd = synthesize(terms, x, y, geometry.pupil_radius)
+    if args.wfe:
+        main_opd = main_opd + read_wfe(args.wfe).on_grid(grid)
+    reference_terms = parse_zernike(args.reference_zernike, args.zernike_unit, wavelength)
+
+    def reference_opd(rx, ry):
+        return synthesize(reference_terms, rx, ry, geometry.reference_radius)
+
+    return main_opd, reference_opd
+
+
+def _with_added(arm, opd):
+    """``arm`` with ``opd`` (m) added where it transmits (the arms' OPDs never leak)."""
+    import numpy as np
+
+    return replace(arm, opd=arm.opd + np.where(arm.amplitude > 0, opd, 0.0))
 
 
 def _check_geometry(args: argparse.Namespace, geometry, sampling) -> None:

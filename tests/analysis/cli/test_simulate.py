@@ -10,10 +10,11 @@ import math
 import numpy as np
 import pytest
 from astropy.io import fits
+from cli_helpers import rejected_by_argparse
 
 from tiwfs.analysis.cli import main
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.fits_io import read_frame, read_frame_cube
+from tiwfs.optics.fits_io import read_frame, read_frame_cube, read_wfe, write_wfe
 from tiwfs.optics.imaging import psf
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.sampling import Geometry
@@ -160,3 +161,44 @@ def test_a_saturated_cube_records_its_clipped_pixels_summed_over_the_planes(tmp_
     assert all(f"warning: {count} saturated pixel(s)" in err for count in clipped)
     frames, _ = read_frame_cube(out)
     assert all(frame.extra["NSATUR"] == sum(clipped) for frame in frames)
+
+
+def _retrieved(tmp_path, frame):
+    """The WFE map ``tiwfs retrieve`` writes for ``frame``, and its pupil coordinates / R."""
+    out = tmp_path / f"wfe-{frame.stem}.fits"
+    assert main(["retrieve", str(frame), "--out", str(out)]) == 0
+    wfe = read_wfe(out)
+    x, y = wfe.coordinates()
+    radius = load_design(FIZEAU).arms.geometry.pupil_radius
+    return wfe.wfe, np.hypot(*np.meshgrid(x, y)) / radius
+
+
+@pytest.mark.parametrize("added", ["--zernike", "--wfe"])
+def test_a_design_frame_adds_the_zernike_and_wfe_options_to_its_main_arm(tmp_path, added):
+    # Retrieved (an independent path: the sensor's eq. 17), the frame with 0.1 wave of
+    # defocus minus the frame without is that defocus on the annulus, up to a piston.
+    wavelength = load_design(FIZEAU).arms.wavelength
+    radius = load_design(FIZEAU).arms.geometry.pupil_radius
+    if added == "--zernike":
+        option = ["--zernike", "4=0.1"]
+    else:
+        axis = (np.arange(81) - 40) * (2 * radius / 64)
+        rho2 = (axis[None, :] ** 2 + axis[:, None] ** 2) / radius**2
+        defocus = 0.1 * wavelength * math.sqrt(3) * (2 * rho2 - 1)
+        write_wfe(tmp_path / "z4.fits", defocus, 2 * radius / 64, (40, 40), wavelength, None)
+        option = ["--wfe", str(tmp_path / "z4.fits")]
+    plain, rho = _retrieved(tmp_path, simulate(tmp_path / "plain.fits", FIZEAU))
+    aberrated, _ = _retrieved(tmp_path, simulate(tmp_path / "added.fits", FIZEAU, *option))
+    inner = (rho > 0.4) & (rho < 0.85)  # clear of both edges' convolution rims
+    difference = (aberrated - plain)[inner]
+    expected = 0.1 * wavelength * math.sqrt(3) * (2 * rho[inner] ** 2 - 1)
+    residual = (difference - difference.mean()) - (expected - expected.mean())
+    assert np.abs(residual).max() < 0.05 * np.ptp(expected)
+
+
+def test_geometry_options_beside_a_design_are_refused_not_ignored(tmp_path, capsys):
+    out = tmp_path / "f.fits"
+    argv = ["simulate", FIZEAU, "--out", str(out), *SMALL, "--wavelength", "500nm"]
+    err = rejected_by_argparse(capsys, [*argv, "--obscuration", "0.1"])
+    assert f"--wavelength, --obscuration: {FIZEAU} sets these itself" in err
+    assert not out.exists()
