@@ -23,16 +23,28 @@ def register(commands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tiwfs.analysis.execution.results import RESUME_HINT, TrialsFailed
     from tiwfs.analysis.tolerancing.run import run_study
     from tiwfs.analysis.tolerancing.study import load_study
 
     study = load_study(args.study, limits(args))
-    paths, results = run_study(study, args.out, **runner_options(args))
+    try:
+        paths, results = run_study(study, args.out, **runner_options(args))
+    except (ValueError, TrialsFailed) as error:
+        # The library's hint names its keyword and the option; here only the option exists.
+        error.args = (str(error).replace(RESUME_HINT, "--resume"),)
+        raise
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     if "monte_carlo" in results:
         stats = results["monte_carlo"]["statistics"]
+        run_now = (
+            f"{stats['trials_run']} run at {stats['trials_per_second']:.3g} trials/s"
+            if stats["trials_run"]
+            else "none run"
+        )
+        resumed = f", {stats['trials_resumed']} from the store" if stats["trials_resumed"] else ""
         print(
-            f"Monte Carlo: {stats['trials']} trials, mean {stats['mean'] * 1e9:.4g} nm, "
-            f"{stats['trials_per_second']:.3g} trials/s in this run"
+            f"Monte Carlo: {stats['trials']} trials, mean {stats['mean'] * 1e9:.4g} nm "
+            f"({run_now}{resumed})"
         )
     return 0

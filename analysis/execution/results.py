@@ -9,7 +9,11 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from tiwfs.analysis.execution.store import TrialStore
 
-__all__ = ["TrialResults", "TrialsFailed", "index_ranges"]
+__all__ = ["RESUME_HINT", "TrialResults", "TrialsFailed", "index_ranges"]
+
+#: How the library's messages say to resume a study; the command line, whose users have
+#: ``--resume`` only, words it as that option (:mod:`tiwfs.analysis.cli.tolerance`).
+RESUME_HINT = "resume=True (--resume)"
 
 
 class TrialResults(list):
@@ -94,7 +98,7 @@ class TrialsFailed(RuntimeError):
             f"{first}: {failed[first]})"
             + (f", {not_run} not run" if not_run else "")
             + f"; the {count - len(missing)} finished trials are stored in {store.path}:"
-            " fix the cause and rerun with resume=True (--resume)"
+            f" fix the cause and rerun with {RESUME_HINT}"
         )
         return cls(message, failed, missing, store)
 

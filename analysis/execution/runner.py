@@ -48,7 +48,12 @@ from tiwfs.analysis.execution.executors import (
     submit_windowed,
 )
 from tiwfs.analysis.execution.progress import TrialProgress
-from tiwfs.analysis.execution.results import TrialResults, TrialsFailed, index_ranges
+from tiwfs.analysis.execution.results import (
+    RESUME_HINT,
+    TrialResults,
+    TrialsFailed,
+    index_ranges,
+)
 from tiwfs.analysis.execution.store import TrialStore
 
 __all__ = ["check_executor", "check_store", "run_trials"]
@@ -210,8 +215,8 @@ def check_store(store: TrialStore, count: int, seed: int, resume: bool) -> set[i
     done = store.completed()
     if done and not resume:
         raise ValueError(
-            f"{store.path} already holds {len(done)} trials of this study: pass resume=True"
-            " (--resume) to run only the missing ones, or use a new directory"
+            f"{store.path} already holds {len(done)} trials of this study: pass {RESUME_HINT}"
+            " to run only the missing ones, or use a new directory"
         )
     beyond = sorted(i for i in done if i >= count)
     if beyond:

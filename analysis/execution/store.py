@@ -66,7 +66,8 @@ def lock_folder(directory: str | os.PathLike) -> Iterator[Path]:
 
     The lock is an advisory ``flock`` on :data:`LOCK_NAME` inside it: the kernel drops it
     when the holder ends, however it ends, so a killed run never leaves a stale lock.
-    Creating the file also proves the directory writable before any work starts.
+    Creating the file also proves the directory writable before any work starts.  A run that
+    ends removes the file (a killed one leaves it, unlocked, for the next run to take).
 
     Raises
     ------
@@ -78,24 +79,41 @@ def lock_folder(directory: str | os.PathLike) -> Iterator[Path]:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / LOCK_NAME
-    with open(path, "a+", encoding="ascii") as handle:
+    while True:
+        handle = open(path, "a+", encoding="ascii")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             handle.seek(0)
             holder = handle.read().strip() or "unknown"
+            handle.close()
             raise FolderLockedError(
                 f"{directory} is in use by another run (PID {holder}): wait for it to finish,"
                 " or give another output directory"
             ) from None
+        # A run that ended removed the file between our open and our lock: what we hold is
+        # no longer the folder's lock file, so open the one now there.
+        if _same_file(handle, path):
+            break
+        handle.close()
+    with handle:
         handle.truncate(0)
         handle.write(str(os.getpid()))
         handle.flush()
         try:
             yield directory
         finally:
-            handle.truncate(0)
+            # Removed while still locked, so no other run can take a file about to vanish.
+            path.unlink(missing_ok=True)
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _same_file(handle, path: Path) -> bool:
+    """Whether the open ``handle`` is the file at ``path`` (not one removed since)."""
+    try:
+        return os.path.samestat(os.fstat(handle.fileno()), os.stat(path))
+    except FileNotFoundError:
+        return False
 
 
 def encode_result(result: Any) -> str:

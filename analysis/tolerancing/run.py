@@ -126,7 +126,7 @@ def _monte_carlo_figure(stats: dict, criterion: str, budget_level: float | None)
 
 
 def _monte_carlo_section(
-    stats: dict, results, criterion: str, budget_level: float | None = None
+    stats: dict, criterion: str, budget_level: float | None = None
 ) -> report.Section:
     fig = _monte_carlo_figure(stats, criterion, budget_level)
     rows = [
@@ -141,7 +141,11 @@ def _monte_carlo_section(
     if "delay_out_of_range" in stats:
         rows.append(["trials whose OPD exceeded the delay stroke", stats["delay_out_of_range"],
                      ""])  # fmt: skip
-    rows.append(["throughput of this run", results.trials_per_second, "trials/s"])
+    rows.append(["trials run by this run", stats["trials_run"], ""])
+    if stats["trials_resumed"]:
+        rows.append(["trials resumed from the store (--resume)", stats["trials_resumed"], ""])
+    if stats["trials_run"]:
+        rows.append(["throughput of this run", stats["trials_per_second"], "trials/s"])
     table = report.Table("Monte Carlo statistics", ["statistic", "value", "unit"], rows)
     text = (
         "Every tolerance drawn per trial from its distribution (seeded per trial, so "
@@ -237,11 +241,13 @@ def _analyses(
         trials = run_trials(monte_carlo_trial, study.trials, store, context=study,
                             seed=study.seed, **runner)  # fmt: skip
         stats = summarize(trials, study.criterion, study.spec)
-        stats["trials_per_second"] = trials.trials_per_second
+        # Throughput only of trials this run ran: none (all resumed) has no rate.
+        stats["trials_run"], stats["trials_resumed"] = trials.ran, trials.reused
+        stats["trials_per_second"] = trials.trials_per_second if trials.ran else None
         results["monte_carlo"] = {"statistics": stats, "trials": list(trials)}
         nominal = (results.get("sensitivity") or results.get("inverse") or {}).get("nominal")
         level = None if None in (nominal, study.budget) else nominal + study.budget
-        sections.append(_monte_carlo_section(stats, trials, study.criterion, level))
+        sections.append(_monte_carlo_section(stats, study.criterion, level))
     for name in study_file.analyses:
         if name in SWEEPS:
             sweep = SWEEPS[name](study.layout, study.settings)

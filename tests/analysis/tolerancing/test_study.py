@@ -1,6 +1,7 @@
 """Study files and ``tiwfs tolerance``: bad keys named, a full run, kill-safe resume."""
 
 import json
+import re
 import textwrap
 
 import pytest
@@ -106,6 +107,7 @@ def test_tolerance_command_writes_the_report_and_resumes(tmp_path, capsys):
     assert main(["tolerance", str(path), "--out", str(out), "--scheduler", "serial",
                  "--quiet"]) == 0  # fmt: skip
     assert "Monte Carlo: 6 trials" in capsys.readouterr().out
+    assert not (out / ".tiwfs.lock").exists()  # a finished run leaves no lock file
     html = (out / "report.html").read_text()
     for heading in ("Sensitivity", "Monte Carlo", "Fringe visibility against source size",
                     "m2_decenter_x", "seed"):  # fmt: skip
@@ -116,11 +118,23 @@ def test_tolerance_command_writes_the_report_and_resumes(tmp_path, capsys):
     # Without --resume a second run refuses the filled store; with it, nothing is re-run.
     assert main(["tolerance", str(path), "--out", str(out), "--scheduler", "serial",
                  "--quiet"]) == 2  # fmt: skip
-    assert "--resume" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    # The command's option, not the library's keyword.
+    assert "pass --resume to run only the missing ones" in err and "resume=True" not in err
     assert main(["tolerance", str(path), "--out", str(out), "--scheduler", "serial",
                  "--quiet", "--resume"]) == 0  # fmt: skip
+    # Every trial came from the store: no throughput to state (it printed nan).
+    printed = capsys.readouterr().out
+    assert "Monte Carlo: 6 trials" in printed and "(none run, 6 from the store)" in printed
+    assert "nan" not in printed
     again = json.loads((out / "results.json").read_text())
     assert again["results"]["monte_carlo"]["trials"] == trials
+    statistics = again["results"]["monte_carlo"]["statistics"]
+    assert (statistics["trials_run"], statistics["trials_resumed"]) == (0, 6)
+    assert statistics["trials_per_second"] is None
+    html = (out / "report.html").read_text()
+    assert "throughput of this run" not in html and not re.search(r"\bnan\b", html)
+    assert "trials resumed from the store" in html
 
 
 def test_shipped_example_study_loads():

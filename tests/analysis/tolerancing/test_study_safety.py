@@ -9,7 +9,7 @@ import pytest
 from test_study import write
 
 from tiwfs.analysis.cli import main
-from tiwfs.analysis.execution.store import DamagedStoreError, TrialStore, lock_folder
+from tiwfs.analysis.execution.store import LOCK_NAME, DamagedStoreError, TrialStore, lock_folder
 from tiwfs.analysis.reporting.report import write_atomically
 from tiwfs.analysis.tolerancing import run
 
@@ -40,6 +40,15 @@ def test_a_locked_folder_is_refused_at_once(tmp_path, capsys, no_analysis):
     assert f"{tmp_path / 'out'} is in use by another run (PID " in err
     with lock_folder(tmp_path / "out"):  # released when its holder is done
         pass
+
+
+def test_a_finished_run_removes_its_lock_file_and_a_stale_one_is_taken(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / LOCK_NAME).write_text("12345")  # what a killed run leaves: the file, unlocked
+    with lock_folder(out):
+        assert (out / LOCK_NAME).read_text() == str(os.getpid())
+    assert not (out / LOCK_NAME).exists()
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated"])
