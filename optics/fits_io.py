@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -67,13 +68,19 @@ def _open(path: PathType) -> fits.HDUList:
     header is parsed here (:func:`~tiwfs.optics.fits_header.check_cards`), once for all
     readers."""
     not_fits = f"{path} is not a FITS file: it does not begin with a FITS header (SIMPLE = T)"
-    try:
-        header = fits.Header.fromfile(path)
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
-        # An empty file ends astropy's card reader with EOFError.
-        raise ValueError(not_fits) from None
+    # astropy's warnings about the bytes of a file that is no FITS at all (a PNG's "non-ASCII
+    # characters") would precede the error that says so: they are shown only for a header.
+    with warnings.catch_warnings(record=True) as header_warnings:
+        warnings.simplefilter("always")
+        try:
+            header = fits.Header.fromfile(path)
+        except FileNotFoundError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
+            # An empty file ends astropy's card reader with EOFError.
+            raise ValueError(not_fits) from None
+    for caught in header_warnings:
+        warnings.warn_explicit(caught.message, caught.category, caught.filename, caught.lineno)
     check_cards(header, path)
     # astropy builds the HDU with a loop over range(NAXIS): a huge NAXIS would never end.
     naxis = header.get("NAXIS")

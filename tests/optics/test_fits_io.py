@@ -1,6 +1,7 @@
 """Tests of FITS storage of frames, frame cubes and WFE maps."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -417,14 +418,22 @@ def test_a_wfe_map_resampled_onto_a_pupil_grid():
     assert not resampled[outside].any()  # 0 outside the map's pupil
 
 
+#: The first bytes of a PNG image (signature, IHDR), then binary data: not ASCII.
+PNG = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)) * 40
+
+
 @pytest.mark.parametrize("reader", [read_frame, read_frame_cube, read_wfe])
-@pytest.mark.parametrize("content", [b"wavelength = 632.8e-9\n", b""])
+@pytest.mark.parametrize("content", [b"wavelength = 632.8e-9\n", b"", PNG])
 def test_a_file_that_is_not_fits_is_named_as_such(tmp_path, reader, content):
-    """A text (or empty) file named .fits: its path and 'not a FITS file', not astropy's advice
-    to try ignore_missing_simple=True."""
+    """A text, empty or image file named .fits: its path and 'not a FITS file', not astropy's
+    advice to try ignore_missing_simple=True nor its warnings about the bytes it read."""
     path = tmp_path / "notes.fits"
     path.write_bytes(content)
-    with pytest.raises(ValueError, match="notes.fits is not a FITS file") as error:
+    with (
+        warnings.catch_warnings(),
+        pytest.raises(ValueError, match="notes.fits is not a FITS file") as error,
+    ):
+        warnings.simplefilter("error")  # astropy's "non-ASCII characters" warning fails
         reader(path)
     assert "ignore_missing_simple" not in str(error.value)
 
