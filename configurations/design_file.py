@@ -66,7 +66,7 @@ def _named_field(message: str, names: Iterable[str], default: str) -> str:
 
 def _support(section: Section) -> PupilSupport:
     """The telescope's pupil support; an error names the key its check names."""
-    diameter = section.length("diameter", required=True, minimum=0.0)
+    diameter = section.length("diameter", required=True, minimum=0.0, strict=True)
     values = {
         "obscuration": section.number("obscuration", 0.0, minimum=0.0),
         "spiders": section.integer("spiders", 0, maximum=MAX_SPIDERS),
@@ -250,14 +250,13 @@ def parse_design(document: TomlDocument) -> Layout:
     top.wavelength_limits()
     kind = top.choice("layout", tuple(LAYOUTS), None)
     if kind is None:
-        raise InputError(
-            f"{document.source}: missing required key layout (one of {', '.join(LAYOUTS)})"
-        )
+        raise top.missing("layout", f" (one of {', '.join(LAYOUTS)})")
     layout_class = LAYOUTS[kind]
     common = {
         "telescope": _telescope(top.subtable("telescope", required=True)),
-        "baseline": top.length("baseline", required=True),
-        "reference_radius": top.length("reference_diameter", required=True) / 2,
+        "baseline": top.length("baseline", required=True, minimum=0.0, strict=True),
+        "reference_radius": 0.5
+        * top.length("reference_diameter", required=True, minimum=0.0, strict=True),
         "wavelength": top.wavelength("wavelength", 632.8e-9),
         "reflectivity": top.number("reflectivity", 0.97, minimum=0.0, strict=True, maximum=1.0),
     }

@@ -9,6 +9,7 @@ file it came from.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import tomllib
@@ -163,10 +164,25 @@ class Section:
         self.used.add(key)
         if key not in self.values:
             if required:
-                name = _name(key, self.table, self.index)
-                raise InputError(f"{self.document.source}: missing required key {name}")
+                raise self.missing(key)
             return default
         return self.values[key]
+
+    def missing(self, key: str, hint: str = "") -> InputError:
+        """The error for the absent required ``key`` (``hint`` follows its name): a key given
+        instead that is not read and looks like it (``baseline_m`` for ``baseline``) is named
+        with its line, as a likely misspelling."""
+        message = (
+            f"{self.document.source}: missing required key {_name(key, self.table, self.index)}"
+        )
+        unread = [given for given in self.values if given not in self.used]
+        close = difflib.get_close_matches(key, unread, n=1)
+        if close:
+            line = self.document.line_of(close[0], self.table, self.index)
+            at = f" (line {line})" if line else ""
+            given = _name(close[0], self.table, self.index)
+            hint += f"; the file gives {given}{at}: did you mean {key}?"
+        return InputError(message + hint)
 
     def quantity(
         self,
@@ -177,9 +193,10 @@ class Section:
         minimum: float | None = None,
         maximum: float | None = None,
         infinite: bool = False,
+        strict: bool = False,
     ) -> float | None:
         """A value with a unit, as a finite SI float in ``unit``, within the given bounds
-        (for a length, within +-:data:`LONGEST` by default).
+        (``strict``: the minimum excluded; for a length, within +-:data:`LONGEST` by default).
 
         A length written without its unit is refused unless it is 0 (or, with ``infinite``,
         ``"inf"``), the only numbers that mean the same in every unit: ``632.8`` could be
@@ -218,7 +235,7 @@ class Section:
             maximum = LONGEST if maximum is None else maximum
             if 0 < abs(number) < SHORTEST:
                 raise self.error(key, f"must be 0 or at least {SHORTEST:g} m in size")
-        return self._bounded(key, number, minimum, maximum, infinite, f" {unit}")
+        return self._bounded(key, number, minimum, maximum, infinite, f" {unit}", strict)
 
     def _float(self, key: str, value: int | float) -> float:
         """A TOML number as a float; an integer too large for one is an error, not an

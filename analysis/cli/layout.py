@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import (
     bounded_length,
     limits,
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.configurations.design_file import load_design
     from tiwfs.configurations.summary import format_layout_summary
 
+    check_kind(args.design, "layout design")
     layout = load_design(args.design, limits(args))
     seen = [layout.at_wavelength(w) for w in args.at_wavelength] if args.at_wavelength else []
     summaries = [built.summary(terms=args.terms) for built in seen or [layout]]

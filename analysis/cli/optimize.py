@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import output_folder
 
 
@@ -45,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.optimization.study import KIND_MODULES, read_kind
     from tiwfs.optics.atomic_files import write_text_atomically
 
+    check_kind(args.study, "optimization study")
     kind, document = read_kind(args.study)
     try:
         module = importlib.import_module(f"tiwfs.analysis.optimization.{KIND_MODULES[kind]}")

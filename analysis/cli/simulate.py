@@ -12,6 +12,7 @@ import math
 import warnings
 from dataclasses import replace
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import (
     add_check,
     bounded_length,
@@ -251,6 +252,7 @@ def _design_inputs(args: argparse.Namespace) -> tuple:
     from tiwfs.optics.raytrace.paraxial import first_order
     from tiwfs.optics.sampling import Sampling
 
+    check_kind(args.design, "layout design")
     layout = load_design(args.design, limits(args))
     arms = layout.arms
     if args.bandwidth is not None and args.bandwidth > arms.wavelength:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import limits, output_folder, wavelength_limits_option
 from tiwfs.analysis.cli.runner_options import add_runner_options, runner_options
 
@@ -27,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.tolerancing.run import run_study
     from tiwfs.analysis.tolerancing.study import load_study
 
+    check_kind(args.study, "tolerance study")
     study = load_study(args.study, limits(args))
     try:
         paths, results = run_study(study, args.out, **runner_options(args))

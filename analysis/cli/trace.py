@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import (
     agf_file,
     bounded_length,
@@ -97,4 +98,5 @@ def load_system(path: str, catalogues: list[str], wavelengths: tuple[float, floa
         raise ValueError("--glass-catalogue is for .zmx files; a TOML gives Sellmeier tables")
     from tiwfs.optics.raytrace.prescription import load_prescription
 
+    check_kind(path, "ray-trace prescription")
     return load_prescription(path, wavelengths)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import (
     count,
     limits,
@@ -41,6 +42,8 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.tolerancing.criterion import Settings
     from tiwfs.analysis.tolerancing.trades import format_trade, run_trade
 
+    for design in args.designs:
+        check_kind(design, "layout design")
     settings = Settings(n=args.n, pupil_samples=args.pupil_samples)
     paths, rows = run_trade(args.designs, args.out, settings, limits(args))
     print(format_trade(rows, args.designs))

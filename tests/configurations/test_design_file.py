@@ -100,6 +100,36 @@ def test_explicit_prescription_and_michelson_tables():
         ('diameter = "0.5 m"\n', "", "missing required key telescope.diameter"),
         ('back_focus = "0.25 m"', 'back_focus = "9 m"', r"telescope.focal_length.*back_focus 9.0"),
         ('reference_diameter = "50 mm"\n', "", "missing required key reference_diameter"),
+        # Issue 24: the key as written, its line and value, not the library's radius.
+        (
+            'reference_diameter = "50 mm"',
+            'reference_diameter = "-50 mm"',
+            r"line 5: reference_diameter = '-50 mm': must be > 0 m$",
+        ),
+        ('baseline = "1 m"', 'baseline = "0 m"', r"line 4: baseline = '0 m': must be > 0 m$"),
+        (
+            'diameter = "0.5 m"',
+            'diameter = "-0.5 m"',
+            r"telescope.diameter = '-0.5 m': must be > 0",
+        ),
+        # A misspelled required key: the close match, with its line.
+        (
+            'baseline = "1 m"',
+            'baseline_m = "1 m"',
+            r"missing required key baseline; the file gives baseline_m \(line 4\): did you mean "
+            r"baseline\?",
+        ),
+        (
+            'layout = "fizeau"',
+            'layuot = "fizeau"',
+            r"missing required key layout \(one of .*\); the file gives layuot \(line 2\)",
+        ),
+        (
+            'diameter = "0.5 m"',
+            'diametre = "0.5 m"',
+            r"missing required key telescope.diameter; the file gives telescope.diametre "
+            r"\(line 8\)",
+        ),
         (
             'layout = "fizeau"',
             'layout = "fizeau"\nmonolithic = "yes"',
