@@ -41,5 +41,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(paper.format_caption(results))
         print(paper.format_table(results))
-        print(f"\nWrote {out / 'table1.json'} and {len(figures)} figures to {out}/")
+        drawn = f" and {len(figures)} figures to {out}/" if figures else " (no figures asked for)"
+        print(f"\nWrote {out / 'table1.json'}{drawn}")
     return 0

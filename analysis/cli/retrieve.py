@@ -156,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if result.regularization is not None:
         summary["regularization"] = result.regularization
+    if args.out:
+        summary["wrote"] = str(args.out)
     summary["ptv_waves"] = summary["ptv_m"] / result.wavelength
     summary["rms_waves"] = summary["rms_m"] / result.wavelength
     if args.json:

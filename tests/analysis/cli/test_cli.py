@@ -83,6 +83,8 @@ def test_retrieve_plain_text_summary(defocus, capsys):
 def test_retrieve_out_writes_a_wfe_fits(defocus, tmp_path, capsys):
     out = tmp_path / "wfe.fits"
     summary = retrieve_json(capsys, defocus, "--out", str(out))
+    assert summary["wrote"] == str(out)  # the JSON says what it wrote (issue 24)
+    assert "wrote" not in retrieve_json(capsys, defocus)
     assert fits.getheader(out)["BUNIT"] == "m"
     wfe_map = read_wfe(out)
     assert list(wfe_map.wfe.shape) == summary["map_shape"]

@@ -31,7 +31,7 @@ def test_paper_text_with_the_deconvolved_rows(tmp_path, capsys):
     assert lines[0].startswith("Henault 2005, Table 1: paper | tiwfs")
     assert lines[1].startswith("DECONVOLVED DIFF:")
     assert sum(line.startswith("DECONVOLVED DIFF") for line in lines) == 3  # caption + 2 rows
-    assert lines[-1] == f"Wrote {out / 'table1.json'} and 0 figures to {out}/"
+    assert lines[-1] == f"Wrote {out / 'table1.json'} (no figures asked for)"
     table = json.loads((out / "table1.json").read_text())
     assert all("tiwfs_deconvolved" in case for case in table["cases"])
 
@@ -58,3 +58,14 @@ def test_paper_method_choices_are_the_four_retrieval_methods(capsys):
     error = rejected_by_argparse(capsys, ["paper", "--method", "wiener"])
     choices = re.findall(r"[\w-]+", error.split("choose from")[1].splitlines()[0])
     assert choices == ["plain", "deconvolve", "phase-shift", "phase-shift-deconvolve"]
+
+
+def test_the_readme_paper_commands_write_to_distinct_folders():
+    # Run in turn as written, none overwrites another's table1.json (issue 24).
+    lines = [
+        line.split("#")[0].split("tiwfs paper")[1].split()
+        for line in open("README.md", encoding="utf-8").read().splitlines()
+        if "tiwfs paper" in line and not line.lstrip().startswith(("`", "[", "-"))
+    ]
+    outs = [words[words.index("--out") + 1] if "--out" in words else "tiwfs-out" for words in lines]
+    assert len(lines) >= 3 and len(set(outs)) == len(outs)
