@@ -28,7 +28,10 @@ def format_layout_summary(summary: Mapping[str, Any]) -> str:
     Returns
     -------
     str
-        One line per quantity, then per arm its RMS WFE and its Zernike terms, in waves.
+        One line per quantity, then per arm its RMS WFE, its piston and its other Zernike
+        terms, in waves.  The piston (Z1) is the arm's mean path against the main arm's chief
+        ray, so it is shown apart: of the reference arm, it is the OPD between the arms (tens
+        of waves away from the design wavelength), not an aberration.
     """
     wavelength = summary["wavelength"]
     first = summary["main_first_order"]
@@ -41,18 +44,24 @@ def format_layout_summary(summary: Mapping[str, Any]) -> str:
         f"B = {summary['baseline']:.6g} m",
         f"  C_A = {summary['amplitude_ratio']:.4f} ({summary['main_reflections']} mirrors in "
         f"the main arm, {summary['reference_reflections']} in the reference arm)",
-        f"  OPD between arms {summary['opd_between_arms']:.4g} m (path balance "
-        f"{summary['path_balance']:.6g} m); {zeroing['name']} to zero it: "
-        f"{zeroing['setting']:.4g} m, residual {zeroing['residual']:.2g} m"
-        + ("" if zeroing["in_range"] else "  OUT OF RANGE"),
+        f"  OPD between arms {summary['opd_between_arms']:.4g} m (reference minus main "
+        f"chief-ray path; the main arm adds a fixed {summary['path_balance']:.6g} m to balance)",
+        f"  to zero it: {zeroing['name']} = {zeroing['setting']:.4g} m, leaving "
+        f"{zeroing['residual']:.2g} m" + ("" if zeroing["in_range"] else "  OUT OF RANGE"),
     ]
     if "coupling_efficiency" in summary:
         lines.append(f"  fibre coupling efficiency {summary['coupling_efficiency']:.4f}")
     for arm in ("main", "reference"):
         stats = summary[arm]
+        waves = {int(j): c / wavelength for j, c in stats["zernike"].items()}
         lines.append(
-            f"  {arm} arm WFE: {stats['rms_wfe'] / wavelength:.5f} waves RMS "
+            f"  {arm} arm WFE: {stats['rms_wfe'] / wavelength:.5f} waves RMS, piston removed "
             f"({stats['rms_wfe_tilt_removed'] / wavelength:.5f} with tilt removed)"
         )
-        lines += format_zernike_terms({j: c / wavelength for j, c in stats["zernike"].items()})
+        if 1 in waves:
+            lines.append(
+                f"    piston Z1 {waves.pop(1):+.5f} waves (mean path against the main chief ray, "
+                "not in the RMS)"
+            )
+        lines += format_zernike_terms(waves)
     return "\n".join(lines)
