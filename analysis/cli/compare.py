@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 import time
 
 from tiwfs.analysis.cli.options import count, number, output_folder
@@ -67,7 +66,11 @@ def run(args: argparse.Namespace) -> int:
     photons = args.photons or (QUICK_PHOTONS if args.quick else DEFAULT_PHOTONS)
     start = time.perf_counter()
     built, measurements = run_comparison(cases, photons, seed=args.seed)
-    command = "tiwfs " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "tiwfs compare"
+    # The run as a command line that repeats it, whatever started it (a shell, main(argv)).
+    command = shlex.join(
+        ["tiwfs", "compare", "--cases", *cases, "--photons", *(f"{p:.12g}" for p in photons),
+         "--seed", str(args.seed), "--out", str(args.out)]
+    )  # fmt: skip
     paths = write_comparison(args.out, built, measurements, args.seed, command)
     if args.json:
         print(json.dumps(json_value(results_json(built, measurements, args.seed)), indent=2))

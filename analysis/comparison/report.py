@@ -283,7 +283,7 @@ def write_comparison(
         summary,
         sections,
         command,
-        inputs_name="command",
+        inputs_name=command,
         seed=seed,
         results=results_json(cases, measurements, seed),
     )

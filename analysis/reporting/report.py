@@ -106,9 +106,13 @@ def _section_view(number: int, section: Section, files: _TableFiles) -> dict[str
 
 
 def _tiwfs_text(versions: Mapping[str, str]) -> str:
+    """The version for the report's header: the installed one, and the git commit of the
+    source tree where there is one (an installed wheel has none to name)."""
+    source = versions["tiwfs_source"]
+    commit = "" if source == "unknown" else f"git {source}"
     if versions["tiwfs"] == "not installed":  # imported from a source tree
-        return f"source {versions['tiwfs_source']}"
-    return f"{versions['tiwfs']} (source {versions['tiwfs_source']})"
+        return f"source tree, {commit or 'commit unknown'}"
+    return versions["tiwfs"] + (f" ({commit})" if commit else "")
 
 
 def write_report(

@@ -36,7 +36,7 @@ SPECIFIC = {
 }
 BANDWIDTHS = (0.0, 0.005, 0.01, 0.02, 0.05, 0.1)
 #: What the report says in place of a seed: a trade's frames are noiseless.
-UNSEEDED_TEXT = "none needed: the frames are noiseless and nothing is drawn at random"
+UNSEEDED_TEXT = "not needed (noiseless frames, nothing drawn at random)"
 
 
 def trade_tolerances(layout: Layout) -> tuple[Tolerance, ...]:

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -57,6 +58,10 @@ def test_quick_comparison_writes_its_files(quick):
     out = quick
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64") >= 2  # error-photons and piston figures
+    # The header's inputs: the command line that repeats the run (it read "command").
+    echoed = re.search(r"inputs <code>(tiwfs compare [^<]*)</code>", html).group(1)
+    assert "--quick" not in echoed and f"--out {out}" in echoed
+    assert all(case in echoed for case in QUICK_CASES) and "--seed 15" in echoed
     results = json.loads((out / "results.json").read_text())
     rows = results["results"]["measurements"]
     assert {r["case"] for r in rows} == set(QUICK_CASES)

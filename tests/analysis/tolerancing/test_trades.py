@@ -37,7 +37,8 @@ def test_trade_compares_the_three_layouts(tmp_path, capsys):
             assert item["name"] in printed and f"{item['change'] * 1e9:+.4g}" in printed
     # Nothing is random in a trade: the report says so instead of "reruns may differ".
     html = (out / "report.html").read_text()
-    assert "not seeded" not in html and "nothing is drawn at random" in html
+    assert "not seeded" not in html and "nothing drawn at random" in html
+    assert "seed not needed (noiseless frames" in html  # it read "seed none needed"
     # One quantity reads alike across the layouts (it once read 411.6e-3 and 0.412595).
     decimals = {
         len(cell.split(".")[1]) if "." in cell else 0
