@@ -265,3 +265,15 @@ def summarize(results: Sequence[dict], criterion: str, spec: float | None) -> di
         summary["yield"] = float(np.mean(values <= spec))
         summary["spec"] = spec
     return summary
+
+
+#: The unit a report shows each kind of tolerance in (SI inside): a length in micrometres, an
+#: angle in arcseconds, as tolerances are written in study files.
+DISPLAY_UNITS = {"m": ("µm", 1e6), "rad": ("arcsec", 180 * 3600 / math.pi)}
+
+
+def display_value(layout: Layout, name: str, value: float) -> tuple[float, str]:
+    """A tolerance value of degree of freedom ``name`` (SI) in its display unit, and the
+    unit's name (``""`` for a dimensionless one)."""
+    unit, scale = DISPLAY_UNITS.get(layout.degrees_of_freedom[name].unit.to_string(), ("", 1.0))
+    return value * scale, unit

@@ -17,12 +17,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from tiwfs.analysis.execution.runner import check_executor, check_store, run_trials
 from tiwfs.analysis.execution.store import TrialStore, lock_folder, study_key
 from tiwfs.analysis.reporting import report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.tolerancing.analyses import (
+    display_value,
     inverse_sensitivity,
     monte_carlo_trial,
     sensitivity,
@@ -68,12 +70,12 @@ def _design_section(study_file: StudyFile) -> report.Section:
     return report.Section("Design and criterion", text, [table])
 
 
-def _sensitivity_section(result: dict, criterion: str) -> report.Section:
-    rows = [[r["name"], r["value"], r["minus"] * NM, r["plus"] * NM, r["change"] * NM]
-            for r in result["rows"]]  # fmt: skip
+def _sensitivity_section(result: dict, criterion: str, layout) -> report.Section:
+    rows = [[r["name"], *display_value(layout, r["name"], r["value"]), r["minus"] * NM,
+             r["plus"] * NM, r["change"] * NM] for r in result["rows"]]  # fmt: skip
     table = report.Table(
-        "Sensitivity", ["tolerance", "+- value", f"{criterion} at -", f"{criterion} at +",
-                        "worst change"], rows, ["SI", "", "nm", "nm", "nm"],
+        "Sensitivity", ["tolerance", "+- value", "unit", f"{criterion} at -",
+                        f"{criterion} at +", "worst change"], rows, ["", "", "", "nm", "nm", "nm"],
         note=f"Nominal {result['nominal'] * NM:.4g} nm; estimated performance (RSS of the "
         f"changes) {result['rss'] * NM:.4g} nm. Ranked by the worst change.")  # fmt: skip
     text = (
@@ -83,13 +85,14 @@ def _sensitivity_section(result: dict, criterion: str) -> report.Section:
     return report.Section("Sensitivity", text, [table])
 
 
-def _inverse_section(result: dict) -> report.Section:
-    rows = [[r["name"], r["share"], r["target_change"] * NM, r["value"]] for r in result["rows"]]
+def _inverse_section(result: dict, layout) -> report.Section:
+    rows = [[r["name"], r["share"], r["target_change"] * NM,
+             *display_value(layout, r["name"], r["value"])] for r in result["rows"]]  # fmt: skip
     table = report.Table(
         "Inverse sensitivity",
-        ["tolerance", "share of budget", "change", "tolerance value"],
+        ["tolerance", "share of budget", "change", "tolerance value", "unit"],
         rows,
-        ["", "", "nm", "SI"],
+        ["", "", "nm", "", ""],
         note=f"Budget {result['budget'] * NM:.4g} nm over a nominal "
         f"{result['nominal'] * NM:.4g} nm; inf: compensated or insensitive.",
     )
@@ -108,6 +111,7 @@ def _monte_carlo_figure(stats: dict, criterion: str, budget_level: float | None)
     axes = fig.subplots(1, 2)
     axes[0].hist(values, bins=max(5, int(math.sqrt(len(values)))), color="C0")
     axes[0].set_ylabel("trials")
+    axes[0].yaxis.set_major_locator(MaxNLocator(integer=True))  # a count: whole ticks
     axes[1].plot(values, stats["cdf"]["fraction"], drawstyle="steps-post", color="C0")
     axes[1].set_ylabel("fraction of trials below")
     lines = [("spec", stats.get("spec"), "C3", "--"), ("nominal + budget", budget_level, "C1", ":")]
@@ -165,8 +169,12 @@ def _monte_carlo_section(
 def _sweep_section(sweep) -> report.Section:
     names, rows = sweep.table()
     table = report.Table(sweep.title, names, rows)
-    figure = report.Figure(sweep.title, sweep.figure, sweep.finding or sweep.title)
-    return report.Section(sweep.title, sweep.finding, [table], [figure])
+    # A finding is a sentence of the report: capital first, full stop last.
+    finding = (
+        sweep.finding[:1].upper() + sweep.finding[1:].rstrip(".") + "." if sweep.finding else ""
+    )
+    figure = report.Figure(sweep.title, sweep.figure, finding or sweep.title)
+    return report.Section(sweep.title, finding, [table], [figure])
 
 
 def run_study(
@@ -233,10 +241,10 @@ def _analyses(
     results: dict[str, Any] = {"name": study_file.name, "criterion": study.criterion}
     if "sensitivity" in study_file.analyses:
         results["sensitivity"] = sensitivity(study)
-        sections.append(_sensitivity_section(results["sensitivity"], study.criterion))
+        sections.append(_sensitivity_section(results["sensitivity"], study.criterion, study.layout))
     if "inverse" in study_file.analyses:
         results["inverse"] = inverse_sensitivity(study)
-        sections.append(_inverse_section(results["inverse"]))
+        sections.append(_inverse_section(results["inverse"], study.layout))
     if store is not None:
         trials = run_trials(monte_carlo_trial, study.trials, store, context=study,
                             seed=study.seed, **runner)  # fmt: skip

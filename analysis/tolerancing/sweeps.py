@@ -32,7 +32,8 @@ class Sweep:
     name, title, x_label : str
     x : list of float
     curves : dict of str to list of float
-        Measured curves, same length as ``x``.
+        Measured curves, same length as ``x``, in the unit their name gives (a retrieval error
+        in nm RMS, as the study's criterion).
     expected : dict of str to list of float
         Analytic expectations where physics gives one.
     finding : str
@@ -84,8 +85,12 @@ def _plot(
     return sweep
 
 
-def _waves(values, wavelength: float) -> list[float]:
-    return [v / wavelength for v in values]
+#: A retrieval error's display unit, the criterion's in every section of a study's report.
+ERROR = "error RMS [nm]"
+
+
+def _nm(values) -> list[float]:
+    return [v * 1e9 for v in values]
 
 
 PROBE = {5: 0.04, 8: 0.04}
@@ -128,7 +133,7 @@ def baseline_sweep(layout: Layout, settings: Settings, ratios=None) -> Sweep:
         "Retrieval error against the baseline",
         "B / R",
         ratios.tolist(),
-        {"error RMS [waves]": _waves(errors, layout.arms.wavelength)},
+        {ERROR: _nm(errors)},
     )
     inside = [e for r, e in zip(ratios, errors, strict=True) if r > threshold]
     below = [e for r, e in zip(ratios, errors, strict=True) if r < threshold]
@@ -141,7 +146,7 @@ def baseline_sweep(layout: Layout, settings: Settings, ratios=None) -> Sweep:
         sweep.finding += (
             f"; there the error reaches {max(below) / max(inside):.3g} times its level beyond it"
         )
-    return _plot(sweep, "error RMS [waves]", log_y=True, marks={"3R + r": threshold})
+    return _plot(sweep, ERROR, log_y=True, marks={"3R + r": threshold})
 
 
 def _reset(layout: Layout) -> dict:
@@ -163,15 +168,17 @@ def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) 
     curves = {}
     # A reference tilt passes into the measured map as a tilt; judged with tilt removed too.
     cases = [("tilt", False), ("tilt", True), ("defocus", False)]
-    for label, untilted in cases:
+
+    def error(label: str, untilted: bool, ptv: float) -> float:
+        """The retrieval error (m RMS) with ``ptv`` waves PTV of ``label`` on the reference."""
         noll, scale = per_ptv[label]
-        values = []
-        for ptv in ptv_waves:
-            terms = {noll: ptv * wavelength * scale} if ptv else {}
-            judged = replace(settings, reference_arm_aberration=terms, remove_tilt=untilted)
-            values.append(Evaluator(layout, judged).evaluate(layout)["rms"])
-        name = f"{label}{', tilt removed' if untilted else ''} [waves RMS]"
-        curves[name] = _waves(values, wavelength)
+        terms = {noll: ptv * wavelength * scale} if ptv else {}
+        judged = replace(settings, reference_arm_aberration=terms, remove_tilt=untilted)
+        return Evaluator(layout, judged).evaluate(layout)["rms"]
+
+    for label, untilted in cases:
+        name = f"error, reference {label}{', tilt removed' if untilted else ''} [nm RMS]"
+        curves[name] = _nm([error(label, untilted, ptv) for ptv in ptv_waves])
     sweep = Sweep(
         "reference_quality",
         "Reference-arm tilt and defocus",
@@ -183,10 +190,31 @@ def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) 
     growth = {name: values[quarter] / values[0] - 1 for name, values in curves.items()}
     sweep.finding = (
         f"at lambda/{1 / ptv_waves[quarter]:.3g} PTV the error grows by "
-        + ", ".join(f"{g:.0%} ({name.split(' [')[0]})" for name, g in growth.items())
-        + " of the intrinsic error; the paper states about 50 %"
+        + ", ".join(f"{g:.0%} ({_reference_term(name)})" for name, g in growth.items())
+        + " of the intrinsic error; the paper states about 50 %."
     )
-    return _plot(sweep, "error RMS [waves]")
+    # A reference tilt can lower the error (its sign matters): said, with the same tilt of
+    # the opposite sign measured, rather than left as an unexplained dip below nominal.
+    dips, opposites = [], []
+    for (label, untilted), (name, values) in zip(cases, curves.items(), strict=True):
+        lowest = int(np.argmin(values))
+        if label == "tilt" and values[lowest] < values[0]:
+            term = f"lambda/{1 / ptv_waves[lowest]:.3g} PTV of {_reference_term(name)}"
+            dips.append(f"{values[lowest]:.3g} against {values[0]:.3g} nm at {term}")
+            opposites.append(f"{error(label, untilted, -ptv_waves[lowest]) * 1e9:.3g} nm")
+    if dips:
+        sweep.finding += (
+            " A small reference tilt lowers the error below its untilted level ("
+            + "; ".join(dips)
+            + "): it partly offsets the error left by the measured aberration, and the same "
+            f"tilt of the opposite sign raises it ({', '.join(opposites)})."
+        )
+    return _plot(sweep, ERROR)
+
+
+def _reference_term(curve: str) -> str:
+    """``"tilt, tilt removed"`` of ``"error, reference tilt, tilt removed [nm RMS]"``."""
+    return curve.removeprefix("error, reference ").split(" [")[0]
 
 
 def _visibility(layout: Layout, settings: Settings, delay: float) -> float:
@@ -250,9 +278,9 @@ def bandwidth_sweep(layout: Layout, settings: Settings, fractions=None) -> Sweep
         "Retrieval error against bandwidth",
         "dl / lambda",
         list(map(float, fractions)),
-        {"error RMS [waves]": _waves(errors, wavelength)},
+        {ERROR: _nm(errors)},
     )
-    return _plot(sweep, "error RMS [waves]")
+    return _plot(sweep, ERROR)
 
 
 def source_size_sweep(layout: Layout, settings: Settings, x_values=None) -> Sweep:
@@ -294,11 +322,11 @@ def noise_sweep(layout: Layout, settings: Settings, photons=None, seed: int = 0)
         "photons per frame",
         photons.tolist(),
         {
-            "error RMS [waves]": _waves(errors, wavelength),
-            "noiseless [waves]": [noiseless / wavelength] * len(errors),
+            ERROR: _nm(errors),
+            "noiseless [nm]": _nm([noiseless] * len(errors)),
         },
     )
-    return _plot(sweep, "error RMS [waves]", log_x=True, log_y=True)
+    return _plot(sweep, ERROR, log_x=True, log_y=True)
 
 
 def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
@@ -320,9 +348,9 @@ def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
         "Retrieval error against pupil sampling",
         "pupil pixels across 2R",
         samples.tolist(),
-        {"error RMS [waves]": _waves(errors, wavelength)},
+        {ERROR: _nm(errors)},
     )
-    return _plot(sweep, "error RMS [waves]")
+    return _plot(sweep, ERROR)
 
 
 SWEEPS: dict[str, Callable[[Layout, Settings], Sweep]] = {

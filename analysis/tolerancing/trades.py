@@ -19,7 +19,7 @@ import numpy as np
 
 from tiwfs.analysis.reporting import report
 from tiwfs.analysis.reporting.canvas import agg_figure
-from tiwfs.analysis.tolerancing.analyses import Study, Tolerance, sensitivity
+from tiwfs.analysis.tolerancing.analyses import Study, Tolerance, display_value, sensitivity
 from tiwfs.analysis.tolerancing.criterion import Evaluator, Settings
 from tiwfs.analysis.tolerancing.sweeps import probed
 from tiwfs.configurations.design_file import load_design
@@ -198,12 +198,15 @@ def run_trade(
         "+-0.001 nm.",
     )
     sections = [report.Section("Comparison", "One column per design.", [comparison], [figure])]
-    for row in rows:
+    for row, layout in zip(rows, layouts, strict=True):
         table = report.Table(
             f"Sensitivity ranking, {row['layout']}",
-            ["tolerance", "+- value", "worst change"],
-            [[i["name"], i["value"], i["change"] * NM] for i in row["ranking"]],
-            ["", "SI", "nm"],
+            ["tolerance", "+- value", "unit", "worst change"],
+            [
+                [i["name"], *display_value(layout, i["name"], i["value"]), i["change"] * NM]
+                for i in row["ranking"]
+            ],
+            ["", "", "", "nm"],
         )
         sections.append(report.Section(f"{row['layout']} layout", "", [table]))
     summary = (

@@ -112,6 +112,10 @@ def test_tolerance_command_writes_the_report_and_resumes(tmp_path, capsys):
     for heading in ("Sensitivity", "Monte Carlo", "Fringe visibility against source size",
                     "m2_decenter_x", "seed"):  # fmt: skip
         assert heading in html
+    # Each tolerance in its own unit (4 um, 4 arcsec), not a column headed "[SI]".
+    assert "[SI]" not in html
+    assert re.search(r"m2_tilt_x</td>\s*<td[^>]*>4\.0+</td>\s*<td[^>]*>arcsec</td>", html)
+    assert re.search(r"m2_decenter_x</td>\s*<td[^>]*>4\.0+</td>\s*<td[^>]*>µm</td>", html)
     results = json.loads((out / "results.json").read_text())
     trials = results["results"]["monte_carlo"]["trials"]
     assert [t["index"] for t in trials] == list(range(6))

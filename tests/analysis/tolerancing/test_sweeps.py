@@ -1,5 +1,7 @@
 """Sweeps reproduce their physics: the 3R + r threshold, |2 J1(x)/x|, the coherence length."""
 
+import re
+
 import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -27,7 +29,7 @@ def test_error_rises_sharply_below_3r_plus_r(layout):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sweep = baseline_sweep(layout, SMALL, ratios=[2.6, 2.85, 3.3, 3.6])
-    errors = sweep.curves["error RMS [waves]"]
+    errors = sweep.curves["error RMS [nm]"]
     assert min(errors[:2]) > 3 * max(errors[2:])  # 3R + r = 3.1 R here
     # The deliberate overlaps are said once, in the finding, not warned per point.
     assert [str(w.message) for w in caught if "3R + r" in str(w.message)] == []
@@ -64,6 +66,24 @@ def test_reference_quality_and_noise_sweeps_report_growth(layout):
     for values in sweep.curves.values():
         assert values[2] > values[0]
     assert "paper states about 50 %" in sweep.finding
+    # Retrieval errors in nm, the criterion's unit, and named as errors (issue 24).
+    assert list(sweep.curves) == [
+        "error, reference tilt [nm RMS]",
+        "error, reference tilt, tilt removed [nm RMS]",
+        "error, reference defocus [nm RMS]",
+    ]
     noise = noise_sweep(layout, SMALL, photons=[1e5, 1e8])
-    errors = noise.curves["error RMS [waves]"]
-    assert errors[0] > errors[1] >= 0.9 * noise.curves["noiseless [waves]"][0]
+    errors = noise.curves["error RMS [nm]"]
+    assert errors[0] > errors[1] >= 0.9 * noise.curves["noiseless [nm]"][0]
+
+
+def test_a_reference_tilt_that_lowers_the_error_is_explained_with_its_opposite(layout):
+    # lambda/8 of +x tilt lowers the error below its untilted level (issue 24: the report
+    # showed the dip without a word).  The finding says so and measures the opposite sign,
+    # which raises it: the dip is an offset of the measured aberration's error, not a gain.
+    sweep = reference_quality_sweep(layout, SMALL, ptv_waves=[0.0, 0.125])
+    tilt = sweep.curves["error, reference tilt [nm RMS]"]
+    assert tilt[1] < tilt[0]
+    assert f"({tilt[1]:.3g} against {tilt[0]:.3g} nm at lambda/8 PTV of tilt;" in sweep.finding
+    opposite = re.search(r"opposite sign raises it \(([\d.]+) nm", sweep.finding).group(1)
+    assert float(opposite) > tilt[0]
