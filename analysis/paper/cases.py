@@ -452,8 +452,8 @@ def write_figures(result: CaseResult, out: Path) -> list[Path]:
     stem = out / f"case{result.case.number}"
     title = f"Case {result.case.number}: {result.case.title}"
     paths = [Path(f"{stem}_{name}.png") for name in ("psf", "mtf", "strip", "cross_section")]
-    figures.psf_figure(result.frame, paths[0])
-    figures.mtf_figure(result.frame, paths[1])
+    figures.psf_figure(result.frame, paths[0], title)
+    figures.mtf_figure(result.frame, paths[1], title)
     figures.strip_figure(result.reference, result.retrieval, title, paths[2])
     figures.cross_section_figure(result.reference, result.retrieval, title, paths[3])
     return paths

@@ -37,8 +37,9 @@ def _extent(x: np.ndarray, y: np.ndarray, scale: float) -> list[float]:
     ]
 
 
-def psf_figure(frame: Frame, path: Path, half_width: int = 96) -> Figure:
-    """Figure 2: the fringed PSF, linear and logarithmic, around the optical axis."""
+def psf_figure(frame: Frame, path: Path, title: str, half_width: int = 96) -> Figure:
+    """Figure 2: the fringed PSF of case ``title``, linear and logarithmic, around the
+    optical axis."""
     cy, cx = (round(v) for v in frame.optical_axis)
     window = frame.data[cy - half_width : cy + half_width, cx - half_width : cx + half_width]
     window = window / window.max()
@@ -56,14 +57,16 @@ def psf_figure(frame: Frame, path: Path, half_width: int = 96) -> Figure:
     axes[1].set_title("PSF (log10)")
     fig.colorbar(image, ax=axes[1], shrink=0.8)
     for ax in axes:
-        ax.set_xlabel("x' (um)")
-        ax.set_ylabel("y' (um)")
+        ax.set_xlabel("x' (µm)")
+        ax.set_ylabel("y' (µm)")
+    fig.suptitle(f"{title}: PSF on the detector")
     fig.savefig(path, dpi=110)
     return fig
 
 
-def mtf_figure(frame: Frame, path: Path) -> Figure:
-    """Figure 4: the global MTF (log scale) in pupil coordinates, lobes at -B, 0 and +B."""
+def mtf_figure(frame: Frame, path: Path, title: str) -> Figure:
+    """Figure 4: the global MTF of case ``title`` (log scale) in pupil coordinates, lobes at
+    -B, 0 and +B."""
     otf = sfft.ifft2(frame.data, workers=-1)
     mtf = np.abs(sfft.fftshift(otf))  # display only: the origin in the middle
     mtf /= mtf.max()
@@ -76,7 +79,7 @@ def mtf_figure(frame: Frame, path: Path) -> Figure:
         extent=_extent(coords, coords, 1.0),
         cmap="viridis",
     )
-    ax.set_title("MTF (log10), pupil coordinates")
+    ax.set_title(f"{title}: MTF (log10), pupil coordinates")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     fig.colorbar(image, ax=ax, shrink=0.85)

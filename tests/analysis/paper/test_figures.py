@@ -8,6 +8,7 @@ from tiwfs.analysis.paper.cases import CASES, SEGMENT_PISTONS_WAVES, run_case, w
 from tiwfs.analysis.paper.figures import (
     OUTSIDE_COLOUR,
     cross_section_figure,
+    mtf_figure,
     psf_figure,
     strip_figure,
 )
@@ -67,5 +68,16 @@ def test_case1_cut_stays_along_x_and_both_psf_panels_have_colour_bars(tmp_path):
     result = run_case(CASES[0])
     cut = cross_section_figure(result.reference, result.retrieval, "case 1", tmp_path / "c.png")
     assert cut.axes[0].get_xlabel().startswith("x (mm)")
-    psf = psf_figure(result.frame, tmp_path / "psf.png")
+    psf = psf_figure(result.frame, tmp_path / "psf.png", "Case 1: Pure defocus")
     assert len(psf.axes) == 4  # two panels, two colour bars
+
+
+def test_psf_and_mtf_name_their_case_and_micrometres(tmp_path):
+    # Issue 24: neither carried its case, and the PSF axes read "um".
+    result = run_case(CASES[0])
+    psf = psf_figure(result.frame, tmp_path / "psf.png", "Case 1: Pure defocus")
+    assert psf.get_suptitle() == "Case 1: Pure defocus: PSF on the detector"
+    assert {ax.get_xlabel() for ax in psf.axes[:2]} == {"x' (µm)"}
+    assert {ax.get_ylabel() for ax in psf.axes[:2]} == {"y' (µm)"}
+    mtf = mtf_figure(result.frame, tmp_path / "mtf.png", "Case 1: Pure defocus")
+    assert mtf.axes[0].get_title().startswith("Case 1: Pure defocus: MTF")
