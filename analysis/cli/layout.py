@@ -64,7 +64,11 @@ def run(args: argparse.Namespace) -> int:
         from tiwfs.configurations import geometry3d  # pyvista and vtk only when asked for
 
         if args.render:
-            written.append(geometry3d.render_layout(layout.arms, Path(args.render)))
+            title = (
+                f"{Path(args.design).name}: {layout.KIND} layout, rays at "
+                f"{layout.arms.wavelength * 1e9:.1f} nm"
+            )
+            written.append(geometry3d.render_layout(layout.arms, Path(args.render), title=title))
         if args.export:
             written.append(geometry3d.export_layout(layout.arms, Path(args.export)))
     if args.export_prescriptions:

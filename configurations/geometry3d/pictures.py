@@ -31,13 +31,15 @@ def render_layout(
     rays_per_arm: int = 11,
     extra: Mapping[str, trimesh.Trimesh] | None = None,
     window_size: tuple[int, int] = (1200, 800),
+    title: str = "",
 ) -> Path:
     """Off-screen 3-D render (pyvista) of the elements and a ray fan per arm, saved as PNG.
 
     The fans cross each arm's pupil along ``x`` and start a little before the first surface
-    the light meets; the arms take :data:`ARM_COLOURS` in order, named in a legend, and a
-    ruler in metres along the scene's longest extent gives the scale.  No display is needed: without
-    one, the EGL (or OSMesa) window is chosen before VTK tries X (see
+    the light meets; the arms take :data:`ARM_COLOURS` in order, named in a legend; the
+    scene's bounding box, ticked in metres along x, y and z on its outer edges (off the
+    rays), gives the scale; ``title`` heads the picture.  No display is needed: without one,
+    the EGL (or OSMesa) window is chosen before VTK tries X (see
     :func:`_choose_offscreen_window`).
     """
     views = layout_arms(arms)
@@ -67,21 +69,23 @@ def render_layout(
                 line_width=2,
                 lighting=False,
             )
-        _annotate(plotter, views, np.vstack(extent))
+        _annotate(plotter, views, title)
         plotter.camera_position = "xz"
         plotter.camera.azimuth = -35.0
         plotter.camera.elevation = 25.0
-        # Fit everything drawn (the rays too), with no zoom past the fit: nothing is clipped.
+        # Fit everything drawn (the rays too), then back off a little so that the bounds' tick
+        # labels, outside the rays, are not clipped by the border or hidden by the title.
         plotter.reset_camera()
+        plotter.camera.zoom(0.8)
         plotter.screenshot(str(path_png))
     finally:
         plotter.close()
     return Path(path_png)
 
 
-def _annotate(plotter: pyvista.Plotter, views: Sequence[Arm], points: np.ndarray) -> None:
-    """A legend naming each arm's ray colour, and a ruler in metres along the scene's longest
-    extent, on its bounding box (``points``: every vertex and ray point drawn)."""
+def _annotate(plotter: pyvista.Plotter, views: Sequence[Arm], title: str) -> None:
+    """A legend naming each arm's ray colour, the title, and the bounds of everything drawn
+    ticked in metres on the three axes (on the box's outer edges, so off the rays)."""
     labels = [
         [f"{view.name} arm rays", colour]
         for view, colour in zip(views, _colours(len(views)), strict=True)
@@ -89,19 +93,17 @@ def _annotate(plotter: pyvista.Plotter, views: Sequence[Arm], points: np.ndarray
     plotter.add_legend(
         labels, bcolor="white", border=True, loc="upper left", size=(0.22, 0.1), face="line"
     )
-    low, high = points.min(axis=0), points.max(axis=0)
-    # Along the scene's longest extent, so that the ticks are far apart in any layout.
-    axis = int(np.argmax(high - low))
-    end = low.copy()
-    end[axis] = high[axis]
-    plotter.add_ruler(
-        tuple(low),
-        tuple(end),
-        title=f"{'xyz'[axis]} [m]",
-        number_labels=5,
-        label_format="%.2f",
-        label_color="black",
-        tick_color="black",
+    if title:
+        plotter.add_text(title, position="upper_edge", font_size=12, color="black")
+    plotter.show_bounds(
+        xtitle="x [m]",
+        ytitle="y [m]",
+        ztitle="z [m]",
+        location="outer",
+        ticks="outside",
+        color="black",
+        font_size=10,
+        fmt="%.2f",
     )
 
 
