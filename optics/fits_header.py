@@ -55,6 +55,10 @@ _STRUCTURAL = re.compile(
     r"(SIMPLE|BITPIX|NAXIS\d*|EXTEND|BSCALE|BZERO|CHECKSUM|DATASUM|NSTEPS|PHSTEP\d+)$"
 )
 _LEGAL_KEYWORD = re.compile(r"[A-Z0-9_-]{1,8}$")
+#: The largest phase step a cube's PHSTEPk may record, radians: a thousand waves of delay.
+#: Beyond it a value is a slip (1e30 rad has no meaningful cosine: its float spacing alone is
+#: 1e14 rad), not a delay line's step.
+MAX_PHASE_STEP = 2000 * math.pi
 
 
 class FitsKeywordError(KeyError, ValueError):
@@ -188,6 +192,13 @@ def _check_values(
     bandwidth = values.get("BANDWID", 0.0)
     if not (math.isfinite(bandwidth) and bandwidth >= 0):
         raise ValueError(f"FITS keyword BANDWID = {bandwidth!r} in {path} must be finite and >= 0")
+    if bandwidth > values["WAVELEN"]:
+        # A band wider than its centre wavelength is no longer quasi-monochromatic light
+        # (tiwfs simulate refuses --bandwidth beyond --wavelength for the same reason).
+        raise ValueError(
+            f"FITS keyword BANDWID = {bandwidth:g} m in {path} must not exceed "
+            f"WAVELEN = {values['WAVELEN']:g} m (allowed 0 to {values['WAVELEN']:g} m)"
+        )
     if not math.isfinite(values.get("BASEANGL", 0.0)):
         raise ValueError(f"FITS keyword BASEANGL = {values['BASEANGL']!r} in {path} is not finite")
     for key in ("CRPIX1", "CRPIX2"):

@@ -20,6 +20,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from tiwfs.optics.atomic_files import replace_atomically
 from tiwfs.optics.fits_header import (
+    MAX_PHASE_STEP,
     FitsKeywordError,
     PathType,
     check_cards,
@@ -299,7 +300,13 @@ def read_frame_cube(
     for k in range(1, cube.shape[0] + 1):
         if f"PHSTEP{k}" not in header:
             raise FitsKeywordError(f"PHSTEP{k}", path)
-        steps.append(number(header, f"PHSTEP{k}", path))
+        step = number(header, f"PHSTEP{k}", path)
+        if not abs(step) <= MAX_PHASE_STEP:  # NaN too
+            raise ValueError(
+                f"FITS keyword PHSTEP{k} = {header[f'PHSTEP{k}']!r} rad in {path} lies outside "
+                f"-{MAX_PHASE_STEP:.6g} to {MAX_PHASE_STEP:.6g} rad (a thousand waves of delay)"
+            )
+        steps.append(step)
     kwargs = frame_keywords(header, cube.shape[1], overrides, path, wavelengths)
     return [Frame(data=plane, **kwargs) for plane in cube], np.array(steps)
 

@@ -31,6 +31,11 @@ from tiwfs.analysis.cli.options import (
 
 #: The largest ``--n``: a 8192 x 8192 complex frame is 1 GiB, and a run holds several.
 MAX_N = 8192
+#: The largest ``--phase-steps`` value, radians: the value of
+#: :data:`tiwfs.optics.fits_header.MAX_PHASE_STEP` (tests check), a thousand waves of delay,
+#: written out so that the parser loads no numpy; a larger one would write a cube that
+#: tiwfs retrieve refuses.
+MAX_PHASE_STEP = 2000 * math.pi
 #: The fewest pupil samples across 2R: the value of
 #: :data:`tiwfs.optics.retrieval.MIN_PUPIL_SAMPLES` (tests check), written out so that the
 #: parser loads no numpy; fewer would write a frame that tiwfs retrieve refuses.
@@ -132,7 +137,7 @@ def register(commands) -> None:
     )
     simulate.add_argument(
         "--phase-steps",
-        type=number(),
+        type=number(-MAX_PHASE_STEP, MAX_PHASE_STEP),
         nargs="*",
         default=[],
         metavar="RAD",

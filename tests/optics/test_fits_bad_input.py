@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from astropy.io import fits
 
-from tiwfs.optics.fits_io import read_frame, read_wfe, write_wfe
+from tiwfs.optics.fits_io import read_frame, read_frame_cube, read_wfe, write_frame_cube, write_wfe
 from tiwfs.optics.retrieval import MIN_PUPIL_SAMPLES, Retriever
 from tiwfs.optics.sampling import Geometry, Sampling
 from tiwfs.optics.support import MAX_SEGMENT_RINGS, MAX_SPIDERS
@@ -109,3 +109,29 @@ def test_a_pupil_below_three_otf_pixels_is_refused(samples, refused):
             Retriever(geometry, sampling)
     else:
         Retriever(geometry, sampling)
+
+
+@pytest.mark.parametrize(("bandwidth", "refused"), [(6.328e-7, False), (6.4e-7, True)])
+def test_a_band_wider_than_its_wavelength_is_refused(tmp_path, bandwidth, refused):
+    # Issue 24: such a frame was retrieved.  Up to the wavelength itself it still reads.
+    path = write(tmp_path / "f.fits", BANDWID=bandwidth)
+    if not refused:
+        assert read_frame(path).bandwidth == bandwidth
+        return
+    with pytest.raises(
+        ValueError, match=r"BANDWID = 6.4e-07 m in .* must not exceed WAVELEN = 6.328e-07 m"
+    ):
+        read_frame(path)
+
+
+@pytest.mark.parametrize("step", ["1E30", "-7000.0"])
+def test_a_phase_step_beyond_a_thousand_waves_is_refused(tmp_path, step):
+    # Issue 24: a cube with PHSTEP2 = 1e30 was retrieved with --method phase-shift.
+    path = tmp_path / "cube.fits"
+    frame = read_frame(write(tmp_path / "f.fits"))
+    write_frame_cube(path, [frame] * 3, [0.0, 2.0, 4.0])
+    replace_card(path, "PHSTEP2", step)
+    with pytest.raises(ValueError, match=r"PHSTEP2 = .* rad in .* lies outside -6283.19 to 6283"):
+        read_frame_cube(path)
+    replace_card(path, "PHSTEP2", "6283.0")  # within: read
+    assert read_frame_cube(path)[1][1] == 6283.0

@@ -5,7 +5,7 @@ import pytest
 from cli_helpers import fails, rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options, simulate
-from tiwfs.optics import retrieval, support
+from tiwfs.optics import fits_header, retrieval, support
 
 SMALL = ["--n", "128", "--pupil-samples", "24"]
 
@@ -17,6 +17,7 @@ def test_the_parsers_copies_of_library_limits_are_the_librarys():
         support.MAX_SEGMENT_RINGS,
     )
     assert simulate.MIN_PUPIL_SAMPLES == retrieval.MIN_PUPIL_SAMPLES
+    assert simulate.MAX_PHASE_STEP == fits_header.MAX_PHASE_STEP
 
 
 @pytest.mark.parametrize(
