@@ -6,9 +6,13 @@ exclude_docs: |
   hooks/
 hooks:
   - docs/hooks/api_paths.py
+  # MathJax copied into the site (no CDN): the maths renders offline.
+  - docs/hooks/mathjax_local.py
 strict: true
 theme:
   name: material
+  # The system's fonts, not Google's: the built site loads nothing from elsewhere.
+  font: false
   features:
     - navigation.sections
 nav:
@@ -49,7 +53,7 @@ markdown_extensions:
   - pymdownx.superfences
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-mml-chtml.js
 plugins:
   - search
   - markdown-exec

@@ -96,3 +96,27 @@ def test_tolerance_tutorial_ran(site):
 def test_math_is_marked_for_mathjax(site):
     html = (site / "methods" / "index.html").read_text()
     assert 'class="arithmatex"' in html
+
+
+def _loaded_from_elsewhere(html: str) -> list[str]:
+    """The scripts and the stylesheets, fonts or icons a page loads from another host."""
+    remote = re.compile(r'(?:src|href)="(?:https?:)?//')
+    scripts = re.findall(r"<script\b[^>]*>", html)
+    links = [tag for tag in re.findall(r"<link\b[^>]*>", html) if "canonical" not in tag]
+    return [tag for tag in scripts + links if remote.search(tag)]
+
+
+def test_the_site_loads_nothing_from_elsewhere_and_ships_mathjax(site):
+    # Issue 24: MathJax came from a CDN, so a site read offline showed raw TeX.  Every script
+    # and stylesheet a page loads is now a file of the site itself, MathJax and its fonts too.
+    offenders = {
+        str(page.relative_to(site)): hits
+        for page in site.rglob("*.html")
+        if (hits := _loaded_from_elsewhere(page.read_text()))
+    }
+    assert not offenders, offenders
+    html = (site / "methods" / "index.html").read_text()
+    assert '<script src="../javascripts/mathjax/tex-mml-chtml.js"' in html
+    mathjax = site / "javascripts" / "mathjax"
+    assert (mathjax / "tex-mml-chtml.js").stat().st_size > 500_000  # the bundle, not a stub
+    assert any((mathjax / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
