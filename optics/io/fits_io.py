@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from tiwfs.optics.io.atomic_files import replace_atomically
 from tiwfs.optics.io.fits_header import (
+    MAX_PHASE_STEP,
     FitsKeywordError,
     PathType,
     check_cards,
@@ -67,13 +69,19 @@ def _open(path: PathType) -> fits.HDUList:
     header is parsed here (:func:`~tiwfs.optics.io.fits_header.check_cards`), once for all
     readers."""
     not_fits = f"{path} is not a FITS file: it does not begin with a FITS header (SIMPLE = T)"
-    try:
-        header = fits.Header.fromfile(path)
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
-        # An empty file ends astropy's card reader with EOFError.
-        raise ValueError(not_fits) from None
+    # astropy's warnings about the bytes of a file that is no FITS at all (a PNG's "non-ASCII
+    # characters") would precede the error that says so: they are shown only for a header.
+    with warnings.catch_warnings(record=True) as header_warnings:
+        warnings.simplefilter("always")
+        try:
+            header = fits.Header.fromfile(path)
+        except FileNotFoundError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
+            # An empty file ends astropy's card reader with EOFError.
+            raise ValueError(not_fits) from None
+    for caught in header_warnings:
+        warnings.warn_explicit(caught.message, caught.category, caught.filename, caught.lineno)
     check_cards(header, path)
     # astropy builds the HDU with a loop over range(NAXIS): a huge NAXIS would never end.
     naxis = header.get("NAXIS")
@@ -292,7 +300,13 @@ def read_frame_cube(
     for k in range(1, cube.shape[0] + 1):
         if f"PHSTEP{k}" not in header:
             raise FitsKeywordError(f"PHSTEP{k}", path)
-        steps.append(number(header, f"PHSTEP{k}", path))
+        step = number(header, f"PHSTEP{k}", path)
+        if not abs(step) <= MAX_PHASE_STEP:  # NaN too
+            raise ValueError(
+                f"FITS keyword PHSTEP{k} = {header[f'PHSTEP{k}']!r} rad in {path} lies outside "
+                f"-{MAX_PHASE_STEP:.6g} to {MAX_PHASE_STEP:.6g} rad (a thousand waves of delay)"
+            )
+        steps.append(step)
     kwargs = frame_keywords(header, cube.shape[1], overrides, path, wavelengths)
     return [Frame(data=plane, **kwargs) for plane in cube], np.array(steps)
 
