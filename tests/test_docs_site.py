@@ -120,3 +120,11 @@ def test_the_site_loads_nothing_from_elsewhere_and_ships_mathjax(site):
     mathjax = site / "javascripts" / "mathjax"
     assert (mathjax / "tex-mml-chtml.js").stat().st_size > 500_000  # the bundle, not a stub
     assert any((mathjax / "output" / "chtml" / "fonts" / "woff-v2").glob("*.woff"))
+
+
+@pytest.mark.parametrize("tutorial", ["trade", "tolerance", "optimize"])
+def test_each_tutorial_shows_the_figure_it_makes(site, tutorial):
+    # Issue 24: the tutorials printed their numbers but showed no figure.  A PNG drawn at
+    # build time (its base64 starts with PNG's signature) is on each page.
+    html = (site / "tutorials" / tutorial / "index.html").read_text()
+    assert re.search(r'<img src="data:image/png;base64,iVBORw0KGgo[A-Za-z0-9+/=]{2000,}"', html)
