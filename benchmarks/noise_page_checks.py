@@ -33,7 +33,7 @@ from astropy.io import fits
 
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.paper.cases import CASES, simulate_case
-from tiwfs.optics.retrieval import Retriever
+from tiwfs.optics.retrieval.retriever import Retriever
 
 PHOTONS = 1e9
 DRAWS = 30
