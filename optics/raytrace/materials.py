@@ -47,14 +47,18 @@ class Sellmeier:
 
 @dataclass(frozen=True)
 class ConstantIndex:
-    """A medium of wavelength-independent index (``1.0`` is air)."""
+    """A medium of wavelength-independent index (``1.0`` is air).
+
+    Indices are relative to air, so a value below 1 is allowed: a gas of lower index than air
+    (OpticStudio's model glass ``0.9997`` for helium, say).
+    """
 
     value: float
     name: str = ""
 
     def __post_init__(self) -> None:
-        if not self.value >= 1.0:
-            raise ValueError(f"refractive index must be >= 1, got {self.value}")
+        if not self.value > 0.0:
+            raise ValueError(f"refractive index must be > 0 (relative to air), got {self.value}")
 
     def index(self, wavelength: Any) -> float:
         """The constant index, whatever ``wavelength``."""

@@ -15,25 +15,36 @@ following the count of mirrors, and the afocal and stop checks apply to numbers 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 
+INF = float("inf")
+
+AFOCAL_SLOPE = 1e-12
+"""A system is afocal when the paraxial ray of unit height from infinity leaves with a slope
+below this over the system's length (metres): a focal length beyond 1e12 lengths."""
+
 
 @dataclass(frozen=True)
 class FirstOrder:
-    """Paraxial data for an object at infinity, metres.
+    """Paraxial data, metres: for an object at infinity, and for the system's finite object
+    where one is set (``image_distance``, ``magnification``, ``object_numerical_aperture``,
+    ``working_f_number``).
 
     Attributes
     ----------
     efl : float
-        Effective focal length ``-y_1 / (n' u')`` (positive for a converging system).
+        Effective focal length ``-y_1 / (n' u')`` of the ray from infinity (positive for a
+        converging system, whatever the object distance).
     bfl : float
         Distance from the last surface before the image to the paraxial focus, measured along
         the light's travel (positive when the focus follows that surface).
     image_distance : float
-        The same distance as a signed thickness along the axis (negative after an odd number
-        of mirrors), i.e. the thickness that puts the image surface at paraxial focus.
+        The distance from that surface to the paraxial image of the object (the focus for
+        an object at infinity) as a signed thickness along the axis (negative after an odd
+        number of mirrors), i.e. the thickness that puts the image surface at paraxial focus.
     f_number : float
         ``efl / entrance_pupil_diameter``.
     entrance_pupil_position : float
@@ -48,6 +59,18 @@ class FirstOrder:
         Paraxial diameter of the exit pupil.
     stop_semi_diameter : float
         Paraxial marginal-ray height at the stop: the stop radius the EPD implies.
+    afocal : bool
+        The paraxial ray from an object at infinity leaves parallel to the axis: ``efl``,
+        ``bfl`` and ``f_number`` are infinite, and the OPD is referenced to a plane.
+    angular_magnification : float
+        Image-space over object-space slope of the paraxial chief ray (``-f1 / f2`` for a
+        Keplerian telescope); meaningful for an afocal system, given for every system.
+    magnification : float
+        Paraxial lateral magnification of a finite object (0 for an object at infinity).
+    object_numerical_aperture : float
+        ``sin`` of the paraxial marginal ray's angle in object space (0 at infinity).
+    working_f_number : float
+        ``1 / (2 tan u')`` of the paraxial marginal ray in image space (inf when afocal).
     """
 
     efl: float
@@ -59,6 +82,11 @@ class FirstOrder:
     exit_pupil_position: float
     exit_pupil_diameter: float
     stop_semi_diameter: float
+    afocal: bool = False
+    angular_magnification: float = 0.0
+    magnification: float = 0.0
+    object_numerical_aperture: float = 0.0
+    working_f_number: float = float("inf")
 
 
 def _gaps(system: OpticalSystem) -> list[float]:
@@ -112,7 +140,42 @@ def marginal_ray(system: OpticalSystem, wavelength: float | None = None) -> list
     marginal-ray-height thickness solve needs (:mod:`~tiwfs.optics.raytrace.zemax`).
     """
     wavelength = system.resolve_wavelength(wavelength)
-    return _trace(system, wavelength, system.entrance_pupil_diameter / 2.0, 0.0)
+    return _trace(system, wavelength, *_marginal_start(system, wavelength))
+
+
+def _marginal_start(system: OpticalSystem, wavelength: float) -> tuple:
+    """Height at surface 0 and slope of the paraxial marginal ray: parallel to the axis for
+    an object at infinity, else from the axial object point through the pupil's edge."""
+    half = system.entrance_pupil_diameter / 2.0
+    if math.isinf(system.object_distance):
+        return half, 0.0
+    entrance = _entrance_from_surface_0(system, wavelength)
+    to_surface_0 = system.object_distance + _lead(system)
+    reach = to_surface_0 + entrance  # object plane to entrance pupil
+    if reach == 0:
+        raise ValueError("the object is in the entrance-pupil plane")
+    slope = half / reach
+    return slope * to_surface_0, slope
+
+
+def _entrance_from_surface_0(system: OpticalSystem, wavelength: float):
+    """Entrance-pupil position from surface 0's vertex: where the object-space ray through
+    the stop's centre crosses the axis."""
+    stop_a, stop_b = _stop_heights(system, wavelength)
+    if _is_number(stop_a) and stop_a == 0:
+        raise ValueError("the paraxial marginal ray crosses the axis at the stop")
+    return stop_b / stop_a
+
+
+def _stop_heights(system: OpticalSystem, wavelength: float) -> tuple:
+    """Stop heights of the rays of unit height and of unit slope at surface 0."""
+    gaps, stop = _gaps(system), system.stop_index
+
+    def height(rows):
+        return rows[stop][0] if stop < len(rows) else _image_height(rows, gaps)
+
+    unit_height, unit_slope = (_trace(system, wavelength, *start) for start in ((1, 0), (0, 1)))
+    return height(unit_height), height(unit_slope)
 
 
 def first_order(system: OpticalSystem, wavelength: float | None = None) -> FirstOrder:
@@ -121,42 +184,44 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
     Raises
     ------
     ValueError
-        For an afocal system (no finite focus) or a stop the marginal ray does not reach.
+        For a stop the marginal ray does not reach, or a finite object in the entrance
+        pupil's plane.
     """
     wavelength = system.resolve_wavelength(wavelength)
     gaps = _gaps(system)
-    stop = system.stop_index
     half = system.entrance_pupil_diameter / 2.0
-    marginal = _trace(system, wavelength, half, 0.0)
     unit_height = _trace(system, wavelength, 1.0, 0.0)
     unit_slope = _trace(system, wavelength, 0.0, 1.0)
-    y_last, n_last, u_last = marginal[-1]
-    if _is_number(u_last) and u_last == 0:
-        raise ValueError("the system is afocal: the paraxial marginal ray leaves parallel")
-    efl = -half / (n_last * u_last)
-    image_distance = -y_last / u_last
+    y_inf, n_last, u_inf = unit_height[-1]
+    length = sum(abs(g) for g in gaps if _is_number(g)) or 1.0
+    afocal = _is_number(u_inf) and abs(u_inf) <= AFOCAL_SLOPE / length
     travel = -1.0 if sum(s.mirror for s in system.surfaces[:-1]) % 2 else 1.0
-
-    def height(rows, index):
-        return rows[index][0] if index < len(rows) else _image_height(rows, gaps)
-
-    stop_height_a, stop_height_b = height(unit_height, stop), height(unit_slope, stop)
-    if _is_number(stop_height_a) and stop_height_a == 0:
-        raise ValueError("the paraxial marginal ray crosses the axis at the stop")
-    entrance = stop_height_b / stop_height_a  # from surface 0's vertex
-    # Chief ray: slope 1 in object space, through the stop centre.
+    stop_height_a, _ = _stop_heights(system, wavelength)
+    entrance = _entrance_from_surface_0(system, wavelength)
+    marginal = _trace(system, wavelength, *_marginal_start(system, wavelength))
+    y_last, _, u_last = marginal[-1]
+    if afocal:
+        efl = bfl = image_distance = working = float("inf")
+    else:
+        efl = -1.0 / (n_last * u_inf)
+        bfl = -y_inf / u_inf * travel
+        image_distance = -y_last / u_last if not (_is_number(u_last) and u_last == 0) else INF
+        working = abs(1.0 / (2.0 * n_last * u_last)) if _is_number(u_last) and u_last else INF
+    # Chief ray: slope 1 in object space, through the entrance pupil's centre.
     start = -entrance
     chief_y = start * unit_height[-1][0] + unit_slope[-1][0]
     chief_u = start * unit_height[-1][2] + unit_slope[-1][2]
     if _is_number(chief_u) and chief_u == 0:
-        exit_position, exit_diameter = float("inf"), float("inf")
+        exit_position, exit_diameter = INF, INF
     else:
         z_exit = -chief_y / chief_u
         exit_position = (gaps[-2] - z_exit) * travel
         exit_diameter = 2.0 * abs(y_last + u_last * z_exit)
+    finite = not math.isinf(system.object_distance)
+    slope_0 = _marginal_start(system, wavelength)[1]
     return FirstOrder(
         efl=efl,
-        bfl=image_distance * travel,
+        bfl=bfl,
         image_distance=image_distance,
         f_number=efl / system.entrance_pupil_diameter,
         entrance_pupil_position=entrance + _lead(system),
@@ -164,7 +229,18 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         exit_pupil_position=exit_position,
         exit_pupil_diameter=exit_diameter,
         stop_semi_diameter=abs(half * stop_height_a),
+        afocal=bool(afocal),
+        angular_magnification=chief_u * travel,
+        magnification=_ratio(slope_0, n_last * u_last) if finite else 0.0,
+        object_numerical_aperture=abs(slope_0) / math.sqrt(1.0 + slope_0**2) if finite else 0.0,
+        working_f_number=working,
     )
+
+
+def _ratio(numerator, denominator):
+    """``numerator / denominator``, inf for a zero denominator (an image at infinity): the
+    lateral magnification ``n u / (n' u')`` of the marginal ray (the Lagrange invariant)."""
+    return numerator / denominator if denominator else INF
 
 
 def paraxial_data(system: OpticalSystem, wavelength: float | None = None) -> FirstOrder:

@@ -19,6 +19,7 @@ travels towards ``-z`` and thicknesses are negative, as in every lens-design cod
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -146,9 +147,15 @@ class OpticalSystem:
     wavelengths : sequence of float
         Wavelengths in metres; the first is the primary one.
     field_angles : sequence of (float, float)
-        Object field angles ``(x, y)`` in radians, for an object at infinity.
+        Object field angles ``(x, y)`` in radians: the direction of the chief ray in object
+        space, towards the paraxial entrance pupil's centre.  For a finite object the field's
+        object point is where that ray leaves the object plane.
     name : str
         Label.
+    object_distance : float
+        Distance from the object plane to the object-space origin (surface 0's vertex unless
+        coordinate breaks lead), metres along ``+z``; ``inf`` (default) for an object at
+        infinity, negative for a virtual object.
     """
 
     elements: tuple[Element, ...]
@@ -156,6 +163,7 @@ class OpticalSystem:
     wavelengths: tuple[float, ...] = (632.8e-9,)
     field_angles: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
     name: str = ""
+    object_distance: float = math.inf
     _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
     _steps: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
 
@@ -179,6 +187,8 @@ class OpticalSystem:
             raise ValueError(
                 f"entrance_pupil_diameter must be > 0 m, got {self.entrance_pupil_diameter}"
             )
+        if math.isnan(self.object_distance):
+            raise ValueError("object_distance must be a number of metres or inf, got nan")
         if not self.wavelengths or any(not w > 0 for w in self.wavelengths):
             raise ValueError(f"wavelengths must be > 0 m, got {self.wavelengths}")
         frames = tuple(_walk(self.elements)[0])

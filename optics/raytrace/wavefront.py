@@ -4,14 +4,17 @@ Rays from an object at infinity at field angle ``(theta_x, theta_y)`` travel alo
 ``(tan theta_x, tan theta_y, 1) / norm``.  They are aimed paraxially: a ray of normalised
 pupil coordinates ``(p_x, p_y)`` crosses the paraxial entrance-pupil plane at
 ``(p_x, p_y) D / 2``, and starts with the optical path that puts all rays on one incoming
-plane wavefront.
+plane wavefront (:mod:`~tiwfs.optics.raytrace.launch`).  A finite object
+(``system.object_distance``) sends a spherical wave from the field's object point instead.
 
 The OPD follows the OpticStudio construction: the reference sphere is centred on the chief
 ray's intersection with the image surface and passes through the chief ray's crossing of the
 paraxial exit-pupil plane; a ray's OPD is its optical path to that sphere minus the chief
 ray's.  Sign: ``OPD = OPL(ray) - OPL(chief)``, so that with the Fourier engine's field
 ``exp(+2 pi i OPD / lambda)`` a positive OPD slope along ``+x`` moves the image towards
-``+x`` (``docs/conventions.md``, section on the ray engine).
+``+x`` (``docs/conventions.md``, section on the ray engine).  An afocal system's OPD is
+referenced to a plane through that exit-pupil point, normal to the chief ray (OpticStudio's
+afocal image space).
 
 Maps are sampled with one ray per pupil-grid pixel centre, the grid being the entrance pupil
 in metres (the Fourier engine's grid): no resampling is done, and the pupil distortion of the
@@ -24,103 +27,18 @@ import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
+from tiwfs.optics.raytrace.launch import chief_ray, launch
+from tiwfs.optics.raytrace.launch import field_direction as field_direction  # re-exported
+from tiwfs.optics.raytrace.launch import object_point as object_point  # re-exported
+from tiwfs.optics.raytrace.launch import trace_chief as trace_chief  # re-exported
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.paraxial import first_order, paraxial_data
+from tiwfs.optics.raytrace.paraxial import paraxial_data
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
-
-
-def field_direction(field: tuple[float, float]) -> tuple[float, float, float]:
-    """Unit direction of the collimated beam from field angles ``(x, y)`` in radians."""
-    tx, ty = math.tan(field[0]), math.tan(field[1])
-    norm = math.sqrt(tx * tx + ty * ty + 1.0)
-    return tx / norm, ty / norm, 1.0 / norm
-
-
-def launch(
-    system: OpticalSystem,
-    x: np.ndarray,
-    y: np.ndarray,
-    field: tuple[float, float] = (0.0, 0.0),
-    wavelength: float | None = None,
-    *,
-    apertures: bool = True,
-    record: bool = False,
-) -> TraceResult:
-    """Trace collimated rays through the entrance-pupil points ``(x, y)`` (metres).
-
-    Parameters
-    ----------
-    system : OpticalSystem
-    x, y : array_like
-        Points on the paraxial entrance-pupil plane, metres (any shape).
-    field : tuple of float
-        Field angles ``(x, y)`` in radians.
-    wavelength : float, optional
-        Metres; default the system's primary wavelength.
-    apertures : bool
-        Flag vignetted rays (False: trace through every aperture, for the chief ray of an
-        obscured telescope).
-    record : bool
-        Keep the global intersection points (for layout plots).
-    """
-    x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    z_pupil = paraxial_data(system, wavelength).entrance_pupil_position
-    dx, dy, dz = field_direction(field)
-    z = np.full(x.shape, z_pupil)
-    # Optical path from the plane wavefront through the origin, perpendicular to the beam.
-    opl = x * dx + y * dy + z * dz
-    direction = (np.full(x.shape, dx), np.full(x.shape, dy), np.full(x.shape, dz))
-    target = system if apertures else _without_apertures(system)
-    return target.trace((x, y, z), direction, wavelength, opl=opl, record=record)
-
-
-def _chief_ray(
-    system: OpticalSystem,
-    field: tuple[float, float],
-    wavelength: float,
-    at: tuple[float, float] = (0.0, 0.0),
-) -> TraceResult:
-    """The one chief ray of ``field`` through entrance-pupil point ``at`` (metres).
-
-    Every clear aperture is ignored: an obscured telescope blocks its own chief ray, which
-    still defines the reference sphere and the spot diagram's origin.
-    """
-    return launch(system, np.full(1, at[0]), np.full(1, at[1]), field, wavelength, apertures=False)
-
-
-def _without_apertures(system: OpticalSystem) -> OpticalSystem:
-    """The same system with every clear aperture removed."""
-    result = system
-    for index, surface in enumerate(system.surfaces):
-        if surface.aperture is not None:
-            result = result.replace_surface(index, aperture=None)
-    return result
-
-
-def trace_chief(
-    system: OpticalSystem,
-    direction: Sequence,
-    wavelength: Any,
-    at: tuple[Any, Any],
-    ns: ArrayNamespace = NUMPY,
-) -> TraceResult:
-    """The chief ray along ``direction`` through entrance-pupil point ``at``, for numbers
-    (``ns`` NUMPY) or casadi symbols alike.
-
-    Every clear aperture is ignored, as in :func:`chief_ray`; the ray starts on the paraxial
-    entrance-pupil plane with the optical path of the incoming plane wavefront through the
-    origin.
-    """
-    z_pupil = first_order(system, wavelength).entrance_pupil_position
-    opl = at[0] * direction[0] + at[1] * direction[1] + z_pupil * direction[2]
-    start = (at[0], at[1], z_pupil)
-    return _without_apertures(system).trace(start, tuple(direction[:3]), wavelength, opl=opl, ns=ns)
 
 
 @dataclass(frozen=True)
@@ -132,7 +50,9 @@ class ReferenceSphere:
     center : ndarray
         Centre, image-surface coordinates, metres.
     radius : float
-        Signed radius (positive when the exit pupil precedes the centre), metres.
+        Signed radius (positive when the exit pupil precedes the centre), metres; ``inf``
+        for an afocal system, whose reference is the plane through ``center`` (the chief
+        ray's crossing of the exit pupil) normal to the chief ray.
     chief_opl : float
         Optical path at the sphere that has OPD 0, metres.
     chief_direction : ndarray
@@ -175,7 +95,7 @@ def reference_sphere(
         clear aperture ignored.
     """
     wavelength = system.resolve_wavelength(wavelength)
-    chief = _chief_ray(system, field, wavelength, chief_at)
+    chief = chief_ray(system, field, wavelength, chief_at)
     if not chief.valid[0]:
         raise ValueError(
             f"the chief ray of field {field} rad through {chief_at} m fails at surface "
@@ -188,13 +108,22 @@ def reference_sphere(
     else:
         sphere_center = np.array(system.frames[-1].inverse().to_global(center), dtype=float)
     travel = 1.0 if direction[2] > 0 else -1.0
+    paraxial = paraxial_data(system, wavelength)
     # Exit-pupil plane, perpendicular to the image surface's z, at its paraxial distance.
-    z_exit = -travel * paraxial_data(system, wavelength).exit_pupil_position
-    exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
+    z_exit = -travel * paraxial.exit_pupil_position
+    exit_point = landing
+    if math.isfinite(z_exit):
+        exit_point = landing + (z_exit - landing[2]) / direction[2] * direction
+    n_image = system.media(wavelength)[-1][1]
+    if paraxial.afocal:
+        if center is not None or path_to_center is not None:
+            raise ValueError("an afocal system has no image point to centre a reference on")
+        # Afocal image space: a plane through the exit pupil, normal to the chief ray.
+        path = float(chief.opl[0]) + n_image * float((exit_point - landing) @ direction)
+        return ReferenceSphere(exit_point, math.inf, path, direction)
     offset = sphere_center - exit_point
     # Positive when the exit pupil precedes the centre along the light (a real image).
     radius = math.copysign(math.sqrt(float(offset @ offset)), float(offset @ direction))
-    n_image = system.media(wavelength)[-1][1]
     if path_to_center is None:
         path_to_center = float(chief.opl[0]) + n_image * float(
             (sphere_center - landing) @ direction
@@ -235,17 +164,30 @@ def _opd_and_rays(system, x, y, field, wavelength, sphere) -> tuple:
     wavelength = system.resolve_wavelength(wavelength)
     sphere = reference_sphere(system, field, wavelength) if sphere is None else sphere
     rays = launch(system, x, y, field, wavelength)
-    step, crosses = step_to_sphere(
-        rays.position,
-        rays.direction,
-        sphere.center,
-        sphere.radius,
-        math.copysign(1.0, sphere.radius),
-    )
+    if math.isinf(sphere.radius):
+        step, crosses = _step_to_plane(rays.position, rays.direction, sphere)
+    else:
+        step, crosses = step_to_sphere(
+            rays.position,
+            rays.direction,
+            sphere.center,
+            sphere.radius,
+            math.copysign(1.0, sphere.radius),
+        )
     valid = rays.valid & crosses
     n_image = system.media(wavelength)[-1][1]
     result = rays.opl + n_image * step - sphere.chief_opl
     return np.where(valid, result, 0.0), valid, rays
+
+
+def _step_to_plane(position, direction, reference: ReferenceSphere) -> tuple:
+    """Signed distance along each ray to the plane of an afocal reference (through its
+    ``center``, normal to the chief ray), and whether the ray meets it."""
+    normal = reference.chief_direction
+    along = sum(d * n for d, n in zip(direction, normal, strict=True))
+    gap = sum((c - p) * n for p, c, n in zip(position, reference.center, normal, strict=True))
+    crosses = along > 0
+    return np.where(crosses, gap / np.where(crosses, along, 1.0), 0.0), crosses
 
 
 def step_to_sphere(position, direction, center, radius, side: float, ns: ArrayNamespace = NUMPY):
@@ -450,7 +392,7 @@ def spot_diagram(
     px, py = hexapolar(rings)
     half = system.entrance_pupil_diameter / 2.0
     rays = launch(system, px * half, py * half, field, wavelength)
-    chief = _chief_ray(system, field, wavelength)
+    chief = chief_ray(system, field, wavelength)
     keep = rays.valid
     return SpotDiagram(
         rays.position[0][keep] - chief.position[0][0],

@@ -42,6 +42,8 @@ def test_unknown_glass_names_the_catalogue():
         glass("N-FOO")
 
 
-def test_constant_index_below_one_is_rejected():
-    with pytest.raises(ValueError, match="index must be >= 1, got 0.9"):
-        ConstantIndex(0.9)
+def test_constant_index_must_be_positive_and_may_be_below_one():
+    assert ConstantIndex(0.9997).index(500e-9) == 0.9997  # a gas relative to air
+    for value in (0.0, -1.5):
+        with pytest.raises(ValueError, match=f"index must be > 0 .relative to air., got {value}"):
+            ConstantIndex(value)

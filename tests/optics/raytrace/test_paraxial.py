@@ -1,5 +1,7 @@
 """First-order data against the thick-lens and two-mirror equations."""
 
+import math
+
 import pytest
 
 from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex
@@ -67,10 +69,47 @@ def test_entrance_pupil_of_a_stop_behind_a_plate_is_at_the_apparent_depth():
     assert first_order(plate).entrance_pupil_position == pytest.approx(0.03, rel=1e-12)
 
 
+def thin_lens(focal: float, thickness: float, n: float = 1.5, **keywords) -> list[Surface]:
+    """A lens of zero thickness and focal length ``focal`` (equi-convex), then ``thickness``."""
+    c = 1.0 / (2.0 * (n - 1.0) * focal)
+    glass = ConstantIndex(n)
+    return [Surface(Shape(c), 0.0, glass, **keywords), Surface(Shape(-c), thickness)]
+
+
 def test_afocal_system_is_reported():
     flat = OpticalSystem((Surface(Shape(), 0.1, stop=True), Surface()), 0.01)
-    with pytest.raises(ValueError, match="afocal"):
-        first_order(flat)
+    data = first_order(flat)
+    assert data.afocal and data.efl == data.bfl == data.f_number == float("inf")
+    assert data.angular_magnification == 1.0
+
+
+@pytest.mark.parametrize(("f1", "f2"), [(0.05, 0.2), (0.2, 0.05), (0.1, -0.025)])
+def test_beam_expander_angular_magnification_is_minus_f1_over_f2(f1, f2):
+    """Two thin lenses f1 + f2 apart (Keplerian, or Galilean with f2 < 0): afocal, angular
+    magnification -f1 / f2, the beam's diameter scaled by |f2 / f1|."""
+    lenses = [*thin_lens(f1, f1 + f2, stop=True), *thin_lens(f2, 0.3), Surface()]
+    data = first_order(OpticalSystem(lenses, 0.01))
+    assert data.afocal and math.isinf(data.efl)
+    assert data.angular_magnification == pytest.approx(-f1 / f2, rel=1e-9)
+    assert data.exit_pupil_diameter == pytest.approx(0.01 * abs(f2 / f1), rel=1e-9)
+    # the exit pupil is the stop (lens 1) imaged by lens 2: f2 (f1 + f2) / f1 after it
+    assert 0.3 - data.exit_pupil_position == pytest.approx(f2 * (f1 + f2) / f1, rel=1e-9)
+
+
+@pytest.mark.parametrize("distance", [0.3, 0.15, -0.2])
+def test_thin_lens_at_finite_conjugates_images_by_the_lens_equation(distance):
+    """Object ``s`` before a thin lens of focal f (the stop): image at s f / (s - f), lateral
+    magnification -s' / s, object-space NA of the pupil's edge, working F/# 1 / (2 u')."""
+    f, epd = 0.1, 0.02
+    lens = OpticalSystem([*thin_lens(f, 0.0, stop=True), Surface()], epd, object_distance=distance)
+    data = first_order(lens)
+    image = distance * f / (distance - f)
+    assert data.image_distance == pytest.approx(image, rel=1e-12)
+    assert data.efl == pytest.approx(f, rel=1e-12)  # the focal length ignores the object
+    assert data.magnification == pytest.approx(-image / distance, rel=1e-12)
+    u = epd / 2 / distance
+    assert data.object_numerical_aperture == pytest.approx(abs(u) / math.hypot(1, u), rel=1e-12)
+    assert data.working_f_number == pytest.approx(abs(image) / epd, rel=1e-12)
 
 
 def test_leading_coordinate_break_moves_the_entrance_pupil_with_the_stop():

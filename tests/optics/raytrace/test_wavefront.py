@@ -1,16 +1,20 @@
 """Real-ray OPD against analytic optics: conics, third-order aberrations, signs, grids."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from tiwfs.optics.imaging import two_arm_pupil
+from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.surfaces import Shape
+from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import (
     field_direction,
     launch,
+    object_point,
     opd,
     opd_function,
     pupil_map,
@@ -184,3 +188,59 @@ def test_chief_ray_failure_is_reported():
     )
     with pytest.raises(ValueError, match="chief ray of field .* fails at surface 1: missed"):
         pupil_map(system, 16)
+
+
+@pytest.mark.parametrize(("conic", "perfect"), [(-0.25, True), (0.0, False)])
+def test_an_ellipsoid_images_one_focus_on_the_other_perfectly(conic, perfect):
+    """A finite object at one focus of a concave ellipsoid (vertex radius R, eccentricity e):
+    the paraxial image is at the other, R / (1 + e) and R / (1 - e) from the vertex, and the
+    OPD is zero there; a sphere at the same conjugates is not perfect."""
+    radius, e = 0.4, math.sqrt(0.25)
+    s, s_image = radius / (1 + e), radius / (1 - e)
+    system = replace(mirror(-radius, conic, 0.06), object_distance=s)
+    system = system.replace_surface(0, thickness=-s_image)
+    assert first_order(system).image_distance == pytest.approx(-s_image, rel=1e-12)
+    assert first_order(system).magnification == pytest.approx(-s_image / s, rel=1e-12)
+    wavefront = pupil_map(system, 32)
+    error = np.abs(wavefront.opd[wavefront.mask]).max() / WAVELENGTH
+    assert (error < 1e-6) if perfect else (error > 1e-2)
+
+
+def test_the_object_point_of_a_field_is_where_its_chief_ray_leaves_the_object_plane():
+
+    system = replace(mirror(-0.4, 0.0, 0.06), object_distance=0.5)
+    z_pupil = first_order(system).entrance_pupil_position
+    field = (0.01, -0.02)
+    x, y, z = object_point(system, field, z_pupil)
+    rays = launch(system, np.zeros(1), np.zeros(1), field)
+    # the chief ray comes from the object point at the field's angles
+    assert (rays.direction[0][0] > 0) == (x < 0) and z == -0.5
+    assert -x / (z_pupil - z) == pytest.approx(math.tan(field[0]), rel=1e-12)
+    assert -y / (z_pupil - z) == pytest.approx(math.tan(field[1]), rel=1e-12)
+
+
+def mersenne(secondary_conic: float) -> OpticalSystem:
+    """Confocal paraboloids (f1 = 1 m, f2 = 0.25 m, 0.75 m apart): an afocal telescope of
+    angular magnification 4, perfect on axis when the secondary is a paraboloid too."""
+    elements = (
+        Surface(Shape.from_radius(-2.0, -1.0), -0.75, mirror=True, stop=True),
+        Surface(Shape.from_radius(-0.5, secondary_conic), 1.0, mirror=True),
+        Surface(),
+    )
+    return OpticalSystem(elements, 0.2, (WAVELENGTH,))
+
+
+def test_an_afocal_telescope_is_referenced_to_a_plane_and_magnifies_angles():
+    data = first_order(mersenne(-1.0))
+    assert data.afocal and data.angular_magnification == pytest.approx(4.0, rel=1e-12)
+    wavefront = pupil_map(mersenne(-1.0), 32)
+    assert np.abs(wavefront.opd[wavefront.mask]).max() / WAVELENGTH < 1e-6
+    spherical = pupil_map(mersenne(0.0), 32)
+    assert np.abs(spherical.opd[spherical.mask]).max() / WAVELENGTH > 1e-2
+    # a small field leaves at 4 times its angle (real chief ray)
+    angle = 1e-5
+    chief = launch(mersenne(-1.0), np.zeros(1), np.zeros(1), (0.0, angle))
+    assert chief.direction[1][0] / chief.direction[2][0] == pytest.approx(4 * angle, rel=1e-6)
+    # and its plane wave, tilted by the field, still has no aberration about the chief ray
+    tilted = pupil_map(mersenne(-1.0), 32, (0.0, angle))
+    assert tilted.rms_to_chief / WAVELENGTH < 1e-3

@@ -351,3 +351,20 @@ def test_vignetting_factors_are_refused():
     text = zmx_text(BACK).replace("PWAV 1", "PWAV 1\nVDYN 0 0.05 0")
     with pytest.raises(InputError, match=r"line \d+, VDYN 0 0.05 0: vignetting factors"):
         parse_zmx(text, "vig.zmx")
+
+
+@pytest.mark.parametrize("n", [0.9997, 0.5, 1.5])
+def test_a_model_glass_below_index_1_shifts_the_focus_as_a_slab_does(n):
+    """A plane slab of index n and thickness t in a converging beam moves the paraxial focus
+    by t (1 - 1/n): towards the slab when n < 1."""
+
+    def bfl(index):
+        slab = f"SURF 2\n  DISZ 10\n  GLAS ___BLANK 1 0 {index} 0 0 0 0 0 0\nSURF 3\n  DISZ 80\n"
+        return first_order(parse_zmx(zmx_text(slab), "slab.zmx")).bfl
+
+    assert bfl(n) - bfl(1.0) == pytest.approx(10e-3 * (1 - 1 / n), rel=1e-9)
+
+
+def test_a_model_glass_of_index_0_is_refused():
+    with pytest.raises(InputError, match=r"surface 1, GLAS ___BLANK 1 0 0 0.*must be > 0"):
+        parse_zmx(zmx_text(BACK, glass="___BLANK 1 0 0 0"), "zero.zmx")
