@@ -70,7 +70,10 @@ class FirstOrder:
     object_numerical_aperture : float
         ``sin`` of the paraxial marginal ray's angle in object space (0 at infinity).
     working_f_number : float
-        ``1 / (2 tan u')`` of the paraxial marginal ray in image space (inf when afocal).
+        ``1 / (2 n' u')`` of the paraxial marginal ray in image space (inf when afocal).
+    chief_image_height : float
+        Height on the image surface of the paraxial chief ray of unit slope in object space:
+        the paraxial image height of a field is this times the tangent of its angle.
     """
 
     efl: float
@@ -87,6 +90,7 @@ class FirstOrder:
     magnification: float = 0.0
     object_numerical_aperture: float = 0.0
     working_f_number: float = float("inf")
+    chief_image_height: float = 0.0
 
 
 def _gaps(system: OpticalSystem) -> list[float]:
@@ -234,6 +238,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         magnification=_ratio(slope_0, n_last * u_last) if finite else 0.0,
         object_numerical_aperture=abs(slope_0) / math.sqrt(1.0 + slope_0**2) if finite else 0.0,
         working_f_number=working,
+        chief_image_height=chief_y + gaps[-2] * chief_u,
     )
 
 

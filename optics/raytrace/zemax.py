@@ -7,11 +7,13 @@ the keywords read, those skipped as cosmetic, and those refused.  Everything is 
 SI: lengths from the ``UNIT`` lens unit, angles from degrees, wavelengths from micrometres.
 
 Refused, with the surface number, the keyword and the line: a surface type other than
-``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword not listed (a
-tilt/decenter of the surface, an elliptical aperture, extra data); a finite object distance;
-field types other than angles; a model glass with dispersion; a real-ray (non-zero zone)
-marginal-ray-height solve; a glass that neither the built-in catalogue nor the ``.agf``
-catalogues given hold.
+``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword that carries optics and is not
+listed (a tilt/decenter of the surface, an elliptical aperture, extra data of a type that reads
+it); a model glass with dispersion; a real-ray (non-zero zone) marginal-ray-height solve; a
+glass that neither the ``.agf`` catalogues given, the vendor catalogues of the file's ``GCAT``
+(:mod:`.glass_library`) nor the built-in catalogue hold.  Records without optics are skipped
+and listed in :attr:`ZmxFile.notes`.  The header (object, aperture, wavelengths) is read by
+:mod:`.zemax_header`, the fields by :mod:`.zemax_fields`.
 """
 
 from __future__ import annotations
@@ -35,11 +37,11 @@ from tiwfs.optics.raytrace.paraxial import marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import Aperture, CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
+from tiwfs.optics.raytrace.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.zemax_header import (
     check_header,
-    check_object,
+    object_distance,
     pupil_diameter,
-    read_fields,
     read_wavelengths,
 )
 from tiwfs.optics.raytrace.zemax_records import (
@@ -123,7 +125,7 @@ def read_zmx_text(
         raise reader.error(unit_line, f"lens unit {unit!r} is not one of {', '.join(LENS_UNITS)}")
     scale = LENS_UNITS[unit]
     check_header(reader, header)
-    check_object(reader, blocks[0])
+    distance = object_distance(reader, blocks[0], scale)
     gcat = header.get("GCAT")
     wanted = gcat.fields if gcat else []
     elements, solves = [], []
@@ -138,25 +140,36 @@ def read_zmx_text(
         first = next(i for i, e in enumerate(elements) if isinstance(e, Surface))
         elements[first] = replace(elements[first], stop=True)
     wavelengths = read_wavelengths(reader, header)
-    fields = read_fields(reader, header)
+    field_values(reader, header)  # the field records' errors before any tracing
     name_line = header.get("NAME")
     name = " ".join(name_line.fields) if name_line else ""
+    stop_semi = _stop_semi_diameter(reader, blocks[1:], elements, scale)
     try:
-        system = OpticalSystem(tuple(elements), 1.0, wavelengths, fields, name)
-        diameter = pupil_diameter(reader, header, system, scale)
+        system = OpticalSystem(
+            tuple(elements), 1.0, wavelengths, ((0.0, 0.0),), name, object_distance=distance
+        )
+        diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
         if header.get("ENPD") is None and any(height for _, _, height in solves):
             raise reader.error(None, "a MAZH solve to a non-zero height needs the aperture as ENPD")
         system = _apply_solves(system, solves, scale)
-        # FNUM and FLOA depend on the solved thicknesses; zero-height solves do not depend on
-        # the pupil's size, so one more pass is exact.
-        diameter = pupil_diameter(reader, header, system, scale)
+        # FNUM, OBNA and FLOA depend on the solved thicknesses; zero-height solves do not
+        # depend on the pupil's size, so one more pass is exact.
+        diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
+        system = replace(system, field_angles=field_angles(reader, header, system, scale))
         return ZmxFile(system, reader.notes())
     except InputError:
         raise  # already names the file
     except ValueError as error:
         raise InputError(f"{source}: {error}") from None
+
+
+def _stop_semi_diameter(reader, blocks, elements, scale) -> float | None:
+    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one."""
+    stop = next(i for i, e in enumerate(elements) if isinstance(e, Surface) and e.stop)
+    diam = blocks[stop].get("DIAM")
+    return reader.number(diam, 0, blocks[stop].number) * scale if diam else None
 
 
 def _medium_before(elements: list[Element]) -> Medium:

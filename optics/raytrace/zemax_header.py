@@ -1,5 +1,5 @@
-"""The header of a ``.zmx`` file: the object, the system aperture, the fields and the
-wavelengths (docs/raytrace.md, section 9b).
+"""The header of a ``.zmx`` file: the object, the system aperture and the wavelengths
+(docs/raytrace.md, section 9b; the fields are :mod:`.zemax_fields`).
 
 Header records that carry optics tiwfs does not model are refused, naming the feature;
 those with no optics are counted as skipped (:data:`~.zemax_records.HEADER_SKIPPED`).
@@ -15,7 +15,7 @@ from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.zemax_records import HEADER_SKIPPED, Block, Reader
 
 HEADER_READ = frozenset(
-    "MODE NAME UNIT GCAT ENPD FNUM FLOA FTYP XFLN YFLN WAVM WAVL PWAV".split()
+    "MODE NAME UNIT GCAT ENPD FNUM OBNA FLOA FTYP XFLN YFLN WAVM WAVL PWAV RAIM".split()
     + ["VDXN", "VDYN", "VCXN", "VCYN", "VANN"]
 )
 """Header records the reader reads (the vignetting factors: to check they are zero)."""
@@ -31,35 +31,73 @@ def check_header(reader: Reader, header: Block) -> None:
                 raise reader.error(
                     line, "vignetting factors are not supported (they reshape the pupil)"
                 )
+        elif line.keyword == "RAIM" and reader.number(line, 1, default=0.0) != 0.0:
+            kind = "real" if reader.number(line, 1) == 2.0 else "paraxial"
+            reader.note(
+                f"RAIM: the file asks for {kind} ray aiming; rays are aimed at the paraxial "
+                "entrance pupil (no ray aiming), which off axis may differ"
+            )
         elif line.keyword not in HEADER_READ:
             reader.skip(line, HEADER_SKIPPED.get(line.keyword, "header record not read"))
 
 
-def check_object(reader: Reader, block: Block) -> None:
-    """Surface 0 must be an object at infinity: the tracer has no finite conjugates."""
+def object_distance(reader: Reader, block: Block, scale: float) -> float:
+    """Surface 0's thickness: the object's distance (metres; ``inf`` at infinity).  The object
+    space must be air (indices are relative to it).  Without DISZ, at infinity (OpticStudio's
+    new lens)."""
+    glas = block.get("GLAS")
+    if glas is not None and glas.fields and glas.fields[0].upper() not in ("", "AIR"):
+        raise reader.error(glas, "an object space of another index than air is not supported", 0)
     disz = block.get("DISZ")
-    if disz is not None and not math.isinf(reader.number(disz, 0, 0)):
-        raise reader.error(disz, "only an object at infinity (DISZ INFINITY) is supported", 0)
+    return reader.number(disz, 0, 0) * scale if disz is not None else math.inf
 
 
-def pupil_diameter(reader: Reader, header: Block, system: OpticalSystem, scale: float) -> float:
-    """Entrance-pupil diameter from ENPD, FNUM (image-space F/#) or FLOA (stop size)."""
-    enpd, fnum, floa = header.get("ENPD"), header.get("FNUM"), header.get("FLOA")
+def pupil_diameter(
+    reader: Reader, header: Block, system: OpticalSystem, scale: float, stop_semi: float | None
+) -> float:
+    """Entrance-pupil diameter from ENPD, FNUM (image-space F/#), OBNA (object-space NA) or
+    FLOA (float by stop size: the stop's CLAP or FLAP radius, else its DIAM semi-diameter).
+
+    ``system`` has the final surfaces, object and a provisional pupil; ``stop_semi`` is the
+    stop's DIAM in metres, if any.
+    """
+    enpd, fnum, obna, floa = (header.get(key) for key in ("ENPD", "FNUM", "OBNA", "FLOA"))
+    for line, what in ((fnum, "a paraxial working F/#?"), (obna, "an object cone angle?")):
+        if line is not None and reader.number(line, 1, default=0.0) != 0.0:
+            raise reader.error(line, f"a non-zero second field ({what}) is not supported")
+    data = first_order(system)
     if enpd:
         value = reader.number(enpd, 0) * scale
     elif fnum:
-        value = first_order(system).efl / reader.number(fnum, 0)
+        if data.afocal:
+            raise reader.error(fnum, "an afocal system has no image-space F/#: give ENPD")
+        value = data.efl / reader.number(fnum, 0)
+    elif obna:
+        value = _diameter_from_na(reader, obna, system, data.entrance_pupil_position)
     elif floa:
         stop = system.surfaces[system.stop_index].aperture
-        if not isinstance(stop, CircularAperture):
-            raise reader.error(floa, "float by stop size needs a CLAP or FLAP on the stop")
-        ratio = stop.semi_diameter / first_order(system).stop_semi_diameter
-        value = ratio * system.entrance_pupil_diameter
+        if isinstance(stop, CircularAperture) and math.isfinite(stop.semi_diameter):
+            stop_semi = stop.semi_diameter
+        if stop_semi is None:
+            raise reader.error(floa, "float by stop size needs the stop's DIAM, CLAP or FLAP")
+        value = stop_semi / data.stop_semi_diameter * system.entrance_pupil_diameter
     else:
-        raise reader.error(None, "no system aperture: ENPD, FNUM or FLOA is needed")
+        raise reader.error(None, "no system aperture: ENPD, FNUM, OBNA or FLOA is needed")
     if not value > 0:
-        raise reader.error(enpd or fnum or floa, "the entrance pupil diameter must be > 0")
+        raise reader.error(enpd or fnum or obna or floa, "the entrance pupil diameter must be > 0")
     return abs(value)
+
+
+def _diameter_from_na(reader, line, system: OpticalSystem, z_pupil: float) -> float:
+    """The entrance pupil whose edge the paraxial marginal ray from the axial object point
+    reaches at the object-space NA ``sin u``: ``D = 2 |z| tan(asin NA)``."""
+    if math.isinf(system.object_distance):
+        raise reader.error(line, "an object-space NA needs a finite object distance")
+    aperture = reader.number(line, 0)
+    if not 0.0 < aperture < 1.0:
+        raise reader.error(line, f"the object-space NA must be in (0, 1), got {aperture}")
+    reach = system.object_distance + z_pupil
+    return 2.0 * abs(reach) * math.tan(math.asin(aperture))
 
 
 def read_wavelengths(reader: Reader, header: Block) -> tuple[float, ...]:
@@ -85,25 +123,3 @@ def ftyp_count(reader: Reader, header: Block, index: int) -> int:
     """Field ``index`` of FTYP (type, normalisation, fields, wavelengths), 0 when absent."""
     line = header.get("FTYP")
     return int(reader.number(line, index - 1, default=0.0)) if line else 0
-
-
-def read_fields(reader: Reader, header: Block) -> tuple[tuple[float, float], ...]:
-    """XFLN / YFLN angles (FTYP type 0, degrees) as radians."""
-    ftyp = header.get("FTYP")
-    if ftyp and int(reader.number(ftyp, 0)) != 0:
-        raise reader.error(ftyp, "only angle fields (FTYP type 0) are supported")
-    columns = []
-    for key in ("XFLN", "YFLN"):
-        line = header.get(key)
-        columns.append([reader.number(line, i) for i in range(len(line.fields))] if line else [])
-    count = ftyp_count(reader, header, 3)
-    if not count:
-        used = [i for c in columns for i, v in enumerate(c) if v != 0.0]
-        count = max(used, default=0) + 1
-    fields = []
-    for i in range(count):
-        x, y = (c[i] if i < len(c) else 0.0 for c in columns)
-        if max(abs(x), abs(y)) >= 90.0:
-            raise reader.error(header.get("YFLN"), f"field {i + 1} is not below 90 degrees")
-        fields.append((math.radians(x), math.radians(y)))
-    return tuple(fields)

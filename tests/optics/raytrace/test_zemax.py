@@ -201,6 +201,7 @@ def zmx_text(middle: str, unit: str = "MM", glass: str = "N-BK7") -> str:
 
 
 BACK = "SURF 2\n  TYPE STANDARD\n  CURV 0.0\n  DISZ 90\n"
+NO_DIAM = zmx_text(BACK).replace('  DIAM 12 1 0 0 1 ""\n', "")
 
 
 @pytest.mark.parametrize(
@@ -231,9 +232,16 @@ def test_lens_units_scale_every_length(unit, metres):
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
         (zmx_text(BACK, glass="___BLANK 1 0 1.5 50"), r"surface 1.*model glass with dispersion"),
-        (zmx_text(BACK).replace("DISZ INFINITY", "DISZ 1000"), r"surface 0.*object at infinity"),
+        (zmx_text(BACK).replace("FTYP 0", "FTYP 4"), r"FTYP 4 0 1 1 0 0 0: field type 4"),
+        (zmx_text(BACK).replace("ENPD 20", "OBNA 0.1 0"), r"OBNA 0.1 0: .*finite object"),
+        (zmx_text(BACK).replace("ENPD 20", "FNUM 4 1"), r"FNUM 4 1: a non-zero second"),
+        (NO_DIAM.replace("ENPD 20", "FLOA"), r"FLOA: float by stop size needs"),
+        (
+            zmx_text(BACK).replace("DISZ INFINITY", "DISZ 100\n  GLAS N-BK7 0 0"),
+            r"surface 0, GLAS N-BK7 0 0: an object space of another index",
+        ),
         (zmx_text(BACK + "  MAZH 0 0.7\n"), r"surface 2, MAZH 0 0.7: a real-ray"),
-        (zmx_text(BACK).replace("FTYP 0", "FTYP 1"), r"only angle fields"),
+        (zmx_text(BACK).replace("FTYP 0", "FTYP 1"), r"object-height fields need a finite"),
         (zmx_text(BACK).replace("ENPD 20\n", ""), r"no system aperture"),
         (zmx_text(BACK).replace("MODE SEQ", "MODE NSC"), r"only sequential mode"),
     ],
@@ -324,7 +332,7 @@ def test_ftyp_counts_fields_in_slot_3_and_wavelengths_in_slot_4(fields, waveleng
     "text",
     [
         zmx_text(BACK).replace("ENPD 20\n", ""),
-        zmx_text(BACK).replace("ENPD 20", "FLOA"),
+        NO_DIAM.replace("ENPD 20", "FLOA"),
     ],
 )
 def test_aperture_errors_name_the_file_once(text):

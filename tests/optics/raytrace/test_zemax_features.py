@@ -1,0 +1,182 @@
+"""What real OpticStudio files hold besides an object at infinity and angle fields: finite
+objects, object and image heights as fields, OBNA and FLOA apertures, afocal systems,
+checked against first-order optics (matrices written here, not the code's y-nu trace) and
+the real chief ray.  Each file is written as OpticStudio writes it, both as UTF-16 LE with a
+byte-order mark and as ASCII."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tiwfs.optics.raytrace.launch import chief_ray
+from tiwfs.optics.raytrace.materials import CATALOGUE
+from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.raytrace.wavefront import pupil_map
+from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx, read_zmx_text
+from tiwfs.optics.toml_input import InputError
+
+N_BK7 = CATALOGUE["N-BK7"].index(587.5618e-9)
+
+
+def lens_file(
+    aperture="ENPD 20",
+    object_disz="INFINITY",
+    ftyp="0",
+    fields="0 5",
+    back=90.0,
+    second_lens="",
+) -> str:
+    """An N-BK7 singlet (R1 = 50 mm, R2 = -200 mm, 5 mm thick; the stop on its front face)
+    as OpticStudio writes it, with the header and object given."""
+    count = len(fields.split())
+    return (
+        "VERS 190513 80 123457\nMODE SEQ\nNAME test lens\nUNIT MM X W X CM MR CPMM\n"
+        f"{aperture}\nENVD 2.0E+1 1 0\nGFAC 0 0\nGCAT SCHOTT\nRAIM 0 0 1 1 0 0 0 0 0 1\n"
+        "PUSH 0 0 0 0 0 0\nSDMA 0 1 0\n"
+        f"FTYP {ftyp} 0 {count} 1 0 0 0 1\nROPD 2\nPICB 1\nXFLN {' '.join('0' * count)}\n"
+        f"YFLN {fields}\nFWGN {' '.join('1' * count)}\nVDXN {' '.join('0' * count)}\n"
+        "WAVM 1 0.5875618 1\nPWAV 1\nPOLS 1 0 1 0 0 1 0\nGLRS 1 0\nGSTD 0 100 100 100 100 "
+        "100 100 0 1 1 0 0 1 1 1 1 1 1\nNSCD 100 500 0 1.0E-3 5 1.0E-6 0 0 0 0 0 0 1000000 0 2\n"
+        'COFN QF "COATING.DAT" "SCATTER_PROFILE.DAT" "ABG_DATA.DAT" "PROFILE.GRD"\n'
+        'SURF 0\n  TYPE STANDARD\n  CURV 0.0 0 0 0 0 ""\n  HIDE 0 0 0 0 0 0 0 0 0 0\n'
+        f'  MIRR 2 0\n  SLAB 1\n  DISZ {object_disz}\n  DIAM 0 0 0 0 1 ""\n  POPS 0 0 0 0 0 0 0'
+        '\nSURF 1\n  STOP\n  TYPE STANDARD\n  CURV 2.0E-2 0 0 0 0 ""\n  HIDE 0 0 0 0 0 0 0 0 0'
+        "\n  MIRR 2 0\n  SLAB 2\n  DISZ 5\n  GLAS N-BK7 0 0 1.5168 64.17 0 0 0 0 0 0\n"
+        '  DIAM 10 1 0 0 1 ""\n  SSID 1\nSURF 2\n  TYPE STANDARD\n  CURV -5.0E-3 0 0 0 0 ""\n'
+        f'  DISZ {back}\n  DIAM 10 0 0 0 1 ""\n  SSID 2\n{second_lens}'
+        f"SURF {3 + second_lens.count('SURF')}\n  TYPE STANDARD\n  DISZ 0\n  SSID 9\n"
+    )
+
+
+def matrix(d: float | None, back: float = 90.0):
+    """(y, n u) matrix from the object plane (``d`` mm before the lens, None at infinity) to
+    the surface ``back`` mm after it, in mm."""
+
+    def transfer(t, n=1.0):
+        return np.array([[1.0, t / n], [0.0, 1.0]])
+
+    def refract(c, n_before, n_after):
+        return np.array([[1.0, 0.0], [-(n_after - n_before) * c, 1.0]])
+
+    lens = transfer(back) @ refract(-5e-3, N_BK7, 1.0) @ transfer(5.0, N_BK7)
+    lens = lens @ refract(2e-2, 1.0, N_BK7)
+    return lens if d is None else lens @ transfer(d)
+
+
+@pytest.fixture(params=["ascii", "utf-16"])
+def write(request, tmp_path):
+    """Write a file's text in each of the encodings OpticStudio files come in."""
+
+    def write_text(text: str):
+        path = tmp_path / "lens.zmx"
+        if request.param == "utf-16":
+            path.write_bytes(b"\xff\xfe" + text.replace("\n", "\r\n").encode("utf-16-le"))
+        else:
+            path.write_text(text)
+        return load_zmx(path)
+
+    return write_text
+
+
+def test_a_finite_object_is_imaged_at_the_lens_equation_conjugate(write):
+    system = write(lens_file(object_disz="300"))
+    assert system.object_distance == pytest.approx(0.3)
+    a, b, c, d = matrix(300.0, 0.0).ravel()
+    image = -b / d  # mm after the lens where the object's image is sharp
+    data = first_order(system)
+    assert data.image_distance == pytest.approx(image * 1e-3, rel=1e-12)
+    assert data.magnification == pytest.approx(a + image * c, rel=1e-12)
+    # at its paraxial image the real on-axis wavefront is spherical aberration only: small
+    focused = system.replace_surface(1, thickness=image * 1e-3)
+    assert pupil_map(focused, 32).zernike([4])[4] < pupil_map(system, 32).zernike([4])[4]
+
+
+def test_object_height_fields_start_from_that_height(write):
+    system = write(lens_file(object_disz="300", ftyp="1", fields="0 10 -4"))
+    z_pupil = first_order(system).entrance_pupil_position
+    for (_, angle), height in zip(system.field_angles, (0.0, 10e-3, -4e-3), strict=True):
+        # the chief ray from the object point at that height through the pupil's centre
+        assert math.tan(angle) == pytest.approx(-height / (0.3 + z_pupil), rel=1e-12, abs=1e-15)
+
+
+def test_paraxial_image_height_fields_land_there_paraxially(write):
+    system = write(lens_file(ftyp="2", fields="0 3 7"))
+    efl = -1.0 / matrix(None, 0.0)[1, 0] * 1e-3
+    # the stop is on the lens: the paraxial chief ray lands at h' = efl' tan(theta) at focus,
+    # here 90 mm behind the lens: (90 mm - principal plane) slope
+    a, b, c, d = matrix(None).ravel()
+    per_slope = b * 1e-3  # image height of the chief ray of unit slope through the stop centre
+    for (_, angle), height in zip(system.field_angles, (0.0, 3e-3, 7e-3), strict=True):
+        assert math.tan(angle) * per_slope == pytest.approx(height, rel=1e-12, abs=1e-15)
+    assert first_order(system).efl == pytest.approx(efl, rel=1e-12)
+
+
+def test_real_image_height_fields_put_the_real_chief_ray_there(write):
+    system = write(lens_file(ftyp="3", fields="0 -6 9"))
+    for (ax, ay), height in zip(system.field_angles, (0.0, -6e-3, 9e-3), strict=True):
+        ray = chief_ray(system, (ax, ay), system.wavelengths[0])
+        assert ray.position[1][0] == pytest.approx(height, abs=1e-12)
+        assert ray.position[0][0] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_object_space_na_sets_the_entrance_pupil(write):
+    system = write(lens_file(aperture="OBNA 1.0E-1 0", object_disz="300"))
+    z_pupil = first_order(system).entrance_pupil_position  # 0: the stop is the first surface
+    expected = 2 * (0.3 + z_pupil) * math.tan(math.asin(0.1))
+    assert system.entrance_pupil_diameter == pytest.approx(expected, rel=1e-12)
+    assert first_order(system).object_numerical_aperture == pytest.approx(
+        math.sin(math.atan(expected / 2 / 0.3)), rel=1e-12
+    )
+
+
+def test_float_by_stop_size_takes_the_stops_semi_diameter(write):
+    # only the stop's DIAM, as OpticStudio saves it; the stop is the first surface
+    assert write(lens_file(aperture="FLOA")).entrance_pupil_diameter == pytest.approx(0.020)
+
+
+def test_a_beam_expander_file_is_afocal_with_its_angular_magnification(write):
+    """A second lens whose focal length puts its focus on the first lens's: afocal."""
+    f1 = -1.0 / matrix(None, 0.0)[1, 0]  # mm, the singlet
+    # a thin-ish plano-convex N-BK7 lens of focal length f2, its flat side first
+    f2 = 25.0
+    curvature = -1.0 / ((N_BK7 - 1.0) * f2)
+    # the singlet's back focal distance from its last face, then f2 to the thin lens
+    a, _, c, _ = matrix(None, 0.0).ravel()
+    gap = -a / c + f2
+    lens = (
+        f"SURF 3\n  TYPE STANDARD\n  DISZ 0\n  GLAS N-BK7 0 0\n  SSID 3\n"
+        f"SURF 4\n  TYPE STANDARD\n  CURV {curvature!r}\n  DISZ 50\n"
+    )
+    system = write(lens_file(back=gap, second_lens=lens))
+    data = first_order(system)
+    assert data.afocal or abs(data.efl) > 1e6  # to the rounding of the printed gap
+    assert data.angular_magnification == pytest.approx(-f1 / f2, rel=1e-9)
+    assert data.exit_pupil_diameter == pytest.approx(0.020 * f2 / f1, rel=1e-9)
+
+
+def test_fold_mirrors_alone_are_afocal_and_their_opd_is_flat():
+    text = (
+        lens_file()
+        .replace("  GLAS N-BK7 0 0 1.5168 64.17 0 0 0 0 0 0\n", "")
+        .replace("CURV 2.0E-2", "CURV 0")
+        .replace("CURV -5.0E-3", "CURV 0")
+    )
+    read = read_zmx_text(text, "flat.zmx")
+    data = first_order(read.system)
+    assert data.afocal and data.angular_magnification == 1.0
+    wavefront = pupil_map(read.system, 16, read.system.field_angles[1])
+    assert np.abs(wavefront.opd[wavefront.mask]).max() < 1e-15
+
+
+def test_image_height_fields_of_an_afocal_system_are_refused():
+    text = lens_file(ftyp="2").replace("  GLAS N-BK7 0 0 1.5168 64.17 0 0 0 0 0 0\n", "")
+    text = text.replace("CURV 2.0E-2", "CURV 0").replace("CURV -5.0E-3", "CURV 0")
+    with pytest.raises(InputError, match=r"FTYP 2 0 2 1 0 0 0 1: paraxial image height fields"):
+        parse_zmx(text, "afocal.zmx")
+
+
+def test_real_ray_aiming_is_noted():
+    text = lens_file().replace("RAIM 0 0 1", "RAIM 0 2 1")
+    notes = read_zmx_text(text, "aim.zmx").notes
+    assert any(note.startswith("RAIM: the file asks for real ray aiming") for note in notes)
