@@ -1,12 +1,7 @@
-"""Rays launched from the object: a collimated beam from an object at infinity, or the
-spherical wave from a finite object's point, through points of the paraxial entrance pupil
-(:mod:`~tiwfs.optics.raytrace.wavefront` builds the OPD on them).
-
-Rays from an object at infinity at field angle ``(theta_x, theta_y)`` travel along
-``(tan theta_x, tan theta_y, 1) / norm`` and start with the optical path that puts them on one
-incoming plane wavefront.  A finite object (``system.object_distance``) sends a spherical
-wave from the field's object point (:func:`object_point`), optical path 0 at the point.
-"""
+"""Rays launched from the object through entrance-pupil points and traced: the rays of
+:mod:`~tiwfs.optics.raytrace.object_space`, aimed at the stop when the system asks for it
+(:mod:`~tiwfs.optics.raytrace.aiming`); :mod:`~tiwfs.optics.raytrace.wavefront` builds the OPD
+on them."""
 
 from __future__ import annotations
 
@@ -16,16 +11,12 @@ from typing import Any
 
 import numpy as np
 
+from tiwfs.optics.raytrace.aiming import aim
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.paraxial import first_order, paraxial_data
+from tiwfs.optics.raytrace.object_space import incoming_rays
+from tiwfs.optics.raytrace.object_space import object_point as object_point  # re-exported
+from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, TraceResult
-
-
-def field_direction(field: tuple[float, float]) -> tuple[float, float, float]:
-    """Unit direction of the collimated beam from field angles ``(x, y)`` in radians."""
-    tx, ty = math.tan(field[0]), math.tan(field[1])
-    norm = math.sqrt(tx * tx + ty * ty + 1.0)
-    return tx / norm, ty / norm, 1.0 / norm
 
 
 def launch(
@@ -44,7 +35,9 @@ def launch(
     ----------
     system : OpticalSystem
     x, y : array_like
-        Points on the paraxial entrance-pupil plane, metres (any shape).
+        Points on the paraxial entrance-pupil plane, metres (any shape).  With
+        ``system.ray_aiming``, moved by the field's shift that puts its chief ray through the
+        stop's centre (:mod:`~tiwfs.optics.raytrace.aiming`).
     field : tuple of float
         Field angles ``(x, y)`` in radians.
     wavelength : float, optional
@@ -56,35 +49,11 @@ def launch(
         Keep the global intersection points (for layout plots).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-    z_pupil = paraxial_data(system, wavelength).entrance_pupil_position
-    z = np.full(x.shape, z_pupil)
-    if math.isinf(system.object_distance):
-        dx, dy, dz = field_direction(field)
-        # Optical path from the plane wavefront through the origin, perpendicular to the beam.
-        opl = x * dx + y * dy + z * dz
-        direction = (np.full(x.shape, dx), np.full(x.shape, dy), np.full(x.shape, dz))
-    else:
-        direction, opl = _from_object_point(system, x, y, field, z_pupil)
+    if system.ray_aiming:
+        x, y = aim(system, x, y, field, wavelength)
+    position, direction, opl = incoming_rays(system, x, y, field, wavelength)
     target = system if apertures else _without_apertures(system)
-    return target.trace((x, y, z), direction, wavelength, opl=opl, record=record)
-
-
-def object_point(system: OpticalSystem, field: tuple[float, float], z_pupil: float) -> tuple:
-    """``(x, y, z)`` of a finite object's point of field angles ``field``: where the ray at
-    those angles through the entrance pupil's centre (``z_pupil``) leaves the object plane."""
-    reach = system.object_distance + z_pupil
-    return (-reach * math.tan(field[0]), -reach * math.tan(field[1]), -system.object_distance)
-
-
-def _from_object_point(system, x, y, field, z_pupil) -> tuple:
-    """Directions and starting optical paths, on the entrance-pupil plane, of the rays from a
-    finite object's point: the spherical wave from it, optical path 0 at the point (a virtual
-    object, beyond the pupil, has the wave converge on it)."""
-    px, py, pz = object_point(system, field, z_pupil)
-    vx, vy, vz = x - px, y - py, np.full(x.shape, z_pupil - pz)
-    length = np.sqrt(vx * vx + vy * vy + vz * vz)
-    sign = 1.0 if z_pupil > pz else -1.0
-    return (sign * vx / length, sign * vy / length, sign * vz / length), sign * length
+    return target.trace(position, direction, wavelength, opl=opl, record=record)
 
 
 def chief_ray(
@@ -124,8 +93,11 @@ def trace_chief(
     entrance-pupil plane with the optical path of the incoming plane wavefront through the
     origin.
     """
-    if not math.isinf(system.object_distance):
-        raise ValueError("trace_chief launches a collimated beam: the object must be at infinity")
+    if not math.isinf(system.object_distance) or system.ray_aiming:
+        raise ValueError(
+            "trace_chief launches a collimated beam without ray aiming: the object must be at "
+            "infinity and ray_aiming off"
+        )
     z_pupil = first_order(system, wavelength).entrance_pupil_position
     opl = at[0] * direction[0] + at[1] * direction[1] + z_pupil * direction[2]
     start = (at[0], at[1], z_pupil)

@@ -59,6 +59,8 @@ class FirstOrder:
         Paraxial diameter of the exit pupil.
     stop_semi_diameter : float
         Paraxial marginal-ray height at the stop: the stop radius the EPD implies.
+    stop_magnification : float
+        Signed paraxial height at the stop per unit height on the entrance pupil.
     afocal : bool
         The paraxial ray from an object at infinity leaves parallel to the axis: ``efl``,
         ``bfl`` and ``f_number`` are infinite, and the OPD is referenced to a plane.
@@ -85,6 +87,7 @@ class FirstOrder:
     exit_pupil_position: float
     exit_pupil_diameter: float
     stop_semi_diameter: float
+    stop_magnification: float = 1.0
     afocal: bool = False
     angular_magnification: float = 0.0
     magnification: float = 0.0
@@ -233,6 +236,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         exit_pupil_position=exit_position,
         exit_pupil_diameter=exit_diameter,
         stop_semi_diameter=abs(half * stop_height_a),
+        stop_magnification=stop_height_a,
         afocal=bool(afocal),
         angular_magnification=chief_u * travel,
         magnification=_ratio(slope_0, n_last * u_last) if finite else 0.0,

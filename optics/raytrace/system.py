@@ -156,6 +156,9 @@ class OpticalSystem:
         Distance from the object plane to the object-space origin (surface 0's vertex unless
         coordinate breaks lead), metres along ``+z``; ``inf`` (default) for an object at
         infinity, negative for a virtual object.
+    ray_aiming : bool
+        Centre each field's beam on the real chief ray through the stop's centre instead of
+        the paraxial entrance pupil's (:mod:`~tiwfs.optics.raytrace.aiming`).
     """
 
     elements: tuple[Element, ...]
@@ -164,6 +167,7 @@ class OpticalSystem:
     field_angles: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
     name: str = ""
     object_distance: float = math.inf
+    ray_aiming: bool = False
     _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
     _steps: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
 

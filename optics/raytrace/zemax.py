@@ -42,6 +42,7 @@ from tiwfs.optics.raytrace.zemax_header import (
     check_header,
     object_distance,
     pupil_diameter,
+    ray_aiming,
     read_wavelengths,
 )
 from tiwfs.optics.raytrace.zemax_records import (
@@ -146,7 +147,13 @@ def read_zmx_text(
     stop_semi = _stop_semi_diameter(reader, blocks[1:], elements, scale)
     try:
         system = OpticalSystem(
-            tuple(elements), 1.0, wavelengths, ((0.0, 0.0),), name, object_distance=distance
+            tuple(elements),
+            1.0,
+            wavelengths,
+            ((0.0, 0.0),),
+            name,
+            object_distance=distance,
+            ray_aiming=ray_aiming(reader, header) != 0,
         )
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)

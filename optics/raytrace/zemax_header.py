@@ -31,14 +31,19 @@ def check_header(reader: Reader, header: Block) -> None:
                 raise reader.error(
                     line, "vignetting factors are not supported (they reshape the pupil)"
                 )
-        elif line.keyword == "RAIM" and reader.number(line, 1, default=0.0) != 0.0:
-            kind = "real" if reader.number(line, 1) == 2.0 else "paraxial"
+        elif line.keyword == "RAIM" and ray_aiming(reader, header) == 2:
             reader.note(
-                f"RAIM: the file asks for {kind} ray aiming; rays are aimed at the paraxial "
-                "entrance pupil (no ray aiming), which off axis may differ"
+                "RAIM: the file asks for real ray aiming; rays are aimed at the stop with its "
+                "paraxial size (OpticStudio's paraxial aiming), not a real marginal ray's"
             )
         elif line.keyword not in HEADER_READ:
             reader.skip(line, HEADER_SKIPPED.get(line.keyword, "header record not read"))
+
+
+def ray_aiming(reader: Reader, header: Block) -> int:
+    """RAIM's second number: 0 no ray aiming, 1 paraxial, 2 real."""
+    line = header.get("RAIM")
+    return int(reader.number(line, 1, default=0.0)) if line else 0
 
 
 def object_distance(reader: Reader, block: Block, scale: float) -> float:

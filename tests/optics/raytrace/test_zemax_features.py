@@ -176,7 +176,9 @@ def test_image_height_fields_of_an_afocal_system_are_refused():
         parse_zmx(text, "afocal.zmx")
 
 
-def test_real_ray_aiming_is_noted():
-    text = lens_file().replace("RAIM 0 0 1", "RAIM 0 2 1")
-    notes = read_zmx_text(text, "aim.zmx").notes
-    assert any(note.startswith("RAIM: the file asks for real ray aiming") for note in notes)
+@pytest.mark.parametrize(("kind", "aiming"), [("0", False), ("1", True), ("2", True)])
+def test_ray_aiming_follows_raim_and_real_aiming_is_noted(kind, aiming):
+    read = read_zmx_text(lens_file().replace("RAIM 0 0 1", f"RAIM 0 {kind} 1"), "aim.zmx")
+    assert read.system.ray_aiming == aiming
+    noted = any(note.startswith("RAIM: the file asks for real ray aiming") for note in read.notes)
+    assert noted == (kind == "2")
