@@ -73,6 +73,8 @@ def write_prescription(system: OpticalSystem, path: str | Path) -> Path:
 
 def _surface_lines(surface: Surface, number: int) -> list[str]:
     """Shape, material, aperture, ``after`` and ``stop`` keys of a surface table."""
+    if surface.grating is not None:
+        raise ValueError(f"surface {number}: a grating has no TOML prescription form")
     shape = surface.shape
     curvature = float(shape.curvature)
     lines = [f"radius = {_length(1.0 / curvature) if curvature else json.dumps('inf')}"]

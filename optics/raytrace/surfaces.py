@@ -289,3 +289,59 @@ def refract(
         (mu * d[0] + gain * normal[0], mu * d[1] + gain * normal[1], mu * d[2] + gain * normal[2]),
         transmitted,
     )
+
+
+@dataclass(frozen=True)
+class Grating:
+    """A ruled grating on a surface: lines parallel to the local ``x`` axis, equally spaced in
+    ``y`` (the surface cut by the planes ``y = k / frequency``), as OpticStudio's diffraction
+    grating surface.
+
+    Parameters
+    ----------
+    frequency : float
+        Lines per metre along ``y``.
+    order : float
+        Diffraction order ``m``.
+    """
+
+    frequency: float
+    order: float
+
+    def __post_init__(self) -> None:
+        if not self.frequency >= 0:
+            raise ValueError(f"grating frequency must be >= 0 lines/m, got {self.frequency}")
+
+
+def diffract(
+    d: Vector,
+    normal: Vector,
+    n_before: Any,
+    n_after: Any,
+    grating: Grating,
+    wavelength: Any,
+    mirror: bool,
+    ns: ArrayNamespace = NUMPY,
+) -> tuple[Vector, Any]:
+    """The grating equation in vector form: the tangential part of ``n d`` gains
+    ``m lambda f`` times the in-surface direction across the lines, ``p = y - (y . N) N``;
+    the normal part follows from the unit length, on the far side for a transmission grating
+    and on the near side for a reflection one (``n_after = n_before``).
+
+    Returns
+    -------
+    direction : vector
+        Diffracted unit direction (``d`` itself where the order is evanescent).
+    propagating : array of bool
+        False where the order does not propagate.
+    """
+    cos_i = dot(d, normal)
+    sign = ns.where(cos_i >= 0.0, 1.0, -1.0)
+    kick = grating.order * wavelength * grating.frequency
+    across = (-normal[1] * normal[0], 1.0 - normal[1] * normal[1], -normal[1] * normal[2])
+    tangent = tuple(n_before * (d[i] - cos_i * normal[i]) + kick * across[i] for i in range(3))
+    squared = n_after * n_after - dot(tangent, tangent)
+    propagating = squared >= 0.0
+    root = ns.sqrt(ns.maximum(squared, 0.0)) * (-sign if mirror else sign)
+    out = tuple((tangent[i] + root * normal[i]) / n_after for i in range(3))
+    return tuple(ns.where(propagating, out[i], d[i]) for i in range(3)), propagating

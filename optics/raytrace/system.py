@@ -31,7 +31,7 @@ import numpy as np
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.placement import Placement, apply, euler_xyz, is_identity, is_zero
-from tiwfs.optics.raytrace.surfaces import Aperture, Shape, reflect, refract
+from tiwfs.optics.raytrace.surfaces import Aperture, Grating, Shape, diffract, reflect, refract
 
 After = Literal["return", "follow", "fold"]
 
@@ -39,12 +39,13 @@ CHUNK = 65536
 """Rays per chunk of a numpy trace: the chunk's temporaries stay in the CPU cache."""
 
 # Why a ray stopped, in TraceResult.failure.
-OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION = 0, 1, 2, 3
+OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION, EVANESCENT = 0, 1, 2, 3, 4
 FAILURE_NAMES = {
     OK: "ok",
     MISSED: "missed the surface",
     VIGNETTED: "vignetted",
     TOTAL_INTERNAL_REFLECTION: "total internal reflection",
+    EVANESCENT: "evanescent diffraction order",
 }
 
 
@@ -73,6 +74,10 @@ class Surface:
         This surface is the aperture stop.
     name : str
         Label for tables and plots.
+    grating : Grating, optional
+        Lines ruled on the surface: rays are diffracted into its order instead of refracted
+        or reflected, their optical path gaining the order's phase ``m lambda f y`` (the
+        paraxial data treat the surface as its substrate).
     """
 
     shape: Shape = field(default_factory=Shape)
@@ -85,6 +90,7 @@ class Surface:
     after: After = "return"
     stop: bool = False
     name: str = ""
+    grating: Grating | None = None
 
     def __post_init__(self) -> None:
         if self.after not in ("return", "follow", "fold"):
@@ -268,9 +274,10 @@ class OpticalSystem:
             Threads for large numpy bundles (default: the CPU count); rays are traced in
             cache-sized chunks, numpy releasing the GIL inside each operation.
         """
-        media = self.media(self.resolve_wavelength(wavelength))
+        wavelength = self.resolve_wavelength(wavelength)
+        media = self.media(wavelength)
         if ns.symbolic:
-            return self._trace_chunk(position, direction, opl, media, ns, record)
+            return self._trace_chunk(position, direction, opl, media, ns, record, wavelength)
         arrays = np.broadcast_arrays(*position, *direction, np.asarray(opl, dtype=float))
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
@@ -282,7 +289,9 @@ class OpticalSystem:
 
         def run(piece: slice) -> TraceResult:
             part = [a[piece] for a in flat]
-            return self._trace_chunk(tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record)
+            return self._trace_chunk(
+                tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record, wavelength
+            )
 
         workers = os.cpu_count() or 1 if workers is None else workers
         if len(pieces) > 1 and workers > 1:
@@ -310,7 +319,9 @@ class OpticalSystem:
             path,
         )
 
-    def _trace_chunk(self, p, d, opl, media, ns: ArrayNamespace, record: bool) -> TraceResult:
+    def _trace_chunk(
+        self, p, d, opl, media, ns: ArrayNamespace, record: bool, wavelength
+    ) -> TraceResult:
         """Trace one chunk of rays (or one symbolic ray) through every surface."""
         numeric = not ns.symbolic
         if numeric:
@@ -330,7 +341,23 @@ class OpticalSystem:
             checks = [(MISSED, hit)]
             if surface.aperture is not None:
                 checks.append((VIGNETTED, surface.aperture.contains(p[0], p[1], ns)))
-            if surface.mirror:
+            if surface.grating is not None:
+                n_out = n_before if surface.mirror else n_after
+                d, propagating = diffract(
+                    d,
+                    surface.shape.normal(p, ns),
+                    n_before,
+                    n_out,
+                    surface.grating,
+                    wavelength,
+                    surface.mirror,
+                    ns,
+                )
+                checks.append((EVANESCENT, propagating))
+                # The order's phase, m lambda f y, keeps the diffracted wavefront whole.
+                grating = surface.grating
+                opl = opl + grating.order * wavelength * grating.frequency * p[1]
+            elif surface.mirror:
                 d = reflect(d, surface.shape.normal(p, ns))
             elif not (numeric and _same(n_before, n_after)):
                 d, transmitted = refract(d, surface.shape.normal(p, ns), n_before, n_after, ns)

@@ -35,7 +35,13 @@ from tiwfs.optics.raytrace.materials import (
 )
 from tiwfs.optics.raytrace.paraxial import marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
-from tiwfs.optics.raytrace.surfaces import Aperture, CircularAperture, RectangularAperture, Shape
+from tiwfs.optics.raytrace.surfaces import (
+    Aperture,
+    CircularAperture,
+    Grating,
+    RectangularAperture,
+    Shape,
+)
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
 from tiwfs.optics.raytrace.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.zemax_header import (
@@ -57,7 +63,7 @@ from tiwfs.optics.toml_input import InputError
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK")
+SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING")
 
 
 EXTRA_DATA_TYPES = frozenset()
@@ -219,12 +225,14 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
             if block.get(key):
                 raise reader.error(block.get(key), f"{key} on a coordinate break", k)
         return _coordinate_break(parms, thickness, scale, name), solve
-    aspheric = ()
+    aspheric, grating = (), None
     if kind == "EVENASPH":
         highest = max((p for p in parms if parms[p] != 0.0), default=0)
         if highest > 8:
             raise reader.error(None, f"EVENASPH PARM {highest}: only PARM 1..8 (r^2..r^16)", k)
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
+    elif kind == "DGRATING":
+        grating = _grating(reader, block, parms)
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
@@ -243,8 +251,22 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         _aperture(reader, block, scale),
         stop=block.get("STOP") is not None,
         name=name,
+        grating=grating,
     )
     return surface, solve
+
+
+def _grating(reader: Reader, block: Block, parms: dict[int, float]) -> Grating:
+    """DGRATING: PARM 1 lines per micrometre (whatever the lens unit), PARM 2 the order."""
+    others = [p for p, value in parms.items() if p not in (1, 2) and value != 0.0]
+    if others:
+        raise reader.error(
+            block.get("PARM"), f"DGRATING PARM {others[0]} is not read", block.number
+        )
+    try:
+        return Grating(parms.get(1, 0.0) * 1e6, parms.get(2, 0.0))
+    except ValueError as error:
+        raise reader.error(block.get("PARM"), str(error), block.number) from None
 
 
 def _parameters(reader: Reader, block: Block) -> dict[int, float]:

@@ -152,8 +152,16 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
     if surface.name:
         lines.append(f"  COMM {surface.name}")
     aspheric = tuple(shape.aspheric)
-    lines.append("  TYPE EVENASPH" if any(aspheric) else "  TYPE STANDARD")
-    lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+    if surface.grating is not None:
+        if any(aspheric):
+            raise ValueError(f"surface {number}: a grating on an asphere has no .zmx form")
+        lines.append("  TYPE DGRATING")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+        lines.append(f"  PARM 1 {_number(surface.grating.frequency / 1e6)}")  # lines per um
+        lines.append(f"  PARM 2 {_number(surface.grating.order)}")
+    else:
+        lines.append("  TYPE EVENASPH" if any(aspheric) else "  TYPE STANDARD")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
     lines += [
         f"  PARM {i} {_number(a * MM ** (2 * i - 1))}" for i, a in enumerate(aspheric, start=1)
     ]
