@@ -14,7 +14,7 @@ from pathlib import Path
 from tiwfs.optics.atomic_files import write_text_atomically
 from tiwfs.optics.raytrace.agf import AgfGlass
 from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, Sellmeier
-from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture
+from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
 
 
@@ -73,8 +73,9 @@ def write_prescription(system: OpticalSystem, path: str | Path) -> Path:
 
 def _surface_lines(surface: Surface, number: int) -> list[str]:
     """Shape, material, aperture, ``after`` and ``stop`` keys of a surface table."""
-    if surface.grating is not None:
-        raise ValueError(f"surface {number}: a grating has no TOML prescription form")
+    if surface.grating is not None or not isinstance(surface.shape, Shape):
+        what = "a grating" if surface.grating is not None else "a toroid"
+        raise ValueError(f"surface {number}: {what} has no TOML prescription form")
     shape = surface.shape
     curvature = float(shape.curvature)
     lines = [f"radius = {_length(1.0 / curvature) if curvature else json.dumps('inf')}"]

@@ -43,6 +43,7 @@ from tiwfs.optics.raytrace.surfaces import (
     Shape,
 )
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
+from tiwfs.optics.raytrace.toroid import Toroid
 from tiwfs.optics.raytrace.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.zemax_header import (
     check_header,
@@ -63,10 +64,10 @@ from tiwfs.optics.toml_input import InputError
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING")
+SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL")
 
 
-EXTRA_DATA_TYPES = frozenset()
+EXTRA_DATA_TYPES = frozenset({"TOROIDAL"})
 """Surface types that read extra data (``XDAT``); on the others it is left-over editor data."""
 
 
@@ -233,15 +234,18 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
     elif kind == "DGRATING":
         grating = _grating(reader, block, parms)
+    elif kind == "TOROIDAL":
+        pass  # its parameters are the toroid's (_toroid)
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
     coni = block.get("CONI")
-    shape = Shape(
-        reader.number(curv, 0, k) / scale if curv else 0.0,
-        reader.number(coni, 0, k) if coni else 0.0,
-        aspheric,
-    )
+    curvature = reader.number(curv, 0, k) / scale if curv else 0.0
+    conic = reader.number(coni, 0, k) if coni else 0.0
+    if kind == "TOROIDAL":
+        shape = _toroid(reader, block, parms, scale, curvature, conic)
+    else:
+        shape = Shape(curvature, conic, aspheric)
     mirror, medium = _glass(reader, block, catalogues, wanted, before)
     surface = Surface(
         shape,
@@ -254,6 +258,23 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         grating=grating,
     )
     return surface, solve
+
+
+def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:
+    """TOROIDAL: PARM 1 the radius of rotation (0: a cylinder), PARM 2..8 the coefficients of
+    y^2 .. y^14; XDAT 1 the number of Zernike terms, which must be 0."""
+    k = block.number
+    for line in block.lines:
+        if line.keyword == "XDAT" and int(reader.number(line, 0, k)) == 1:
+            if reader.number(line, 1, k) != 0.0:
+                raise reader.error(line, "Zernike terms on a toroidal surface are not supported", k)
+    rotation = parms.get(1, 0.0) * scale
+    highest = max((p for p in parms if p >= 2 and parms[p] != 0.0), default=1)
+    coefficients = tuple(parms.get(i + 1, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest))
+    try:
+        return Toroid(curvature, conic, coefficients, rotation if rotation else math.inf)
+    except ValueError as error:
+        raise reader.error(block.get("PARM"), str(error), k) from None
 
 
 def _grating(reader: Reader, block: Block, parms: dict[int, float]) -> Grating:

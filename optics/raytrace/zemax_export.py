@@ -40,6 +40,7 @@ from tiwfs.optics.raytrace.materials import (
 )
 from tiwfs.optics.raytrace.surfaces import RectangularAperture
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
+from tiwfs.optics.raytrace.toroid import Toroid
 
 MM = 1e-3
 """Metres per lens unit of the written file."""
@@ -152,7 +153,19 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
     if surface.name:
         lines.append(f"  COMM {surface.name}")
     aspheric = tuple(shape.aspheric)
-    if surface.grating is not None:
+    if isinstance(shape, Toroid):
+        if surface.grating is not None:
+            raise ValueError(f"surface {number}: a grating on a toroid has no .zmx form")
+        rotation = float(shape.rotation_radius)
+        lines.append("  TYPE TOROIDAL")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+        lines.append(f"  PARM 1 {_number(0.0 if math.isinf(rotation) else rotation / MM)}")
+        lines += [
+            f"  PARM {i + 1} {_number(a * MM ** (2 * i - 1))}"
+            for i, a in enumerate(aspheric, start=1)
+        ]
+        aspheric = ()
+    elif surface.grating is not None:
         if any(aspheric):
             raise ValueError(f"surface {number}: a grating on an asphere has no .zmx form")
         lines.append("  TYPE DGRATING")

@@ -223,8 +223,8 @@ def test_lens_units_scale_every_length(unit, metres):
             r"line 15: surface 1, CURV: expected a number",
         ),
         (
-            zmx_text(BACK.replace("STANDARD", "TOROIDAL")),
-            r"surface 2, TYPE TOROIDAL: surface type TOROIDAL",
+            zmx_text(BACK.replace("STANDARD", "SZERNSAG")),
+            r"surface 2, TYPE SZERNSAG: surface type SZERNSAG",
         ),
         (
             zmx_text(BACK + "  SCBD 1 0 0 0 0 90 0 0\n"),
