@@ -28,7 +28,8 @@ def field_report(
     Returns
     -------
     dict
-        ``field_angle_deg`` ``[x, y]``, ``wavelength`` (m), ``efl`` and ``bfl`` (m),
+        ``field_angle_deg`` ``[x, y]``, ``wavelength`` (m), ``efl`` and ``bfl`` (m, ``None``
+        for an afocal system), ``afocal``, ``angular_magnification``,
         ``rms_wfe`` (waves, to the chief ray), ``rms_wfe_centroid`` (waves, piston and tilt
         removed), ``pv_wfe`` (waves), ``rms_spot_radius`` (m) and ``zernike``: Noll index
         (as a string) to coefficient in waves (unit-RMS terms); ``pupil_lost``, the fraction
@@ -48,8 +49,10 @@ def field_report(
     return {
         "field_angle_deg": [math.degrees(field[0]), math.degrees(field[1])],
         "wavelength": wavelength,
-        "efl": data.efl,
-        "bfl": data.bfl,
+        "efl": _finite(data.efl),
+        "bfl": _finite(data.bfl),
+        "afocal": data.afocal,
+        "angular_magnification": data.angular_magnification,
         "rms_wfe": wavefront.rms_to_chief / wavelength,
         "rms_wfe_centroid": wavefront.rms_to_centroid / wavelength,
         "pv_wfe": wavefront.peak_to_valley / wavelength,
@@ -58,6 +61,11 @@ def field_report(
         "pupil_lost": wavefront.lost_fraction,
         "pupil_lost_by": dict(wavefront.lost),
     }
+
+
+def _finite(value: float) -> float | None:
+    """``value``, or ``None`` (JSON null) where it is infinite (an afocal system's EFL)."""
+    return value if math.isfinite(value) else None
 
 
 def first_order_table(system: OpticalSystem, wavelength: float) -> str:

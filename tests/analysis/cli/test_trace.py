@@ -156,3 +156,20 @@ def test_trace_verbose_lists_the_records_skipped(capsys, tmp_path):
     assert main(["trace", path, "--json", "--verbose"]) == 0
     captured = capsys.readouterr()
     assert "SSID x2" in captured.err and json.loads(captured.out)
+
+
+def test_trace_of_an_afocal_file_is_strict_json(capsys, tmp_path):
+    # no power at all: afocal; its EFL is null (JSON has no infinity), its OPD plane-referenced
+    path = tmp_path / "window.zmx"
+    path.write_text(
+        "MODE SEQ\nUNIT MM X W X CM MR CPMM\nENPD 10\nFTYP 0 0 2 1 0 0 0\nXFLN 0 0\nYFLN 0 3\n"
+        "WAVM 1 0.55 1\nPWAV 1\nSURF 0\n  DISZ INFINITY\nSURF 1\n  STOP\n  DISZ 5\n"
+        "  GLAS N-BK7 0 0\nSURF 2\n  DISZ 20\nSURF 3\n  DISZ 0\n"
+    )
+    capsys.readouterr()
+    assert main(["trace", str(path), "--json"]) == 0
+    text = capsys.readouterr().out
+    reports = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in the JSON"))
+    assert [r["efl"] for r in reports] == [None, None]
+    assert all(r["afocal"] and r["angular_magnification"] == 1.0 for r in reports)
+    assert all(abs(r["rms_wfe"]) < 1e-9 for r in reports)
