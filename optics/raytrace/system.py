@@ -19,6 +19,7 @@ travels towards ``-z`` and thicknesses are negative, as in every lens-design cod
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -30,7 +31,7 @@ import numpy as np
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.placement import Placement, apply, euler_xyz, is_identity, is_zero
-from tiwfs.optics.raytrace.surfaces import Aperture, Shape, reflect, refract
+from tiwfs.optics.raytrace.surfaces import Aperture, Grating, Shape, diffract, reflect, refract
 
 After = Literal["return", "follow", "fold"]
 
@@ -38,12 +39,13 @@ CHUNK = 65536
 """Rays per chunk of a numpy trace: the chunk's temporaries stay in the CPU cache."""
 
 # Why a ray stopped, in TraceResult.failure.
-OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION = 0, 1, 2, 3
+OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION, EVANESCENT = 0, 1, 2, 3, 4
 FAILURE_NAMES = {
     OK: "ok",
     MISSED: "missed the surface",
     VIGNETTED: "vignetted",
     TOTAL_INTERNAL_REFLECTION: "total internal reflection",
+    EVANESCENT: "evanescent diffraction order",
 }
 
 
@@ -72,6 +74,10 @@ class Surface:
         This surface is the aperture stop.
     name : str
         Label for tables and plots.
+    grating : Grating, optional
+        Lines ruled on the surface: rays are diffracted into its order instead of refracted
+        or reflected, their optical path gaining the order's phase ``m lambda f y`` (the
+        paraxial data treat the surface as its substrate).
     """
 
     shape: Shape = field(default_factory=Shape)
@@ -84,6 +90,7 @@ class Surface:
     after: After = "return"
     stop: bool = False
     name: str = ""
+    grating: Grating | None = None
 
     def __post_init__(self) -> None:
         if self.after not in ("return", "follow", "fold"):
@@ -146,9 +153,18 @@ class OpticalSystem:
     wavelengths : sequence of float
         Wavelengths in metres; the first is the primary one.
     field_angles : sequence of (float, float)
-        Object field angles ``(x, y)`` in radians, for an object at infinity.
+        Object field angles ``(x, y)`` in radians: the direction of the chief ray in object
+        space, towards the paraxial entrance pupil's centre.  For a finite object the field's
+        object point is where that ray leaves the object plane.
     name : str
         Label.
+    object_distance : float
+        Distance from the object plane to the object-space origin (surface 0's vertex unless
+        coordinate breaks lead), metres along ``+z``; ``inf`` (default) for an object at
+        infinity, negative for a virtual object.
+    ray_aiming : bool
+        Centre each field's beam on the real chief ray through the stop's centre instead of
+        the paraxial entrance pupil's (:mod:`~tiwfs.optics.raytrace.aiming`).
     """
 
     elements: tuple[Element, ...]
@@ -156,6 +172,8 @@ class OpticalSystem:
     wavelengths: tuple[float, ...] = (632.8e-9,)
     field_angles: tuple[tuple[float, float], ...] = ((0.0, 0.0),)
     name: str = ""
+    object_distance: float = math.inf
+    ray_aiming: bool = False
     _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
     _steps: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
 
@@ -179,6 +197,8 @@ class OpticalSystem:
             raise ValueError(
                 f"entrance_pupil_diameter must be > 0 m, got {self.entrance_pupil_diameter}"
             )
+        if math.isnan(self.object_distance):
+            raise ValueError("object_distance must be a number of metres or inf, got nan")
         if not self.wavelengths or any(not w > 0 for w in self.wavelengths):
             raise ValueError(f"wavelengths must be > 0 m, got {self.wavelengths}")
         frames = tuple(_walk(self.elements)[0])
@@ -254,9 +274,10 @@ class OpticalSystem:
             Threads for large numpy bundles (default: the CPU count); rays are traced in
             cache-sized chunks, numpy releasing the GIL inside each operation.
         """
-        media = self.media(self.resolve_wavelength(wavelength))
+        wavelength = self.resolve_wavelength(wavelength)
+        media = self.media(wavelength)
         if ns.symbolic:
-            return self._trace_chunk(position, direction, opl, media, ns, record)
+            return self._trace_chunk(position, direction, opl, media, ns, record, wavelength)
         arrays = np.broadcast_arrays(*position, *direction, np.asarray(opl, dtype=float))
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
@@ -268,7 +289,9 @@ class OpticalSystem:
 
         def run(piece: slice) -> TraceResult:
             part = [a[piece] for a in flat]
-            return self._trace_chunk(tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record)
+            return self._trace_chunk(
+                tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record, wavelength
+            )
 
         workers = os.cpu_count() or 1 if workers is None else workers
         if len(pieces) > 1 and workers > 1:
@@ -296,7 +319,9 @@ class OpticalSystem:
             path,
         )
 
-    def _trace_chunk(self, p, d, opl, media, ns: ArrayNamespace, record: bool) -> TraceResult:
+    def _trace_chunk(
+        self, p, d, opl, media, ns: ArrayNamespace, record: bool, wavelength
+    ) -> TraceResult:
         """Trace one chunk of rays (or one symbolic ray) through every surface."""
         numeric = not ns.symbolic
         if numeric:
@@ -316,7 +341,23 @@ class OpticalSystem:
             checks = [(MISSED, hit)]
             if surface.aperture is not None:
                 checks.append((VIGNETTED, surface.aperture.contains(p[0], p[1], ns)))
-            if surface.mirror:
+            if surface.grating is not None:
+                n_out = n_before if surface.mirror else n_after
+                d, propagating = diffract(
+                    d,
+                    surface.shape.normal(p, ns),
+                    n_before,
+                    n_out,
+                    surface.grating,
+                    wavelength,
+                    surface.mirror,
+                    ns,
+                )
+                checks.append((EVANESCENT, propagating))
+                # The order's phase, m lambda f y, keeps the diffracted wavefront whole.
+                grating = surface.grating
+                opl = opl + grating.order * wavelength * grating.frequency * p[1]
+            elif surface.mirror:
                 d = reflect(d, surface.shape.normal(p, ns))
             elif not (numeric and _same(n_before, n_after)):
                 d, transmitted = refract(d, surface.shape.normal(p, ns), n_before, n_after, ns)

@@ -7,11 +7,13 @@ the keywords read, those skipped as cosmetic, and those refused.  Everything is 
 SI: lengths from the ``UNIT`` lens unit, angles from degrees, wavelengths from micrometres.
 
 Refused, with the surface number, the keyword and the line: a surface type other than
-``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword not listed (a
-tilt/decenter of the surface, an elliptical aperture, extra data); a finite object distance;
-field types other than angles; a model glass with dispersion; a real-ray (non-zero zone)
-marginal-ray-height solve; a glass that neither the built-in catalogue nor the ``.agf``
-catalogues given hold.
+``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword that carries optics and is not
+listed (a tilt/decenter of the surface, an elliptical aperture, extra data of a type that reads
+it); a model glass with dispersion; a real-ray (non-zero zone) marginal-ray-height solve; a
+glass that neither the ``.agf`` catalogues given, the vendor catalogues of the file's ``GCAT``
+(:mod:`.glass_library`) nor the built-in catalogue hold.  Records without optics are skipped
+and listed in :attr:`ZmxFile.notes`.  The header (object, aperture, wavelengths) is read by
+:mod:`.zemax_header`, the fields by :mod:`.zemax_fields`.
 """
 
 from __future__ import annotations
@@ -34,13 +36,21 @@ from tiwfs.optics.raytrace.materials import (
 )
 from tiwfs.optics.raytrace.paraxial import marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
-from tiwfs.optics.raytrace.surfaces import Aperture, CircularAperture, RectangularAperture, Shape
+from tiwfs.optics.raytrace.surfaces import (
+    Aperture,
+    CircularAperture,
+    Grating,
+    RectangularAperture,
+    Shape,
+)
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
+from tiwfs.optics.raytrace.toroid import Toroid
+from tiwfs.optics.raytrace.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.zemax_header import (
     check_header,
-    check_object,
+    object_distance,
     pupil_diameter,
-    read_fields,
+    ray_aiming,
     read_wavelengths,
 )
 from tiwfs.optics.raytrace.zemax_records import (
@@ -54,10 +64,10 @@ from tiwfs.optics.raytrace.zemax_records import (
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK")
+SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL")
 
 
-EXTRA_DATA_TYPES = frozenset()
+EXTRA_DATA_TYPES = frozenset({"TOROIDAL"})
 """Surface types that read extra data (``XDAT``); on the others it is left-over editor data."""
 
 
@@ -123,7 +133,7 @@ def read_zmx_text(
         raise reader.error(unit_line, f"lens unit {unit!r} is not one of {', '.join(LENS_UNITS)}")
     scale = LENS_UNITS[unit]
     check_header(reader, header)
-    check_object(reader, blocks[0])
+    distance = object_distance(reader, blocks[0], scale)
     gcat = header.get("GCAT")
     wanted = gcat.fields if gcat else []
     elements, solves = [], []
@@ -138,25 +148,42 @@ def read_zmx_text(
         first = next(i for i, e in enumerate(elements) if isinstance(e, Surface))
         elements[first] = replace(elements[first], stop=True)
     wavelengths = read_wavelengths(reader, header)
-    fields = read_fields(reader, header)
+    field_values(reader, header)  # the field records' errors before any tracing
     name_line = header.get("NAME")
     name = " ".join(name_line.fields) if name_line else ""
+    stop_semi = _stop_semi_diameter(reader, blocks[1:], elements, scale)
     try:
-        system = OpticalSystem(tuple(elements), 1.0, wavelengths, fields, name)
-        diameter = pupil_diameter(reader, header, system, scale)
+        system = OpticalSystem(
+            tuple(elements),
+            1.0,
+            wavelengths,
+            ((0.0, 0.0),),
+            name,
+            object_distance=distance,
+            ray_aiming=ray_aiming(reader, header) != 0,
+        )
+        diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
         if header.get("ENPD") is None and any(height for _, _, height in solves):
             raise reader.error(None, "a MAZH solve to a non-zero height needs the aperture as ENPD")
         system = _apply_solves(system, solves, scale)
-        # FNUM and FLOA depend on the solved thicknesses; zero-height solves do not depend on
-        # the pupil's size, so one more pass is exact.
-        diameter = pupil_diameter(reader, header, system, scale)
+        # FNUM, OBNA and FLOA depend on the solved thicknesses; zero-height solves do not
+        # depend on the pupil's size, so one more pass is exact.
+        diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
+        system = replace(system, field_angles=field_angles(reader, header, system, scale))
         return ZmxFile(system, reader.notes())
     except InputError:
         raise  # already names the file
     except ValueError as error:
         raise InputError(f"{source}: {error}") from None
+
+
+def _stop_semi_diameter(reader, blocks, elements, scale) -> float | None:
+    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one."""
+    stop = next(i for i, e in enumerate(elements) if isinstance(e, Surface) and e.stop)
+    diam = blocks[stop].get("DIAM")
+    return reader.number(diam, 0, blocks[stop].number) * scale if diam else None
 
 
 def _medium_before(elements: list[Element]) -> Medium:
@@ -199,21 +226,26 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
             if block.get(key):
                 raise reader.error(block.get(key), f"{key} on a coordinate break", k)
         return _coordinate_break(parms, thickness, scale, name), solve
-    aspheric = ()
+    aspheric, grating = (), None
     if kind == "EVENASPH":
         highest = max((p for p in parms if parms[p] != 0.0), default=0)
         if highest > 8:
             raise reader.error(None, f"EVENASPH PARM {highest}: only PARM 1..8 (r^2..r^16)", k)
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
+    elif kind == "DGRATING":
+        grating = _grating(reader, block, parms)
+    elif kind == "TOROIDAL":
+        pass  # its parameters are the toroid's (_toroid)
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
     coni = block.get("CONI")
-    shape = Shape(
-        reader.number(curv, 0, k) / scale if curv else 0.0,
-        reader.number(coni, 0, k) if coni else 0.0,
-        aspheric,
-    )
+    curvature = reader.number(curv, 0, k) / scale if curv else 0.0
+    conic = reader.number(coni, 0, k) if coni else 0.0
+    if kind == "TOROIDAL":
+        shape = _toroid(reader, block, parms, scale, curvature, conic)
+    else:
+        shape = Shape(curvature, conic, aspheric)
     mirror, medium = _glass(reader, block, catalogues, wanted, before)
     surface = Surface(
         shape,
@@ -223,8 +255,39 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         _aperture(reader, block, scale),
         stop=block.get("STOP") is not None,
         name=name,
+        grating=grating,
     )
     return surface, solve
+
+
+def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:
+    """TOROIDAL: PARM 1 the radius of rotation (0: a cylinder), PARM 2..8 the coefficients of
+    y^2 .. y^14; XDAT 1 the number of Zernike terms, which must be 0."""
+    k = block.number
+    for line in block.lines:
+        if line.keyword == "XDAT" and int(reader.number(line, 0, k)) == 1:
+            if reader.number(line, 1, k) != 0.0:
+                raise reader.error(line, "Zernike terms on a toroidal surface are not supported", k)
+    rotation = parms.get(1, 0.0) * scale
+    highest = max((p for p in parms if p >= 2 and parms[p] != 0.0), default=1)
+    coefficients = tuple(parms.get(i + 1, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest))
+    try:
+        return Toroid(curvature, conic, coefficients, rotation if rotation else math.inf)
+    except ValueError as error:
+        raise reader.error(block.get("PARM"), str(error), k) from None
+
+
+def _grating(reader: Reader, block: Block, parms: dict[int, float]) -> Grating:
+    """DGRATING: PARM 1 lines per micrometre (whatever the lens unit), PARM 2 the order."""
+    others = [p for p, value in parms.items() if p not in (1, 2) and value != 0.0]
+    if others:
+        raise reader.error(
+            block.get("PARM"), f"DGRATING PARM {others[0]} is not read", block.number
+        )
+    try:
+        return Grating(parms.get(1, 0.0) * 1e6, parms.get(2, 0.0))
+    except ValueError as error:
+        raise reader.error(block.get("PARM"), str(error), block.number) from None
 
 
 def _parameters(reader: Reader, block: Block) -> dict[int, float]:
