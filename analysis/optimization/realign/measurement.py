@@ -56,22 +56,66 @@ class Sensor:
     pupil_samples: float = 64.0
     method: str = "plain"
 
-    def measure(self, layout: Layout) -> Measurement:
-        """Re-point and re-zero ``layout`` (its actuators), make its frame, retrieve it from
-        the frame alone and fit the Zernike terms over the retrieved mask."""
+    def frame(self, layout: Layout):
+        """Re-point and re-zero ``layout`` (its actuators) and make its frame, as ``tiwfs
+        simulate DESIGN.toml`` does (the forward model on the traced pupil)."""
         layout = compensate(layout, BEFORE_FRAME)
         arms = layout.arms
-        radius = arms.geometry.pupil_radius
-        grid = PupilGrid.from_samples(self.n, 2 * radius, self.pupil_samples)
+        grid = PupilGrid.from_samples(self.n, 2 * arms.geometry.pupil_radius, self.pupil_samples)
         focal = first_order(arms.main, arms.wavelength).efl
         sampling = Sampling.from_pupil_pixel(self.n, arms.wavelength, focal, grid.pixel)
-        model = ForwardModel(sampling)
-        frame = model.frames(arms.pupil(self.n, grid.pixel), None, None,
-                             layout.telescope.support)[0]  # fmt: skip
+        return ForwardModel(sampling).frames(arms.pupil(self.n, grid.pixel), None, None,
+                                             layout.telescope.support)[0]  # fmt: skip
+
+    def measure(self, layout: Layout) -> Measurement:
+        """The frame of ``layout`` (:meth:`frame`) retrieved from the frame alone, and the
+        Zernike terms fitted over the retrieved mask."""
+        frame = self.frame(layout)
         retrieval = Retriever.for_frame(frame, self.method).retrieve(frame)
         x, y = np.meshgrid(retrieval.x, retrieval.y)
+        radius = layout.arms.geometry.pupil_radius
         terms = zernike.fit(retrieval.wfe, retrieval.mask, x, y, radius, FITTED)
         return Measurement(retrieval, terms)
+
+    def sharpness(self, layout: Layout) -> float:
+        """The frame's sharpness ``sum(I^2) / sum(I)^2``: what an autofocus maximises, from
+        the frame alone (largest where the light is most concentrated)."""
+        image = np.asarray(self.frame(layout).data, dtype=float)
+        return float(np.sum(image**2) / np.sum(image) ** 2)
+
+
+def autofocus(sensor: Sensor, layout: Layout, span: float, steps: int = 25) -> float:
+    """The detector position (the layout's ``focus``, metres) where the frame is sharpest,
+    from frames alone: a scan of ``steps`` positions over ``+-span`` about the layout's own
+    ``focus``, then a golden-section search between the best one's neighbours.
+
+    This is the coarse stage of the measurement: far out of focus the light of the main arm
+    spreads beyond the frame and its phase beyond what the pupil samples resolve, and the
+    retrieval reads a fraction of the defocus (measured over true focus 0.6 at 5x the
+    shipped misalignment, -0.06 at 10x); at the sharpest focus it reads the rest, and the
+    detector's known position carries the defocus it took out.
+    """
+    start = layout.dof("focus")
+    positions = start + np.linspace(-span, span, steps)
+    scores = [sensor.sharpness(layout.perturbed(focus=float(z))) for z in positions]
+    best = int(np.argmax(scores))
+    low, high = positions[max(best - 1, 0)], positions[min(best + 1, steps - 1)]
+    ratio = (np.sqrt(5) - 1) / 2
+    # Golden-section search on (low, high) down to 1e-2 of the scan step: the fine
+    # measurement that follows reads what is left, this only has to bring it in range.
+    tolerance = 1e-2 * (2 * span / (steps - 1)) if steps > 1 else 0.0
+    a, b = low + (1 - ratio) * (high - low), low + ratio * (high - low)
+    fa, fb = (sensor.sharpness(layout.perturbed(focus=float(z))) for z in (a, b))
+    while high - low > tolerance:
+        if fa >= fb:
+            high, b, fb = b, a, fa
+            a = low + (1 - ratio) * (high - low)
+            fa = sensor.sharpness(layout.perturbed(focus=float(a)))
+        else:
+            low, a, fa = a, b, fb
+            b = low + ratio * (high - low)
+            fb = sensor.sharpness(layout.perturbed(focus=float(b)))
+    return float((low + high) / 2)
 
 
 def residual_wfe(layout: Layout) -> float:

@@ -69,7 +69,7 @@ def passes_figure(trials: list[dict], sensor_error: float):
     ax.axhline(2 * sensor_error * NM, color="k", ls="--", label="2 x sensor's own error")
     ax.set(xlabel="pass (0: misaligned)", ylabel="traced residual WFE RMS [nm]",
            title="Closed-loop realignment")  # fmt: skip
-    ax.set_xticks(range(len(trials[0]["steps"]) + 1))
+    ax.set_xticks(range(max(len(t["steps"]) for t in trials) + 1))
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
@@ -90,12 +90,36 @@ def trials_table(trials: list[dict], names, bound: float) -> Table:
                           zip(names, units, strict=True)),
                      *(c * f for c, (_, f) in zip(command, units, strict=True)),
                      trial["before"] * NM, trial["steps"][-1].residual * NM,
+                     len(trial["steps"]), trial["steps"][-1].converged,
                      trial["steps"][-1].residual <= bound])  # fmt: skip
     columns = ["trial", *(f"{n}" for n in names), *(f"command {n}" for n in names),
-               "residual before", "residual after", "within 2x"]  # fmt: skip
-    unit_row = ["", *(u for u, _ in units), *(u for u, _ in units), "nm", "nm", ""]
-    return Table("Trials", columns, rows, units=unit_row,
-                 formats=[None, *[".3g"] * (2 * len(names)), ".4g", ".3g", None])  # fmt: skip
+               "residual before", "residual after", "passes", "converged", "within 2x"]  # fmt: skip
+    unit_row = ["", *(u for u, _ in units), *(u for u, _ in units), "nm", "nm", "", "", ""]
+    return Table(
+        "Trials",
+        columns,
+        rows,
+        units=unit_row,
+        formats=[None, *[".3g"] * (2 * len(names)), ".4g", ".3g", None, None, None],
+    )
+
+
+def null_space_table(outcome, names) -> Table:
+    """The motion combinations the on-axis terms cannot see, and what each trial leaves of
+    them (the truth, in scales)."""
+    rows = [[entry["in_words"], *(entry["combination"][n] for n in names),
+             max(abs(v) for v in entry["left_per_trial"])]
+            for entry in outcome.extra["null_space"]]  # fmt: skip
+    return Table("Unseen combinations (null space of on-axis focus and coma)",
+                 ["per unit of the largest", *names, "largest left, any trial"], rows,
+                 units=["", *[""] * len(names), "scales"],
+                 formats=[None, *[".3f"] * len(names), ".3g"],
+                 note="Coefficients per scale of each motion (unit vector). Moving M2 along a "
+                 "combination changes no measured term to first order: the loop neither sees "
+                 "nor corrects it, and the regularisation keeps the command's share of it "
+                 "small. An off-axis field point's astigmatism (a binodal term decenter and "
+                 "tilt make in different ratios) or the re-pointing actuator's reading would "
+                 "bound it; this study measures on axis only.")  # fmt: skip
 
 
 def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None:
@@ -103,13 +127,18 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
     names = tuple(parsed.scales)
     bound = 2 * parsed.sensor_error
     worst = max(t["steps"][-1].residual for t in trials)
+    unseen = "; ".join(e["in_words"] for e in outcome.extra["null_space"]) or "none"
     summary = (
-        f"{len(trials)} misalignments of M2 up to the tolerance study's 3-sigma values were "
-        f"each measured by the sensor (frame simulated from the traced layout, retrieved from "
-        f"the frame alone), solved for the M2 motions by IPOPT on the symbolic trace, and "
-        f"corrected, {parsed.passes} times. The worst traced residual is {worst * NM:.3g} nm "
-        f"RMS against twice the sensor's own error, {bound * NM:.3g} nm: "
-        f"{'within' if worst <= bound else 'NOT within'} it."
+        f"{len(trials)} misalignments of M2 within the study's draw ranges "
+        f"were each focused (the detector moved to the sharpest frame), measured by the "
+        f"sensor (frame simulated from the traced layout, retrieved from the frame alone), "
+        f"solved for the M2 motions by IPOPT on the symbolic trace, and corrected, until the "
+        f"reading fell within {outcome.extra['convergence_threshold'] * NM:.3g} nm (twice "
+        f"what the sensor reads on the aligned design) or {parsed.passes} passes. "
+        f"{outcome.solver_status.capitalize()}. The worst traced residual is "
+        f"{worst * NM:.3g} nm RMS against twice the sensor's own error, {bound * NM:.3g} nm: "
+        f"{'within' if worst <= bound else 'NOT within'} it. On-axis focus and coma cannot "
+        f"see {len(outcome.extra['null_space'])} combination(s) of the motions: {unseen}."
     )
     sections = [
         Section("Residual maps", "Trial 0 (every toleranced motion at +3 sigma).", [],
@@ -121,6 +150,7 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
                 "measures, solves and moves M2.", [trials_table(trials, names, bound)],
                 [Figure("Residual per pass", passes_figure(trials, parsed.sensor_error),
                         "Traced residual WFE after each pass, log scale.")]),
+        Section("What the measurement cannot see", "", [null_space_table(outcome, names)], []),
     ]  # fmt: skip
     write_outcome_report(out, f"Realignment: {parsed.name}", summary, outcome, sections,
                          parsed.text, "optimize study", parsed.seed)  # fmt: skip

@@ -49,6 +49,8 @@ class RealignStudy:
     sensor: Sensor
     scales: dict
     perturbations: list
+    #: Each toleranced motion's draw range (SI, ``+-``: ``sigmas`` sigma).
+    ranges: dict
     passes: int
     sensor_error: float
     seed: int
@@ -97,6 +99,7 @@ def load_realign_study(study: Mapping | TomlDocument, study_path: Path) -> Reali
     result = RealignStudy(
         name=top.text("name", Path(study_path).stem), nominal=nominal, sensor=sensor,
         scales=scales, perturbations=_draws(moved, sigmas, trials, seed),
+        ranges={name: sigmas * sigma(t) for name, t in moved.items()},
         passes=top.integer("passes", 2, minimum=1, maximum=20),
         sensor_error=Evaluator(nominal, tolerance_study.settings).evaluate(nominal)["rms"],
         seed=seed, design_text=design_path.read_text(), text="\n".join(document.lines),

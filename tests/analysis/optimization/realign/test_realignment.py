@@ -7,6 +7,7 @@ study's own criterion (the sensor's error on the nominal design).
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -15,11 +16,13 @@ import casadi
 import numpy as np
 import pytest
 
-from tiwfs.analysis.optimization.realign.measurement import NULLED, Sensor
+from tiwfs.analysis.cli import main
+from tiwfs.analysis.optimization.realign.measurement import NULLED, Sensor, autofocus
 from tiwfs.analysis.optimization.realign.run import run_study
 from tiwfs.analysis.optimization.realign.solve import Realigner
 from tiwfs.analysis.optimization.realign.study import load_realign_study, sigma
 from tiwfs.analysis.tolerancing.analyses import Tolerance
+from tiwfs.configurations.compensators import refocus
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics import zernike
 from tiwfs.optics.grid import PupilGrid
@@ -53,15 +56,16 @@ def numpy_terms(layout, js=NULLED, n: int = 24) -> np.ndarray:
 
 
 def test_model_jacobian_equals_finite_differences_of_the_numpy_trace(nominal, realigner):
-    """casadi's exact Jacobian of the nulled terms against central differences of the numpy
-    trace of the perturbed layout, at a misaligned point (steps of 1e-3 of each scale)."""
-    names = realigner.names
+    """casadi's exact Jacobian of the nulled terms in the motions and the detector offset
+    against central differences of the numpy trace of the perturbed layout, at a misaligned
+    point (steps of 1e-3 of each scale; 10 um of detector)."""
+    names = (*realigner.names, "focus")
     p = casadi.MX.sym("p", len(names))
     jacobian = casadi.Function("j", [p], [casadi.jacobian(realigner.terms(p), p)])
-    at = np.array([1e-5, -5e-6, 20 * ARCSEC, -10 * ARCSEC, 3e-5])
+    at = np.array([1e-5, -5e-6, 20 * ARCSEC, -10 * ARCSEC, 3e-5, 2e-4])
     exact = np.array(jacobian(at))
     for k, name in enumerate(names):
-        h = 1e-3 * SCALES[name]
+        h = 1e-3 * SCALES.get(name, 1e-2)
         plus = {**dict(zip(names, at, strict=True)), name: at[k] + h}
         minus = {**dict(zip(names, at, strict=True)), name: at[k] - h}
         numeric = numpy_terms(nominal.perturbed(**plus)) - numpy_terms(nominal.perturbed(**minus))
@@ -85,7 +89,7 @@ def test_solved_objective_re_traced_with_numpy(nominal, realigner):
     assert misfit + penalty == pytest.approx(outcome.objective_final, rel=1e-9)
     np.testing.assert_allclose(at, measured, rtol=0.01, atol=0.01 * np.abs(measured).max())
     # Within the bounds (+-4 scales) it lands on.
-    assert np.all(np.abs(estimate) <= realigner.bound * realigner.scales * (1 + 1e-9))
+    assert np.all(np.abs(estimate) <= 4 * realigner.scales * (1 + 1e-9))
 
 
 def test_sensor_measures_coma_only_after_re_pointing(nominal):
@@ -163,3 +167,106 @@ def test_a_perturbed_design_is_refused(tmp_path):
     path.write_text(path.read_text().replace(str(DESIGN), str(design)))
     with pytest.raises(InputError, match="starts from an aligned design"):
         load_realign_study(tomllib.loads(path.read_text()), path)
+
+
+def test_autofocus_from_frames_lands_where_the_rays_focus(nominal):
+    """The frame-only autofocus (sharpest frame) against the ray-traced refocus (the main
+    arm's traced defocus nulled): a 750 um despace (10x the shipped scale) moves the focus by
+    about 24 mm; the two agree to 0.5 mm (what leaves the retrieval well within range)."""
+    layout = nominal.perturbed(m2_despace=7.5e-4, m2_decenter_x=1e-4)
+    traced = refocus(layout).dof("focus")
+    assert abs(traced) > 0.01
+    found = autofocus(Sensor(), layout, 0.05)
+    assert found == pytest.approx(traced, abs=5e-4)
+
+
+def test_the_reading_takes_out_the_detectors_known_defocus(nominal, realigner):
+    """Terms measured with the detector moved 1 mm (180 nm of defocus), the model's detector
+    defocus taken out, equal those measured with the detector at its design position to 10 %
+    of the defocus the move made (the retrieval's gain on a large defocus is not 1: the next
+    pass reads what is left)."""
+    layout = nominal.perturbed(m2_despace=3e-5, m2_decenter_y=2e-5)
+    at_home = Sensor().measure(layout).nulled(realigner.nulled)
+    moved = Sensor().measure(layout.perturbed(focus=1e-3)).nulled(realigner.nulled)
+    made = moved[0] - at_home[0]
+    assert abs(made) > 100e-9  # the offset makes a real defocus
+    np.testing.assert_allclose(realigner.reading(moved, 1e-3), at_home, atol=0.1 * abs(made))
+
+
+def test_the_null_space_is_what_the_traced_terms_do_not_see(nominal, realigner):
+    """Moving M2 along each reported combination (one scale) changes the numpy-traced focus
+    and coma by less than 1 % of what the same size of motion along any single axis does;
+    on axis it is the coma-free pivot, decenter with the opposite tilt."""
+    null = realigner.null_space()
+    assert null.shape == (2, len(realigner.names))
+    base = numpy_terms(nominal)
+    single = min(
+        np.linalg.norm(numpy_terms(nominal.perturbed(**{name: s})) - base)
+        for name, s in zip(realigner.names, realigner.scales, strict=True)
+        if name != "m2_despace"
+    )
+    for vector in null:
+        motion = dict(zip(realigner.names, vector * realigner.scales, strict=True))
+        assert np.linalg.norm(numpy_terms(nominal.perturbed(**motion)) - base) < 0.01 * single
+        assert abs(vector[realigner.names.index("m2_despace")]) < 1e-3
+    # Each combination pairs one decenter with the tilt about the other axis, nothing else.
+    names = realigner.names
+    for decenter, tilt in (("m2_decenter_y", "m2_tilt_x"), ("m2_decenter_x", "m2_tilt_y")):
+        (vector,) = [v for v in null if abs(v[names.index(decenter)]) > 0.5]
+        others = [abs(v) for n, v in zip(names, vector, strict=True) if n not in (decenter, tilt)]
+        assert max(others) < 1e-9 and abs(vector[names.index(tilt)]) > 0.1
+        assert realigner.describe(vector).startswith(f"{decenter} +1 um with {tilt}")
+
+
+def _scaled_study(tmp_path: Path, factor: float, seed: int, trials: int, passes: int) -> Path:
+    """The shipped realign study with the shipped tolerance study's M2 tolerances scaled by
+    ``factor`` (the [motions] scales with them), another seed, trial count and pass limit."""
+    tolerances = (EXAMPLE.parent / "fizeau_tolerances.toml").read_text()
+    for name, value, unit in (("m2_decenter_x", 20, "um"), ("m2_decenter_y", 20, "um"),
+                              ("m2_tilt_x", 20, "arcsec"), ("m2_despace", 50, "um")):  # fmt: skip
+        old = f'name = "{name}"\nvalue = "{value} {unit}"'
+        assert old in tolerances
+        tolerances = tolerances.replace(
+            old, f'name = "{name}"\nvalue = "{value * factor:g} {unit}"'
+        )
+    tolerances = tolerances.replace("../../configurations", str(ROOT / "configurations"))
+    (tmp_path / "tolerances.toml").write_text(tolerances)
+    study = _study(tmp_path, "seed = 1", f"seed = {seed}").read_text()
+    study = study.replace(f'"{EXAMPLE.parent / "fizeau_tolerances.toml"}"', '"tolerances.toml"')
+    study = study.replace("trials = 4", f"trials = {trials}").replace(
+        "passes = 2", f"passes = {passes}"
+    )
+    study = study[: study.index("[motions]")]  # the scales: the scaled tolerances at 3 sigma
+    path = tmp_path / "study.toml"
+    path.write_text(study)
+    return path
+
+
+@pytest.mark.parametrize(("factor", "seed"), [(5, 11), (10, 23)])
+def test_ten_times_the_shipped_misalignment_is_captured_and_exits_zero(tmp_path, factor, seed):
+    """The issue's acceptance: the shipped M2 tolerances scaled 5x and 10x (trial 0 at +3
+    sigma of each, others drawn), 8 passes at most: ``tiwfs optimize`` exits 0, every trial
+    ends within twice the sensor's own error (the truth: the traced residual) and converged
+    (its reading at the noise floor) before the pass limit; no pass ran to an iteration
+    limit; the report names the unseen decenter/tilt combination."""
+    path = _scaled_study(tmp_path, factor, seed, trials=3, passes=8)
+    assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    bound = 2 * results["sensor_error"]
+    assert results["solver_status"] == "solved: every trial converged to the sensor's noise floor"
+    first = results["trials"][0]
+    assert first["residual_before"] > 100 * bound  # a misalignment far beyond the bound
+    for trial in results["trials"]:
+        assert trial["converged"] and len(trial["passes"]) <= 8
+        assert trial["passes"][-1]["residual"] <= bound
+        assert not any("iteration limit" in p["solver_status"] for p in trial["passes"])
+    assert any("m2_decenter_y" in e["in_words"] for e in results["null_space"])
+    assert "cannot see" in (tmp_path / "out" / "report.html").read_text()
+
+
+def test_a_trial_left_above_the_bound_exits_non_zero(tmp_path, capsys):
+    """One pass at 10x the shipped misalignment cannot reach the bound: the command says so
+    and exits 1."""
+    path = _scaled_study(tmp_path, 10, 5, trials=1, passes=1)
+    assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 1
+    assert "not realigned: trial(s) 0 above the bound after 1 passes" in capsys.readouterr().out
