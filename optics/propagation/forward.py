@@ -138,11 +138,14 @@ class ForwardModel:
             cropped = cropped.stepped(phase_step * self.sampling.wavelength / (2 * np.pi))
         propagators = self.propagators(cropped.grid, cropped.region)
         wavelengths = self.spectrum.wavelengths
+        # Each field in the propagator's own precision (single by default), made as such.
         if self._single:
-            return propagators[0].intensity(cropped.field(wavelengths[0]))
+            single = propagators[0]
+            return single.intensity(cropped.field(wavelengths[0], dtype=single.dtype))
         total = np.zeros((self.sampling.n, self.sampling.n))
         for k, tilt, weight in self._terms:
-            total += weight * propagators[k].intensity(cropped.field(wavelengths[k], tilt))
+            field = cropped.field(wavelengths[k], tilt, propagators[k].dtype)
+            total += weight * propagators[k].intensity(field)
         return total
 
     def images(

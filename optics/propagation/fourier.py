@@ -110,23 +110,30 @@ class FocalPropagator:
             focal *= self.origin_phase_x[None, :]
         return focal
 
-    def _transform(self, cropped: np.ndarray) -> np.ndarray:
-        """Focal field of the support-box field, up to a phase factor on the FFT path."""
+    def _transform(self, cropped: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """Focal field of the support-box field, up to a phase factor on the FFT path, where
+        it is also multiplied by ``scale``."""
         cropped = cropped.astype(self.dtype, copy=False)
         if not self.uses_fft:
             return self.mft_y @ cropped @ self.mft_x
         ny, nx = self.detector_shape
-        # Transform only the rows that carry light, then all columns (zero rows stay zero).
+        # A pruned 2-D transform: the support box's columns first (zero columns stay zero),
+        # then every row, contiguous in memory.  Ending on the contiguous axis costs about a
+        # third less than ending on the strided one (benchmarks/bench_forward.py).
         partial = np.zeros((ny, nx), dtype=self.dtype)
-        partial[self.rows, self.cols] = cropped * self.ramp
-        partial[self.rows] = sfft.fft(partial[self.rows], axis=1, workers=self.workers)
-        return sfft.fft(partial, axis=0, workers=self.workers, overwrite_x=True)
+        partial[self.rows, self.cols] = cropped * (self.ramp * self.dtype.type(scale))
+        partial[:, self.cols] = sfft.fft(partial[:, self.cols], axis=0, workers=self.workers)
+        return sfft.fft(partial, axis=1, workers=self.workers, overwrite_x=True)
 
     def intensity(self, cropped: np.ndarray) -> np.ndarray:
         """Focal intensity of the support-box field, normalised so that ``sum(I) = sum(|a|^2)``
         for a detector that catches the whole field."""
-        focal = self._transform(cropped)
-        intensity = np.abs(focal)
+        if not self.uses_fft:
+            intensity = np.abs(self._transform(cropped))
+            intensity *= intensity
+            intensity *= self.energy_factor
+            return intensity
+        # The FFT path scales the small support box rather than the whole detector.
+        intensity = np.abs(self._transform(cropped, math.sqrt(self.energy_factor)))
         intensity *= intensity
-        intensity *= self.energy_factor
         return intensity

@@ -1,0 +1,74 @@
+"""The FFT path's pruned transform (support box's columns, then every row) against transforms
+it does not share code with: a direct DFT of eq. 2, numpy's unpruned ``fft2`` of the whole
+field in double precision, and Parseval; and the single-precision pupil field against the
+double-precision one."""
+
+import numpy as np
+import pytest
+
+from tiwfs.analysis.paper.cases import CASES, build_input
+from tiwfs.optics.propagation.forward import ForwardModel
+from tiwfs.optics.propagation.fourier import FocalPropagator, support_slices
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+
+LAM, FOCAL, PIX = 1.0e-6, 20.0, 0.01
+
+
+def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray:
+    """``|sum_n a_n exp(-2 pi i (k - c)(n - N//2) / N)|^2 / N^2``, summed term by term in
+    double precision (eq. 2 with the Parseval normalisation)."""
+    ny, nx = field.shape
+    ey = np.exp(-2j * np.pi * np.outer(np.arange(ny) - axis[0], np.arange(ny) - ny // 2) / ny)
+    ex = np.exp(-2j * np.pi * np.outer(np.arange(nx) - nx // 2, np.arange(nx) - axis[1]) / nx)
+    return np.abs(ey @ field @ ex) ** 2 / (ny * nx)
+
+
+@pytest.mark.parametrize("axis", [(32.0, 32.0), (29.3, 40.7)])
+def test_pruned_transform_equals_a_direct_dft(axis):
+    n = 64
+    rng = np.random.default_rng(3)
+    field = np.zeros((n, n), dtype=complex)
+    # An off-centre box, taller than wide, so that both stages' pruning is exercised.
+    box = (slice(5, 26), slice(37, 46))
+    field[box] = rng.standard_normal((21, 9)) + 1j * rng.standard_normal((21, 9))
+    assert support_slices(field) == box
+    prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), LAM * FOCAL / (n * PIX), axis, box)
+    assert prop.uses_fft and prop.dtype == np.complex64
+    image = prop.intensity(field[box])
+    expected = direct_intensity(field, axis)
+    assert image.dtype == np.float32
+    np.testing.assert_allclose(image, expected, rtol=0, atol=2e-6 * expected.max())
+    # Parseval: the detector catches the whole field.
+    assert image.sum(dtype=np.float64) == pytest.approx((np.abs(field) ** 2).sum(), rel=1e-6)
+
+
+def test_table1_case1_frame_equals_the_unpruned_double_precision_fft2():
+    case = CASES[0]
+    sampling = case.sampling
+    pupil = two_arm_pupil(
+        sampling.n, case.pupil_pixel, case.geometry, main_opd=build_input(case).wfe
+    )
+    image = ForwardModel(sampling).intensity(pupil)
+    n = sampling.n
+    # The optical axis on index n // 2: fftshift of the transform of the ifftshifted field.
+    field = pupil.field(sampling.wavelength)
+    unpruned = np.abs(np.fft.fftshift(np.fft.fft2(np.fft.ifftshift(field)))) ** 2 / n**2
+    assert image.dtype == np.float32
+    np.testing.assert_allclose(image, unpruned, rtol=0, atol=1e-6 * unpruned.max())
+    energy = (np.abs(field) ** 2).sum()
+    assert image.sum(dtype=np.float64) == pytest.approx(energy, rel=1e-6)
+
+
+def test_single_precision_field_keeps_its_phase_over_many_waves():
+    case = CASES[0]
+    pupil = two_arm_pupil(
+        case.sampling.n,
+        case.pupil_pixel,
+        case.geometry,
+        # ~300 waves of tilt across the pupil: a float32 phase unreduced would lose 1e-5 rad.
+        main_opd=lambda x, y: 3e-4 * x / case.geometry.pupil_radius,
+    ).cropped()
+    double = pupil.field(LAM)
+    single = pupil.field(LAM, dtype=np.complex64)
+    assert single.dtype == np.complex64
+    np.testing.assert_allclose(single, double, rtol=0, atol=5e-7)
