@@ -2,73 +2,226 @@
 
 :class:`AcceptanceGuard` is the part of
 :class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver` that judges its last
-solution from the data alone: its misfit (the part of its data residual the frame's noise does
-not explain), the phase error that misfit predicts, and its differences from the plain
-estimate over the support and inside ``R - r`` (docs/methods.md §2.5).  The host class provides
-``model``, ``mask``, ``inner`` and the ``last_*`` residuals of its last solution.
+solution from the data alone (docs/methods.md §2.5) and says so in an :class:`Acceptance`.
+Both maps' errors are estimated by one parametric bootstrap on the frame's own noise: the
+solution ``U`` is taken for the truth, its model lobe ``A U`` plus a sample of this frame's
+noise (lags of the same frame that hold noise alone, which share the lobe's noise statistics)
+is a frame of known truth, and that lobe is solved again with the same weight ``tau`` and read
+by the plain method.  The two maps' phase errors against ``U`` estimate the deconvolved map's
+noise and regularisation error and the plain map's noise and rim blur.  The model's own error
+comes from its data misfit: the part of the solution's data residual beyond the residual the
+bootstrap lobe leaves (the noise floor of this fit), about :attr:`~AcceptanceGuard.misfit_gain`
+waves per unit.  The deconvolved map is kept when its estimated error is no larger than the
+plain map's over the support and, up to :attr:`~AcceptanceGuard.inner_tolerance`, inside
+``R - r``, where the plain map has no rim error.  The host class provides ``model``, ``mask``,
+``inner``, ``grid``, ``solve``, ``predict``, ``relative_residual``, ``_plain`` and the ``last_*``
+measures of its last solution (``last_solution``: the lobe it solved and its field).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from tiwfs.optics.retrieval.instrument_model import phase_differences
 
 
+@dataclass(frozen=True)
+class Acceptance:
+    """The guard's verdict on one deconvolved map, and what it read.
+
+    Attributes
+    ----------
+    kept : bool
+        Whether the deconvolved map was returned (else the plain map was).
+    reason : str
+        Why, in words.
+    data_residual, plain_residual : float
+        ``||A U - L|| / ||L||`` of the deconvolved field and of the plain estimate in the
+        solver's model.
+    noise_residual : float
+        ``sqrt(noise power / lobe power)``: the frame's noise per lag sample, relative to the
+        lobe (about ``1e-6`` on a noiseless single-precision frame).
+    noise_floor : float
+        The relative data residual that the noise and the regularisation alone leave in this
+        fit: the bootstrap lobe's (0 for a frame without noise above the rounding floor).
+    misfit : float
+        The part of ``data_residual`` beyond ``noise_floor`` (0 when not significant): the
+        model's misfit of this frame.
+    deconvolved_error, plain_error : tuple of float
+        Estimated RMS phase errors (waves, piston removed) over the support and inside
+        ``R - r`` of the deconvolved map (bootstrap and misfit) and of the plain map.
+    inner_tolerance : float
+        Waves by which the deconvolved map may exceed the plain map's error inside ``R - r``.
+    """
+
+    kept: bool
+    reason: str
+    data_residual: float
+    plain_residual: float
+    noise_residual: float
+    noise_floor: float
+    misfit: float
+    deconvolved_error: tuple[float, float]
+    plain_error: tuple[float, float]
+    inner_tolerance: float
+
+    @property
+    def outcome(self) -> str:
+        """``"kept"`` or ``"fell back"``."""
+        return "kept" if self.kept else "fell back"
+
+    def summary(self) -> dict:
+        """The verdict as JSON-ready values (the map's ``--json`` and the studies' records)."""
+        return {
+            "outcome": self.outcome,
+            "reason": self.reason,
+            "data_residual": self.data_residual,
+            "plain_residual": self.plain_residual,
+            "noise_residual": self.noise_residual,
+            "noise_floor": self.noise_floor,
+            "misfit": self.misfit,
+            "deconvolved_error_waves": list(self.deconvolved_error),
+            "plain_error_waves": list(self.plain_error),
+            "inner_tolerance_waves": self.inner_tolerance,
+        }
+
+
 class AcceptanceGuard:
     """The guard (module docstring); a base of
     :class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver`."""
 
-    #: The guard (:meth:`distrust`): waves of phase error per unit of relative data residual
-    #: left by a model mismatch.  Measured 5 to 18 (reference 2 % too large and 0.2 pixel
-    #: off; grey edges; finite detectors; the ray-traced Fizeau layout): the median.
-    misfit_gain = 10.0
-    #: Predicted errors (waves) below which plain's smaller error inside R - r cannot matter.
-    inner_floor = 1e-3
+    #: Waves of phase error per unit of relative data misfit left by a model mismatch.
+    #: Measured 5 to 18 (reference 2 % too large and 0.2 pixel off; grey edges; finite
+    #: detectors; the ray-traced Fizeau layout): the median.
+    misfit_gain = 7.0
+    #: Waves RMS by which the deconvolved map may exceed the plain map's error inside R - r:
+    #: below this, plain's advantage there (none of its rim blur reaches it) is too small to
+    #: outweigh the deconvolution's gain on the rim (about half the lambda/300 goal).
+    inner_tolerance = 2e-3
+    #: Fraction of the noise floor's residual energy by which the solution's may exceed it by
+    #: chance: the noise energy of one frame scatters by 9-10 % (docs/noise.md §1.3), and the
+    #: bootstrap's by as much again; 0.3 is about two standard deviations of the difference.
+    misfit_significance = 1.5
+    #: Relative noise per lag sample below which a frame counts as noiseless: 10x the
+    #: single-precision rounding of a noiseless frame's lobe (0.9e-6 to 1e-6 measured); the
+    #: bootstrap then needs no solve.
+    rounding_noise = 1e-5
 
     def _misfit(self) -> float:
-        """The part of :attr:`last_fit_residual` the frame's noise does not explain."""
+        """The part of :attr:`last_fit_residual` the frame's noise does not explain (the
+        model choice of ``oversample="auto"`` compares it between frames)."""
         return math.sqrt(max(self.last_fit_residual**2 - self.last_noise_residual**2, 0.0))
 
-    def distrust(self) -> str | None:
-        """Why the last :meth:`field` should not replace the plain estimate, or ``None``.
+    def judge(self, noise: np.ndarray | None) -> Acceptance:
+        """The verdict on the last :meth:`field` (module docstring).
 
-        The rule, from the data alone: the deconvolved field must fit the lobe better than
-        the plain estimate does in the same model, and the phase error its misfit predicts
-        must be smaller than its difference from the plain estimate, both over the support
-        and, above :attr:`inner_floor`, inside ``R - r`` (:attr:`inner`, where plain is good:
-        a gain on the rim must not cost accuracy there).  The misfit is the part of the
-        relative residual the noise does not explain, ``sqrt(residual^2 - noise^2)``
-        (the noise-only residual ``sqrt(noise power / lobe power)`` per lag sample; the
-        residual is :attr:`last_fit_residual`, see :meth:`field`); a model
-        that is not the instrument (a reference of another size or place, an aberrated
-        reference arm) turns it into about ``misfit_gain`` times as many waves of error.
-        Where that exceeds either difference (waves RMS) the plain estimate is the better bet.
+        ``noise`` is a lobe-shaped sample of the frame's noise alone on the lobe's grid (the
+        lobe source's ``noise_lobe``), ``None`` for a frame without lags of noise alone,
+        taken as noiseless like its Wiener weight.
         """
-        residual, plain = self.last_residual, self.last_plain_residual
-        if not residual < plain:
-            return (
-                f"it fits the data no better than the plain estimate (relative residual "
-                f"{residual:.3g} >= {plain:.3g})"
-            )
-        misfit = self._misfit()
-        predicted = self.misfit_gain * misfit
-        inner = self.last_inner_difference if predicted > self.inner_floor else math.inf
-        difference = min(self.last_difference, inner)
-        if predicted > difference:
-            return (
-                f"its data misfit {misfit:.3g} predicts {predicted:.3g} waves RMS of error, more "
-                f"than its {difference:.3g} waves of difference from the plain estimate (over "
-                "the support or inside R - r): the model of the reference does not fit this "
-                "frame; calibrate it (tiwfs.optics.retrieval.calibration.calibrate_reference)"
-            )
-        return None
-
-    def _differences(self, field: np.ndarray, plain: np.ndarray) -> tuple[float, float]:
-        """RMS phase differences (waves) of two fields on the current model's box over the
-        support :attr:`mask` and over its :attr:`inner` region."""
-        (oy, ox), (ny, nx) = self.model.origin, self.model.size
+        lobe, field = self.last_solution
+        model, tau = self.model, self.last_regularization
+        (oy, ox), (ny, nx) = model.origin, model.size
         box = (slice(oy, oy + ny), slice(ox, ox + nx))
-        return phase_differences(field[:ny, :nx], plain[:ny, :nx], self.mask[box], self.inner[box])
+        regions = (self.mask[box], self.inner[box])
+        # The bootstrap lobe: the solution's model lobe, plus the frame's noise.
+        synthetic = self._model_lobe(field, lobe)
+        clean_plain = self._plain(synthetic, model)[:ny, :nx]
+        # With noise: the bootstrap's deconvolved error, the plain map's noise (the same noise
+        # read by the plain method) and their covariance.
+        noise_error = plain_noise = covariance = (0.0, 0.0)
+        again = field
+        if noise is not None and self.last_noise_residual > self.rounding_noise:
+            synthetic += noise
+            again, _ = self.solve(synthetic, tau, model)
+            noise_error, plain_noise, covariance = _phase_statistics(
+                _phase(again, field),
+                _phase(self._plain(synthetic, model)[:ny, :nx], clean_plain),
+                regions,
+            )
+        floor = self.relative_residual(synthetic, again, model)
+        excess = self.last_fit_residual**2 - (1 + self.misfit_significance) * floor**2
+        misfit = math.sqrt(excess) if excess > 0 else 0.0
+        model_error = self.misfit_gain * misfit
+        deconvolved = tuple(math.hypot(value, model_error) for value in noise_error)
+        # Plain's error, twice: from the two maps' difference, |d - p|^2 = E_d^2 + E_p^2 -
+        # 2 cov (noisy where the maps are alike), and from its blur of the solution's plain
+        # read (A U read again) with its noise (biased by the rim within 2 r of the edge).
+        difference = phase_differences(field, self._plain(lobe, model)[:ny, :nx], *regions)
+        twice = self._plain(self._model_lobe(clean_plain, lobe), model)[:ny, :nx]
+        blur = phase_differences(twice, clean_plain, *regions)
+        plain_error = tuple(
+            max(math.sqrt(max(d**2 - e**2 + 2 * c, 0.0)), math.hypot(b, n))
+            for d, e, c, b, n in zip(
+                difference, deconvolved, covariance, blur, plain_noise, strict=True
+            )
+        )
+        kept = (
+            deconvolved[0] <= plain_error[0]
+            and deconvolved[1] <= plain_error[1] + self.inner_tolerance
+        )
+        return Acceptance(
+            kept,
+            self._reason(kept, deconvolved, plain_error, misfit, model_error > noise_error[0]),
+            self.last_residual,
+            self.last_plain_residual,
+            self.last_noise_residual,
+            floor,
+            misfit,
+            deconvolved,
+            plain_error,
+            self.inner_tolerance,
+        )
+
+    def _model_lobe(self, field: np.ndarray, lobe: np.ndarray) -> np.ndarray:
+        """The model lobe ``A U`` of a field on the current model's box, on the grid of
+        ``lobe`` and its cut, as the lobe source reads a frame."""
+        source, target = self.model.data_slices
+        predicted = np.zeros_like(lobe)
+        predicted[source] = self.predict(field, self.model)[target]
+        predicted *= self.grid.cut
+        return predicted
+
+    def _reason(self, kept, deconvolved, plain, misfit, model_dominates) -> str:
+        """The verdict in words: both maps' estimated errors and what dominates the
+        deconvolved map's (its model's misfit, or the noise and regularisation)."""
+        errors = (
+            f"estimated error {deconvolved[0]:.3g} waves RMS over the support and "
+            f"{deconvolved[1]:.3g} inside R - r, against the plain map's {plain[0]:.3g} and "
+            f"{plain[1]:.3g}"
+        )
+        if kept:
+            return f"kept: {errors} (inside R - r within {self.inner_tolerance:g} waves)"
+        if model_dominates:
+            cause = (
+                f"its data misfit {misfit:.3g} beyond the noise floor predicts "
+                f"{self.misfit_gain * misfit:.3g} waves of error: the model of the reference "
+                "does not fit this frame; calibrate it "
+                "(tiwfs.optics.retrieval.calibration.calibrate_reference)"
+            )
+        else:
+            cause = "the frame's noise, amplified by the deconvolution, dominates its error"
+        return f"{errors}; {cause}"
+
+
+def _phase(field: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """The phase of ``field`` relative to ``reference``, in waves."""
+    return np.angle(field * reference.conj()) / (2 * np.pi)
+
+
+def _phase_statistics(
+    error: np.ndarray, other: np.ndarray, regions: tuple[np.ndarray, np.ndarray]
+) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+    """Per region (piston removed): the RMS of ``error``, that of ``other``, and their
+    covariance."""
+    spreads, others, covariances = [], [], []
+    for region in regions:
+        a, b = error[region], other[region]
+        a, b = a - a.mean(), b - b.mean()
+        spreads.append(float(np.sqrt(np.mean(a * a))))
+        others.append(float(np.sqrt(np.mean(b * b))))
+        covariances.append(float(np.mean(a * b)))
+    return tuple(spreads), tuple(others), tuple(covariances)

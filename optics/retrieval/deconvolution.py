@@ -150,7 +150,8 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         self.last_iterations, self.last_regularization = 0, 0.0
         self.last_solves, self.last_discrepancy = 0, math.nan
         self.last_residual = self.last_plain_residual = self.last_fit_residual = math.nan
-        self.last_noise_residual = self.last_difference = self.last_inner_difference = 0.0
+        self.last_noise_residual = 0.0
+        self.last_solution: tuple[np.ndarray, np.ndarray] | None = None
         # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
         self.decided: float | None = None if len(self.models) > 1 else math.inf
 
@@ -327,7 +328,7 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         model = self.model
         plain = self._plain(lobe, model)
         self.last_plain_residual = self.relative_residual(lobe, plain, model)
-        self.last_difference, self.last_inner_difference = self._differences(field, plain)
+        self.last_solution = (lobe, field)  # what the guard judges (AcceptanceGuard.judge)
         # The model's box of unknowns into the output grid.
         (oy, ox), (ny, nx) = model.origin, model.size
         output = np.zeros(self.mask.shape, dtype=np.complex64)

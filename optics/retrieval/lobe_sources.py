@@ -154,6 +154,7 @@ class FrameLobe:
         self.gather = rows * width + (np.abs(lag_x) - first_column)[None, :]
         self.conjugate_columns = np.flatnonzero(~flip)
         self.noise_rows = grid.rows_away_from(np.unique(rows))
+        self.noise_gather: np.ndarray | None = None  # made on the first noise_lobe call
 
     @staticmethod
     def check_geometry(geometry: Geometry, sampling: Sampling, allow_overlap: bool) -> None:
@@ -189,7 +190,19 @@ class FrameLobe:
 
     def lobe(self, spectrum: np.ndarray, total: float) -> np.ndarray:
         """The lobe gathered from :meth:`spectrum`'s output, normalised by the total flux."""
-        lobe = spectrum.ravel()[self.gather]
+        return self._read(spectrum, total, self.gather)
+
+    def noise_lobe(self, spectrum: np.ndarray, total: float, free_rows: np.ndarray) -> np.ndarray:
+        """A sample of the frame's noise on the lobe's grid: the lobe's gather from rows of
+        noise alone (``free_rows``, :func:`noise_row_map`), normalised alike."""
+        if self.noise_gather is None:
+            width = self.columns.stop - self.columns.start
+            rows = noise_row_map(self.gather // width, free_rows, self.grid.sampling.n)
+            self.noise_gather = rows[self.gather // width] * width + self.gather % width
+        return self._read(spectrum, total, self.noise_gather)
+
+    def _read(self, spectrum: np.ndarray, total: float, gather: np.ndarray) -> np.ndarray:
+        lobe = spectrum.ravel()[gather]
         if self.conjugate_columns.size:
             lobe[:, self.conjugate_columns] = lobe[:, self.conjugate_columns].conj()
         return self.grid.normalise(lobe, total)
@@ -236,6 +249,7 @@ class PhaseSteppedLobe:
         self.otf_columns = grid.lag_x % n
         # The combined frame's spectrum holds every row of the lobe's columns, unflipped.
         self.noise_rows = grid.rows_away_from(np.unique(self.otf_rows))
+        self.noise_rows_read: np.ndarray | None = None  # made on the first noise_lobe call
 
     @staticmethod
     def check_geometry(geometry: Geometry, sampling: Sampling, allow_overlap: bool) -> None:
@@ -305,6 +319,36 @@ class PhaseSteppedLobe:
     def lobe(self, spectrum: np.ndarray, total: float) -> np.ndarray:
         """The crossed lobe ``X`` read from :meth:`spectrum`'s output, on the grid."""
         return self.grid.normalise(spectrum[self.otf_rows], total)
+
+    def noise_lobe(self, spectrum: np.ndarray, total: float, free_rows: np.ndarray) -> np.ndarray:
+        """A sample of the combined frame's noise on the lobe's grid, read from rows of noise
+        alone (``free_rows``, :func:`noise_row_map`)."""
+        if self.noise_rows_read is None:
+            rows = noise_row_map(self.otf_rows, free_rows, self.grid.sampling.n)
+            self.noise_rows_read = rows[self.otf_rows]
+        return self.grid.normalise(spectrum[self.noise_rows_read], total)
+
+
+def noise_row_map(lobe_rows: np.ndarray, free_rows: np.ndarray, n: int) -> np.ndarray:
+    """For each of the ``n`` spectrum rows, the row of noise alone a noise sample reads in its
+    place: the lobe's rows shifted (modulo ``n``) by the smallest shift that lands all of them
+    on ``free_rows``, else the free rows in turn.
+
+    A frame's noise at two lags is correlated by an amount that depends on their difference
+    only (its intensity, which sets the noise, is the same for all lags), so the shifted block
+    carries the same noise statistics as the lobe.  Where no block fits (small frames), the
+    free rows taken in turn keep each sample's variance but not the rows' correlation.
+    """
+    rows = np.unique(np.asarray(lobe_rows) % n)
+    free = np.zeros(n, dtype=bool)
+    free[free_rows] = True
+    for shift in range(1, n):
+        if free[(rows + shift) % n].all():
+            return (np.arange(n) + shift) % n
+    mapping = np.arange(n)
+    if free_rows.size:
+        mapping[rows] = np.resize(free_rows, rows.size)
+    return mapping
 
 
 def lobe_powers(

@@ -31,6 +31,7 @@ import numpy as np
 from tiwfs.optics.io.frame import Frame
 from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.retrieval.acceptance import Acceptance
 from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
 from tiwfs.optics.retrieval.lobe_sources import (
     FrameLobe,
@@ -82,7 +83,9 @@ class Retrieval:
     wavelength : float
         Wavelength (m) the phase was converted with.
     method : str
-        Retrieval method, one of :data:`METHODS` (``"plain"``: eq. 17).
+        The method that made this map, one of :data:`METHODS` (``"plain"``: eq. 17): the
+        requested one, or its plain counterpart (:data:`FALLBACKS`) where the deconvolution
+        was not kept.
     unwrap : str
         Unwrapping actually applied (``"none"``, ``"quality"`` or ``"least-squares"``).
     data_residual, plain_residual : float or None
@@ -90,12 +93,18 @@ class Retrieval:
         deconvolved field and of the plain estimate, in the solver's chosen model of the
         instrument; ``None`` for the plain methods.
     fell_back : bool
-        True when the deconvolution was not kept (it fitted the data no better than the plain
-        estimate, or worse than the frame's noise allows): the map, mask and coordinates are
-        then the plain method's, and a :class:`DeconvolutionWarning` was issued.
+        True when the deconvolution was not kept (its estimated error exceeds the plain
+        map's): the map, mask, coordinates and ``method`` are then the plain method's, and a
+        :class:`DeconvolutionWarning` was issued.
     regularization : float or None
         Deconvolving methods: the Tikhonov weight ``tau`` the solver used (the rule's choice
         for ``"auto"`` and ``"discrepancy"``); ``None`` for the plain methods.
+    requested_method : str or None
+        The method asked for (``None`` where a caller built the record without it); it
+        differs from ``method`` exactly when the retrieval fell back.
+    acceptance : Acceptance or None
+        Deconvolving methods: the guard's verdict (kept or fell back, why, the misfit, the
+        noise floor and both maps' estimated errors); ``None`` for the plain methods.
     """
 
     wfe: np.ndarray
@@ -110,6 +119,8 @@ class Retrieval:
     plain_residual: float | None = None
     fell_back: bool = False
     regularization: float | None = None
+    requested_method: str | None = None
+    acceptance: Acceptance | None = None
 
     @property
     def pixel(self) -> float:
@@ -130,9 +141,9 @@ class Retrieval:
 
 
 class DeconvolutionWarning(UserWarning):
-    """The deconvolved map was not kept: it fitted the data no better than the plain
-    estimate, or worse than the frame's noise allows (see
-    :meth:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver.distrust`)."""
+    """The deconvolved map was not kept: its estimated error exceeds the plain map's (see
+    :meth:`~tiwfs.optics.retrieval.acceptance.AcceptanceGuard.judge`).  The
+    :class:`Retrieval` records it too (``fell_back``, ``method``, ``acceptance``)."""
 
 
 class PlainSolver:
@@ -174,6 +185,8 @@ METHODS = {
     "phase-shift": (PhaseSteppedLobe, PlainSolver),
     "phase-shift-deconvolve": (PhaseSteppedLobe, DeconvolutionSolver),
 }
+#: Deconvolving method -> the method whose map the guard returns when it does not keep its own.
+FALLBACKS = {"deconvolve": "plain", "phase-shift-deconvolve": "phase-shift"}
 
 
 class Retriever:
@@ -330,36 +343,42 @@ class Retriever:
         # The Wiener weight reads the powers the check measured on the rows of noise alone
         # (the source's noise rows also cross the central term and the twin lobe when the
         # baseline lies mostly along y).
-        field = self.solver.field(lobe, self.fringe_check(spectrum, total, lobe))
+        powers = self.fringe_check(spectrum, total, lobe)
+        field = self.solver.field(lobe, powers)
         if self.fallback is None:
-            return self._finish(field, self.solver)
-        residual, plain = self.solver.last_residual, self.solver.last_plain_residual
-        reason = self.solver.distrust()
-        if reason is None:
-            result = self._finish(field, self.solver)
+            return self._finish(field, self.solver, self.method)
+        noise = self.source.noise_lobe(spectrum, total, self.fringe_check.rows)
+        verdict = self.solver.judge(None if powers is None else noise)
+        if verdict.kept:
+            result = self._finish(field, self.solver, self.method)
         else:
             warnings.warn(
-                f"deconvolution not kept: {reason}; returning the plain map",
+                f"deconvolution not kept: {verdict.reason}; returning the "
+                f"{FALLBACKS[self.method]} map",
                 DeconvolutionWarning,
                 stacklevel=2,
             )
-            result = replace(self._finish(lobe, self.fallback), fell_back=True)
+            result = replace(
+                self._finish(lobe, self.fallback, FALLBACKS[self.method]), fell_back=True
+            )
         return replace(
             result,
-            data_residual=residual,
-            plain_residual=plain,
+            data_residual=verdict.data_residual,
+            plain_residual=verdict.plain_residual,
             regularization=self.solver.last_regularization,
+            requested_method=self.method,
+            acceptance=verdict,
         )
 
-    def _finish(self, field: np.ndarray, solver) -> Retrieval:
-        """The retrieval of a complex map on ``solver``'s grid."""
+    def _finish(self, field: np.ndarray, solver, method: str) -> Retrieval:
+        """The retrieval of a complex map on ``solver``'s grid, made by ``method``."""
         return field_to_retrieval(
             field,
             solver.mask,
             solver.x,
             solver.y,
             self.sampling.wavelength,
-            self.method,
+            method,
             self.options.unwrap,
         )
 
@@ -386,4 +405,4 @@ def field_to_retrieval(
     phase, used = unwrap_phase(np.angle(field.astype(np.complex128)), mask, unwrap)
     wfe = phase * (wavelength / (2 * np.pi))
     wfe = np.where(mask, wfe - wfe[mask].mean(), np.nan)
-    return Retrieval(wfe, mask, field, x, y, wavelength, method, used)
+    return Retrieval(wfe, mask, field, x, y, wavelength, method, used, requested_method=method)

@@ -20,7 +20,7 @@ from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
 from tiwfs.optics.retrieval.lobe_sources import FrameLobe, PhaseSteppedLobe
 from tiwfs.optics.retrieval.options import RetrievalOptions
-from tiwfs.optics.retrieval.retriever import METHODS, DeconvolutionWarning, PlainSolver, Retriever
+from tiwfs.optics.retrieval.retriever import METHODS, PlainSolver, Retriever
 
 N, PIXEL, WAVELENGTH, FOCAL = 256, 0.01, 1.0e-6, 20.0
 SAMPLING = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
@@ -113,9 +113,11 @@ def test_lobes_that_overlap_each_other_are_refused():
 
 def test_options_reach_the_solver_and_unknown_ones_are_named(short_frames):
     loose = shifting(deconvolve=True, tolerance=3e-2)
-    # Stopped this early, the solve misfits the data: the guard keeps the plain estimate.
-    with pytest.warns(DeconvolutionWarning, match="returning the plain map"):
-        loose.retrieve(short_frames)
+    # Stopped this early the solve still beats phase shifting 14x (measured 0.00085 against
+    # 0.0121 waves): the guard keeps it, and says so.
+    loosely = loose.retrieve(short_frames)
+    assert not loosely.fell_back and loosely.method == "phase-shift-deconvolve"
+    assert error_waves(loosely) < error_waves(shifting().retrieve(short_frames)) / 5
     default = shifting(deconvolve=True)
     default.retrieve(short_frames)
     assert loose.solver.tolerance == 3e-2

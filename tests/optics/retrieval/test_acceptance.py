@@ -1,0 +1,140 @@
+"""The deconvolution's acceptance guard against the truth, on noisy grey-edge frames.
+
+The frames are ``tiwfs simulate --oversample 8`` frames (the user's path: its default
+geometry, 129 pupil pixels on 1024, the full detector with read noise and pixel integration,
+a full well and ADC that do not saturate), one Noll term of 0.1 wave RMS each, 1e6 to 1e10
+photons, seeded.  Errors are RMS against the analytic input over the pupil (full) and inside
+``R - r`` (inner), piston removed.  The guard sees the frame only; here its decision is
+checked against the true errors of both maps:
+
+- a deconvolved map better than plain over the pupil and not worse inside ``R - r`` by more
+  than the guard's :attr:`~tiwfs.optics.retrieval.acceptance.AcceptanceGuard.inner_tolerance`
+  is never discarded;
+- one worse than plain inside ``R - r`` by more than that is never kept.
+"""
+
+import contextlib
+import io
+import warnings
+
+import pytest
+from instrument_frames import full_and_inner
+
+from tiwfs.analysis.cli import main
+from tiwfs.optics.io.fits_io import read_frame
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.acceptance import AcceptanceGuard
+from tiwfs.optics.retrieval.retriever import (
+    DeconvolutionWarning,
+    Retriever,
+    field_to_retrieval,
+)
+
+PHOTONS = (1e6, 1e7, 1e8, 1e9, 1e10)
+NOLL = (4, 5, 7, 11)
+AMPLITUDE = 0.1  # waves RMS
+
+
+def _frame(tmp_path, photons, noll, seed=1):
+    path = tmp_path / f"grey_{photons:g}_{noll}.fits"
+    gain = max(1.0, photons / 1e9)  # e-/ADU: 24 bits hold the brightest pixel at 1e10
+    args = ["simulate", "--out", str(path), "--zernike", f"{noll}={AMPLITUDE}"]
+    args += ["--oversample", "8", "--photons", f"{photons:g}", "--seed", str(seed)]
+    args += ["--full-well", "1e12", "--adc-bits", "24", "--gain", f"{gain:g}"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(args) == 0
+    return read_frame(path)
+
+
+def _errors(result, frame, noll):
+    geometry, wavelength = frame.geometry, frame.sampling.wavelength
+
+    def opd(x, y):
+        return synthesize({noll: AMPLITUDE * wavelength}, x, y, geometry.pupil_radius)
+
+    radii = geometry.pupil_radius, geometry.reference_radius
+    return full_and_inner(result, opd, *radii, wavelength)
+
+
+def _judged(frame):
+    """The guarded retrieval, and the deconvolved map the guard judged (kept or not)."""
+    retriever = Retriever.for_frame(frame, "deconvolve", unwrap="none")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeconvolutionWarning)
+        guarded = retriever.retrieve(frame)
+    spectrum, total = retriever.spectrum(frame)
+    lobe = retriever.lobe_from_spectrum(spectrum, total)
+    solver = retriever.solver
+    field = solver.field(lobe, retriever.fringe_check(spectrum, total, lobe))
+    wavelength = frame.sampling.wavelength
+    deconvolved = field_to_retrieval(
+        field, solver.mask, solver.x, solver.y, wavelength, "deconvolve", "none"
+    )
+    return guarded, deconvolved
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("grey")
+    rows = []
+    for photons in PHOTONS:
+        for noll in NOLL:
+            frame = _frame(tmp_path, photons, noll)
+            plain = Retriever.for_frame(frame, "plain", unwrap="none").retrieve(frame)
+            guarded, deconvolved = _judged(frame)
+            rows.append(
+                (photons, noll, _errors(plain, frame, noll), _errors(deconvolved, frame, noll))
+                + (guarded,)
+            )
+    return rows
+
+
+def test_no_better_map_is_discarded_and_no_worse_one_kept(table):
+    tolerance = AcceptanceGuard.inner_tolerance
+    wrong = []
+    for photons, noll, plain, deconvolved, guarded in table:
+        better = deconvolved[0] < plain[0] and deconvolved[1] <= plain[1] + tolerance
+        worse = deconvolved[1] > plain[1] + tolerance
+        if (better and guarded.fell_back) or (worse and not guarded.fell_back):
+            wrong.append((photons, noll, plain, deconvolved, guarded.acceptance.reason))
+    assert wrong == []
+    # Both outcomes occur (measured: all kept at 1e6 and 1e10, none at 1e7 and 1e8).
+    outcomes = {guarded.fell_back for *_, guarded in table}
+    assert outcomes == {True, False}
+
+
+def test_the_outcome_is_recorded_in_the_retrieval(table):
+    for *_, guarded in table:
+        verdict = guarded.acceptance
+        assert guarded.requested_method == "deconvolve"
+        assert guarded.method == ("plain" if guarded.fell_back else "deconvolve")
+        assert verdict.kept == (not guarded.fell_back)
+        assert verdict.outcome == ("fell back" if guarded.fell_back else "kept")
+        # The frame's noise was measured (none of these frames is noiseless).
+        assert verdict.noise_residual > 1e-4 and verdict.noise_floor > 0
+
+
+def test_the_estimated_errors_follow_the_true_ones_where_the_noise_dominates(table):
+    # At 1e8 photons the deconvolved map's error is its amplified noise (measured 0.013
+    # waves against 0.0012 noiseless): the bootstrap must see it within 30 %.
+    for photons, _, _, deconvolved, guarded in table:
+        if photons == 1e8:
+            estimate = guarded.acceptance.deconvolved_error[0]
+            assert estimate == pytest.approx(deconvolved[0], rel=0.3)
+
+
+@pytest.mark.parametrize("noll", NOLL)
+def test_noiseless_grey_frames_keep_the_deconvolution_at_lambda_over_300(tmp_path, noll):
+    # The issue's acceptance for our grey-edge frames.  Their noise is the single-precision
+    # rounding: the guard judges the model's misfit alone (measured 7e-5 to 1.1e-4).
+    path = tmp_path / "grey.fits"
+    args = ["simulate", "--out", str(path), "--zernike", f"{noll}={AMPLITUDE}"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main([*args, "--oversample", "8"]) == 0
+    frame = read_frame(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeconvolutionWarning)
+        result = Retriever.for_frame(frame, "deconvolve", unwrap="none").retrieve(frame)
+    assert result.acceptance.noise_residual < AcceptanceGuard.rounding_noise
+    assert result.acceptance.misfit > 0 and not result.fell_back
+    assert _errors(result, frame, noll)[0] < 1 / 300
