@@ -142,10 +142,14 @@ def run(args: argparse.Namespace) -> int:
             result.wavelength,
             result.method,
             overwrite=True,
+            requested_method=result.requested_method,
+            outcome=None if result.acceptance is None else result.acceptance.outcome,
         )
     summary = {
         "frame": str(args.frame),
         "method": result.method,
+        "requested_method": result.requested_method,
+        "fell_back": result.fell_back,
         "unwrap": result.unwrap,
         "wavelength_m": result.wavelength,
         "pupil_pixel_m": result.pixel,
@@ -156,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
     }
     if result.regularization is not None:
         summary["regularization"] = result.regularization
+    if result.acceptance is not None:
+        summary["guard"] = result.acceptance.summary()
     summary["ptv_waves"] = summary["ptv_m"] / result.wavelength
     summary["rms_waves"] = summary["rms_m"] / result.wavelength
     if args.json:
@@ -166,4 +172,9 @@ def run(args: argparse.Namespace) -> int:
             f"waves ({summary['rms_m'] * 1e9:.2f} nm) over {summary['pupil_pixels']} pixels; "
             f"unwrap: {result.unwrap}" + (f"; wrote {args.out}" if args.out else "")
         )
+        if result.fell_back:
+            print(
+                f"method: {result.method} (requested {result.requested_method}: the "
+                "deconvolution was not kept)"
+            )
     return 0

@@ -312,7 +312,12 @@ class WfeMap:
     wavelength : float or None
         Wavelength of the measurement in metres, if recorded.
     method : str or None
-        Name of the retrieval method, if recorded.
+        Name of the retrieval method that made the map, if recorded.
+    requested_method : str or None
+        The method asked for (``REQMETH``), if recorded: it differs from ``method`` when the
+        deconvolution's guard returned the plain map.
+    outcome : str or None
+        The guard's outcome (``GUARD``: ``"kept"`` or ``"fell back"``), if recorded.
     """
 
     wfe: np.ndarray
@@ -320,6 +325,8 @@ class WfeMap:
     center: tuple[float, float]
     wavelength: float | None = None
     method: str | None = None
+    requested_method: str | None = None
+    outcome: str | None = None
 
     @property
     def mask(self) -> np.ndarray:
@@ -355,6 +362,8 @@ def write_wfe(
     wavelength: float | None,
     method: str | None,
     overwrite: bool = False,
+    requested_method: str | None = None,
+    outcome: str | None = None,
 ) -> None:
     """Write a WFE map in metres (NaN outside the pupil) as the primary HDU.
 
@@ -371,9 +380,14 @@ def write_wfe(
     wavelength : float or None
         Wavelength in metres (``WAVELEN``); omitted from the header when None.
     method : str or None
-        Retrieval method name (``METHOD``); omitted when None.
+        Name of the method that made the map (``METHOD``); omitted when None.
     overwrite : bool
         Replace an existing file instead of raising ``OSError``.
+    requested_method : str or None
+        The method asked for (``REQMETH``); omitted when None.
+    outcome : str or None
+        The deconvolution guard's outcome (``GUARD``, ``"kept"`` or ``"fell back"``); omitted
+        when None.
 
     Raises
     ------
@@ -403,7 +417,11 @@ def write_wfe(
         require_positive(wavelength=wavelength)
         header["WAVELEN"] = (float(wavelength), "[m] wavelength")
     if method is not None:
-        header["METHOD"] = (method, "retrieval method")
+        header["METHOD"] = (method, "retrieval method that made this map")
+    if requested_method is not None:
+        header["REQMETH"] = (requested_method, "retrieval method requested")
+    if outcome is not None:
+        header["GUARD"] = (outcome, "deconvolution guard: kept or fell back")
     _write_hdu(path, fits.PrimaryHDU(_as_float(wfe), header=header), overwrite)
 
 
@@ -452,5 +470,9 @@ def read_wfe(path: PathType) -> WfeMap:
         number(header, "CRPIX2", path) - 1 if "CRPIX2" in header else ny // 2,
         number(header, "CRPIX1", path) - 1 if "CRPIX1" in header else nx // 2,
     )
-    method = str(header["METHOD"]) if "METHOD" in header else None
-    return WfeMap(wfe * _LENGTH_UNITS[unit], pupil_pixel, center, wavelength, method)
+    method, requested, outcome = (
+        str(header[key]) if key in header else None for key in ("METHOD", "REQMETH", "GUARD")
+    )
+    return WfeMap(
+        wfe * _LENGTH_UNITS[unit], pupil_pixel, center, wavelength, method, requested, outcome
+    )

@@ -19,8 +19,8 @@ WAVELENGTH = 632.8e-9
 SMALL = ["--n", "256", "--pupil-samples", "40"]  # pupil pixel 12.5 mm; B + R + r fits
 PUPIL_PIXEL = 0.5 / 40
 SUMMARY_KEYS = {
-    "frame", "method", "unwrap", "wavelength_m", "pupil_pixel_m", "map_shape", "pupil_pixels",
-    "ptv_m", "rms_m", "ptv_waves", "rms_waves",
+    "frame", "method", "requested_method", "fell_back", "unwrap", "wavelength_m",
+    "pupil_pixel_m", "map_shape", "pupil_pixels", "ptv_m", "rms_m", "ptv_waves", "rms_waves",
 }  # fmt: skip
 
 

@@ -8,6 +8,7 @@ from cli_helpers import rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options
 from tiwfs.analysis.cli.retrieve import METHOD_NAMES
+from tiwfs.optics.io.fits_io import read_wfe
 from tiwfs.optics.retrieval.options import REGULARIZATION_RULES
 from tiwfs.optics.retrieval.retriever import METHODS
 
@@ -51,4 +52,45 @@ def test_allow_overlap_reaches_both_single_frame_methods(tmp_path, capsys):
         assert "3R + r" in capsys.readouterr().err
         argv = ["retrieve", str(frame), "--json", "--method", method, "--allow-overlap"]
         assert main(argv) == 0
-        assert json.loads(capsys.readouterr().out)["method"] == method
+        # The overlapped lobe misfits the deconvolution's model: its guard may return the
+        # plain map, and says so (method, fell_back).
+        summary = json.loads(capsys.readouterr().out)
+        assert summary["requested_method"] == method
+        assert summary["method"] == ("plain" if summary["fell_back"] else method)
+
+
+@pytest.mark.parametrize(
+    ("settings", "returned", "outcome"),
+    [((), "deconvolve", "kept"), (("--regularization", "1e3"), "plain", "fell back")],
+)
+def test_the_outputs_name_the_method_that_made_the_map(
+    tmp_path, capsys, settings, returned, outcome
+):
+    # A weight a thousand times the kernel's gain shrinks the field to nothing: the guard
+    # must fall back, and the JSON and the FITS map must say so, not only a warning.
+    frame, wfe = tmp_path / "f.fits", tmp_path / "wfe.fits"
+    assert main(["simulate", "--out", str(frame), *SMALL, "--zernike", "4=0.05"]) == 0
+    capsys.readouterr()
+    argv = ["retrieve", str(frame), "--json", "--method", "deconvolve", "--out", str(wfe)]
+    assert main([*argv, *settings]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["method"] == returned and summary["requested_method"] == "deconvolve"
+    assert summary["fell_back"] == (outcome == "fell back")
+    assert summary["guard"]["outcome"] == outcome and summary["guard"]["reason"]
+    written = read_wfe(wfe)
+    assert (written.method, written.requested_method, written.outcome) == (
+        returned,
+        "deconvolve",
+        outcome,
+    )
+
+
+def test_a_plain_map_records_no_guard(tmp_path, capsys):
+    frame, wfe = tmp_path / "f.fits", tmp_path / "wfe.fits"
+    assert main(["simulate", "--out", str(frame), *SMALL, "--zernike", "4=0.05"]) == 0
+    capsys.readouterr()
+    assert main(["retrieve", str(frame), "--json", "--out", str(wfe)]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["method"] == summary["requested_method"] == "plain"
+    assert summary["fell_back"] is False and "guard" not in summary
+    assert read_wfe(wfe).outcome is None
