@@ -109,6 +109,8 @@ class Measurement:
             "pixels": r.pixels,
             "photons_received": r.photons,
             "notes": r.notes,
+            "method": r.method,
+            "fell_back": r.fell_back,
         }
 
 
@@ -170,4 +172,6 @@ def _progress_line(m: Measurement) -> str:
     error = m.scores["rms_waves"]
     shown = "no map" if error is None else f"{error:.4f} waves RMS"
     failed = f" ({m.result.failure})" if m.result.failure else ""
+    if m.result.fell_back:
+        failed += f" (fell back to {m.result.method})"
     return f"{m.case} {m.photons:.0e} {m.sensor}: {shown}, {m.result.seconds:.2f} s{failed}"

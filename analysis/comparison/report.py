@@ -36,15 +36,16 @@ def _cell(m: Measurement | None) -> str:
         return "-"
     error = m.scores["rms_waves"]
     text = "no map" if error is None else f"{error:.4f}"
-    return text + ("!" if m.result.failure else "")
+    return text + ("!" if m.result.failure else "") + ("*" if m.result.fell_back else "")
 
 
 def format_table(cases: Sequence[ComparisonCase], measurements: Sequence[Measurement]) -> str:
     """Per photon budget: error RMS (waves) per sensor (rows) and case (columns).
 
-    ``!`` marks a measurement its sensor reported as failed; ``-`` a sensor that does not
-    measure the case.  The last columns are the median compute time per measurement and the
-    detector pixels read.
+    ``!`` marks a measurement its sensor reported as failed, ``*`` a deconvolving sensor's
+    map that is the plain method's (its guard fell back); ``-`` a sensor that does not
+    measure the case.  The last columns are the median compute time per measurement, the
+    detector pixels read and the fallbacks of the row.
     """
     index = {(m.sensor, m.case, m.photons): m for m in measurements}
     sensors = _sensors(measurements)
@@ -53,17 +54,26 @@ def format_table(cases: Sequence[ComparisonCase], measurements: Sequence[Measure
     for budget in dict.fromkeys(m.photons for m in measurements):
         lines.append(f"photons through the main pupil: {budget:.3g}; error RMS in waves")
         head = f"{'sensor':<{width}}" + "".join(f"{c.name:>14}" for c in cases)
-        lines.append(head + f"{'s/frame':>10}{'pixels':>10}")
+        lines.append(head + f"{'s/frame':>10}{'pixels':>10}{'fallbacks':>11}")
         for sensor in sensors:
             row = [index.get((sensor, c.name, budget)) for c in cases]
             done = [m for m in row if m is not None]
             seconds = float(np.median([m.result.seconds for m in done]))
             pixels = max(m.result.pixels for m in done)
             cells = "".join(f"{_cell(m):>14}" for m in row)
-            lines.append(f"{sensor:<{width}}{cells}{seconds:>10.3f}{pixels:>10d}")
+            fallbacks = f"{_fallbacks(done)}/{len(done)}"
+            lines.append(f"{sensor:<{width}}{cells}{seconds:>10.3f}{pixels:>10d}{fallbacks:>11}")
         lines.append("")
-    lines.append("! the sensor reported a failure (results.json says which); - not applicable")
+    lines.append(
+        "! the sensor reported a failure (results.json says which); * the deconvolution's "
+        "guard returned the plain map; - not applicable"
+    )
     return "\n".join(lines)
+
+
+def _fallbacks(measurements: Sequence[Measurement]) -> int:
+    """How many of the measurements' maps are a deconvolving sensor's plain fallback."""
+    return sum(1 for m in measurements if m.result.fell_back)
 
 
 def results_json(
@@ -92,6 +102,10 @@ def results_json(
             for c in cases
         ],
         "measurements": [m.row() for m in measurements],
+        "fallbacks": {
+            sensor: _fallbacks([m for m in measurements if m.sensor == sensor])
+            for sensor in _sensors(measurements)
+        },
     }
 
 
@@ -216,6 +230,9 @@ def _error_tables(cases, measurements) -> list[Table]:
         for sensor in _sensors(measurements):
             found = [index.get((sensor, c.name, budget)) for c in cases]
             rows.append([sensor, *(None if m is None else m.scores["rms_waves"] for m in found)])
+            fallbacks = [m.case for m in found if m is not None and m.result.fell_back]
+            if fallbacks:
+                rows[-1][0] = f"{sensor} (plain map on {', '.join(fallbacks)})"
         tables.append(
             Table(
                 f"Error RMS at {budget:.3g} photons",
@@ -235,12 +252,20 @@ def _cost_table(measurements) -> Table:
         done = [m for m in measurements if m.sensor == sensor]
         failures = sum(1 for m in done if m.result.failure)
         rows.append([sensor, float(np.median([m.result.seconds for m in done])),
-                     max(m.result.pixels for m in done), len(done), failures])  # fmt: skip
+                     max(m.result.pixels for m in done), len(done), failures,
+                     _fallbacks(done)])  # fmt: skip
     return Table(
         "Cost per measurement",
-        ["sensor", "median compute time", "detector pixels", "measurements", "failures"],
+        [
+            "sensor",
+            "median compute time",
+            "detector pixels",
+            "measurements",
+            "failures",
+            "fallbacks",
+        ],  # fmt: skip
         rows,
-        units=["", "s", "", "", ""],
+        units=["", "s", "", "", "", ""],
         note="Reconstruction wall time on this machine (simulation excluded), all frames.",
     )
 

@@ -66,6 +66,11 @@ class SensorResult:
         A sentence when the sensor failed (e.g. ``"did not converge"``), None otherwise.
     notes : str
         Iterations, the stopping rule met, the settings used, ...
+    method : str or None
+        The tiwfs retrieval method that made the map (a deconvolving sensor's fallback
+        returns the plain one); None for the other sensors.
+    fell_back : bool
+        True when a deconvolving tiwfs sensor's guard returned the plain map instead.
     """
 
     phase: np.ndarray | None
@@ -74,6 +79,8 @@ class SensorResult:
     seconds: float
     failure: str | None
     notes: str = ""
+    method: str | None = None
+    fell_back: bool = False
 
 
 class Sensor(Protocol):

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,7 +34,7 @@ from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS
-from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
+from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, Retrieval, Retriever
 from tiwfs.optics.retrieval.two_wavelength import (
     segment_labels,
     segment_phases,
@@ -162,12 +163,20 @@ class TiwfsSensor:
             data = frames
         start = time.perf_counter()  # the retriever's set-up is once per instrument
         try:
-            retrieval = retriever.retrieve(data)
+            with warnings.catch_warnings():
+                # A fallback is recorded in the result (method, fell_back), row by row.
+                warnings.simplefilter("ignore", DeconvolutionWarning)
+                retrieval = retriever.retrieve(data)
         except ValueError as error:  # no measurable fringes at this photon count
             return SensorResult(None, pixels, received, time.perf_counter() - start, str(error))
         seconds = time.perf_counter() - start
         note = f"{len(frames)} frame(s) of {ARRAY_SIZE}^2, unwrap {retrieval.unwrap}"
-        return SensorResult(on_case_grid(retrieval, case), pixels, received, seconds, None, note)
+        if retrieval.fell_back:
+            note += f"; fell back to {retrieval.method}: {retrieval.acceptance.reason}"
+        phase = on_case_grid(retrieval, case)
+        return SensorResult(
+            phase, pixels, received, seconds, None, note, retrieval.method, retrieval.fell_back
+        )
 
 
 @dataclass(frozen=True)

@@ -363,11 +363,14 @@ def format_table(results: list[CaseResult]) -> str:
             label = f"{EXTRA_METHODS[method].label:<16}{metric:>6}  "
             cells = [
                 f"- | {r.extra[method].comparison.in_waves(r.case.wavelength)[key]:.5f}"
+                + ("*" if r.extra[method].retrieval.fell_back else "")
                 for r in results
             ]
             lines.append(f"{label:<{label_width}}" + "".join(f"{c:>{cell}}" for c in cells))
     lines.append("")
     lines.append("WFE in waves; piston removed; metrics over the main pupil support.")
+    if any(solved.retrieval.fell_back for r in results for solved in r.extra.values()):
+        lines.append("* the deconvolution's guard returned the plain map (it was not kept)")
     for r in results:
         lines.append(
             f"Case {r.case.number} input: {r.input.note}; unwrapping: {r.retrieval.unwrap}"
@@ -407,7 +410,12 @@ def results_json(results: list[CaseResult]) -> dict:
                 "tiwfs": r.in_waves(),
                 "paper": r.case.published,
                 **{
-                    EXTRA_METHODS[method].json_key: solved.comparison.in_waves(r.case.wavelength)
+                    EXTRA_METHODS[method].json_key: {
+                        **solved.comparison.in_waves(r.case.wavelength),
+                        # What made the map: a deconvolving method's guard may return plain's.
+                        "method": solved.retrieval.method,
+                        "fell_back": solved.retrieval.fell_back,
+                    }
                     for method, solved in r.extra.items()
                 },
             }

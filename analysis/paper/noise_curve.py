@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +24,7 @@ import numpy as np
 from tiwfs.analysis.paper.cases import AMPLITUDE_RATIO, CASES, run_case
 from tiwfs.optics.evaluation.truth import align_whole_waves, compare_to_truth, on_retrieval_grid
 from tiwfs.optics.propagation.detector import Detector
-from tiwfs.optics.retrieval.retriever import Retriever
+from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, Retriever
 
 
 def photon_noise_wfe(
@@ -59,7 +60,9 @@ class NoisePoint:
     """Median over seeds of the retrieval error at one photon count (waves RMS).
 
     ``plain_noise`` is the RMS of the noisy plain map minus the noiseless one: the part to
-    compare with the photon-noise ``law``.
+    compare with the photon-noise ``law``.  ``fallbacks``: of the seeds' deconvolved
+    retrievals, how many the guard returned as the plain map (their ``deconvolved`` error is
+    then plain's).
     """
 
     photons: float
@@ -67,6 +70,7 @@ class NoisePoint:
     deconvolved: float
     law: float
     plain_noise: float
+    fallbacks: int = 0
 
 
 def format_noise_curve(table: dict) -> str:
@@ -79,13 +83,15 @@ def format_noise_curve(table: dict) -> str:
     """
     lines = [
         f"Case {table['case']}: difference-map RMS (waves) against detected photons",
-        f"{'photons':>10}{'plain':>11}{'deconv':>11}{'plain noise':>13}{'law':>11}",
+        f"{'photons':>10}{'plain':>11}{'deconv':>11}{'plain noise':>13}{'law':>11}"
+        f"{'fallbacks':>11}",
     ]
     for p in table["points"]:
         lines.append(
             f"{p['photons']:>10.1e}{p['plain']:>11.5f}{p['deconvolved']:>11.5f}"
-            f"{p['plain_noise']:>13.5f}{p['law']:>11.5f}"
+            f"{p['plain_noise']:>13.5f}{p['law']:>11.5f}{p['fallbacks']:>11d}"
         )
+    lines.append("fallbacks: deconvolved retrievals returned as the plain map (of the seeds)")
     cross = table["photons_where_noise_equals_noiseless_error"]
     lines.append(
         f"photon noise outweighs the noiseless error below ~{cross['plain']:.1e} photons "
@@ -151,11 +157,16 @@ def noise_curve(
     points = []
     for count in photons:
         errors = {"plain": [], "deconvolved": [], "plain_noise": []}
+        fallbacks = 0
         for _ in range(seeds):
             data = detector.expose(frame.data, float(count), generator).data
             noisy = plain.retrieve(data)
             errors["plain"].append(error(noisy))
-            errors["deconvolved"].append(error(solver.retrieve(data)))
+            with warnings.catch_warnings():  # recorded as the point's fallbacks
+                warnings.simplefilter("ignore", DeconvolutionWarning)
+                deconvolved = solver.retrieve(data)
+            fallbacks += deconvolved.fell_back
+            errors["deconvolved"].append(error(deconvolved))
             # The noise part alone: the noisy map against the noiseless one, piston removed and
             # separate segments aligned by whole waves (their relative order is arbitrary).
             noisy_map = np.nan_to_num(noisy.wfe)
@@ -167,7 +178,12 @@ def noise_curve(
         median = {name: float(np.median(values)) for name, values in errors.items()}
         points.append(
             NoisePoint(
-                float(count), median["plain"], median["deconvolved"], law, median["plain_noise"]
+                float(count),
+                median["plain"],
+                median["deconvolved"],
+                law,
+                median["plain_noise"],
+                fallbacks,
             )
         )
     # The photon count below which noise outweighs the plain method's rim error.

@@ -261,6 +261,8 @@ def summarize(results: Sequence[dict], criterion: str, spec: float | None) -> di
     flags = [r["delay_in_range"] for r in results if "delay_in_range" in r]
     if flags:
         summary["delay_out_of_range"] = int(sum(not f for f in flags))
+    # A deconvolving method's trials whose map is the plain one (its guard fell back).
+    summary["fell_back"] = int(sum(bool(r.get("fell_back")) for r in results))
     if spec is not None:
         summary["yield"] = float(np.mean(values <= spec))
         summary["spec"] = spec

@@ -241,7 +241,9 @@ class Evaluator:
             ``rms``, ``ptv`` over the retrieved pupil and ``rms_sub``, ``ptv_sub`` over the
             ``R - r`` sub-pupil (piston, and tilt if the settings say so, removed);
             ``visibility`` (crossed lobe strength over the nominal design's, monochromatic
-            point-source frame: 1 when nothing degrades it) and ``strehl`` of the main arm.
+            point-source frame: 1 when nothing degrades it) and ``strehl`` of the main arm;
+            ``method``, the method that made the map, and ``fell_back``, whether a
+            deconvolving method's guard returned the plain map instead.
         """
         if self.detector is not None and rng is None:
             raise ValueError("a noisy evaluation needs a numpy Generator (rng)")
@@ -275,4 +277,6 @@ class Evaluator:
             # Sum of |lobe| inside the cut: the crossed term's strength.
             "visibility": float(np.sum(np.abs(lobe))) / self._nominal_lobe,
             "strehl": float(strehl),
+            "method": retrieval.method,
+            "fell_back": retrieval.fell_back,
         }

@@ -141,6 +141,9 @@ def _monte_carlo_section(
     if "delay_out_of_range" in stats:
         rows.append(["trials whose OPD exceeded the delay stroke", stats["delay_out_of_range"],
                      ""])  # fmt: skip
+    if stats.get("fell_back"):
+        rows.append(["trials whose deconvolved map fell back to the plain one",
+                     stats["fell_back"], ""])  # fmt: skip
     rows.append(["throughput of this run", results.trials_per_second, "trials/s"])
     table = report.Table("Monte Carlo statistics", ["statistic", "value", "unit"], rows)
     text = (

@@ -50,8 +50,11 @@ def test_paper_text_with_every_methods_rows(tmp_path, capsys):
     table = json.loads((out / "table1.json").read_text())
     for case in table["cases"]:
         assert case["method"] == "plain"
-        for key in ("tiwfs_deconvolved", "tiwfs_phase_shift", "tiwfs_phase_shift_deconvolved"):
-            assert set(case[key]) == set(case["paper"])
+        keys = ("tiwfs_deconvolved", "tiwfs_phase_shift", "tiwfs_phase_shift_deconvolved")
+        for key, method in zip(keys, methods[1:], strict=True):
+            assert set(case[key]) == {*case["paper"], "method", "fell_back"}
+            # Table 1's noiseless frames: every method's own map, none fell back.
+            assert case[key]["method"] == method and case[key]["fell_back"] is False
 
 
 def test_paper_method_choices_are_the_four_retrieval_methods(capsys):

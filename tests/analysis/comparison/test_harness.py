@@ -103,3 +103,22 @@ def test_json_output_is_the_results_file(tmp_path, capsys):
     assert printed == saved
     rows = printed["measurements"]
     assert {r["photons"] for r in rows} == {1e8} and all(r["pixels"] > 0 for r in rows)
+
+
+def test_every_row_records_the_method_that_made_its_map_and_the_fallbacks_are_counted(quick):
+    results = json.loads((quick / "results.json").read_text())["results"]
+    rows = results["measurements"]
+    deconvolved = [r for r in rows if r["sensor"] == "tiwfs deconvolved" and not r["failure"]]
+    assert deconvolved
+    for row in deconvolved:
+        # A fallback's map is the plain method's, and its row says so.
+        assert row["method"] == ("plain" if row["fell_back"] else "deconvolve")
+        assert ("fell back to plain" in row["notes"]) == row["fell_back"]
+    for row in rows:
+        if not row["sensor"].startswith("tiwfs"):
+            assert row["method"] is None and row["fell_back"] is False
+    for sensor, count in results["fallbacks"].items():
+        assert count == sum(r["fell_back"] for r in rows if r["sensor"] == sensor)
+    assert set(results["fallbacks"]) == {r["sensor"] for r in rows}
+    table = (quick / "tables").glob("*.csv")
+    assert any("fallbacks" in path.read_text() for path in table)

@@ -335,7 +335,8 @@ def test_every_method_is_at_least_as_good_as_the_plain_one_inside_r_minus_r(case
     inner = case.geometry.pupil_radius - case.geometry.reference_radius  # R - r
     plain = rms_waves(result.retrieval, result.reference, case.wavelength, inner)
     for method, solved in result.extra.items():
-        assert solved.retrieval.method == method
+        # The method's own map: a fallback would be the plain map, as good by construction.
+        assert solved.retrieval.method == method and not solved.retrieval.fell_back
         ours = rms_waves(solved.retrieval, solved.reference, case.wavelength, inner)
         # Measured (waves RMS): plain 3.5e-4, phase-shift the same, both deconvolutions 2.0e-4.
         assert ours <= plain * (1 + 1e-3), (method, ours, plain)
@@ -385,7 +386,8 @@ def test_each_extra_method_has_its_rows_caption_and_json_key(case1_every_method)
     labels = ("DECONVOLVED DIFF", "PHASE-SHIFT DIFF", "PS+DECONV DIFF")
     for method, key, label in zip(EXTRA, keys, labels, strict=True):
         waves_of = case1_every_method.extra[method].comparison.in_waves(lam)
-        assert entry[key] == waves_of
+        # The figures, and what made the map: the method itself (nothing fell back here).
+        assert entry[key] == {**waves_of, "method": method, "fell_back": False}
         rows = [line for line in lines if line.startswith(label)]
         assert [row.split()[-3:] for row in rows] == [
             ["-", "|", f"{waves_of['difference_ptv']:.5f}"],

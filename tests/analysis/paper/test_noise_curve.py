@@ -44,6 +44,7 @@ def test_the_plain_method_is_rim_limited_when_bright(curve):
 
 def test_deconvolution_beats_the_rim_limit_when_bright_and_degrades_gracefully(curve):
     faint, bright = curve["points"]
+    assert bright["fallbacks"] == 0  # the deconvolved maps, not plain ones
     assert bright["deconvolved"] < bright["plain"] / 3
     # Wiener regularisation keeps it near the plain method when photons are scarce.
     assert faint["deconvolved"] < 1.5 * faint["plain"]
@@ -84,16 +85,18 @@ def test_plot_noise_curve_writes_the_figure(tmp_path):
 
 def test_format_noise_curve_prints_a_row_per_photon_count():
     point = {"photons": 1e6, "plain": 0.05, "deconvolved": 0.04, "plain_noise": 0.03, "law": 0.02}
+    point["fallbacks"] = 0
     table = {
         "case": 2,
-        "points": [point, {**point, "photons": 1e9, "plain": 0.012}],
+        "points": [point, {**point, "photons": 1e9, "plain": 0.012, "fallbacks": 3}],
         "photons_where_noise_equals_noiseless_error": {"plain": 3.1e5, "deconvolved": 2.8e9},
     }
     assert format_noise_curve(table).splitlines() == [
         "Case 2: difference-map RMS (waves) against detected photons",
-        "   photons      plain     deconv  plain noise        law",
-        "   1.0e+06    0.05000    0.04000      0.03000    0.02000",
-        "   1.0e+09    0.01200    0.04000      0.03000    0.02000",
+        "   photons      plain     deconv  plain noise        law  fallbacks",
+        "   1.0e+06    0.05000    0.04000      0.03000    0.02000          0",
+        "   1.0e+09    0.01200    0.04000      0.03000    0.02000          3",
+        "fallbacks: deconvolved retrievals returned as the plain map (of the seeds)",
         "photon noise outweighs the noiseless error below ~3.1e+05 photons (plain, rim-limited) "
         "and ~2.8e+09 photons (deconvolved)",
     ]

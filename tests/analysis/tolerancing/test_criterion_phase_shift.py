@@ -58,9 +58,11 @@ def test_phase_shifting_with_the_deconvolution_evaluates(short):
     evaluator = Evaluator(short, settings)
     assert evaluator.retriever.source.steps.tolist() == [0.0, 2.1, 4.2]
     # SMALL's reference arm is aberrated (15 nm of Z5 and Z8): the deconvolution's model of an
-    # aberration-free reference disk does not fit, and its guard keeps the plain estimate.
-    with pytest.warns(DeconvolutionWarning, match="returning the plain map"):
+    # aberration-free reference disk does not fit, and its guard keeps the phase-shift map,
+    # which the result records.
+    with pytest.warns(DeconvolutionWarning, match="returning the phase-shift map"):
         result = evaluator.evaluate(short)
+    assert result["fell_back"] and result["method"] == "phase-shift"
     assert np.isfinite(result["rms"]) and result["rms"] < WAVELENGTH / 50
     assert result["visibility"] == pytest.approx(1.0, abs=1e-6)
 

@@ -75,6 +75,7 @@ def test_calibration_restores_the_deconvolution_accuracy(mismatched):
     assert nominal.fell_back
     plain = Retriever.for_frame(frame).retrieve(frame)
     calibrated = calibration.retriever(frame).retrieve(frame)
+    assert not calibrated.fell_back
     assert _error(nominal) > 1 / 200
     assert _error(calibrated) < 1 / 1000
     assert _error(calibrated) < _error(plain) / 20

@@ -161,10 +161,9 @@ def test_a_frame_from_a_finer_pupil_by_mft_is_retrieved_better_than_plain():
     pupil = two_arm_pupil(3 * N, PIXEL / 3, geometry, main_opd=_aberration, oversample=4)
     frame = _frame_on(sampling, pupil)
     plain = _rms_error(Retriever(geometry, sampling).retrieve(frame), _aberration)
-    solved = _rms_error(
-        Retriever(geometry, sampling, "deconvolve", oversample=4).retrieve(frame), _aberration
-    )
-    assert solved < plain / 2
+    result = Retriever(geometry, sampling, "deconvolve", oversample=4).retrieve(frame)
+    assert not result.fell_back and result.method == "deconvolve"
+    assert _rms_error(result, _aberration) < plain / 2
 
 
 def test_fractional_optical_axis_is_honoured():
