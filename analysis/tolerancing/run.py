@@ -150,6 +150,9 @@ def _monte_carlo_section(
         rows.append(["trials resumed from the store (--resume)", stats["trials_resumed"], ""])
     if stats["trials_run"]:
         rows.append(["throughput of this run", stats["trials_per_second"], "trials/s"])
+    if stats.get("fell_back"):
+        rows.append(["trials whose deconvolved map fell back to the plain one",
+                     stats["fell_back"], ""])  # fmt: skip
     table = report.Table("Monte Carlo statistics", ["statistic", "value", "unit"], rows)
     text = (
         "Every tolerance drawn per trial from its distribution (seeded per trial, so "
