@@ -110,6 +110,7 @@ def calibrate_reference(
         tolerance=1e-12,
         max_iterations=150,
         kernel_margin=MAX_OFFSET_PIXELS + MAX_RADIUS_CHANGE * r / pixel + 1,
+        self_calibration=False,  # this fit replaces the solver's own
     )
     solver, lobe = retriever.solver, retriever.lobe(frame)
     # Unknowns of order one: offsets in pixels, radius in percent, tilts in units of a quarter
@@ -190,7 +191,8 @@ def estimate_reference_tilt(retriever: Retriever, frame: Frame | np.ndarray) -> 
     ----------
     retriever : Retriever
         A deconvolving retriever (method ``"deconvolve"`` or ``"phase-shift-deconvolve"``)
-        with the nominal reference.
+        with the nominal reference (``self_calibration=False``: a self-calibrated kernel
+        absorbs part of the tilt's misfit into its centre and radius).
     frame : Frame or ndarray
         What the retriever reads: one frame, or a phase-stepped set.
 

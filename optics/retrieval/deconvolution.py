@@ -45,9 +45,11 @@ import numpy as np
 
 from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, transmission
 from tiwfs.optics.retrieval.acceptance import AcceptanceGuard
+from tiwfs.optics.retrieval.band_kernel import BAND_REACH, band_limited_kernel
 from tiwfs.optics.retrieval.conjugate_gradients import ConjugateGradients, inner_product
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 from tiwfs.optics.retrieval.instrument_model import (
+    CONTINUOUS,
     EDGE_SAMPLES,
     SAMPLINGS,
     KernelModel,
@@ -56,6 +58,8 @@ from tiwfs.optics.retrieval.instrument_model import (
     taper_blur,
     with_edge_ring,
 )
+from tiwfs.optics.retrieval.kernel_fit import FIT_MARGIN, fit_kernel
+from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
 from tiwfs.optics.retrieval.regularization import RegularizationRules
@@ -67,6 +71,11 @@ def _trim(values: np.ndarray, *axes_indices: np.ndarray):
     cols = np.flatnonzero(values.any(axis=0))
     box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
     return values[box], axes_indices[0][box[0]], axes_indices[1][box[1]]
+
+
+def _is_disk(aperture: Aperture) -> bool:
+    """Whether an aperture is a disk (obscured or not) whose centre and radius can be fitted."""
+    return isinstance(aperture, CircularPupil) and not aperture.spider_vanes
 
 
 def _index_range(low: float, high: float) -> np.ndarray:
@@ -111,6 +120,10 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
     #: ``oversample="auto"`` chooses on the first frame and keeps the model (frames of one
     #: instrument share it) until a frame's misfit exceeds this multiple of the chooser's.
     redecide_factor = 3.0
+    #: Waves of predicted error (``misfit_gain`` times the fitted kernel's misfit, the
+    #: noise's removed) above which the self-calibration's fit is not kept: a good fit
+    #: predicts 0.0005-0.002 (HCIPy's and our own frames), a defocused reference arm 0.076.
+    fit_trust = 0.01
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid, self.regularization = grid, options.regularization
@@ -122,16 +135,29 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
             geometry.reference_radius, center=geometry.baseline_vector
         )
         samplings = SAMPLINGS if options.oversample == "auto" else (options.oversample,)
-        margin = options.edge_margin if "exact" in samplings else 0.0
+        margin = options.edge_margin if set(samplings) & set(CONTINUOUS) else 0.0
         # The output grid covers every candidate's unknowns (the edge ring included); each
         # model trims its own unknowns and kernel and pads its own grid.
         qy, qx = self._unknown_box(margin)
         # A taper of the frame blurs the lobe by the taper's spectrum: fold it into the kernel.
         self.taper_blur = taper_blur(grid)
         reach = 0 if self.taper_blur is None else (self.taper_blur[0].size - 1) // 2
+        if "band" in samplings:  # the band-limited kernel's sinc tails
+            reach += BAND_REACH
+        # Self-calibration fits a disk's centre and radius in a continuous model.
+        calibrates = options.self_calibration and bool(set(samplings) & set(CONTINUOUS))
+        self.fit_reference = reference if calibrates and _is_disk(reference) else None
+        self.calibration: KernelFit | None = None
+        self.fit_pending = self.fit_reference is not None  # fit on the next deciding frame
+        # The header's baseline vector and reference radius where the retriever was rebuilt
+        # at fitted ones (the fit reports against the header), else None.
+        self.header_reference: tuple[tuple[float, float], float] | None = None
+        if self.fit_reference is not None:
+            reach += FIT_MARGIN
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
         self.kernel_x, self.kernel_y = kx, ky
-        self.trim_kernel = options.kernel_margin == 0
+        # A kernel the fit moves in its box stays whole.
+        self.trim_kernel = options.kernel_margin == 0 and self.fit_reference is None
         pixel = grid.sampling.pupil_pixel
         self.x, self.y = qx * pixel, qy * pixel
         self.mask = support.inside(self.x[None, :], self.y[:, None])
@@ -189,11 +215,9 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         x, y = self.x[None, :], self.y[:, None]
         # Which pixels an edge touches needs no exact area: 8 x 8 sub-pixels serve any shape
         # (the edge ring covers what they miss).
-        touched = (
-            transmission(support, x, y, pixel, EDGE_SAMPLES if sampling == "exact" else sampling)
-            > 0
-        )
-        if sampling == "exact":
+        continuous = sampling in CONTINUOUS
+        touched = transmission(support, x, y, pixel, EDGE_SAMPLES if continuous else sampling) > 0
+        if continuous:
             touched = with_edge_ring(touched, margin)
         touched, qy, qx = _trim(touched, np.arange(self.y.size), np.arange(self.x.size))
         kernel = self._sample_kernel(reference, sampling, self.kernel_y, self.kernel_x)
@@ -230,13 +254,23 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         return model
 
     def _sample_kernel(
-        self, aperture: Aperture, sampling: int | str, ky: np.ndarray, kx: np.ndarray
+        self,
+        aperture: Aperture,
+        sampling: int | str,
+        ky: np.ndarray,
+        kx: np.ndarray,
+        edge_variance: float = 0.0,
     ) -> np.ndarray:
         """The reference transmission on the kernel box's pupil-grid pixels ``(ky, kx)``,
-        sampled by ``sampling`` and normalised to unit sum so that U keeps the scale of the
-        lobe."""
+        sampled by ``sampling`` (``"band"``: :func:`band_limited_kernel`, its edge softened
+        by a Gaussian of ``edge_variance`` pixels squared) and normalised to unit sum so that
+        U keeps the scale of the lobe."""
         pixel = self.grid.sampling.pupil_pixel
-        kernel = transmission(aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, sampling)
+        if sampling == "band":
+            kernel = band_limited_kernel(aperture, ky, kx, pixel, edge_variance)
+        else:
+            x, y = kx[None, :] * pixel, ky[:, None] * pixel
+            kernel = transmission(aperture, x, y, pixel, sampling)
         if kernel.sum() <= 0:
             raise ValueError("the reference aperture covers no pupil pixel")
         kernel = kernel / kernel.sum()
@@ -349,12 +383,27 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         iterations and its ``A U - L`` (:meth:`_lobe_error`); ``kept``, those of this frame
         in the current model, stand if the competition keeps that model (no second solve)."""
         current = self.model
+        pixel_choice = None  # a pixel-centre model the trials chose, before any fit
         if choose and len(self.models) > 1:
             misfits = []
             for model in self.models:
                 trial, _ = self.solve(lobe, tau, model, max_iterations=self.trial_iterations)
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
+            if self.model.sampling not in CONTINUOUS:
+                pixel_choice = self.model
+            if self.fit_reference is not None:
+                # A header that is off misfits every kernel: the continuous models are
+                # fitted (and choose between themselves) before they are judged against the
+                # pixel-centre one.
+                continuous = [i for i, m in enumerate(self.models) if m.sampling in CONTINUOUS]
+                self.model = self.models[min(continuous, key=lambda i: misfits[i])]
+                self.fit_pending = True
+            elif self.model.sampling in CONTINUOUS:
+                self.model = self._converged_choice(lobe, tau)
+        if self.fit_pending and self.model.sampling in CONTINUOUS:
+            self.calibration = self._fitted(lobe, tau, pixel_choice)
+            kept = None  # the kernel changed: solve again, from the plain estimate
         if kept is not None and self.model is current:
             field, iterations, error = kept
         else:
@@ -364,6 +413,41 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         if choose:
             self.decided = self._misfit()
         return field, iterations, error
+
+    def _fitted(
+        self, lobe: np.ndarray, tau: float, pixel_choice: KernelModel | None
+    ) -> KernelFit | None:
+        """Fit the continuous models' kernel (:func:`fit_kernel`, which also chooses between
+        them) and keep the fit if it explains the frame: its misfit, less the noise's, must
+        predict less than :attr:`fit_trust` waves (a reference outside the disk family, e.g.
+        an aberrated arm, is not fitted but misfitted: back to the header's kernels), and it
+        must fit better than the pixel-centre model the trials chose, if they chose one."""
+        self.fit_pending = False
+        fit = fit_kernel(self, lobe, 0.0)
+        misfit = math.sqrt(max(fit.misfit**2 - self.last_noise_residual**2, 0.0))
+        if self.misfit_gain * misfit > self.fit_trust:
+            for model in self.models:
+                ky, kx = model.kernel_box
+                nominal = self._sample_kernel(self.fit_reference, model.sampling, ky, kx)
+                model.set_kernel(nominal, model.filters.shape)
+            self.model = pixel_choice or self.model
+            return None
+        if pixel_choice is not None:
+            trial, _ = self.solve(lobe, tau, pixel_choice)
+            if self.relative_residual(lobe, trial, pixel_choice) < fit.misfit:
+                self.model = pixel_choice
+                return None
+        return fit
+
+    def _converged_choice(self, lobe: np.ndarray, tau: float) -> KernelModel:
+        """The continuous model whose converged solution fits the lobe best: the exact-area
+        and band-limited models part only late (the band one converges faster, ahead after
+        30 iterations on grey-edged frames the exact one fits twice as well at 80)."""
+        rivals = [model for model in self.models if model.sampling in CONTINUOUS]
+        if len(rivals) < 2:
+            return self.model
+        misfits = [self.relative_residual(lobe, self.solve(lobe, tau, m)[0], m) for m in rivals]
+        return rivals[int(np.argmin(misfits))]
 
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid

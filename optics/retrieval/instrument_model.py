@@ -24,9 +24,16 @@ from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 
 #: The candidate samplings of the reference (and of the support's edge pixels) that
 #: ``oversample="auto"`` chooses from per frame: pixel centres (the hard edges a simulator
-#: draws on its grid) and exact pixel-area fractions (a continuous pupil integrated over each
-#: pupil pixel, as an instrument forms it).
-SAMPLINGS = (1, "exact")
+#: draws on its grid), exact pixel-area fractions (a continuous pupil integrated over each
+#: pupil pixel and transformed periodically, as a simulator's grey edges are) and the
+#: band-limited disk (a continuous pupil seen by a detector of finite extent, as an
+#: instrument or another simulator's matrix transform forms it;
+#: :mod:`~tiwfs.optics.retrieval.band_kernel`).
+SAMPLINGS = (1, "exact", "band")
+#: The samplings of a continuous pupil: the main field is free on an edge ring around the
+#: support, and the reference's centre and radius are continuous parameters (fitted by
+#: :mod:`~tiwfs.optics.retrieval.kernel_fit`).
+CONTINUOUS = ("exact", "band")
 #: Sub-pixels per axis that find the pixels a support's edge touches in the exact model.
 EDGE_SAMPLES = 8
 
@@ -148,11 +155,22 @@ class KernelModel:
         The lobe is zero outside the R + r cut, and so is the true U * k there: the whole
         padded grid is data, so A^H A is the circulant |K|^2 and costs one FFT pair.
         """
-        flipped = np.zeros(shape, dtype=kernel.dtype)
-        flipped[: kernel.shape[0], : kernel.shape[1]] = kernel[::-1, ::-1]
-        spectrum = sfft.fft2(flipped, workers=1)
+        spectrum = kernel_spectrum(kernel, shape)
         # Stored as complex64 although |K|^2 is real: numpy multiplies complex64 by complex64
         # twice as fast as by float32.
         self.gain = (np.abs(spectrum) ** 2).astype(np.complex64)
         self.matched_response = self.filters.response(spectrum.conj().astype(np.complex64))
         self.prediction = self.filters.response(spectrum.astype(np.complex64))
+
+    def kernel_response(self, kernel: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+        """Another kernel's prediction filter (``K`` in the filters' form) on this grid, e.g.
+        a kernel's derivative for the self-calibration's Jacobian."""
+        return self.filters.response(kernel_spectrum(kernel, shape).astype(np.complex64))
+
+
+def kernel_spectrum(kernel: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The FFT of the flipped kernel zero-padded to ``shape``: ``A U`` is ``U``'s convolution
+    with it."""
+    flipped = np.zeros(shape, dtype=kernel.dtype)
+    flipped[: kernel.shape[0], : kernel.shape[1]] = kernel[::-1, ::-1]
+    return sfft.fft2(flipped, workers=1)

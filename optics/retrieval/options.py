@@ -46,21 +46,25 @@ class RetrievalOptions:
     reference : Aperture, optional
         Deconvolution: reference aperture in pupil coordinates (centred on the baseline
         vector); default a disk of radius ``r`` at ``B``.
-    oversample : "auto", int or "exact"
+    oversample : "auto", int, "exact" or "band"
         Deconvolution: how the solver's model samples the reference (and finds the pixels the
         main support touches).  ``"exact"``: the continuous reference disk integrated over
         each pupil pixel (exact area fractions), with the main field free on a ring of
-        ``edge_margin`` pixels around the support, the model of an instrument (docs/methods.md
-        §2.5).  ``1``: pixel-centre sampling, the hard edges a simulator draws on its grid
-        (:func:`~tiwfs.optics.propagation.two_arm.two_arm_pupil`'s default); ``k > 1``: a ``k x k``
-        sub-pixel grid (a simulator's grey edges).  ``"auto"`` (the default) tries ``1`` and
-        ``"exact"`` on each frame and keeps the one whose prediction fits the lobe better;
-        the kernel must match the frame: a one-pixel difference along its edge costs more than
-        the plain method's error.
+        ``edge_margin`` pixels around the support, the model of a continuous pupil drawn
+        with grey edges and transformed periodically (docs/methods.md §2.5).  ``"band"``: the
+        reference disk's continuous spectrum kept inside the band a detector of finite extent
+        sees (:mod:`~tiwfs.optics.retrieval.band_kernel`), with the same edge ring, the model
+        of an instrument and of other simulators' matrix transforms.  ``1``: pixel-centre
+        sampling, the hard edges a simulator draws on its grid
+        (:func:`~tiwfs.optics.propagation.two_arm.two_arm_pupil`'s default); ``k > 1``: a
+        ``k x k`` sub-pixel grid (a simulator's grey edges).  ``"auto"`` (the default) tries
+        ``1``, ``"exact"`` and ``"band"`` on each retriever's first frame and keeps the one
+        whose prediction fits the lobe better; the kernel must match the frame: a one-pixel
+        difference along its edge costs more than the plain method's error.
     edge_margin : float
-        Deconvolution, ``"exact"`` model only: pixels around the support where the main
-        field stays free (a finite detector band-limits the pupil, whose field then rings
-        past its edge).
+        Deconvolution, ``"exact"`` and ``"band"`` models only: pixels around the support
+        where the main field stays free (a finite detector band-limits the pupil, whose
+        field then rings past its edge).
     regularization : float, "auto" or "discrepancy"
         Deconvolution: Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero
         frequency.  ``"auto"`` sets it per frame to the Wiener ratio ``tau = noise power /
@@ -90,6 +94,11 @@ class RetrievalOptions:
         Deconvolution: pixels of margin kept around the reference kernel instead of trimming
         it to its bounding box (for :func:`~tiwfs.optics.retrieval.calibration.calibrate_reference`,
         which moves and resizes the kernel).
+    self_calibration : bool
+        Deconvolution: on a retriever's first frame, fit the reference kernel of a continuous
+        model (``"exact"`` or ``"band"``) to the frame, its centre, radius and (band) edge
+        profile (:func:`~tiwfs.optics.retrieval.kernel_fit.fit_kernel`), and keep the fit
+        (``solver.calibration``) for later frames; a disk reference only.
     fft_backend : {"auto", "fftw", "fftw-measure", "scipy"}
         Deconvolution: transforms of the solver's filters
         (:class:`~tiwfs.optics.retrieval.fft_plans.CirculantFilter`): ``"auto"`` uses estimated FFTW
@@ -124,6 +133,7 @@ class RetrievalOptions:
     max_iterations: int = 80
     reference_tilt: tuple[float, float] = (0.0, 0.0)
     kernel_margin: float = 0.0
+    self_calibration: bool = True
     fft_backend: str = "auto"
     normalise_flux: bool = True
     max_condition: float = MAX_CONDITION
@@ -150,11 +160,12 @@ class RetrievalOptions:
                 f"reference_tilt must be two finite slopes, got {self.reference_tilt!r}"
             )
         object.__setattr__(self, "reference_tilt", tilt)
-        if self.oversample not in ("auto", "exact") and not (
+        if self.oversample not in ("auto", "exact", "band") and not (
             isinstance(self.oversample, int) and self.oversample >= 1
         ):
             raise ValueError(
-                f"oversample must be 'auto', 'exact' or an integer >= 1, got {self.oversample!r}"
+                "oversample must be 'auto', 'exact', 'band' or an integer >= 1, got "
+                f"{self.oversample!r}"
             )
         if not 0 <= self.edge_margin <= 10:
             raise ValueError(f"edge_margin must lie in [0, 10] pixels, got {self.edge_margin!r}")

@@ -32,6 +32,7 @@ from tiwfs.optics.io.frame import Frame
 from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
+from tiwfs.optics.retrieval.kernel_report import FOLLOW_SHIFT_PIXELS, KernelFit
 from tiwfs.optics.retrieval.lobe_sources import (
     FrameLobe,
     FringeCheck,
@@ -96,6 +97,11 @@ class Retrieval:
     regularization : float or None
         Deconvolving methods: the Tikhonov weight ``tau`` the solver used (the rule's choice
         for ``"auto"`` and ``"discrepancy"``); ``None`` for the plain methods.
+    calibration : KernelFit or None
+        Deconvolving methods with ``self_calibration``: the reference kernel fitted to the
+        retriever's first frame (centre, radius, edge; :mod:`~tiwfs.optics.retrieval.kernel_fit`)
+        and used for this map; ``None`` where none was fitted (a plain method, a pixel-centre
+        model, or ``self_calibration=False``).
     """
 
     wfe: np.ndarray
@@ -110,6 +116,7 @@ class Retrieval:
     plain_residual: float | None = None
     fell_back: bool = False
     regularization: float | None = None
+    calibration: KernelFit | None = None
 
     @property
     def pixel(self) -> float:
@@ -127,6 +134,11 @@ class Retrieval:
         phase; for "deconvolve", the retrieved pupil amplitude)."""
         modulus = np.abs(self.field)
         return modulus / modulus.max()
+
+
+class HeaderGeometryWarning(UserWarning):
+    """The reference kernel fitted to the frame puts the baseline or the reference radius
+    away from the header's: the map uses the fitted values (``Retrieval.calibration``)."""
 
 
 class DeconvolutionWarning(UserWarning):
@@ -237,6 +249,7 @@ class Retriever:
         if stepped == (steps is None):
             needs = "the phase steps (steps=...)" if stepped else "one frame: steps=None"
             raise ValueError(f"method {method!r} takes {needs}, got steps={steps!r}")
+        self.steps = steps
         source_type.check_geometry(geometry, sampling, options.allow_overlap)
         check_pupil_samples(geometry, sampling)
         grid = LobeGrid(
@@ -317,9 +330,53 @@ class Retriever:
 
     def retrieve(self, frames: Frames) -> Retrieval:
         """Retrieve the WFE of one frame, or of a phase-stepped set (a ``(K, n, n)`` cube or
-        K frames in step order): lobe, solver, unwrapping and piston removal."""
+        K frames in step order): lobe, solver, unwrapping and piston removal.
+
+        A deconvolving retriever that fits its kernel (``self_calibration``) and finds the
+        reference more than :data:`~tiwfs.optics.retrieval.kernel_report.FOLLOW_SHIFT_PIXELS` from
+        the header's baseline reads the lobe again at the fitted baseline (once: the lobe's
+        cut is centred on the baseline) and warns (:class:`HeaderGeometryWarning`) where the
+        fitted baseline or reference radius differs from the header's; it raises
+        ``ValueError`` naming the card where the fit ends on its bounds."""
         spectrum, total = self.source.spectrum(frames)
-        return self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
+        result = self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
+        fit = result.calibration
+        if fit is None:
+            return result
+        if fit.refusal() is not None:
+            raise ValueError(fit.refusal())
+        if fit.shift_pixels > FOLLOW_SHIFT_PIXELS and not self.followed:
+            self._follow(fit)
+            return self.retrieve(frames)
+        note = fit.header_note()
+        if note is not None:
+            warnings.warn(note, HeaderGeometryWarning, stacklevel=2)
+        return result
+
+    #: Whether this retriever was rebuilt at a fitted baseline (:meth:`retrieve`).
+    followed = False
+
+    def _follow(self, fit: KernelFit) -> None:
+        """Rebuild on the fitted baseline and reference radius, keeping the header's for the
+        report (the rebuilt solver fits again, from there)."""
+        header = self.geometry
+        geometry = replace(
+            header,
+            baseline=fit.baseline,
+            baseline_angle=fit.baseline_angle,
+            reference_radius=fit.radius,
+        )
+        rebuilt = Retriever(
+            geometry,
+            self.sampling,
+            self.method,
+            steps=self.steps,
+            optical_axis=self.optical_axis,
+            options=self.options,
+        )
+        self.__dict__.update(rebuilt.__dict__)
+        self.followed = True
+        self.solver.header_reference = (header.baseline_vector, header.reference_radius)
 
     def retrieve_lobe(self, spectrum: np.ndarray, total: float, lobe: np.ndarray) -> Retrieval:
         """Finish a retrieval from a :meth:`spectrum` and its lobe, both computed once (a
@@ -349,6 +406,7 @@ class Retriever:
             data_residual=residual,
             plain_residual=plain,
             regularization=self.solver.last_regularization,
+            calibration=self.solver.calibration,
         )
 
     def _finish(self, field: np.ndarray, solver) -> Retrieval:

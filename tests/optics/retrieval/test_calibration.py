@@ -114,7 +114,9 @@ def test_a_reference_tilt_is_estimated_from_the_frame_and_then_removed():
         N, PIXEL, geometry, main_opd=_aberration, reference_opd=lambda x, y: sx * x + sy * y
     )
     frame = psf(pupil, SAMPLING).astype(np.float64)
-    naive = Retriever(geometry, SAMPLING, "deconvolve")
+    # The nominal reference: the tilt is fitted against it, not against a self-calibrated
+    # kernel (whose centre and radius would have absorbed part of the tilt's misfit).
+    naive = Retriever(geometry, SAMPLING, "deconvolve", self_calibration=False)
     with pytest.warns(DeconvolutionWarning):  # the untilted model misfits: plain map back
         assert _error(naive.retrieve(frame)) > 1 / 100
     estimate = estimate_reference_tilt(naive, frame)

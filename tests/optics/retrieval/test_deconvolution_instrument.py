@@ -82,20 +82,27 @@ def test_frames_the_model_did_not_make_are_retrieved_to_lambda_over_300(frames, 
     retriever, solved = retrieve(frame, axis=axis)
     _, plain = retrieve(frame, "plain", axis=axis)
     full, inner = errors(solved)
-    # Measured: 0.0008, 0.0009 and 0.0031 waves (plain: 0.020 full, 0.0039 inner).
+    # Measured: 0.0008, 0.0009 and 0.0013 waves (plain: 0.020 full, 0.0039 inner).
     assert full < 1 / 300
     assert inner < errors(plain)[1]
-    assert retriever.solver.model.sampling == "exact"  # the continuous instrument's model
+    # The periodic transforms of a continuous pupil take the exact-area model, the finite
+    # detector the band-limited one (0.0031 waves in the exact-area model).
+    expected = "band" if name == "finite" else "exact"
+    assert retriever.solver.model.sampling == expected
     assert not solved.fell_back and solved.data_residual < 1e-2 * solved.plain_residual
 
 
 def test_a_tapered_finite_detector_frame_is_retrieved_better(frames):
-    # The taper's blur of the lobe is part of the model: it costs nothing on an exact frame
-    # and cuts the finite detector's error by a third (measured 0.0021 against 0.0031 waves).
+    # The taper's blur of the lobe is part of the model: in the exact-area model it cuts the
+    # finite detector's error by a third (measured 0.0021 against 0.0031 waves); the
+    # band-limited model, which the frame chooses, needs it less (0.0012 against 0.0013).
     frame, axis = frames["finite"]
-    bare = errors(retrieve(frame, axis=axis)[1])[0]
-    tapered = errors(retrieve(frame, axis=axis, apodization=0.5)[1])[0]
+    exact = {"oversample": "exact", "self_calibration": False}
+    bare = errors(retrieve(frame, axis=axis, **exact)[1])[0]
+    tapered = errors(retrieve(frame, axis=axis, apodization=0.5, **exact)[1])[0]
     assert tapered < 0.8 * bare
+    band = errors(retrieve(frame, axis=axis)[1])[0]
+    assert errors(retrieve(frame, axis=axis, apodization=0.5)[1])[0] < band < 0.5 * bare
 
 
 def test_binary_frames_keep_the_pixel_centre_model_with_and_without_a_taper():
@@ -111,12 +118,21 @@ def test_a_mismatched_reference_needs_the_calibration_inside_r_minus_r():
     # (d): the true reference hole is 2 % larger than nominal and 0.2 pixel off along x.
     data = instrument_frame(GEOMETRY, SAMPLING, opd, "binned", 3, None, 1.02, (0.2, 0.0))
     _, plain = retrieve(data, "plain")
-    # Uncalibrated, the deconvolution beats plain over the pupil (measured 0.0067 against
+    # The self-calibration (the default) fits both: measured 0.19990 pixel and +1.991 %,
+    # 0.0009 / 0.0007 waves.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeconvolutionWarning)
+        _, fitted = retrieve(data)
+    fit = fitted.calibration.parameters
+    assert fit.shift_x == pytest.approx(0.2, abs=0.01) and abs(fit.shift_y) < 0.01
+    assert fit.radius_percent == pytest.approx(2.0, abs=0.05)
+    assert errors(fitted)[0] < 1 / 300 and errors(fitted)[1] < errors(plain)[1]
+    # Without it, the deconvolution beats plain over the pupil (measured 0.0067 against
     # 0.020 waves) but not inside R - r (0.0070 against 0.0050).  Its misfit (8.5e-4, 10x
     # the right model's) predicts 0.0085 waves, more than its 0.0076 waves of difference from
     # plain inside R - r: the guard returns the plain map.
     with pytest.warns(DeconvolutionWarning, match="inside R - r"):
-        _, nominal = retrieve(data)
+        _, nominal = retrieve(data, self_calibration=False)
     assert nominal.fell_back and nominal.data_residual > 5 * 9.4e-5
     assert errors(nominal) == pytest.approx(errors(plain))
     frame = Frame(data.astype(np.float32), WAVELENGTH, FOCAL, SAMPLING.pixel_pitch, GEOMETRY)

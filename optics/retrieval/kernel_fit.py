@@ -1,0 +1,322 @@
+"""Self-calibration: the deconvolution fits its reference kernel to the frame it solves.
+
+The header's geometry is a nominal: a reference hole a few percent larger than drawn, a
+baseline one percent off (2.6 pupil pixels at ``tiwfs simulate``'s defaults), a soft edge,
+all change the kernel the lobe was made with, and a kernel that is not the frame's turns
+into rings at its spectral zeros.  Only the true kernel lets the support-constrained field
+fit the over-determined lobe, so :func:`fit_kernel` fits the kernel's parameters to it by
+variable projection: for parameters ``p`` the field ``U(p)`` is the least-squares solution
+in the kernel ``k(p)`` (a PCG solve, warm-started from the last).  The radius (and the edge)
+follow the misfit ``||A(p) U(p) - L||``: a scan, then Gauss-Newton steps with Kaufman's
+Jacobian, the columns ``P (U * dk/dp_j)`` with ``P`` the projection off the range of ``A``
+on the support (one short solve per parameter: the part of a kernel change the field can
+absorb is no information on the kernel).  The centre does not: the edge ring of free field
+absorbs a kernel shift into a shift of the field, so the centre follows the field's
+footprint back onto the support.
+
+The parameters (:class:`~tiwfs.optics.retrieval.kernel_report.KernelParameters`): the
+reference centre's offset from the header's baseline vector (pupil pixels, x and y), its
+radius change (percent) and, for the band-limited model, the variance of a Gaussian
+softening of its edge (pupil pixels squared, negative for a sharper edge; an edge profile).
+Kernels for the fit come from the solver's own sampling of a disk
+(``DeconvolutionSolver._sample_kernel``), their derivatives by central differences on the
+small kernel box (no solve). The fit costs 20 to 40 solves on the retriever's first frame
+only; its result, :class:`~tiwfs.optics.retrieval.kernel_report.KernelFit`, is kept with the
+model and reported with every retrieval.
+
+Bounds: the centre moves at most
+:data:`~tiwfs.optics.retrieval.kernel_report.MAX_SHIFT_PIXELS`, the radius at most
+:data:`~tiwfs.optics.retrieval.kernel_report.MAX_RADIUS_PERCENT`; a fit that ends on a bound
+means the header is further off than the solver can follow, and
+:meth:`~tiwfs.optics.retrieval.kernel_report.KernelFit.refusal` names the card.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from tiwfs.optics.pupil.apertures import CircularPupil
+from tiwfs.optics.retrieval.instrument_model import CONTINUOUS
+from tiwfs.optics.retrieval.kernel_report import (
+    MAX_RADIUS_PERCENT,
+    MAX_SHIFT_PIXELS,
+    KernelFit,
+    KernelParameters,
+)
+
+#: Pixels of kernel box the fit needs beyond the nominal disk: the largest shift plus the
+#: largest radius change of a reference up to 8 pixels in radius.
+FIT_MARGIN = 6.0
+#: Largest edge softening (variance of its Gaussian, pupil pixels squared, either sign) of
+#: the band-limited reference.
+MAX_EDGE_VARIANCE = 2.0
+#: Gauss-Newton steps at most, and the largest parameter change (in the units above) below
+#: which the fit has converged.
+MAX_STEPS = 6
+STEP_TOLERANCE = 2e-3
+#: Amplitude levels (over the median) between which a field's footprint rises from 0 to 1.
+FOOTPRINT_LEVELS = (0.25, 0.75)
+#: Centring moves (one solve each) before and after the radius scan.
+CENTRING_MOVES = 2
+#: PCG iterations of the scan's and the centring's solves (each warm-started from the last):
+#: enough to rank the radii, not to converge.
+SCAN_ITERATIONS = 20
+#: The radius changes (percent) scanned for the best start of the Gauss-Newton steps.
+RADIUS_SCAN = tuple(range(-16, 17, 4))
+#: A fitted misfit below this multiple of the noise-only residual is the noise's: the models
+#: and an edge profile are not told apart by it.
+NOISE_DOMINATED = 1.5
+#: Halvings of a Gauss-Newton step on the kernel's shape that does not lower the misfit.
+HALVINGS = 3
+#: Central-difference step of the kernel derivatives (in the parameters' units).
+DIFFERENCE = 0.05
+#: PCG iterations of each projection solve: the projection needs the field's response to a
+#: kernel change only roughly; its error scales the step, not its fixed point.
+PROJECTION_ITERATIONS = 25
+
+
+def _real(values: np.ndarray) -> np.ndarray:
+    """A complex array as one real vector (real parts, then imaginary parts)."""
+    flat = values.ravel()
+    return np.concatenate([flat.real, flat.imag]).astype(np.float64)
+
+
+class _Fit:
+    """The state of one fit: the solver, its chosen model, the lobe and the kernel family."""
+
+    def __init__(self, solver, lobe: np.ndarray, tau: float, reference: CircularPupil) -> None:
+        self.solver, self.lobe, self.tau = solver, lobe, tau
+        self.reference = reference
+        self.pixel = solver.grid.sampling.pupil_pixel
+        self.solves = 0
+        self.use(solver.model)
+
+    def use(self, model) -> None:
+        """Fit ``model`` from now on (its parameters: the band model's edge variance too)."""
+        self.model = model
+        self.count = 4 if model.sampling == "band" else 3
+        limits = (MAX_SHIFT_PIXELS, MAX_SHIFT_PIXELS, MAX_RADIUS_PERCENT, MAX_EDGE_VARIANCE)
+        self.limits = np.array(limits[: self.count])
+        # The support's centroid on the model's box (pixels (x, y)): where a field solved
+        # with the true kernel centre has its own.
+        ny, nx = model.size
+        self.support_centroid = _centroid(model.unknown[:ny, :nx].real)
+
+    def reference_at(self, p: np.ndarray) -> CircularPupil:
+        cx, cy = self.reference.center
+        return CircularPupil(
+            self.reference.radius * (1 + 0.01 * p[2]),
+            center=(cx + p[0] * self.pixel, cy + p[1] * self.pixel),
+        )
+
+    def kernel(self, p: np.ndarray) -> np.ndarray:
+        ky, kx = self.model.kernel_box
+        variance = p[3] if self.count > 3 and p.size > 3 else 0.0
+        return self.solver._sample_kernel(
+            self.reference_at(p), self.model.sampling, ky, kx, variance
+        )
+
+    def solve(
+        self, p: np.ndarray, start: np.ndarray | None, iterations: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The field in kernel ``k(p)`` (at most ``iterations`` PCG iterations, default the
+        solver's) and its residual ``A U - L`` on the padded grid."""
+        self.model.set_kernel(self.kernel(p), self.model.filters.shape)
+        field, _ = self.solver.solve(self.lobe, self.tau, self.model, iterations, start)
+        self.solves += 1
+        return field, self.solver._lobe_error(self.lobe, field, self.model)
+
+    def misfit(self, error: np.ndarray) -> float:
+        return self.solver._relative(self.lobe, error, self.model)
+
+    def field_offset(self, field: np.ndarray) -> np.ndarray:
+        """The centroid of the field's footprint less the support's (pixels ``(x, y)``).
+
+        The footprint is the amplitude over its median on the support, saturated to
+        ``[0, 1]`` between :data:`FOOTPRINT_LEVELS`: the edges carry it, not the interior's
+        amplitude, which a detector's pixel response (a lag-dependent factor on the lobe)
+        tilts across the pupil."""
+        amplitude = np.abs(field)
+        median = np.median(amplitude[amplitude > 0]) if amplitude.any() else 1.0
+        low, high = FOOTPRINT_LEVELS
+        footprint = np.clip((amplitude / median - low) / (high - low), 0.0, 1.0)
+        return _centroid(footprint) - self.support_centroid
+
+    def jacobian(self, p: np.ndarray, field: np.ndarray, indices) -> np.ndarray:
+        """Kaufman's variable-projection Jacobian, one real column per parameter index."""
+        model, filters = self.model, self.model.filters
+        shape = filters.shape
+        grid = np.zeros(shape, dtype=np.complex64)
+        grid[: field.shape[0], : field.shape[1]] = field
+        zeros = np.zeros_like(field)
+        columns = []
+        for index in indices:
+            step = np.zeros(self.count)
+            step[index] = DIFFERENCE
+            derivative = (self.kernel(p + step) - self.kernel(p - step)) / (2 * DIFFERENCE)
+            change = filters.apply(grid, model.kernel_response(derivative, shape), project=False)
+            rhs = filters.apply(change, model.matched_response)  # P_S A^H (U * dk/dp_j)
+            absorbed, _ = self.solver.solve(
+                self.lobe,
+                self.tau,
+                model,
+                max_iterations=PROJECTION_ITERATIONS,
+                start=zeros,
+                rhs=rhs,
+            )
+            self.solves += 1
+            columns.append(_real(change - self.solver.predict(absorbed, model)))
+        return np.stack(columns, axis=1)
+
+
+def _parabola_minimum(x: np.ndarray, y: np.ndarray) -> float:
+    """The vertex of the parabola through the smallest sample of ``y`` and its neighbours
+    (the sample itself at the scan's ends or where the three do not curve upwards)."""
+    best = int(np.argmin(y))
+    if best == 0 or best == x.size - 1:
+        return float(x[best])
+    step = x[best] - x[best - 1]  # the scan is uniform
+    y0, y1, y2 = y[best - 1 : best + 2]
+    curvature = (y0 - 2 * y1 + y2) / step**2
+    if curvature <= 0:
+        return float(x[best])
+    return float(x[best] - (y2 - y0) / (2 * step) / curvature)
+
+
+def _centroid(weights: np.ndarray) -> np.ndarray:
+    """Centroid ``(x, y)`` (pixel indices) of a non-negative 2-D array."""
+    rows, cols = np.indices(weights.shape)
+    total = weights.sum()
+    return np.array([(weights * cols).sum() / total, (weights * rows).sum() / total])
+
+
+def fit_kernel(solver, lobe: np.ndarray, tau: float) -> KernelFit:
+    """Fit the reference kernel of the solver's continuous models to one lobe (module
+    docstring), choose between them, and leave the solver's :attr:`model` the chosen one,
+    with its kernel fitted.
+
+    1. The centre: the field's intensity centroid against the support's, twice (a kernel
+       ``d`` pixels off puts the field ``-d`` off; the edge ring of free field absorbs the
+       shift into the data misfit almost entirely, 5.2e-4 against 2.9e-4 for a 2.6-pixel
+       shift, but not into the field's place).
+    2. The radius: the misfit is not convex in it (a reference 10 % too small: the misfit
+       rises for smaller radii before it falls towards the true one), so a scan of
+       :data:`RADIUS_SCAN` keeps the best, then the centre again.
+    3. The continuous models, each with that centre and radius, compete on their solved
+       misfits (the exact-area one wins on periodically transformed grey edges, the
+       band-limited one on finite detectors).
+    4. Gauss-Newton steps on the radius (and the band model's edge variance), halved until
+       the misfit falls, each with a centring move.
+
+    Parameters
+    ----------
+    solver : DeconvolutionSolver
+        Its current :attr:`model` a continuous one on a kernel box with :data:`FIT_MARGIN`
+        pixels of room.
+    lobe : ndarray
+        The lobe (reference tilt demodulated).
+    tau : float
+        The regularisation weight of the solves.
+    """
+    start_time = time.perf_counter()
+    reference = solver.fit_reference
+    header_center, header_radius = solver.header_reference or (reference.center, reference.radius)
+    fit = _Fit(solver, lobe, tau, reference)
+    p = np.zeros(4)
+    field, error = fit.solve(p, None)
+    initial = fit.misfit(error)
+
+    def centre(p, field):
+        for _ in range(CENTRING_MOVES):
+            p = p.copy()
+            p[:2] = np.clip(p[:2] - fit.field_offset(field), -fit.limits[:2], fit.limits[:2])
+            field, _ = fit.solve(p, field, SCAN_ITERATIONS)
+        return p, field
+
+    p, field = centre(p, field)
+    scanned = []
+    for percent in RADIUS_SCAN:
+        trial = p.copy()
+        trial[2] = percent
+        trial_field, trial_error = fit.solve(trial, field, SCAN_ITERATIONS)
+        scanned.append(fit.misfit(trial_error))
+    p[2] = _parabola_minimum(np.array(RADIUS_SCAN, dtype=float), np.array(scanned))
+    field, _ = fit.solve(p, field, SCAN_ITERATIONS)
+    p, field = centre(p, field)
+    candidates = []
+    for model in solver.models:
+        if model.sampling in CONTINUOUS:
+            fit.use(model)
+            trial_field, trial_error = fit.solve(p, None)
+            candidates.append((fit.misfit(trial_error), model, trial_field, trial_error))
+    misfit, model, field, error = min(candidates, key=lambda candidate: candidate[0])
+    # Under noise the misfits cannot tell the models apart (measured: the exact-area one
+    # "won" HCIPy's frames at 1e9 photons and erred 0.0041 against the band one's 0.0029),
+    # nor fit an edge profile (it fitted the noise: 0.0042 against 0.0030): the instrument's
+    # model, the band-limited one, then stands, with its centre and radius only.
+    noisy = misfit < NOISE_DOMINATED * solver.last_noise_residual
+    if noisy:
+        misfit, model, field, error = next(
+            (c for c in candidates if c[1].sampling == "band"), (misfit, model, field, error)
+        )
+    fit.use(model)
+    solver.model = model
+    shape_indices = [2] if noisy else list(range(2, fit.count))
+    p = p[: fit.count]
+    steps = 0
+    jacobian = fit.jacobian(p, field, shape_indices)
+    while steps < MAX_STEPS:
+        steps += 1
+        update = np.zeros(fit.count)
+        update[:2] = -fit.field_offset(field)
+        update[shape_indices] = np.linalg.lstsq(jacobian, -_real(error), rcond=None)[0]
+        for _ in range(HALVINGS + 1):
+            trial = np.clip(p + update, -fit.limits, fit.limits)
+            trial_field, trial_error = fit.solve(trial, field)
+            trial_misfit = fit.misfit(trial_error)
+            if trial_misfit < misfit:
+                break
+            update /= 2
+        else:
+            break  # no step along this Jacobian lowers the misfit: converged
+        p, field, error, misfit = trial, trial_field, trial_error, trial_misfit
+        if np.abs(update).max() < STEP_TOLERANCE:
+            break
+        jacobian = fit.jacobian(p, field, shape_indices)
+    fit.model.set_kernel(fit.kernel(p), fit.model.filters.shape)
+    variance = float(np.sum(_real(error) ** 2)) / max(jacobian.shape[0] - fit.count, 1)
+    try:
+        sigma = np.sqrt(np.diag(np.linalg.inv(jacobian.T @ jacobian)) * variance)
+    except np.linalg.LinAlgError:
+        sigma = np.full(len(shape_indices), math.inf)
+    # The centre's uncertainty: the field's centroid offset left, the scale of a next move.
+    uncertainty = np.zeros(fit.count)
+    uncertainty[:2] = np.abs(fit.field_offset(field))
+    uncertainty[shape_indices] = sigma
+    names = list(asdict(KernelParameters()))[: fit.count]
+    on_bound = tuple(
+        name
+        for name, value, limit in zip(names, p, fit.limits, strict=True)
+        if abs(value) >= limit * (1 - 1e-9) and name != "edge_variance"
+    )
+    fitted = fit.reference_at(p)
+    return KernelFit(
+        sampling=str(fit.model.sampling),
+        parameters=KernelParameters.from_vector(np.pad(p, (0, 4 - fit.count))),
+        uncertainty=KernelParameters.from_vector(np.pad(uncertainty, (0, 4 - fit.count))),
+        center=(float(fitted.center[0]), float(fitted.center[1])),
+        radius=float(fitted.radius),
+        nominal_center=tuple(float(v) for v in header_center),
+        nominal_radius=float(header_radius),
+        pixel=fit.pixel,
+        misfit=misfit,
+        initial_misfit=initial,
+        steps=steps,
+        solves=fit.solves,
+        seconds=time.perf_counter() - start_time,
+        on_bound=on_bound,
+    )
