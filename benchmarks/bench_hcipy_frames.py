@@ -26,11 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import hcipy_frames  # noqa: E402
-from hcipy_frames import HcipySetup  # noqa: E402
-
-from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil  # noqa: E402
-from tiwfs.optics.pupil.sampling import Geometry, Sampling  # noqa: E402
-from tiwfs.optics.retrieval.retriever import Retriever  # noqa: E402
+from hcipy_frames import HcipySetup, retriever  # noqa: E402
 
 ROWS = (
     ("binary apertures", {"supersample": 1}),
@@ -43,30 +39,6 @@ ROWS = (
     ("obscured + spiders, 1e9 photons", {"aperture": "obscured", "photons": 1e9}),
     ("pixel-integrated, 1e9 photons", {"pixel_fine": 4, "photons": 1e9}),
 )
-
-
-def support(setup: HcipySetup):
-    """The main support the user gives the retriever (our apertures, checked against HCIPy's
-    in tests/optics/retrieval/test_hcipy_frames.py)."""
-    if setup.aperture == "obscured":
-        return CircularPupil(
-            setup.radius, setup.radius * setup.obscuration_ratio, 4, setup.spider_width
-        )
-    if setup.aperture == "hexagonal":
-        return HexSegmentedPupil(1, setup.segment_flat_to_flat, setup.segment_gap)
-    return CircularPupil(setup.radius)
-
-
-def retriever(setup: HcipySetup, method: str, **settings) -> Retriever:
-    """A retriever with the frame's known geometry, sampling, axis and support."""
-    return Retriever(
-        Geometry(setup.radius, setup.ref_radius, setup.baseline),
-        Sampling(setup.n, setup.wavelength, setup.focal_length, setup.pitch),
-        method,
-        optical_axis=setup.optical_axis,
-        support=support(setup),
-        **settings,
-    )
 
 
 def main() -> None:

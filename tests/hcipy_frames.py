@@ -1,12 +1,14 @@
 """Frames made by another simulator, HCIPy, on grids unrelated to ours (test helper).
 
-Evaluation side only: nothing here uses the library's apertures, propagators or the
-retriever's operator.  HCIPy draws the two-arm pupil on its own pupil grid (``step`` metres,
-unrelated to the retrieval's pupil pixel), either binary (apertures evaluated at its sample
-points) or supersampled (each sample's area fraction, ``supersample`` x ``supersample``),
-and propagates it by its own matrix Fourier transform (``FraunhoferPropagator``) onto an
-even-sized detector grid (``make_uniform_grid``, whose optical axis lies between the two
-central pixels, 0-based ``(n - 1) / 2``).  Options:
+Evaluation side only: nothing that makes a frame uses the library's apertures, propagators
+or the retriever's operator (:func:`support` and :func:`retriever` build what a user would
+give the retriever: the geometry, sampling, axis and the main pupil's support). HCIPy draws
+the two-arm pupil on its own pupil grid (``step`` metres, unrelated to the retrieval's pupil
+pixel), either binary (apertures evaluated at its sample points) or supersampled (each
+sample's area fraction, ``supersample`` x ``supersample``), and propagates it by its own
+matrix Fourier transform (``FraunhoferPropagator``) onto an even-sized detector grid
+(``make_uniform_grid``, whose optical axis lies between the two central pixels, 0-based
+``(n - 1) / 2``). Options:
 
 - ``aperture``: ``"circular"``, ``"obscured"`` (central obscuration and four spiders,
   HCIPy's ``make_obstructed_circular_aperture``) or ``"hexagonal"`` (one ring of hexagonal
@@ -30,6 +32,10 @@ from dataclasses import dataclass, field
 import hcipy
 import numpy as np
 from scipy import ndimage
+
+from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.retrieval.retriever import Retriever
 
 
 @dataclass(frozen=True)
@@ -167,3 +173,27 @@ def errors(result, setup: HcipySetup) -> tuple[float, float]:
     pixel = float(result.x[1] - result.x[0])
     inner = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel > setup.ref_radius
     return float(np.std(diff[mask])), float(np.std(diff[inner & mask]))
+
+
+def support(setup: HcipySetup):
+    """The main support a user gives the retriever: the library's aperture that HCIPy's
+    draws (checked pixel for pixel in tests/optics/retrieval/test_hcipy_frames.py)."""
+    if setup.aperture == "obscured":
+        return CircularPupil(
+            setup.radius, setup.radius * setup.obscuration_ratio, 4, setup.spider_width
+        )
+    if setup.aperture == "hexagonal":
+        return HexSegmentedPupil(1, setup.segment_flat_to_flat, setup.segment_gap)
+    return CircularPupil(setup.radius)
+
+
+def retriever(setup: HcipySetup, method: str, **settings) -> Retriever:
+    """A retriever with the frame's known geometry, sampling, axis and support."""
+    return Retriever(
+        Geometry(setup.radius, setup.ref_radius, setup.baseline),
+        Sampling(setup.n, setup.wavelength, setup.focal_length, setup.pitch),
+        method,
+        optical_axis=setup.optical_axis,
+        support=support(setup),
+        **settings,
+    )
