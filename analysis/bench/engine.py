@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import platform
+import time
 from collections.abc import Callable
 
 import numpy as np
@@ -52,7 +53,15 @@ def run_bench(repeats: int = 50) -> dict:
     )
     stepped = np.stack(model.images(pupil, steps))
     wrapped, mask = _wrapped_map()
+    # Each deconvolving retriever's first frame chooses its model and fits its kernel (the
+    # self-calibration): timed once, on a fresh retriever, and reported apart.
+    first_frame_ms = {1: first_frame_milliseconds(deconvolve, frame)}
     deconvolution_cases = _deconvolution_cases()
+    first_frame_ms.update({number: ms for number, (_, _, ms) in deconvolution_cases.items()})
+    deconvolution_cases = {
+        number: (other_frame, solver)
+        for number, (other_frame, solver, _) in deconvolution_cases.items()
+    }
     rows = {
         "forward model, per frame (prebuilt propagator)": median_ms(
             lambda: model.intensity(pupil), repeats
@@ -98,6 +107,14 @@ def run_bench(repeats: int = 50) -> dict:
                 for number, (_, solved) in deconvolution_cases.items()
             },
         },
+        "deconvolution_first_frame_ms": first_frame_ms,
+        "deconvolution_models": {
+            1: str(deconvolve.solver.model.sampling),
+            **{
+                number: str(solved.solver.model.sampling)
+                for number, (_, solved) in deconvolution_cases.items()
+            },
+        },
         "raytrace": trace,
         "monte_carlo": monte_carlo,
         "machine": _machine(deconvolve.solver.filters.backend),
@@ -113,8 +130,17 @@ def _wrapped_map() -> tuple[np.ndarray, np.ndarray]:
     return np.where(mask, np.angle(np.exp(1j * truth_phase)), 0.0), mask
 
 
+def first_frame_milliseconds(retriever: Retriever, frame) -> float:
+    """Wall time (ms) of a fresh retriever's first frame: the model choice and the
+    self-calibration included."""
+    start = time.perf_counter()
+    retriever.retrieve(frame)
+    return 1e3 * (time.perf_counter() - start)
+
+
 def _deconvolution_cases() -> dict[int, tuple]:
-    """Frame and deconvolving retriever of the other Table 1 cases, by case number.
+    """Frame, deconvolving retriever and its first frame's time (ms) of the other Table 1
+    cases, by case number.
 
     The deconvolution's cost follows its iteration count, which depends on the pupil: the
     other cases (segments, turbulence) converge more slowly than the bench frame.
@@ -125,7 +151,7 @@ def _deconvolution_cases() -> dict[int, tuple]:
         solver = Retriever.for_frame(
             other_frame, "deconvolve", support=other_truth.aperture, unwrap="none"
         )
-        cases[other.number] = (other_frame, solver)
+        cases[other.number] = (other_frame, solver, first_frame_milliseconds(solver, other_frame))
     return cases
 
 
@@ -169,6 +195,14 @@ def format_bench(report: dict) -> str:
         f"case {number}: {count}" for number, count in report["deconvolution_iterations"].items()
     )
     lines.append(f"deconvolution PCG iterations ({iterations}); case 1 is the bench frame")
+    first = ", ".join(
+        f"case {number}: {ms:.0f} ms ({report['deconvolution_models'][number]})"
+        for number, ms in report["deconvolution_first_frame_ms"].items()
+    )
+    lines.append(
+        f"deconvolution first frame, model choice and self-calibration included ({first}; "
+        "the model kept in brackets): once per retriever, not in the medians above"
+    )
     trace = report["raytrace"]
     lines.append(
         f"ray trace: {trace['intersections_per_second'] / 1e6:.1f} million ray-surface "

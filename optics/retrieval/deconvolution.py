@@ -124,6 +124,10 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
     #: noise's removed) above which the self-calibration's fit is not kept: a good fit
     #: predicts 0.0005-0.002 (HCIPy's and our own frames), a defocused reference arm 0.076.
     fit_trust = 0.01
+    #: Where the pixel-centre model's trial misfit is this many times below the continuous
+    #: models' best, the frame was drawn on the pupil grid and no kernel is fitted (measured:
+    #: 2.1 to 12 on Table 1's frames, 1.26 on a grey-edged frame whose REFDIAM is 10 % off).
+    pixel_fit_ratio = 1.8
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid, self.regularization = grid, options.regularization
@@ -149,13 +153,16 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         self.fit_reference = reference if calibrates and _is_disk(reference) else None
         self.calibration: KernelFit | None = None
         self.fit_pending = self.fit_reference is not None  # fit on the next deciding frame
+        # A fit not kept (it did not explain the frame), for the retriever's refusal of a
+        # header beyond the fit's bounds.
+        self.untrusted_calibration: KernelFit | None = None
         # The header's baseline vector and reference radius where the retriever was rebuilt
         # at fitted ones (the fit reports against the header), else None.
         self.header_reference: tuple[tuple[float, float], float] | None = None
         if self.fit_reference is not None:
             reach += FIT_MARGIN
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
-        self.kernel_x, self.kernel_y = kx, ky
+        self.kernel_x, self.kernel_y, self.kernel_margin = kx, ky, options.kernel_margin
         # A kernel the fit moves in its box stays whole.
         self.trim_kernel = options.kernel_margin == 0 and self.fit_reference is None
         pixel = grid.sampling.pupil_pixel
@@ -222,7 +229,8 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         touched, qy, qx = _trim(touched, np.arange(self.y.size), np.arange(self.x.size))
         kernel = self._sample_kernel(reference, sampling, self.kernel_y, self.kernel_x)
         ky, kx = self.kernel_y, self.kernel_x
-        if self.trim_kernel:  # calibration moves the kernel in its box: keep it whole
+        # Calibration moves a kernel in its box: keep it whole, unless no fit moves this one.
+        if self.trim_kernel or (sampling not in CONTINUOUS and self.kernel_margin == 0):
             kernel, ky, kx = _trim(kernel, ky, kx)
         origin = (qy[0], qx[0])  # the model's box in the output grid
         qy, qx = qy + round(self.y[0] / pixel), qx + round(self.x[0] / pixel)
@@ -392,12 +400,21 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
             self.model = self.models[int(np.argmin(misfits))]
             if self.model.sampling not in CONTINUOUS:
                 pixel_choice = self.model
-            if self.fit_reference is not None:
-                # A header that is off misfits every kernel: the continuous models are
-                # fitted (and choose between themselves) before they are judged against the
-                # pixel-centre one.
-                continuous = [i for i, m in enumerate(self.models) if m.sampling in CONTINUOUS]
-                self.model = self.models[min(continuous, key=lambda i: misfits[i])]
+            continuous = [i for i, m in enumerate(self.models) if m.sampling in CONTINUOUS]
+            closest = min(continuous, key=lambda i: misfits[i]) if continuous else None
+            # A frame drawn on the pupil grid fits the pixel-centre trial clearly better (2.1
+            # to 12 times on Table 1's frames): no fit.
+            clear = (
+                pixel_choice is not None
+                and closest is not None
+                and self.pixel_fit_ratio * min(misfits) < misfits[closest]
+            )
+            if self.fit_reference is not None and not clear:
+                # A header that is off misfits every kernel (a continuous pupil's frame with
+                # REFDIAM 10 % off fits the pixel-centre trial 1.26 times better): the
+                # continuous models are fitted, and choose between themselves, before they
+                # are judged against the pixel-centre one.
+                self.model = self.models[closest]
                 self.fit_pending = True
             elif self.model.sampling in CONTINUOUS:
                 self.model = self._converged_choice(lobe, tau)
@@ -426,6 +443,7 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         fit = fit_kernel(self, lobe, 0.0)
         misfit = math.sqrt(max(fit.misfit**2 - self.last_noise_residual**2, 0.0))
         if self.misfit_gain * misfit > self.fit_trust:
+            self.untrusted_calibration = fit
             for model in self.models:
                 ky, kx = model.kernel_box
                 nominal = self._sample_kernel(self.fit_reference, model.sampling, ky, kx)

@@ -341,6 +341,9 @@ class Retriever:
         spectrum, total = self.source.spectrum(frames)
         result = self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
         fit = result.calibration
+        untrusted = getattr(self.solver, "untrusted_calibration", None)
+        if fit is None and untrusted is not None and untrusted.refusal() is not None:
+            raise ValueError(untrusted.refusal())
         if fit is None:
             return result
         if fit.refusal() is not None:

@@ -31,6 +31,10 @@ def test_bench_json(capsys):
     iterations = report["deconvolution_iterations"]
     assert sorted(iterations) == ["1", "2", "3", "4"]
     assert all(1 <= count <= 80 for count in iterations.values())
+    # The first frame (model choice, self-calibration) is timed apart, per case.
+    assert sorted(report["deconvolution_first_frame_ms"]) == ["1", "2", "3", "4"]
+    assert all(ms > 0 for ms in report["deconvolution_first_frame_ms"].values())
+    assert set(report["deconvolution_models"].values()) <= {"1", "exact", "band"}
     assert report["repeats"] == 1
     assert report["frame"] == "1024 x 1024 float32"
     assert {"cpu_count", "usable_cores", "python", "numpy", "scipy"} <= set(report["machine"])

@@ -1,0 +1,65 @@
+"""The band-limited reference kernel against its definition, computed another way: the
+disk's transmission convolved with the detector's band (a sinc one pupil pixel wide per
+axis), integrated numerically over the disk."""
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil
+from tiwfs.optics.retrieval.band_kernel import band_limited_kernel
+
+PIXEL = 1.0
+
+
+def quadrature(radius, center, points, nodes=400):
+    """``k(x) = integral over the disk of sinc(x - u) sinc(y - v)`` at pixel ``points``, by
+    the midpoint rule on a ``nodes`` x ``nodes`` grid over the disk's bounding box."""
+    u = center[0] + radius * ((np.arange(nodes) + 0.5) / nodes * 2 - 1)
+    v = center[1] + radius * ((np.arange(nodes) + 0.5) / nodes * 2 - 1)
+    inside = (u[None, :] - center[0]) ** 2 + (v[:, None] - center[1]) ** 2 <= radius**2
+    area = (2 * radius / nodes) ** 2
+    return np.array(
+        [
+            area * np.sum(inside * np.sinc(x - u)[None, :] * np.sinc(y - v)[:, None])
+            for x, y in points
+        ]
+    )
+
+
+@pytest.mark.parametrize("center", [(20.0, 0.0), (20.3, -0.45)])
+def test_the_kernel_is_the_disk_seen_through_the_band(center):
+    radius = 4.3
+    reference = CircularPupil(radius * PIXEL, center=(center[0] * PIXEL, center[1] * PIXEL))
+    ky, kx = np.arange(-9, 10), np.arange(11, 30)
+    kernel = band_limited_kernel(reference, ky, kx, PIXEL)
+    # The band is a square (per-axis sinc): the disk's spectrum kept inside it, the kernel
+    # synthesised on a finite grid; the two agree to the quadrature's accuracy.
+    points = [(20, 0), (24, 0), (25, 1), (17, -3), (29, 8), (11, -9)]
+    expected = quadrature(radius, center, points)
+    got = np.array([kernel[list(ky).index(y), list(kx).index(x)] for x, y in points])
+    assert np.allclose(got, expected, atol=2e-3 * expected.max())
+    # Beyond the disk the band rings (an area fraction would be 0 there), and inside the
+    # kernel is no 0/1 mask either.
+    assert abs(got[-2]) > 5e-5 and abs(expected[-2]) > 5e-5
+
+
+def test_the_edge_variance_is_a_gaussian_blur_of_the_kernel():
+    # A Gaussian of sigma = 1 pixel is band-limited to 0.7 % at the band's edge: the softened
+    # kernel is the sharp one convolved with its samples.
+    reference = CircularPupil(5.0, center=(30.0, 0.0))
+    ky, kx = np.arange(-16, 17), np.arange(14, 47)
+    sharp = band_limited_kernel(reference, ky, kx, PIXEL)
+    soft = band_limited_kernel(reference, ky, kx, PIXEL, edge_variance=1.0)
+    offsets = np.arange(-5, 6)
+    gaussian = np.exp(-(offsets**2) / 2)
+    gaussian /= gaussian.sum()
+    blurred = ndimage.convolve1d(ndimage.convolve1d(sharp, gaussian, 0), gaussian, 1)
+    inner = (slice(6, -6), slice(6, -6))
+    assert np.allclose(soft[inner], blurred[inner], atol=1e-2 * sharp.max())
+    assert soft.sum() == pytest.approx(sharp.sum(), rel=1e-3)
+
+
+def test_a_non_disk_reference_is_refused():
+    with pytest.raises(ValueError, match="CircularPupil"):
+        band_limited_kernel(HexSegmentedPupil(1, 1.0), np.arange(3), np.arange(3), PIXEL)

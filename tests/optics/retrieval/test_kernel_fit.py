@@ -1,0 +1,101 @@
+"""Self-calibration (:mod:`tiwfs.optics.retrieval.kernel_fit`): a header whose BASELINE is 1 %
+off or whose REFDIAM is 10 % off is fitted, reported and warned of, naming the card; one
+too far off is refused.
+
+The frames are our simulator's grey-edged ones (8 x 8 sub-pixels, as ``tiwfs simulate
+--oversample 8``) on a 512-pixel detector, a 96-pixel pupil (R = 0.25 m, r = 0.025 m,
+B = 1 m, lambda = 1 um), issue 14's Zernike mix; the map with the wrong header is compared
+with the map the right header gives (the issue's acceptance: within lambda/300 RMS).
+"""
+
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.retriever import (
+    DeconvolutionWarning,
+    HeaderGeometryWarning,
+    Retriever,
+)
+
+WAVELENGTH, FOCAL = 1e-6, 5.0
+RADIUS, REF_RADIUS, BASELINE = 0.25, 0.025, 1.0
+PIXEL = 2 * RADIUS / 96
+GEOMETRY = Geometry(RADIUS, REF_RADIUS, BASELINE)
+SAMPLING = Sampling.from_pupil_pixel(512, WAVELENGTH, FOCAL, PIXEL)
+TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
+
+
+def opd(x, y):
+    return synthesize({j: v * WAVELENGTH for j, v in TERMS.items()}, x, y, RADIUS)
+
+
+@pytest.fixture(scope="module")
+def frame():
+    pupil = two_arm_pupil(SAMPLING.n, PIXEL, GEOMETRY, main_opd=opd, oversample=8)
+    return psf(pupil, SAMPLING).astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def right(frame):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the right header: nothing to warn of
+        return Retriever(GEOMETRY, SAMPLING, "deconvolve").retrieve(frame)
+
+
+def difference(result, other) -> float:
+    """RMS (waves, piston removed) of two maps on their common support."""
+    assert np.allclose(result.x, other.x) and np.allclose(result.y, other.y)
+    both = result.mask & other.mask
+    delta = (result.wfe - other.wfe)[both] / WAVELENGTH
+    return float(np.std(delta))
+
+
+@pytest.mark.parametrize(
+    ("card", "header"),
+    [
+        ("BASELINE", replace(GEOMETRY, baseline=1.01 * BASELINE)),
+        ("BASELINE", replace(GEOMETRY, baseline=0.99 * BASELINE)),
+        ("REFDIAM", replace(GEOMETRY, reference_radius=1.1 * REF_RADIUS)),
+        ("REFDIAM", replace(GEOMETRY, reference_radius=0.9 * REF_RADIUS)),
+    ],
+)
+def test_a_wrong_header_is_fitted_reported_and_named(frame, right, card, header):
+    with pytest.warns(HeaderGeometryWarning, match=card):
+        result = Retriever(header, SAMPLING, "deconvolve").retrieve(frame)
+    assert not result.fell_back
+    # Measured: 0.00002-0.00003 waves from the right header's map (the error against the
+    # truth 0.0010 either way), the baseline to 2e-6 m, the radius to 0.1 %.
+    assert difference(result, right) < 1 / 300
+    fit = result.calibration
+    assert fit.baseline == pytest.approx(BASELINE, abs=0.05 * PIXEL)
+    assert fit.radius == pytest.approx(REF_RADIUS, rel=3e-3)
+    assert fit.nominal_radius == header.reference_radius
+    assert fit.as_dict()["header_note"] is not None
+
+
+def test_without_the_fit_the_same_header_changes_the_map(frame, right):
+    # What the fit prevents (issue 22: 0.08 waves from a 1 % baseline error, silently).
+    header = replace(GEOMETRY, baseline=1.01 * BASELINE)
+    wrong = Retriever(header, SAMPLING, "deconvolve", self_calibration=False).retrieve(frame)
+    assert wrong.calibration is None and difference(wrong, right) > 1 / 50
+
+
+def test_the_right_header_is_kept(right):
+    fit = right.calibration
+    assert fit is not None and fit.header_note() is None
+    assert fit.shift_pixels < 0.01 and abs(fit.parameters.radius_percent) < 0.2
+
+
+def test_a_header_beyond_the_fits_reach_is_refused_naming_the_card(frame):
+    # 3 % of B is 5.8 pupil pixels, beyond the 4 the fit may move the reference.
+    header = replace(GEOMETRY, baseline=1.03 * BASELINE)
+    with pytest.raises(ValueError, match="BASELINE"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeconvolutionWarning)  # the solve, not kept
+        Retriever(header, SAMPLING, "deconvolve").retrieve(frame)
