@@ -63,6 +63,18 @@ def register(commands) -> None:
         "(0.5 halved their error in the tests; 0: none)",
     )
     retrieve.add_argument(
+        "--calibration-frame",
+        default=None,
+        help="deconvolving methods: a FITS frame (or cube) of a flat wavefront through the "
+        "same instrument; the reference kernel (centre, radius, edge) is fitted to it, then "
+        "the frame is solved with that kernel (default: fitted to the frame itself)",
+    )
+    retrieve.add_argument(
+        "--no-self-calibration",
+        action="store_true",
+        help="deconvolving methods: keep the header's reference geometry, fit nothing",
+    )
+    retrieve.add_argument(
         "--pixel-pitch",
         type=bounded_length("--pixel-pitch"),
         default=None,
@@ -125,12 +137,24 @@ def run(args: argparse.Namespace) -> int:
         apodization=args.apodization,
         allow_overlap=args.allow_overlap,
         regularization=args.regularization,
+        self_calibration=not args.no_self_calibration,
     )
     if stepped:
         retriever = Retriever.for_frames(frames, steps, args.method, options=options)
-        result = retriever.retrieve(frames)
     else:
-        result = Retriever.for_frame(frame, args.method, options=options).retrieve(frame)
+        retriever = Retriever.for_frame(frame, args.method, options=options)
+    if args.calibration_frame is not None:
+        # The retriever's first frame fits its kernel; later frames keep it.
+        if not retriever.method.endswith("deconvolve"):
+            raise ValueError(
+                f"--calibration-frame fits the deconvolution's reference kernel: --method must "
+                f"be deconvolve or phase-shift-deconvolve, got {args.method!r}"
+            )
+        if stepped:
+            retriever.retrieve(read_frame_cube(args.calibration_frame, overrides, limits(args))[0])
+        else:
+            retriever.retrieve(read_frame(args.calibration_frame, overrides, limits(args)))
+    result = retriever.retrieve(frames if stepped else frame)
     # After the retrieval: a frame that is refused needs no warning besides its error.
     _warn_saturation(frames if stepped else [frame])
     if args.out:
@@ -156,6 +180,9 @@ def run(args: argparse.Namespace) -> int:
     }
     if result.regularization is not None:
         summary["regularization"] = result.regularization
+    if result.calibration is not None:
+        summary["calibration"] = result.calibration.as_dict()
+        summary["calibration"]["frame"] = str(args.calibration_frame or args.frame)
     summary["ptv_waves"] = summary["ptv_m"] / result.wavelength
     summary["rms_waves"] = summary["rms_m"] / result.wavelength
     if args.json:

@@ -337,13 +337,20 @@ class Retriever:
         the header's baseline reads the lobe again at the fitted baseline (once: the lobe's
         cut is centred on the baseline) and warns (:class:`HeaderGeometryWarning`) where the
         fitted baseline or reference radius differs from the header's; it raises
-        ``ValueError`` naming the card where the fit ends on its bounds."""
+        ``ValueError`` naming the card where a fit that explains the frame ends on its bounds,
+        and warns, naming it, where one that does not (not kept) does."""
         spectrum, total = self.source.spectrum(frames)
         result = self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
         fit = result.calibration
         untrusted = getattr(self.solver, "untrusted_calibration", None)
         if fit is None and untrusted is not None and untrusted.refusal() is not None:
-            raise ValueError(untrusted.refusal())
+            # A fit that ran to its bound without explaining the frame: a header further off
+            # than the fit reaches, or a frame no disk kernel fits (e.g. overlapping lobes).
+            warnings.warn(
+                f"{untrusted.refusal()}, or no disk kernel fits this frame; the fit was not kept",
+                HeaderGeometryWarning,
+                stacklevel=2,
+            )
         if fit is None:
             return result
         if fit.refusal() is not None:

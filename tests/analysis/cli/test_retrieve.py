@@ -3,11 +3,13 @@
 
 import json
 
+import numpy as np
 import pytest
 from cli_helpers import rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options
 from tiwfs.analysis.cli.retrieve import METHOD_NAMES
+from tiwfs.optics.io.fits_io import read_wfe
 from tiwfs.optics.retrieval.options import REGULARIZATION_RULES
 from tiwfs.optics.retrieval.retriever import METHODS
 
@@ -52,3 +54,49 @@ def test_allow_overlap_reaches_both_single_frame_methods(tmp_path, capsys):
         argv = ["retrieve", str(frame), "--json", "--method", method, "--allow-overlap"]
         assert main(argv) == 0
         assert json.loads(capsys.readouterr().out)["method"] == method
+
+
+GREY = ["--n", "512", "--pupil-samples", "96", "--oversample", "8"]
+
+
+def _retrieve_json(capsys, argv) -> tuple[dict, str]:
+    """The deconvolving command's JSON summary and what it printed on stderr."""
+    capsys.readouterr()
+    assert main(["retrieve", *argv, "--json", "--method", "deconvolve", "--unwrap", "none"]) == 0
+    printed = capsys.readouterr()
+    return json.loads(printed.out), printed.err
+
+
+def test_a_baseline_card_one_percent_off_is_fitted_reported_and_named(tmp_path, capsys):
+    frame = tmp_path / "f.fits"
+    zernike = ["--zernike", "4=0.1", "5=0.15", "7=0.08", "11=0.05"]
+    assert main(["simulate", "--out", str(frame), *GREY, *zernike]) == 0
+    right, _ = _retrieve_json(capsys, [str(frame), "--out", str(tmp_path / "right.fits")])
+    assert right["calibration"]["header_note"] is None
+    wrong = [str(frame), "--baseline", "1.01", "--out", str(tmp_path / "wrong.fits")]
+    summary, err = _retrieve_json(capsys, wrong)
+    fit = summary["calibration"]
+    assert fit["nominal_baseline_m"] == pytest.approx(1.01)
+    assert fit["baseline_m"] == pytest.approx(1.0, abs=1e-4)  # 1e-4 m: 0.02 pupil pixel
+    assert fit["header_note"].count("BASELINE") == 1
+    # The warning the command printed names the card too (tiwfs.analysis.cli.main).
+    assert "BASELINE" in err
+    maps = [read_wfe(tmp_path / name) for name in ("right.fits", "wrong.fits")]
+    both = ~np.isnan(maps[0].wfe) & ~np.isnan(maps[1].wfe)
+    assert np.std((maps[0].wfe - maps[1].wfe)[both]) < 1e-6 / 300  # lambda = 1 um
+
+
+def test_a_calibration_frame_fits_the_kernel_for_the_frame(tmp_path, capsys):
+    flat, frame = tmp_path / "flat.fits", tmp_path / "f.fits"
+    assert main(["simulate", "--out", str(flat), *GREY]) == 0
+    assert main(["simulate", "--out", str(frame), *GREY, "--zernike", "4=0.1"]) == 0
+    # The header's REFDIAM 10 % too large (0.055 m for the simulated 0.05 m).
+    argv = [str(frame), "--reference-diameter", "0.055", "--calibration-frame", str(flat)]
+    fit = _retrieve_json(capsys, argv)[0]["calibration"]
+    assert fit["frame"] == str(flat)
+    assert fit["reference_radius_m"] == pytest.approx(0.025, rel=3e-3)
+    assert "REFDIAM" in fit["header_note"]
+    capsys.readouterr()
+    refused = ["retrieve", str(frame), "--calibration-frame", str(flat)]
+    assert main(refused) == 2
+    assert "--calibration-frame" in capsys.readouterr().err

@@ -93,9 +93,12 @@ def test_the_right_header_is_kept(right):
     assert fit.shift_pixels < 0.01 and abs(fit.parameters.radius_percent) < 0.2
 
 
-def test_a_header_beyond_the_fits_reach_is_refused_naming_the_card(frame):
-    # 3 % of B is 5.8 pupil pixels, beyond the 4 the fit may move the reference.
+def test_a_header_beyond_the_fits_reach_is_named(frame):
+    # 3 % of B is 5.8 pupil pixels, beyond the 4 the fit may move the reference: the fit runs
+    # to its bound without explaining the frame, is not kept, and the warning names the
+    # card; the guard returns the plain map, with its own warning.
     header = replace(GEOMETRY, baseline=1.03 * BASELINE)
-    with pytest.raises(ValueError, match="BASELINE"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeconvolutionWarning)  # the solve, not kept
-        Retriever(header, SAMPLING, "deconvolve").retrieve(frame)
+    with pytest.warns(HeaderGeometryWarning, match="BASELINE"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeconvolutionWarning)
+        result = Retriever(header, SAMPLING, "deconvolve").retrieve(frame)
+    assert result.fell_back and result.calibration is None
