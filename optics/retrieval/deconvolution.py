@@ -45,20 +45,21 @@ import numpy as np
 
 from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, transmission
 from tiwfs.optics.retrieval.acceptance import AcceptanceGuard
-from tiwfs.optics.retrieval.band_kernel import BAND_REACH, band_limited_kernel
 from tiwfs.optics.retrieval.conjugate_gradients import ConjugateGradients, inner_product
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 from tiwfs.optics.retrieval.instrument_model import (
+    BAND_REACH,
     CONTINUOUS,
     EDGE_SAMPLES,
     SAMPLINGS,
     KernelModel,
+    band_limited_kernel,
     blur_kernel,
     inner_region,
     taper_blur,
     with_edge_ring,
 )
-from tiwfs.optics.retrieval.kernel_fit import FIT_MARGIN, fit_kernel
+from tiwfs.optics.retrieval.kernel_fit import FIT_MARGIN, converged_choice, fit_or_keep
 from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
@@ -417,9 +418,9 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
                 self.model = self.models[closest]
                 self.fit_pending = True
             elif self.model.sampling in CONTINUOUS:
-                self.model = self._converged_choice(lobe, tau)
+                self.model = converged_choice(self, lobe, tau)
         if self.fit_pending and self.model.sampling in CONTINUOUS:
-            self.calibration = self._fitted(lobe, tau, pixel_choice)
+            self.calibration = fit_or_keep(self, lobe, tau, pixel_choice)
             kept = None  # the kernel changed: solve again, from the plain estimate
         if kept is not None and self.model is current:
             field, iterations, error = kept
@@ -430,42 +431,6 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         if choose:
             self.decided = self._misfit()
         return field, iterations, error
-
-    def _fitted(
-        self, lobe: np.ndarray, tau: float, pixel_choice: KernelModel | None
-    ) -> KernelFit | None:
-        """Fit the continuous models' kernel (:func:`fit_kernel`, which also chooses between
-        them) and keep the fit if it explains the frame: its misfit, less the noise's, must
-        predict less than :attr:`fit_trust` waves (a reference outside the disk family, e.g.
-        an aberrated arm, is not fitted but misfitted: back to the header's kernels), and it
-        must fit better than the pixel-centre model the trials chose, if they chose one."""
-        self.fit_pending = False
-        fit = fit_kernel(self, lobe, 0.0)
-        misfit = math.sqrt(max(fit.misfit**2 - self.last_noise_residual**2, 0.0))
-        if self.misfit_gain * misfit > self.fit_trust:
-            self.untrusted_calibration = fit
-            for model in self.models:
-                ky, kx = model.kernel_box
-                nominal = self._sample_kernel(self.fit_reference, model.sampling, ky, kx)
-                model.set_kernel(nominal, model.filters.shape)
-            self.model = pixel_choice or self.model
-            return None
-        if pixel_choice is not None:
-            trial, _ = self.solve(lobe, tau, pixel_choice)
-            if self.relative_residual(lobe, trial, pixel_choice) < fit.misfit:
-                self.model = pixel_choice
-                return None
-        return fit
-
-    def _converged_choice(self, lobe: np.ndarray, tau: float) -> KernelModel:
-        """The continuous model whose converged solution fits the lobe best: the exact-area
-        and band-limited models part only late (the band one converges faster, ahead after
-        30 iterations on grey-edged frames the exact one fits twice as well at 80)."""
-        rivals = [model for model in self.models if model.sampling in CONTINUOUS]
-        if len(rivals) < 2:
-            return self.model
-        misfits = [self.relative_residual(lobe, self.solve(lobe, tau, m)[0], m) for m in rivals]
-        return rivals[int(np.argmin(misfits))]
 
     def relative_residual(self, lobe: np.ndarray, field: np.ndarray, model: KernelModel) -> float:
         """``||A U - L|| / ||L||`` of a pupil field ``U`` in one model, on the padded grid

@@ -320,3 +320,41 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float) -> KernelFit:
         seconds=time.perf_counter() - start_time,
         on_bound=on_bound,
     )
+
+
+def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit | None:
+    """Fit the solver's continuous models' kernel (:func:`fit_kernel`, which also chooses
+    between them) and keep the fit if it explains the frame: its misfit, less the noise's,
+    must predict less than the solver's ``fit_trust`` waves (a reference outside the disk
+    family, e.g. an aberrated arm, is not fitted but misfitted: back to the header's
+    kernels, the fit kept as ``untrusted_calibration``), and it must fit better than the
+    pixel-centre model ``pixel_choice`` the trials chose, if they chose one.  Sets the
+    solver's ``model``; returns the fit kept, or ``None``."""
+    solver.fit_pending = False
+    fit = fit_kernel(solver, lobe, 0.0)
+    misfit = math.sqrt(max(fit.misfit**2 - solver.last_noise_residual**2, 0.0))
+    if solver.misfit_gain * misfit > solver.fit_trust:
+        solver.untrusted_calibration = fit
+        for model in solver.models:
+            ky, kx = model.kernel_box
+            nominal = solver._sample_kernel(solver.fit_reference, model.sampling, ky, kx)
+            model.set_kernel(nominal, model.filters.shape)
+        solver.model = pixel_choice or solver.model
+        return None
+    if pixel_choice is not None:
+        trial, _ = solver.solve(lobe, tau, pixel_choice)
+        if solver.relative_residual(lobe, trial, pixel_choice) < fit.misfit:
+            solver.model = pixel_choice
+            return None
+    return fit
+
+
+def converged_choice(solver, lobe: np.ndarray, tau: float):
+    """The solver's continuous model whose converged solution fits the lobe best: the
+    exact-area and band-limited models part only late (the band one converges faster, ahead
+    after 30 iterations on grey-edged frames the exact one fits twice as well at 80)."""
+    rivals = [model for model in solver.models if model.sampling in CONTINUOUS]
+    if len(rivals) < 2:
+        return solver.model
+    misfits = [solver.relative_residual(lobe, solver.solve(lobe, tau, m)[0], m) for m in rivals]
+    return rivals[int(np.argmin(misfits))]

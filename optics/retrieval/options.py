@@ -53,7 +53,7 @@ class RetrievalOptions:
         ``edge_margin`` pixels around the support, the model of a continuous pupil drawn
         with grey edges and transformed periodically (docs/methods.md §2.5).  ``"band"``: the
         reference disk's continuous spectrum kept inside the band a detector of finite extent
-        sees (:mod:`~tiwfs.optics.retrieval.band_kernel`), with the same edge ring, the model
+        sees (:mod:`~tiwfs.optics.retrieval.instrument_model`), with the same edge ring, the model
         of an instrument and of other simulators' matrix transforms.  ``1``: pixel-centre
         sampling, the hard edges a simulator draws on its grid
         (:func:`~tiwfs.optics.propagation.two_arm.two_arm_pupil`'s default); ``k > 1``: a

@@ -7,7 +7,7 @@ import pytest
 from scipy import ndimage
 
 from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil
-from tiwfs.optics.retrieval.band_kernel import band_limited_kernel
+from tiwfs.optics.retrieval.instrument_model import band_limited_kernel
 
 PIXEL = 1.0
 
