@@ -48,14 +48,19 @@ from tiwfs.optics.retrieval.acceptance import AcceptanceGuard
 from tiwfs.optics.retrieval.conjugate_gradients import ConjugateGradients, inner_product
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 from tiwfs.optics.retrieval.instrument_model import (
+    BAND_REACH,
+    CONTINUOUS,
     EDGE_SAMPLES,
     SAMPLINGS,
     KernelModel,
+    band_limited_kernel,
     blur_kernel,
     inner_region,
     taper_blur,
     with_edge_ring,
 )
+from tiwfs.optics.retrieval.kernel_fit import FIT_MARGIN, converged_choice, fit_or_keep
+from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
 from tiwfs.optics.retrieval.regularization import RegularizationRules
@@ -67,6 +72,11 @@ def _trim(values: np.ndarray, *axes_indices: np.ndarray):
     cols = np.flatnonzero(values.any(axis=0))
     box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
     return values[box], axes_indices[0][box[0]], axes_indices[1][box[1]]
+
+
+def _is_disk(aperture: Aperture) -> bool:
+    """Whether an aperture is a disk (obscured or not) whose centre and radius can be fitted."""
+    return isinstance(aperture, CircularPupil) and not aperture.spider_vanes
 
 
 def _index_range(low: float, high: float) -> np.ndarray:
@@ -111,6 +121,14 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
     #: ``oversample="auto"`` chooses on the first frame and keeps the model (frames of one
     #: instrument share it) until a frame's misfit exceeds this multiple of the chooser's.
     redecide_factor = 3.0
+    #: Waves of predicted error (``misfit_gain`` times the fitted kernel's misfit, the
+    #: noise's removed) above which the self-calibration's fit is not kept: a good fit
+    #: predicts 0.0005-0.002 (HCIPy's and our own frames), a defocused reference arm 0.076.
+    fit_trust = 0.01
+    #: Where the pixel-centre model's trial misfit is this many times below the continuous
+    #: models' best, the frame was drawn on the pupil grid and no kernel is fitted (measured:
+    #: 2.1 to 12 on Table 1's frames, 1.26 on a grey-edged frame whose REFDIAM is 10 % off).
+    pixel_fit_ratio = 1.8
 
     def __init__(self, grid: LobeGrid, options: RetrievalOptions) -> None:
         self.grid, self.regularization = grid, options.regularization
@@ -122,16 +140,32 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
             geometry.reference_radius, center=geometry.baseline_vector
         )
         samplings = SAMPLINGS if options.oversample == "auto" else (options.oversample,)
-        margin = options.edge_margin if "exact" in samplings else 0.0
+        margin = options.edge_margin if set(samplings) & set(CONTINUOUS) else 0.0
         # The output grid covers every candidate's unknowns (the edge ring included); each
         # model trims its own unknowns and kernel and pads its own grid.
         qy, qx = self._unknown_box(margin)
         # A taper of the frame blurs the lobe by the taper's spectrum: fold it into the kernel.
         self.taper_blur = taper_blur(grid)
         reach = 0 if self.taper_blur is None else (self.taper_blur[0].size - 1) // 2
+        if "band" in samplings:  # the band-limited kernel's sinc tails
+            reach += BAND_REACH
+        # Self-calibration fits a disk's centre and radius in a continuous model.
+        calibrates = options.self_calibration and bool(set(samplings) & set(CONTINUOUS))
+        self.fit_reference = reference if calibrates and _is_disk(reference) else None
+        self.calibration: KernelFit | None = None
+        self.fit_pending = self.fit_reference is not None  # fit on the next deciding frame
+        # A fit not kept (it did not explain the frame), for the retriever's refusal of a
+        # header beyond the fit's bounds.
+        self.untrusted_calibration: KernelFit | None = None
+        # The header's baseline vector and reference radius where the retriever was rebuilt
+        # at fitted ones (the fit reports against the header), else None.
+        self.header_reference: tuple[tuple[float, float], float] | None = None
+        if self.fit_reference is not None:
+            reach += FIT_MARGIN
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
-        self.kernel_x, self.kernel_y = kx, ky
-        self.trim_kernel = options.kernel_margin == 0
+        self.kernel_x, self.kernel_y, self.kernel_margin = kx, ky, options.kernel_margin
+        # A kernel the fit moves in its box stays whole.
+        self.trim_kernel = options.kernel_margin == 0 and self.fit_reference is None
         pixel = grid.sampling.pupil_pixel
         self.x, self.y = qx * pixel, qy * pixel
         self.mask = support.inside(self.x[None, :], self.y[:, None])
@@ -190,16 +224,15 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         x, y = self.x[None, :], self.y[:, None]
         # Which pixels an edge touches needs no exact area: 8 x 8 sub-pixels serve any shape
         # (the edge ring covers what they miss).
-        touched = (
-            transmission(support, x, y, pixel, EDGE_SAMPLES if sampling == "exact" else sampling)
-            > 0
-        )
-        if sampling == "exact":
+        continuous = sampling in CONTINUOUS
+        touched = transmission(support, x, y, pixel, EDGE_SAMPLES if continuous else sampling) > 0
+        if continuous:
             touched = with_edge_ring(touched, margin)
         touched, qy, qx = _trim(touched, np.arange(self.y.size), np.arange(self.x.size))
         kernel = self._sample_kernel(reference, sampling, self.kernel_y, self.kernel_x)
         ky, kx = self.kernel_y, self.kernel_x
-        if self.trim_kernel:  # calibration moves the kernel in its box: keep it whole
+        # Calibration moves a kernel in its box: keep it whole, unless no fit moves this one.
+        if self.trim_kernel or (sampling not in CONTINUOUS and self.kernel_margin == 0):
             kernel, ky, kx = _trim(kernel, ky, kx)
         origin = (qy[0], qx[0])  # the model's box in the output grid
         qy, qx = qy + round(self.y[0] / pixel), qx + round(self.x[0] / pixel)
@@ -231,13 +264,23 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         return model
 
     def _sample_kernel(
-        self, aperture: Aperture, sampling: int | str, ky: np.ndarray, kx: np.ndarray
+        self,
+        aperture: Aperture,
+        sampling: int | str,
+        ky: np.ndarray,
+        kx: np.ndarray,
+        edge_variance: float = 0.0,
     ) -> np.ndarray:
         """The reference transmission on the kernel box's pupil-grid pixels ``(ky, kx)``,
-        sampled by ``sampling`` and normalised to unit sum so that U keeps the scale of the
-        lobe."""
+        sampled by ``sampling`` (``"band"``: :func:`band_limited_kernel`, its edge softened
+        by a Gaussian of ``edge_variance`` pixels squared) and normalised to unit sum so that
+        U keeps the scale of the lobe."""
         pixel = self.grid.sampling.pupil_pixel
-        kernel = transmission(aperture, kx[None, :] * pixel, ky[:, None] * pixel, pixel, sampling)
+        if sampling == "band":
+            kernel = band_limited_kernel(aperture, ky, kx, pixel, edge_variance)
+        else:
+            x, y = kx[None, :] * pixel, ky[:, None] * pixel
+            kernel = transmission(aperture, x, y, pixel, sampling)
         if kernel.sum() <= 0:
             raise ValueError("the reference aperture covers no pupil pixel")
         kernel = kernel / kernel.sum()
@@ -350,12 +393,36 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         iterations and its ``A U - L`` (:meth:`_lobe_error`); ``kept``, those of this frame
         in the current model, stand if the competition keeps that model (no second solve)."""
         current = self.model
+        pixel_choice = None  # a pixel-centre model the trials chose, before any fit
         if choose and len(self.models) > 1:
             misfits = []
             for model in self.models:
                 trial, _ = self.solve(lobe, tau, model, max_iterations=self.trial_iterations)
                 misfits.append(self.relative_residual(lobe, trial, model))
             self.model = self.models[int(np.argmin(misfits))]
+            if self.model.sampling not in CONTINUOUS:
+                pixel_choice = self.model
+            continuous = [i for i, m in enumerate(self.models) if m.sampling in CONTINUOUS]
+            closest = min(continuous, key=lambda i: misfits[i]) if continuous else None
+            # A frame drawn on the pupil grid fits the pixel-centre trial clearly better (2.1
+            # to 12 times on Table 1's frames): no fit.
+            clear = (
+                pixel_choice is not None
+                and closest is not None
+                and self.pixel_fit_ratio * min(misfits) < misfits[closest]
+            )
+            if self.fit_reference is not None and not clear:
+                # A header that is off misfits every kernel (a continuous pupil's frame with
+                # REFDIAM 10 % off fits the pixel-centre trial 1.26 times better): the
+                # continuous models are fitted, and choose between themselves, before they
+                # are judged against the pixel-centre one.
+                self.model = self.models[closest]
+                self.fit_pending = True
+            elif self.model.sampling in CONTINUOUS:
+                self.model = converged_choice(self, lobe, tau)
+        if self.fit_pending and self.model.sampling in CONTINUOUS:
+            self.calibration = fit_or_keep(self, lobe, tau, pixel_choice)
+            kept = None  # the kernel changed: solve again, from the plain estimate
         if kept is not None and self.model is current:
             field, iterations, error = kept
         else:
