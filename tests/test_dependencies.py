@@ -114,7 +114,15 @@ RETRIEVERS = [
     *sorted((ROOT / "optics" / "retrieval").glob("*.py")),
     *(
         ROOT / "optics" / "sensors" / f"{name}.py"
-        for name in ("phase_retrieval", "shack_hartmann", "centroiding", "slope_reconstruction")
+        for name in (
+            "phase_retrieval",
+            "shack_hartmann",
+            "centroiding",
+            "slope_reconstruction",
+            "sensor_map",
+            "shack_hartmann_retriever",
+            "focal_plane_retriever",
+        )
     ),
 ]
 SIMULATION = (

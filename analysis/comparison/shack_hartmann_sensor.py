@@ -2,8 +2,10 @@
 
 Simulation: :func:`tiwfs.optics.sensors.shack_hartmann_spots.expose_spots` (the case's field through
 the lenslets, read out by the comparison's shared detector).  Reconstruction, which sees the
-frame and the known pupil only: :func:`tiwfs.optics.sensors.centroiding.measure_slopes` and a
-:mod:`tiwfs.optics.sensors.slope_reconstruction` reconstructor.  The default configuration, and how
+frame and the known pupil only: a
+:class:`~tiwfs.optics.sensors.shack_hartmann_retriever.ShackHartmannRetriever` (centroids,
+slopes and a :mod:`tiwfs.optics.sensors.slope_reconstruction` reconstructor), built once per
+pupil and wavelength.  The default configuration, and how
 it was chosen, is in docs/comparison_shack_hartmann.md:
 
 * 16 x 16 lenslets across the pupil (6 and 8 pupil samples per lenslet on Table 1's 99- and
@@ -32,17 +34,11 @@ import numpy as np
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult
 from tiwfs.optics.propagation.detector import Detector
-from tiwfs.optics.sensors.centroiding import (
-    centroid_offsets,
-    check_centroid_rule,
-    slopes_from_offsets,
-)
-from tiwfs.optics.sensors.shack_hartmann import LensletArray, LensletGeometry
+from tiwfs.optics.sensors.centroiding import check_centroid_rule
+from tiwfs.optics.sensors.shack_hartmann import LensletArray
+from tiwfs.optics.sensors.shack_hartmann_retriever import RECONSTRUCTORS, ShackHartmannRetriever
 from tiwfs.optics.sensors.shack_hartmann_spots import expose_spots
-from tiwfs.optics.sensors.slope_reconstruction import SouthwellReconstructor, ZernikeReconstructor
 
-#: The reconstructor names :class:`ShackHartmannSensor` accepts.
-RECONSTRUCTORS = ("zonal", "modal")
 #: Fraction of the used lenslets whose spot may sit past the linear range before the
 #: measurement is called a failure (out of dynamic range).
 OUT_OF_RANGE_LIMIT = 0.05
@@ -106,21 +102,21 @@ class ShackHartmannSensor:
         n = self.subapertures
         return f"Shack-Hartmann {n}x{n} {self.reconstructor}"
 
-    def geometry(self, case: ComparisonCase) -> tuple[LensletGeometry, object]:
-        """The lenslets and the reconstructor for ``case``'s wavelength and pupil (built once
-        per pupil and wavelength: the instrument's set-up, not timed per frame)."""
+    def retriever(self, case: ComparisonCase) -> ShackHartmannRetriever:
+        """The sensor for ``case``'s wavelength and pupil (built once per pupil and
+        wavelength: the instrument's set-up, not timed per frame)."""
         key = (case.wavelength, case.grid, case.amplitude.tobytes())
         if key not in self._built:
             array = LensletArray.designed(
                 self.subapertures, self.pixels, case.wavelength, self.sampling,
                 threshold=self.threshold,
             )  # fmt: skip
-            geometry = LensletGeometry.on(array, case.grid, case.amplitude)
-            if self.reconstructor == "zonal":
-                solver = SouthwellReconstructor(geometry)
-            else:
-                solver = ZernikeReconstructor(geometry, self.radial_order)
-            self._built = {key: (geometry, solver)}  # one case at a time: keep the last
+            retriever = ShackHartmannRetriever(
+                array, case.grid, case.amplitude, case.wavelength,
+                reconstructor=self.reconstructor, radial_order=self.radial_order,
+                centroid_threshold=self.centroid_threshold, centroid_window=self.centroid_window,
+            )  # fmt: skip
+            self._built = {key: retriever}  # one case at a time: keep the last
         return self._built[key]
 
     def measure(
@@ -129,21 +125,22 @@ class ShackHartmannSensor:
         """One frame of ``case`` with ``photons`` through the main pupil, and its wavefront."""
         if not (math.isfinite(photons) and photons > 0):
             raise ValueError(f"photons must be a finite number > 0, got {photons!r}")
-        geometry, solver = self.geometry(case)
+        retriever = self.retriever(case)
+        geometry = retriever.geometry
         exposure = expose_spots(
             geometry, case.phase, case.wavelength, photons, self.detector, rng
         )  # simulation
         start = time.perf_counter()
         electrons = self.detector.to_electrons(exposure.data)
         electrons -= self.detector.dark_current * self.detector.exposure
-        dx, dy = centroid_offsets(
-            geometry, electrons, self.centroid_threshold, self.centroid_window
-        )
-        slopes = slopes_from_offsets(geometry, dx, dy)
-        failure = self._failure(geometry, dx, dy, slopes.used)
-        phase = None
-        if slopes.used.any():
-            phase = solver.opd(slopes) * (2 * math.pi / case.wavelength)
+        try:
+            measured = retriever.retrieve(electrons)
+        except ValueError as error:  # a dark frame
+            used, phase, failure, name = 0, None, str(error), retriever.solver.name
+        else:
+            run = measured.computed
+            used, phase, name = run["lenslets_used"], measured.phase, run["reconstructor"]
+            failure = self._failure(retriever, run["out_of_range"], used)
         seconds = time.perf_counter() - start
         return SensorResult(
             phase=phase,
@@ -152,25 +149,18 @@ class ShackHartmannSensor:
             seconds=seconds,
             failure=failure,
             notes=(
-                f"{int(slopes.used.sum())} of {int(geometry.valid.sum())} lenslets used; "
-                f"{solver.name}; {geometry.nyquist_note(case.wavelength)}"
+                f"{used} of {int(geometry.valid.sum())} lenslets used; "
+                f"{name}; {geometry.nyquist_note(case.wavelength)}"
                 + ("; saturated pixels" if exposure.any_saturated else "")
             ),
         )
 
-    def _failure(
-        self, geometry: LensletGeometry, dx: np.ndarray, dy: np.ndarray, used: np.ndarray
-    ) -> str | None:
+    def _failure(self, retriever: ShackHartmannRetriever, beyond: int, used: int) -> str | None:
         """A sentence when too many spots sit past the linear range (out of dynamic range)."""
-        if not used.any():
-            return "no lenslet received light above the centroid threshold"
-        # The thresholded centre of gravity stays linear to about 1 lambda f / d short of the
-        # window's edge (measured: +-2.2 of +-3 lambda f / d for 12 Nyquist pixels).
-        limit = geometry.array.pixels / 2 - self.sampling
-        beyond = used & (np.maximum(np.abs(dx), np.abs(dy)) > limit)
-        if beyond.sum() > OUT_OF_RANGE_LIMIT * used.sum():
+        if beyond > OUT_OF_RANGE_LIMIT * used:
+            limit = retriever.linear_range / self.sampling
             return (
-                f"out of dynamic range: {int(beyond.sum())} of {int(used.sum())} spots lie "
-                f"past +-{limit / self.sampling:.3g} lambda f/d of their lenslet's centre"
+                f"out of dynamic range: {beyond} of {used} spots lie "
+                f"past +-{limit:.3g} lambda f/d of their lenslet's centre"
             )
         return None

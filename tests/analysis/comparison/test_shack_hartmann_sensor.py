@@ -32,7 +32,7 @@ def test_the_frame_receives_the_photon_budget_and_reports_it():
     result = sensor.measure(case, 1e6, np.random.default_rng(0))
     assert result.photons == 1e6
     assert result.pixels == (16 * 12) ** 2
-    geometry, _ = sensor.geometry(case)
+    geometry = sensor.retriever(case).geometry
     exposure = expose_spots(geometry, case.phase, case.wavelength, 1e6, DETECTOR, rng=0)
     # Every transmitted photon enters the lenslets; only far sinc^2 wings miss the detector.
     assert 0.95e6 < exposure.electrons_expected.sum() <= 1e6 * (1 + 1e-9)
