@@ -51,6 +51,14 @@ def register(commands) -> None:
     compare.add_argument(
         "--json", action="store_true", help="print results.json instead of the table"
     )
+    compare.add_argument(
+        "--frames",
+        choices=("model", "fine"),
+        default="model",
+        help="who draws each row's frames: its reconstructor's own model (default), or a 3x "
+        "finer pupil with pixel-integrated detectors and HCIPy's Shack-Hartmann, so that no "
+        "reconstructor inverts the transform that made its frames (docs/comparison.md)",
+    )
     compare.set_defaults(run=run)
 
 
@@ -66,7 +74,12 @@ def run(args: argparse.Namespace) -> int:
     cases = args.cases or (QUICK_CASES if args.quick else DEFAULT_CASES)
     photons = args.photons or (QUICK_PHOTONS if args.quick else DEFAULT_PHOTONS)
     start = time.perf_counter()
-    built, measurements = run_comparison(cases, photons, seed=args.seed)
+    sensors = None
+    if args.frames == "fine":
+        from tiwfs.analysis.comparison.independent_sensors import independent_sensors
+
+        sensors = independent_sensors()
+    built, measurements = run_comparison(cases, photons, sensors, seed=args.seed)
     command = "tiwfs " + shlex.join(sys.argv[1:]) if sys.argv[1:] else "tiwfs compare"
     paths = write_comparison(args.out, built, measurements, args.seed, command)
     if args.json:

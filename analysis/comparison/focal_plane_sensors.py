@@ -28,12 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
+from tiwfs.analysis.comparison.independent_frames import FRAME_PATHS, fine_focal_image
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult, photon_density, read_out
-from tiwfs.optics.sensors.focal_plane import focal_image
+from tiwfs.optics.sensors.focal_plane import FocalPlane, focal_image
 from tiwfs.optics.sensors.focal_plane_retriever import (
     DIVERSITY_MODES,
     GerchbergSaxtonRetriever,
     PhaseDiversityRetriever,
+    support_radius,
 )
 from tiwfs.optics.sensors.sensor_map import SensorMap
 
@@ -72,10 +74,28 @@ class FocalPlaneSensor:
         The table row label.
     diversity_waves : float or None
         Defocus of the second frame (waves PTV); None: one in-focus frame, error reduction.
+    frames : {"model", "fine"}
+        Who draws the frames: the retriever's own transform of the case's samples, or
+        :func:`~tiwfs.analysis.comparison.independent_frames.fine_focal_image`.
     """
 
     name: str
     diversity_waves: float | None = None
+    frames: str = "model"
+
+    def __post_init__(self) -> None:
+        if self.frames not in FRAME_PATHS:
+            raise ValueError(f"frames must be one of {FRAME_PATHS}, got {self.frames!r}")
+
+    def image(self, case: ComparisonCase, plane: FocalPlane, diversity: np.ndarray) -> np.ndarray:
+        """The noiseless frame of ``case`` with the known ``diversity`` (radians on the case
+        grid): the retriever's own model, or the independent path's (module text)."""
+        if self.frames == "model":
+            return focal_image(plane, case.amplitude, case.phase, diversity)
+        if self.diversity_waves is None or not diversity.any():
+            return fine_focal_image(case, plane)
+        radius = support_radius(case.grid, case.support)
+        return fine_focal_image(case, plane, (radius, self.diversity_waves))
 
     def retriever(self, case: ComparisonCase) -> GerchbergSaxtonRetriever | PhaseDiversityRetriever:
         """The sensor built from what the instrument knows of ``case``: its pupil, wavelength,
@@ -101,12 +121,11 @@ class FocalPlaneSensor:
         retriever = self.retriever(case)
         plane = retriever.plane
         if self.diversity_waves is None:
-            frame = read_out(focal_image(plane, case.amplitude, case.phase), photons, rng)
+            frame = read_out(self.image(case, plane, np.zeros(case.grid.shape)), photons, rng)
             measured = retriever.retrieve(frame, photons)
             return _result(measured, plane.pixels, photons, measured.computed["seconds"])
         frames = [
-            read_out(focal_image(plane, case.amplitude, case.phase, d), photons / 2, rng)
-            for d in retriever.diversities
+            read_out(self.image(case, plane, d), photons / 2, rng) for d in retriever.diversities
         ]
         measured = retriever.retrieve(frames, photons)
         return _result(measured, 2 * plane.pixels, photons, measured.computed["seconds"])

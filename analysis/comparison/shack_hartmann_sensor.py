@@ -27,15 +27,21 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
+from tiwfs.analysis.comparison.independent_frames import (
+    FINE_LABEL,
+    FRAME_PATHS,
+    PUPIL_FACTOR,
+    fine_pupil,
+)
 from tiwfs.analysis.comparison.sensors import DETECTOR, SensorResult
 from tiwfs.optics.propagation.detector import Detector
 from tiwfs.optics.sensors.centroiding import check_centroid_rule
-from tiwfs.optics.sensors.shack_hartmann import LensletArray
+from tiwfs.optics.sensors.shack_hartmann import LensletArray, LensletGeometry
 from tiwfs.optics.sensors.shack_hartmann_retriever import RECONSTRUCTORS, ShackHartmannRetriever
 from tiwfs.optics.sensors.shack_hartmann_spots import expose_spots
 
@@ -69,6 +75,10 @@ class ShackHartmannSensor:
         Highest Zernike radial order of the modal reconstruction (None: ``subapertures // 2``).
     detector : Detector
         The read-out (the comparison's shared :data:`~tiwfs.analysis.comparison.sensors.DETECTOR`).
+    frames : {"model", "fine"}
+        Who draws the spots: the case's samples through the lenslets, or the
+        :func:`~tiwfs.analysis.comparison.independent_frames.fine_pupil` of the case (binary
+        edges from the aperture's geometry on a 3x finer grid) through the same lenslets.
     """
 
     subapertures: int = 16
@@ -80,6 +90,7 @@ class ShackHartmannSensor:
     reconstructor: str = "zonal"
     radial_order: int | None = None
     detector: Detector = DETECTOR
+    frames: str = "model"
     _built: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -95,12 +106,15 @@ class ShackHartmannSensor:
             self.subapertures, self.pixels, 1e-6, self.sampling, threshold=self.threshold
         )
         check_centroid_rule(self.centroid_threshold, self.centroid_window, self.pixels, "_")
+        if self.frames not in FRAME_PATHS:
+            raise ValueError(f"frames must be one of {FRAME_PATHS}, got {self.frames!r}")
 
     @property
     def name(self) -> str:
         """Table row label, e.g. ``Shack-Hartmann 16x16 zonal``."""
         n = self.subapertures
-        return f"Shack-Hartmann {n}x{n} {self.reconstructor}"
+        label = FINE_LABEL if self.frames == "fine" else ""
+        return f"Shack-Hartmann {n}x{n} {self.reconstructor}{label}"
 
     def retriever(self, case: ComparisonCase) -> ShackHartmannRetriever:
         """The sensor for ``case``'s wavelength and pupil (built once per pupil and
@@ -128,7 +142,7 @@ class ShackHartmannSensor:
         retriever = self.retriever(case)
         geometry = retriever.geometry
         exposure = expose_spots(
-            geometry, case.phase, case.wavelength, photons, self.detector, rng
+            *self._simulated(case), case.wavelength, photons, self.detector, rng
         )  # simulation
         start = time.perf_counter()
         electrons = self.detector.to_electrons(exposure.data)
@@ -140,7 +154,7 @@ class ShackHartmannSensor:
         else:
             run = measured.computed
             used, phase, name = run["lenslets_used"], measured.phase, run["reconstructor"]
-            failure = self._failure(retriever, run["out_of_range"], used)
+            failure = self.out_of_range(retriever, run["out_of_range"], used)
         seconds = time.perf_counter() - start
         return SensorResult(
             phase=phase,
@@ -155,8 +169,22 @@ class ShackHartmannSensor:
             ),
         )
 
-    def _failure(self, retriever: ShackHartmannRetriever, beyond: int, used: int) -> str | None:
-        """A sentence when too many spots sit past the linear range (out of dynamic range)."""
+    def _simulated(self, case: ComparisonCase) -> tuple[LensletGeometry, np.ndarray]:
+        """The lenslets and the phase (rad) the spots are drawn from (see ``frames``)."""
+        geometry = self.retriever(case).geometry
+        if self.frames == "model":
+            return geometry, case.phase
+        key = ("fine", case.name, case.wavelength)
+        if key not in self._built:
+            pupil = fine_pupil(case)
+            # The same lenslets at the same places, on the fine pupil's samples.
+            fine = replace(geometry.refined(PUPIL_FACTOR), amplitude=pupil.amplitude)
+            self._built[key] = (fine, 2 * math.pi * pupil.opd / case.wavelength)
+        return self._built[key]
+
+    def out_of_range(self, retriever: ShackHartmannRetriever, beyond: int, used: int) -> str | None:
+        """A sentence when more than :data:`OUT_OF_RANGE_LIMIT` of the ``used`` spots
+        (``beyond`` of them) sit past the linear range (out of dynamic range), else None."""
         if beyond > OUT_OF_RANGE_LIMIT * used:
             limit = retriever.linear_range / self.sampling
             return (

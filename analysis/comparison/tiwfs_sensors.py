@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -141,18 +142,20 @@ def on_case_grid(retrieval: Retrieval, case: ComparisonCase) -> np.ndarray:
 @dataclass(frozen=True)
 class TiwfsSensor:
     """One retrieval method of :data:`~tiwfs.optics.retrieval.retriever.METHODS` on the paper's
-    layout."""
+    layout; ``simulate`` draws its frames (:func:`simulate_frames`, or another path with its
+    signature)."""
 
     name: str
     method: str = "plain"
     steps: tuple[float, ...] | None = None
+    simulate: Callable = simulate_frames
 
     def measure(
         self, case: ComparisonCase, photons: float, rng: np.random.Generator
     ) -> SensorResult:
         """Frames of ``case`` (``photons`` through the main pupil), retrieved by ``method``."""
         photon_density(case, photons)  # checks the budget
-        frames, received = simulate_frames(case, case.wavelength, photons, self.steps, rng)
+        frames, received = self.simulate(case, case.wavelength, photons, self.steps, rng)
         pixels = sum(frame.data.size for frame in frames)
         if self.steps is None:
             retriever = Retriever.for_frame(frames[0], self.method, support=case.aperture)
@@ -183,6 +186,7 @@ class TwoWavelengthSensor:
 
     name: str = "tiwfs two-wavelength"
     segments_only: bool = True
+    simulate: Callable = simulate_frames
 
     def measure(
         self, case: ComparisonCase, photons: float, rng: np.random.Generator
@@ -191,7 +195,7 @@ class TwoWavelengthSensor:
         if case.segments is None:
             raise ValueError(f"{self.name} needs a segmented pupil; case {case.name} has none")
         wavelengths = (case.wavelength, SECOND_WAVELENGTH_RATIO * case.wavelength)
-        simulated = [simulate_frames(case, lam, photons / 2, None, rng) for lam in wavelengths]
+        simulated = [self.simulate(case, lam, photons / 2, None, rng) for lam in wavelengths]
         retrievers = [
             Retriever.for_frame(frames[0], support=case.aperture, unwrap="none")
             for frames, _ in simulated

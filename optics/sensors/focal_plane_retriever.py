@@ -48,6 +48,13 @@ def noise_floor(pixels: int, photons: float, read_noise: float) -> float:
     return pixels * (0.25 + read_noise**2 / 2) / photons
 
 
+def support_radius(grid: PupilGrid, support: np.ndarray) -> float:
+    """The pixel-centre radius (m) of ``support``: the farthest transmitting sample from the
+    origin, over which :meth:`PhaseDiversityRetriever.defocused` spans its defocus."""
+    x, y = grid.mesh()
+    return float(np.hypot(x, y)[support].max())
+
+
 class _FocalPlaneRetriever:
     """What both focal-plane sensors share: the known pupil, the plane, the noise floor."""
 
@@ -211,7 +218,7 @@ class PhaseDiversityRetriever(_FocalPlaneRetriever):
         """
         support = np.asarray(amplitude) > 0
         x, y = grid.mesh()
-        radius = float(np.hypot(x, y)[support].max())
+        radius = support_radius(grid, support)
         diversities = [np.zeros(grid.shape), defocus_phase(grid, radius, defocus_waves)]
         modes = None
         if mode_indices is not None:
