@@ -66,8 +66,41 @@ def _chief_shift(system: OpticalSystem, field, wavelength) -> tuple[float, float
     raise ValueError(f"ray aiming: no chief ray of field {field} rad crosses the stop ({why})")
 
 
-def _newton(system, to_stop, field, wavelength, start) -> tuple[np.ndarray, str]:
-    """The start whose ray crosses the stop's centre, from ``start``; and why it failed ('')."""
+def stop_height(system: OpticalSystem, y: float, wavelength=None) -> float:
+    """Height at the stop of the on-axis real ray through entrance-pupil height ``y``."""
+    to_stop = _up_to_stop(system)
+    if to_stop is None:
+        return y
+    position, direction, opl = incoming_rays(system, np.zeros(1), np.array([y]), (0, 0), wavelength)
+    rays = to_stop.trace(position, direction, wavelength, opl=opl)
+    if not rays.valid[0]:
+        raise ValueError(f"the on-axis ray at pupil height {y} m does not reach the stop")
+    return float(rays.position[1][0])
+
+
+def aim_at(system: OpticalSystem, goal, field, wavelength, start) -> np.ndarray:
+    """The entrance-pupil-plane start of the real ray of ``field`` that crosses the stop at
+    ``goal`` (its own frame, metres), from ``start``.
+
+    Raises
+    ------
+    ValueError
+        When no such ray is found (the message says why).
+    """
+    to_stop = _up_to_stop(system)
+    if to_stop is None:
+        return np.array(goal, dtype=float)
+    found, why = _newton(system, to_stop, field, wavelength, start, goal)
+    if why:
+        raise ValueError(
+            f"ray aiming: no ray of field {field} rad crosses the stop at {goal} m ({why})"
+        )
+    return found
+
+
+def _newton(system, to_stop, field, wavelength, start, goal=(0.0, 0.0)) -> tuple[np.ndarray, str]:
+    """The start whose ray crosses the stop at ``goal`` (default its centre), from ``start``;
+    and why it failed ('')."""
     step = 1e-6 * system.entrance_pupil_diameter
     tolerance = TOLERANCE * system.entrance_pupil_diameter
     here = np.array(start, dtype=float)
@@ -87,7 +120,7 @@ def _newton(system, to_stop, field, wavelength, start) -> tuple[np.ndarray, str]
         landing, why = on_stop(here)
         if landing is None:
             return here, why
-        miss = landing[:, 0]
+        miss = landing[:, 0] - np.asarray(goal)
         if np.abs(miss).max() <= tolerance:
             return here, ""
         jacobian = (landing[:, 1:] - landing[:, :1]) / step

@@ -35,9 +35,10 @@ def launch(
     ----------
     system : OpticalSystem
     x, y : array_like
-        Points on the paraxial entrance-pupil plane, metres (any shape).  With
-        ``system.ray_aiming``, moved by the field's shift that puts its chief ray through the
-        stop's centre (:mod:`~tiwfs.optics.raytrace.aiming`).
+        Points on the paraxial entrance-pupil plane, metres (any shape); moved by the field's
+        vignetting factors (:func:`vignetted`) if it has some.  With ``system.ray_aiming``,
+        then moved by the field's shift that puts its chief ray through the stop's centre
+        (:mod:`~tiwfs.optics.raytrace.aiming`).
     field : tuple of float
         Field angles ``(x, y)`` in radians.
     wavelength : float, optional
@@ -49,11 +50,23 @@ def launch(
         Keep the global intersection points (for layout plots).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+    x, y = vignetted(system, x, y, field)
     if system.ray_aiming:
         x, y = aim(system, x, y, field, wavelength)
     position, direction, opl = incoming_rays(system, x, y, field, wavelength)
     target = system if apertures else _without_apertures(system)
     return target.trace(position, direction, wavelength, opl=opl, record=record)
+
+
+def vignetted(system: OpticalSystem, x, y, field) -> tuple[np.ndarray, np.ndarray]:
+    """Entrance-pupil points ``(x, y)`` moved by the vignetting factors of ``field`` (one of
+    ``system.field_angles``; a field that is not one of them has none): in normalised pupil
+    coordinates ``p' = VD + p (1 - VC)``, as OpticStudio applies them."""
+    if not system.vignetting or tuple(field) not in system.field_angles:
+        return x, y
+    vdx, vdy, vcx, vcy = system.vignetting[system.field_angles.index(tuple(field))]
+    radius = system.entrance_pupil_diameter / 2.0
+    return vdx * radius + x * (1.0 - vcx), vdy * radius + y * (1.0 - vcy)
 
 
 def chief_ray(
@@ -93,10 +106,10 @@ def trace_chief(
     entrance-pupil plane with the optical path of the incoming plane wavefront through the
     origin.
     """
-    if not math.isinf(system.object_distance) or system.ray_aiming:
+    if not math.isinf(system.object_distance) or system.ray_aiming or system.vignetting:
         raise ValueError(
-            "trace_chief launches a collimated beam without ray aiming: the object must be at "
-            "infinity and ray_aiming off"
+            "trace_chief launches a collimated beam without ray aiming or vignetting factors: "
+            "the object must be at infinity, ray_aiming off and vignetting empty"
         )
     z_pupil = first_order(system, wavelength).entrance_pupil_position
     opl = at[0] * direction[0] + at[1] * direction[1] + z_pupil * direction[2]

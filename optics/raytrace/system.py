@@ -165,6 +165,11 @@ class OpticalSystem:
     ray_aiming : bool
         Centre each field's beam on the real chief ray through the stop's centre instead of
         the paraxial entrance pupil's (:mod:`~tiwfs.optics.raytrace.aiming`).
+    vignetting : sequence of (float, float, float, float)
+        OpticStudio's vignetting factors ``(VDX, VDY, VCX, VCY)`` of each of ``field_angles``
+        (empty: none): the field's beam is the pupil decentred by ``(VDX, VDY)`` and
+        compressed by ``(1 - VCX, 1 - VCY)`` in normalised pupil coordinates
+        (:func:`~tiwfs.optics.raytrace.launch.launch`).
     """
 
     elements: tuple[Element, ...]
@@ -174,6 +179,7 @@ class OpticalSystem:
     name: str = ""
     object_distance: float = math.inf
     ray_aiming: bool = False
+    vignetting: tuple[tuple[float, float, float, float], ...] = ()
     _frames: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
     _steps: tuple[Placement, ...] = field(init=False, repr=False, compare=False)
 
@@ -196,6 +202,12 @@ class OpticalSystem:
         ):
             raise ValueError(
                 f"entrance_pupil_diameter must be > 0 m, got {self.entrance_pupil_diameter}"
+            )
+        object.__setattr__(self, "vignetting", tuple(tuple(v) for v in self.vignetting))
+        if self.vignetting and len(self.vignetting) != len(self.field_angles):
+            raise ValueError(
+                f"vignetting holds {len(self.vignetting)} factor sets for "
+                f"{len(self.field_angles)} fields"
             )
         if math.isnan(self.object_distance):
             raise ValueError("object_distance must be a number of metres or inf, got nan")

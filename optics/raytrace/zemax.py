@@ -33,7 +33,6 @@ from tiwfs.optics.raytrace.materials import (
     Medium,
     glass,
 )
-from tiwfs.optics.raytrace.paraxial import marginal_ray
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import (
     Aperture,
@@ -51,6 +50,7 @@ from tiwfs.optics.raytrace.zemax_header import (
     pupil_diameter,
     ray_aiming,
     read_wavelengths,
+    vignetting_factors,
 )
 from tiwfs.optics.raytrace.zemax_records import (
     READ_KEYWORDS,
@@ -59,6 +59,7 @@ from tiwfs.optics.raytrace.zemax_records import (
     Reader,
     split,
 )
+from tiwfs.optics.raytrace.zemax_solves import apply_solves, medium_after, read_solve
 from tiwfs.optics.toml_input import InputError
 
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
@@ -138,7 +139,7 @@ def read_zmx_text(
     wanted = gcat.fields if gcat else []
     elements, solves = [], []
     for block in blocks[1:]:
-        before = _medium_before(elements)
+        before = medium_after(elements)
         element, solve = _element(reader, block, scale, catalogues, wanted, before)
         if solve is not None:
             solves.append((len(elements), *solve))
@@ -164,14 +165,18 @@ def read_zmx_text(
         )
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
-        if header.get("ENPD") is None and any(height for _, _, height in solves):
+        if header.get("ENPD") is None and any(height for _, _, height, _ in solves):
             raise reader.error(None, "a MAZH solve to a non-zero height needs the aperture as ENPD")
-        system = _apply_solves(system, solves, scale)
+        system = apply_solves(system, solves, scale, ray_aiming(reader, header))
         # FNUM, OBNA and FLOA depend on the solved thicknesses; zero-height solves do not
         # depend on the pupil's size, so one more pass is exact.
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
-        system = replace(system, field_angles=field_angles(reader, header, system, scale))
+        angles = field_angles(reader, header, system, scale)
+        vignetting = vignetting_factors(reader, header, len(angles))
+        if vignetting:
+            reader.note("vignetting factors (VDXN VDYN VCXN VCYN) applied to the file's fields")
+        system = replace(system, field_angles=angles, vignetting=vignetting)
         return ZmxFile(system, reader.notes())
     except InputError:
         raise  # already names the file
@@ -184,15 +189,6 @@ def _stop_semi_diameter(reader, blocks, elements, scale) -> float | None:
     stop = next(i for i, e in enumerate(elements) if isinstance(e, Surface) and e.stop)
     diam = blocks[stop].get("DIAM")
     return reader.number(diam, 0, blocks[stop].number) * scale if diam else None
-
-
-def _medium_before(elements: list[Element]) -> Medium:
-    """The medium light is in after the elements read so far."""
-    medium = AIR
-    for element in elements:
-        if isinstance(element, Surface) and not element.mirror:
-            medium = element.medium
-    return medium
 
 
 def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element, tuple | None]:
@@ -220,7 +216,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     parms = _parameters(reader, block)
     comment = block.get("COMM")
     name = " ".join(comment.fields) if comment else ""
-    solve = _solve(reader, block)
+    solve = read_solve(reader, block)
     if kind == "COORDBRK":
         for key in ("CLAP", "OBSC", "FLAP", "SQAP", "STOP"):
             if block.get(key):
@@ -424,43 +420,3 @@ def _aperture(reader: Reader, block: Block, scale: float) -> Aperture | None:
         return None if outer is None else CircularAperture(outer, inner, center)
     except ValueError as error:
         raise reader.error(given[0] if given else obsc, str(error), k) from None
-
-
-def _solve(reader: Reader, block: Block) -> tuple | None:
-    """A paraxial marginal-ray-height thickness solve ``MAZH height zone``; ``None`` if none."""
-    line = block.get("MAZH")
-    if line is None:
-        return None
-    height = reader.number(line, 0, block.number, default=0.0)
-    if reader.number(line, 1, block.number, default=0.0) != 0.0:
-        raise reader.error(
-            line, "a real-ray (non-zero pupil zone) height solve is not supported", block.number
-        )
-    return (line, height)
-
-
-def _apply_solves(system: OpticalSystem, solves: list, scale: float) -> OpticalSystem:
-    """Set each solved thickness, in file order, so that the paraxial marginal ray reaches the
-    next surface at the solve's height (lens units, hence ``scale``).
-
-    The solve may sit on a surface or on a coordinate break (the thickness after a fold); the
-    ray is the one leaving the last surface before it, and the other thicknesses up to the
-    next surface are kept.
-    """
-    for position, line, height in solves:
-        elements = system.elements
-        index = sum(isinstance(e, Surface) for e in elements[: position + 1]) - 1
-        if index < 0 or index == len(system.surfaces) - 1:
-            raise ValueError(f"line {line.number}: MAZH needs a surface before it and after it")
-        y, _, u = marginal_ray(system)[index]
-        if u == 0:
-            raise ValueError(f"line {line.number}: MAZH: the marginal ray is parallel to the axis")
-        start = [i for i, e in enumerate(elements) if isinstance(e, Surface)][index]
-        others = 0.0
-        for i in range(start, len(elements)):
-            if i > start and isinstance(elements[i], Surface):
-                break
-            others += float(elements[i].thickness) if i != position else 0.0
-        solved = replace(elements[position], thickness=(height * scale - y) / u - others)
-        system = replace(system, elements=(*elements[:position], solved, *elements[position + 1 :]))
-    return system

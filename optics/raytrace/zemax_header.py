@@ -26,11 +26,11 @@ VIGNETTING = ("VDXN", "VDYN", "VCXN", "VCYN", "VANN")
 def check_header(reader: Reader, header: Block) -> None:
     """Refuse header records whose optics are not modelled; count the others as skipped."""
     for line in header.lines:
-        if line.keyword in VIGNETTING:
+        if line.keyword == "VANN":
             if any(reader.number(line, i) != 0.0 for i in range(len(line.fields))):
-                raise reader.error(
-                    line, "vignetting factors are not supported (they reshape the pupil)"
-                )
+                raise reader.error(line, "a vignetting angle (VANN) is not supported")
+        elif line.keyword in VIGNETTING:
+            pass  # read with the fields (vignetting_factors)
         elif line.keyword == "RAIM" and ray_aiming(reader, header) == 2:
             reader.note(
                 "RAIM: the file asks for real ray aiming; rays are aimed at the stop with its "
@@ -128,3 +128,18 @@ def ftyp_count(reader: Reader, header: Block, index: int) -> int:
     """Field ``index`` of FTYP (type, normalisation, fields, wavelengths), 0 when absent."""
     line = header.get("FTYP")
     return int(reader.number(line, index - 1, default=0.0)) if line else 0
+
+
+def vignetting_factors(reader: Reader, header: Block, count: int) -> tuple[tuple, ...]:
+    """``(VDX, VDY, VCX, VCY)`` of each of the ``count`` fields; empty when all are zero."""
+    columns = []
+    for key in ("VDXN", "VDYN", "VCXN", "VCYN"):
+        line = header.get(key)
+        values = [reader.number(line, i) for i in range(len(line.fields))] if line else []
+        columns.append(values + [0.0] * (count - len(values)))
+    factors = tuple(tuple(c[i] for c in columns) for i in range(count))
+    for i, (_, _, vcx, vcy) in enumerate(factors):
+        if not (vcx < 1.0 and vcy < 1.0):
+            line = header.get("VCXN" if vcx >= 1.0 else "VCYN")
+            raise reader.error(line, f"field {i + 1}: a compression factor must be below 1")
+    return factors if any(any(f) for f in factors) else ()

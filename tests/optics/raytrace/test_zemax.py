@@ -240,7 +240,7 @@ def test_lens_units_scale_every_length(unit, metres):
             zmx_text(BACK).replace("DISZ INFINITY", "DISZ 100\n  GLAS N-BK7 0 0"),
             r"surface 0, GLAS N-BK7 0 0: an object space of another index",
         ),
-        (zmx_text(BACK + "  MAZH 0 0.7\n"), r"surface 2, MAZH 0 0.7: a real-ray"),
+        (zmx_text(BACK + "  MAZH 0 1.5\n"), r"surface 2, MAZH 0 1.5: the pupil zone must be"),
         (zmx_text(BACK).replace("FTYP 0", "FTYP 1"), r"object-height fields need a finite"),
         (zmx_text(BACK).replace("ENPD 20\n", ""), r"no system aperture"),
         (zmx_text(BACK).replace("MODE SEQ", "MODE NSC"), r"only sequential mode"),
@@ -355,10 +355,44 @@ def test_records_without_optics_are_skipped_and_listed():
     assert "FOOB x1: header record not read" in notes
 
 
-def test_vignetting_factors_are_refused():
-    text = zmx_text(BACK).replace("PWAV 1", "PWAV 1\nVDYN 0 0.05 0")
-    with pytest.raises(InputError, match=r"line \d+, VDYN 0 0.05 0: vignetting factors"):
+def test_a_vignetting_angle_is_refused():
+    text = zmx_text(BACK).replace("PWAV 1", "PWAV 1\nVANN 10 0 0")
+    with pytest.raises(InputError, match=r"line \d+, VANN 10 0 0: a vignetting angle"):
         parse_zmx(text, "vig.zmx")
+
+
+def test_vignetting_factors_decentre_and_compress_the_fields_beam():
+    """OpticStudio's p' = VD + p (1 - VC) in normalised pupil coordinates: the rays of the
+    vignetted field are the unvignetted ones through the moved points."""
+    from tiwfs.optics.raytrace.launch import launch
+
+    text = zmx_text(BACK).replace("FTYP 0 0 1 1", "FTYP 0 0 2 1").replace("YFLN 0", "YFLN 0 3")
+    text = text.replace("PWAV 1", "PWAV 1\nVDYN 0 0.1\nVCXN 0 0.2\nVCYN 0 0.3")
+    read = read_zmx_text(text, "vig.zmx")
+    system = read.system
+    assert system.vignetting == ((0.0, 0.0, 0.0, 0.0), (0.0, 0.1, 0.2, 0.3))
+    assert any(note.startswith("vignetting factors") for note in read.notes)
+    field, radius = system.field_angles[1], 0.010
+    xs, ys = np.array([0.0, 0.004, -0.01]), np.array([0.0, 0.01, 0.002])
+    moved = launch(system, xs, ys, field)
+    plain = replace(system, vignetting=())
+    expected = launch(plain, xs * 0.8, 0.1 * radius + ys * 0.7, field)
+    for a, b in zip(moved.position, expected.position, strict=True):
+        assert np.array_equal(a, b)
+    on_axis = launch(system, xs, ys, system.field_angles[0])  # factors all 0 there
+    assert np.array_equal(on_axis.position[1], launch(plain, xs, ys).position[1])
+
+
+def test_a_real_ray_height_solve_puts_that_zones_ray_on_the_axis():
+    """MAZH 0 1: the image where the real marginal ray crosses the axis; a positive singlet's
+    spherical aberration puts it before the paraxial focus."""
+    from tiwfs.optics.raytrace.launch import launch
+
+    real = parse_zmx(zmx_text(BACK + "  MAZH 0 1\n"), "real.zmx")
+    paraxial = parse_zmx(zmx_text(BACK + "  MAZH 0 0\n"), "paraxial.zmx")
+    ray = launch(real, [0.0], [0.010])  # the pupil's edge, EPD 20 mm
+    assert ray.position[1][0] == pytest.approx(0.0, abs=1e-13)
+    assert real.surfaces[1].thickness < paraxial.surfaces[1].thickness
 
 
 @pytest.mark.parametrize("n", [0.9997, 0.5, 1.5])

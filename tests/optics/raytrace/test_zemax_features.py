@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from tiwfs.optics.raytrace.launch import chief_ray
+from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.wavefront import pupil_map
@@ -182,3 +182,49 @@ def test_ray_aiming_follows_raim_and_real_aiming_is_noted(kind, aiming):
     assert read.system.ray_aiming == aiming
     noted = any(note.startswith("RAIM: the file asks for real ray aiming") for note in read.notes)
     assert noted == (kind == "2")
+
+
+def retrofocus_file(raim: str) -> str:
+    """A strong negative meniscus before the stop, a positive lens after it, and a real-ray
+    MAZH 0 0.7 solve on the lens's last surface (as the patent files have)."""
+    return (
+        "MODE SEQ\nUNIT MM X W X CM MR CPMM\nENPD 4\nFTYP 0 0 1 1 0 0 0\nXFLN 0\nYFLN 0\n"
+        f"WAVM 1 0.55 1\nPWAV 1\nRAIM 0 {raim} 1 1 0 0 0 0 0 1\nSURF 0\n  DISZ INFINITY\n"
+        "SURF 1\n  CURV 3.3333333333333333E-2\n  DISZ 3\n  GLAS ___BLANK 1 0 1.7 0\n"
+        "SURF 2\n  CURV 0.1\n  DISZ 15\nSURF 3\n  STOP\n  DISZ 5\n"
+        "SURF 4\n  CURV 2.5E-2\n  DISZ 6\n  GLAS ___BLANK 1 0 1.7 0\n"
+        "SURF 5\n  CURV -2.5E-2\n  DISZ 30\n  MAZH 0 0.7\nSURF 6\n  DISZ 0\n"
+    )
+
+
+def stop_crossing(system, y):
+    ray = launch(system, [0.0], [y], apertures=False, record=True)
+    return ray.path[system.stop_index][1][0], ray.position[1][0]  # stop: a plane at z = const
+
+
+def pupil_height_for_stop(system, goal):
+    """Bisection on the entrance-pupil height whose ray crosses the stop at ``goal``."""
+    low, high = 0.0, system.entrance_pupil_diameter
+    for _ in range(80):
+        middle = (low + high) / 2
+        low, high = (middle, high) if stop_crossing(system, middle)[0] < goal else (low, middle)
+    return (low + high) / 2
+
+
+@pytest.mark.parametrize("raim", ["0", "1", "2"])
+def test_a_real_ray_solve_aims_its_zone_as_the_files_ray_aiming_says(raim):
+    """Without aiming the zone is 0.7 of the entrance pupil; with paraxial aiming 0.7 of the
+    paraxial stop radius on the stop, with real aiming 0.7 of the stop height of the real ray
+    through the pupil's edge (which reproduces the thickness OpticStudio stored in a patent
+    file to 2 nm).  That ray then lands on the axis."""
+    system = parse_zmx(retrofocus_file(raim), "retrofocus.zmx")
+    radius = system.entrance_pupil_diameter / 2
+    if raim == "0":
+        y = 0.7 * radius
+    elif raim == "1":
+        y = pupil_height_for_stop(system, 0.7 * first_order(system).stop_semi_diameter)
+    else:
+        y = pupil_height_for_stop(system, 0.7 * stop_crossing(system, radius)[0])
+    assert stop_crossing(system, y)[1] == pytest.approx(0.0, abs=1e-12)
+    if raim != "0":
+        assert abs(y - 0.7 * radius) > 1e-6  # aiming moved the zone's ray
