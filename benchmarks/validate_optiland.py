@@ -38,8 +38,8 @@ from importlib.resources import files
 
 import numpy as np
 
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.wavefront import (
     launch,

@@ -31,8 +31,8 @@ from tiwfs.configurations.michelson import MichelsonLayout
 from tiwfs.configurations.telescope import Telescope
 from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument
 from tiwfs.optics.pupil.support import MAX_SEGMENT_RINGS, MAX_SPIDERS, PupilSupport
+from tiwfs.optics.raytrace.files.prescription import read_element
 from tiwfs.optics.raytrace.materials import glass
-from tiwfs.optics.raytrace.prescription import read_element
 from tiwfs.optics.raytrace.system import Surface
 
 #: Cap on the reflections a design may ask for (the support counts' caps, MAX_SPIDERS and

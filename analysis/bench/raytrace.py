@@ -12,7 +12,7 @@ from importlib.resources import files
 import numpy as np
 
 from tiwfs.analysis.bench.timing import call_seconds
-from tiwfs.optics.raytrace.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.wavefront import launch
 

@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
 
 def export_arms(arms, folder: Path) -> list[Path]:
     """``main.toml``, ``main.zmx``, ``reference.toml`` and ``reference.zmx`` in ``folder``."""
-    from tiwfs.optics.raytrace.prescription_export import write_prescription
-    from tiwfs.optics.raytrace.zemax_export import write_zmx
+    from tiwfs.optics.raytrace.files.prescription_export import write_prescription
+    from tiwfs.optics.raytrace.files.zemax_export import write_zmx
 
     folder.mkdir(parents=True, exist_ok=True)
     written = []

@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_trace(system, wavelength, reports, system.name or args.prescription))
     if args.export_zmx:
-        from tiwfs.optics.raytrace.zemax_export import write_zmx
+        from tiwfs.optics.raytrace.files.zemax_export import write_zmx
 
         print(f"wrote {write_zmx(system, args.export_zmx)}", file=notes)
     if args.plot:
@@ -103,13 +103,13 @@ def load_system(path: str, catalogues: list[str], wavelengths: tuple[float, floa
     within ``wavelengths``, default 100 nm to 30 um), and the notes of the ``.zmx`` records
     skipped (none for a TOML)."""
     if Path(path).suffix.lower() == ".zmx":
-        from tiwfs.optics.raytrace.zemax import read_zmx
+        from tiwfs.optics.raytrace.files.zemax import read_zmx
 
         read = read_zmx(path, catalogues)
         return read.system, read.notes
     if catalogues:
         raise ValueError("--glass-catalogue is for .zmx files; a TOML gives Sellmeier tables")
-    from tiwfs.optics.raytrace.prescription import load_prescription
+    from tiwfs.optics.raytrace.files.prescription import load_prescription
 
     check_kind(path, "ray-trace prescription")
     return load_prescription(path, wavelengths), ()

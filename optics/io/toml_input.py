@@ -1,7 +1,7 @@
 """Reading TOML input files with units written out, and errors that name the key and line.
 
-Prescriptions (:mod:`tiwfs.optics.raytrace.prescription`) and layout designs (``configurations``)
-are TOML files whose lengths and angles carry their unit (``"-11.04002286 m"``,
+Prescriptions (:mod:`tiwfs.optics.raytrace.files.prescription`) and layout designs
+(``configurations``) are TOML files whose lengths and angles carry their unit (``"-11.04002286 m"``,
 ``"0.1 deg"``), converted here to SI floats with astropy.  Every error names the key (its
 dotted path, tables of an array numbered from 1), the offending value and the line of the
 file it came from.

@@ -144,7 +144,7 @@ def marginal_ray(system: OpticalSystem, wavelength: float | None = None) -> list
     """The paraxial marginal ray (entrance-pupil edge, on axis) at each surface before the image.
 
     ``(height, signed index after, slope after)`` per surface, in metres and radians: what a
-    marginal-ray-height thickness solve needs (:mod:`~tiwfs.optics.raytrace.zemax`).
+    marginal-ray-height thickness solve needs (:mod:`~tiwfs.optics.raytrace.files.zemax`).
     """
     wavelength = system.resolve_wavelength(wavelength)
     return _trace(system, wavelength, *_marginal_start(system, wavelength))

@@ -10,7 +10,7 @@ from input_mutants import mutants
 
 from tiwfs.analysis.tolerancing.study import load_study
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.raytrace.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 
 #: Seconds one mutant may take to read: a hang, or a count that runs on, fails the test.
 SECONDS = 5

@@ -24,9 +24,9 @@ from dataclasses import replace
 import numpy as np
 
 from tiwfs.configurations.intermediate import IntermediateLayout
+from tiwfs.optics.raytrace.files.prescription_export import element_lines
 from tiwfs.optics.raytrace.materials import Medium, glass
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription_export import element_lines
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 

@@ -6,7 +6,7 @@ over the study's wavelengths and field points; a ``"paraxial focus"`` solve re-s
 every iterate), solves the problem the other design studies solve
 (:func:`~tiwfs.analysis.optimization.design.solve.solve_model`: IPOPT, the numpy re-trace,
 the optional scipy run), and writes ``prescription.toml`` (the optimised system, by
-:func:`~tiwfs.optics.raytrace.prescription_export.write_prescription`: ``tiwfs trace`` reads
+:func:`~tiwfs.optics.raytrace.files.prescription_export.write_prescription`: ``tiwfs trace`` reads
 it as is) and ``report.html`` (before/after OPD maps).
 """
 
@@ -26,8 +26,8 @@ from tiwfs.analysis.optimization.design.study import DesignStudy
 from tiwfs.analysis.optimization.solver.models import ArmModel, prescription_arm
 from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 from tiwfs.optics.io.atomic_files import write_text_atomically
-from tiwfs.optics.raytrace.prescription import load_prescription
-from tiwfs.optics.raytrace.prescription_export import format_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription_export import format_prescription
 
 #: The optimised system's file in the output folder.
 PRESCRIPTION_FILE = "prescription.toml"

@@ -311,7 +311,7 @@ def _source(top: Section, path: Path) -> tuple[str, Path]:
 
 def _prescription(path: Path):
     """The prescription's system and the table carrying its paraxial-focus solve (or None)."""
-    from tiwfs.optics.raytrace.prescription import focus_solve_index, parse_prescription
+    from tiwfs.optics.raytrace.files.prescription import focus_solve_index, parse_prescription
 
     document = TomlDocument.read(path)
     return parse_prescription(document), focus_solve_index(document)

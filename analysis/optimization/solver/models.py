@@ -415,7 +415,7 @@ def prescription_arm(
         Re-solve the thickness before the image surface at paraxial focus for every ``p``
         (the prescription's ``"paraxial focus"`` solve kept live, as an expression).
     """
-    from tiwfs.optics.raytrace.prescription import paraxial_focus
+    from tiwfs.optics.raytrace.files.prescription import paraxial_focus
 
     names = tuple(variables)
     initial = np.array([current_value(system, i, f) for i, f in variables.values()])

@@ -7,7 +7,7 @@ import pytest
 from cli_helpers import fails, rejected_by_argparse, run_json
 
 from tiwfs.analysis.cli import main
-from tiwfs.optics.raytrace.agf import read_zemax_text
+from tiwfs.optics.raytrace.files.agf import read_zemax_text
 
 HUBBLE = "optics/raytrace/examples/hubble.toml"
 SINGLET = "optics/raytrace/examples/singlet.toml"
@@ -79,7 +79,7 @@ def test_trace_refuses_a_bare_wavelength_in_nanometres(capsys):
 
 
 def test_trace_text_is_the_report_of_each_field(capsys):
-    from tiwfs.optics.raytrace.prescription import load_prescription
+    from tiwfs.optics.raytrace.files.prescription import load_prescription
     from tiwfs.optics.raytrace.report import field_report, format_trace
 
     capsys.readouterr()

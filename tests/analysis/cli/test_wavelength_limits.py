@@ -12,7 +12,7 @@ from tiwfs.analysis.tolerancing.study import load_study
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.io.fits_io import read_frame
 from tiwfs.optics.io.toml_input import InputError
-from tiwfs.optics.raytrace.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 
 FIZEAU = Path("configurations/examples/fizeau_0p5m.toml")
 STUDY = Path("analysis/examples/fizeau_tolerances.toml")

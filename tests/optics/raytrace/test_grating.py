@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
+from tiwfs.optics.raytrace.files.zemax import parse_zmx
+from tiwfs.optics.raytrace.files.zemax_export import format_zmx
 from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.materials import ConstantIndex
 from tiwfs.optics.raytrace.surfaces import Grating, Shape
 from tiwfs.optics.raytrace.system import EVANESCENT, OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.raytrace.zemax import parse_zmx
-from tiwfs.optics.raytrace.zemax_export import format_zmx
 
 WAVELENGTH = 550e-9
 

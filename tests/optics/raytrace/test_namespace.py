@@ -4,9 +4,9 @@ import casadi
 import numpy as np
 import pytest
 
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.namespace import casadi_namespace
-from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 

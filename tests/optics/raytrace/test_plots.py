@@ -7,7 +7,7 @@ import numpy as np
 from matplotlib.image import imread
 
 from tiwfs.optics.raytrace import plots
-from tiwfs.optics.raytrace.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.wavefront import pupil_map, spot_diagram
 
 HUBBLE = "optics/raytrace/examples/hubble.toml"
@@ -21,7 +21,7 @@ import sys
 import matplotlib
 matplotlib.use("svg")
 from tiwfs.optics.raytrace import plots
-from tiwfs.optics.raytrace.prescription import load_prescription
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.wavefront import spot_diagram
 plots.spot_figure(spot_diagram(load_prescription({HUBBLE!r})), {str(tmp_path / "s.png")!r})
 print(matplotlib.rcParams["backend"], "matplotlib.pyplot" in sys.modules)

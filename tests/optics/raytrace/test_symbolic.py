@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from tiwfs.optics.evaluation import metrics
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.symbolic import (
     PupilSamples,
     SymbolicGrid,

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from tiwfs.optics.io.toml_input import InputError
+from tiwfs.optics.raytrace.files.zemax import parse_zmx
+from tiwfs.optics.raytrace.files.zemax_export import format_zmx
 from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.materials import ConstantIndex
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 from tiwfs.optics.raytrace.toroid import Toroid
-from tiwfs.optics.raytrace.zemax import parse_zmx
-from tiwfs.optics.raytrace.zemax_export import format_zmx
 
 GLASS = ConstantIndex(1.5)
 

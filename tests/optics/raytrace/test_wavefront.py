@@ -8,8 +8,8 @@ import pytest
 
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import (

@@ -13,9 +13,9 @@ from study_runs import run_study, write_study
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.optimization.solver.models import prescription_arm
 from tiwfs.analysis.optimization.solver.quantities import Quantity
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.materials import glass
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription
 
 ROOT = Path(__file__).resolve().parents[4]
 STUDY = (ROOT / "analysis/examples/optimize_singlet.toml").read_text()

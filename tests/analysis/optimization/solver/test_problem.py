@@ -8,8 +8,8 @@ from tiwfs.analysis.optimization.solver.models import layout_arm, prescription_a
 from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 from tiwfs.configurations.design_file import load_design
 from tiwfs.configurations.layout import arm_statistics
+from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.materials import glass
-from tiwfs.optics.raytrace.prescription import load_prescription
 
 M2 = ["m2_decenter_x", "m2_decenter_y", "m2_tilt_x", "m2_tilt_y", "m2_despace"]
 

@@ -6,8 +6,8 @@ import textwrap
 import pytest
 
 from tiwfs.optics.io.toml_input import InputError, TomlDocument
+from tiwfs.optics.raytrace.files.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 
 SINGLET = """
 name = "test"

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import pytest
 
-from tiwfs.optics.raytrace.prescription import load_prescription
-from tiwfs.optics.raytrace.zemax import load_zmx
-from tiwfs.optics.raytrace.zemax_export import write_zmx
+from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.files.zemax import load_zmx
+from tiwfs.optics.raytrace.files.zemax_export import write_zmx
 
 pytest.importorskip("optiland")
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[4]
 _spec = importlib.util.spec_from_file_location(
     "validate_zemax", ROOT / "benchmarks" / "validate_zemax.py"
 )

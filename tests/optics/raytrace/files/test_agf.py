@@ -2,7 +2,7 @@
 
 import pytest
 
-from tiwfs.optics.raytrace.agf import AgfGlass, read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.agf import AgfGlass, read_agf, read_zemax_text
 from tiwfs.optics.raytrace.materials import CATALOGUE
 
 TEST_AGF = "tests/optics/raytrace/zmx/TEST.AGF"

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 
+from tiwfs.optics.raytrace.files.zemax_records import HEADER_SKIPPED, Block, Reader
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.surfaces import CircularAperture
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.zemax_records import HEADER_SKIPPED, Block, Reader
 
 HEADER_READ = frozenset(
     "MODE NAME UNIT GCAT ENPD FNUM OBNA FLOA FTYP XFLN YFLN WAVM WAVL PWAV RAIM".split()

@@ -14,11 +14,11 @@ from dataclasses import replace
 import numpy as np
 
 from tiwfs.optics.raytrace.aiming import aim_at, stop_height
+from tiwfs.optics.raytrace.files.zemax_records import Block, Reader
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.object_space import incoming_rays
 from tiwfs.optics.raytrace.paraxial import marginal_ray, paraxial_data
 from tiwfs.optics.raytrace.system import Element, OpticalSystem, Surface
-from tiwfs.optics.raytrace.zemax_records import Block, Reader
 
 
 def read_solve(reader: Reader, block: Block) -> tuple | None:

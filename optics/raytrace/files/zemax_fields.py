@@ -21,11 +21,11 @@ import math
 
 import numpy as np
 
+from tiwfs.optics.raytrace.files.zemax_header import ftyp_count
+from tiwfs.optics.raytrace.files.zemax_records import Block, Reader
 from tiwfs.optics.raytrace.launch import chief_ray
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem
-from tiwfs.optics.raytrace.zemax_header import ftyp_count
-from tiwfs.optics.raytrace.zemax_records import Block, Reader
 
 FIELD_TYPES = {0: "angle", 1: "object height", 2: "paraxial image height", 3: "real image height"}
 

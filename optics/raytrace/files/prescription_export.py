@@ -1,7 +1,7 @@
 """An :class:`OpticalSystem` written as a ``tiwfs trace`` TOML prescription (docs/raytrace.md, §9).
 
 Lengths are written in metres and angles in radians with 17 significant digits, so that
-:func:`~tiwfs.optics.raytrace.prescription.load_prescription` reads back the same numbers.
+:func:`~tiwfs.optics.raytrace.files.prescription.load_prescription` reads back the same numbers.
 A glass is written by its catalogue name when :func:`~tiwfs.optics.raytrace.materials.glass`
 gives it back, otherwise (an ``.agf`` Sellmeier 1 glass, a user's table) as a Sellmeier table.
 """
@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from tiwfs.optics.io.atomic_files import write_text_atomically
-from tiwfs.optics.raytrace.agf import AgfGlass
+from tiwfs.optics.raytrace.files.agf import AgfGlass
 from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, Sellmeier
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface

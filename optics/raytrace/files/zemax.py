@@ -24,7 +24,24 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tiwfs.optics.io.toml_input import InputError
-from tiwfs.optics.raytrace.agf import AgfCatalogue, read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.agf import AgfCatalogue, read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.zemax_fields import field_angles, field_values
+from tiwfs.optics.raytrace.files.zemax_header import (
+    check_header,
+    object_distance,
+    pupil_diameter,
+    ray_aiming,
+    read_wavelengths,
+    vignetting_factors,
+)
+from tiwfs.optics.raytrace.files.zemax_records import (
+    READ_KEYWORDS,
+    SKIPPED_KEYWORDS,
+    Block,
+    Reader,
+    split,
+)
+from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
 from tiwfs.optics.raytrace.glass_library import DATABASE, VENDOR_BOOKS, find_glass, installed
 from tiwfs.optics.raytrace.materials import (
     AIR,
@@ -44,23 +61,6 @@ from tiwfs.optics.raytrace.surfaces import (
 )
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
 from tiwfs.optics.raytrace.toroid import Toroid
-from tiwfs.optics.raytrace.zemax_fields import field_angles, field_values
-from tiwfs.optics.raytrace.zemax_header import (
-    check_header,
-    object_distance,
-    pupil_diameter,
-    ray_aiming,
-    read_wavelengths,
-    vignetting_factors,
-)
-from tiwfs.optics.raytrace.zemax_records import (
-    READ_KEYWORDS,
-    SKIPPED_KEYWORDS,
-    Block,
-    Reader,
-    split,
-)
-from tiwfs.optics.raytrace.zemax_solves import apply_solves, medium_after, read_solve
 
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""

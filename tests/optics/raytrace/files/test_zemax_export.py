@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from tiwfs.optics.io.toml_input import TomlDocument
-from tiwfs.optics.raytrace.agf import read_agf
-from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
-from tiwfs.optics.raytrace.prescription_export import format_prescription
+from tiwfs.optics.raytrace.files.agf import read_agf
+from tiwfs.optics.raytrace.files.prescription import load_prescription, parse_prescription
+from tiwfs.optics.raytrace.files.prescription_export import format_prescription
+from tiwfs.optics.raytrace.files.zemax import load_zmx, parse_zmx
+from tiwfs.optics.raytrace.files.zemax_export import format_zmx, write_zmx
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture
-from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx
-from tiwfs.optics.raytrace.zemax_export import format_zmx, write_zmx
 
-from .systems import rays_at_image
+from ..systems import rays_at_image
 
 # Every placement the TOML has: surface decenters and tilts with each `after`, a z decenter,
 # a coordinate break, an asphere, a decentred annular aperture, glass and a constant index.

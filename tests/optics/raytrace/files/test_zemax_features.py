@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from tiwfs.optics.io.toml_input import InputError
+from tiwfs.optics.raytrace.files.zemax import load_zmx, parse_zmx, read_zmx_text
 from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx, read_zmx_text
 
 N_BK7 = CATALOGUE["N-BK7"].index(587.5618e-9)
 

@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from tiwfs.optics.io.toml_input import InputError, TomlDocument
-from tiwfs.optics.raytrace.agf import read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.agf import read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.prescription import load_prescription, parse_prescription
+from tiwfs.optics.raytrace.files.zemax import load_zmx, parse_zmx, read_zmx_text
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
-from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx, read_zmx_text
 
-from .systems import rays_at_image
+from ..systems import rays_at_image
 
 HERE = "tests/optics/raytrace/zmx/"
 COOKE, HUBBLE, FOLDED, AGF = (

@@ -2,8 +2,9 @@
 
 The file is written as OpticStudio writes its own: UTF-16 LE with a byte-order mark and CRLF
 line ends, surface records indented by two spaces, lens unit millimetres, numbers with 17
-significant digits (so that reading the file back, :func:`~tiwfs.optics.raytrace.zemax.load_zmx`,
-gives the same system to rounding).  Surface 0 is the object at infinity.
+significant digits (so that reading the file back,
+:func:`~tiwfs.optics.raytrace.files.zemax.load_zmx`, gives the same system to rounding).  Surface 0
+is the object at infinity.
 
 Mapping (the reader's, reversed):
 
@@ -30,7 +31,7 @@ import math
 from pathlib import Path
 
 from tiwfs.optics.io.atomic_files import replace_atomically
-from tiwfs.optics.raytrace.agf import AgfGlass
+from tiwfs.optics.raytrace.files.agf import AgfGlass
 from tiwfs.optics.raytrace.materials import (
     CATALOGUE,
     ZEMAX_NAMES,
