@@ -1,6 +1,6 @@
 """The deconvolution's acceptance guard against the truth on noisy grey-edge frames (a script).
 
-    python benchmarks/bench_guard.py [--seed 1] [--regularization auto|discrepancy]
+    python benchmarks/bench_guard.py [--seed 1] [--regularization auto|discrepancy] [--cost]
 
 Frames: ``tiwfs simulate --oversample 8`` (default geometry: lambda = 632.8 nm, D = 0.5 m,
 d = 0.05 m, B = 1 m, 129 pupil pixels on 1024; the full detector, with read noise and pixel
@@ -11,6 +11,11 @@ the guard kept the deconvolved map, its estimates of both errors, and whether it
 is right: a deconvolved map better than plain over the pupil and not worse inside R - r by
 more than the guard's ``inner_tolerance`` must be kept, one worse inside R - r by more than
 that discarded (tests/optics/retrieval/test_acceptance.py asserts it for seed 1).
+
+``--cost`` prints instead what the guard costs on Table 1's four 1024 x 1024 frames, noiseless
+and at 1e9 photons: the median milliseconds of the deconvolution's solve (``field``), of the
+guard (``judge``: no solve on a noiseless frame, one bootstrap solve on a noisy one) and of the
+whole retrieval, timed in the same run, with the PCG iterations.
 """
 
 from __future__ import annotations
@@ -119,12 +124,63 @@ def print_table(seed: int, regularization: str) -> int:
     return wrong
 
 
+def _median_ms(call, repeats: int, *args) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call(*args)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def print_cost(repeats: int = 15) -> None:
+    from tiwfs.analysis.paper.cases import CASES, simulate_case
+    from tiwfs.optics.propagation.detector import Detector
+
+    print(f"Table 1 frames, 1024 x 1024, median of {repeats} (ms); one process, same run")
+    print(
+        f"{'case':>4} {'photons':>9} {'iterations':>10} {'solve':>8} {'guard':>8} "
+        f"{'retrieve':>9} {'guard/solve':>12}"
+    )
+    detector = Detector.ideal(shot_noise=True)
+    for case in CASES:
+        truth, _, frame = simulate_case(case)
+        for photons in (None, 1e9):
+            data = frame.data
+            if photons is not None:
+                data = detector.expose(data, photons, np.random.default_rng(1)).data
+            retriever = Retriever.for_frame(
+                frame, "deconvolve", support=truth.aperture, unwrap="none"
+            )
+            spectrum, total = retriever.spectrum(data)
+            lobe = retriever.lobe_from_spectrum(spectrum, total)
+            powers = retriever.fringe_check(spectrum, total, lobe)
+            noise = retriever.source.noise_lobe(spectrum, total, retriever.fringe_check.rows)
+            solver = retriever.solver
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeconvolutionWarning)
+                retriever.retrieve(data)  # warm-up: plans, the model choice
+                solve = _median_ms(solver.field, repeats, lobe, powers)
+                iterations = solver.last_iterations
+                guard = _median_ms(solver.judge, repeats, noise)
+                whole = _median_ms(retriever.retrieve, repeats, data)
+            shown = "none" if photons is None else f"{photons:.0e}"
+            print(
+                f"{case.number:>4} {shown:>9} {iterations:>10} {solve:>8.2f} {guard:>8.2f} "
+                f"{whole:>9.2f} {guard / solve:>12.2f}"
+            )
+
+
 def main_script(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--regularization", default="auto", choices=("auto", "discrepancy"))
+    parser.add_argument("--cost", action="store_true", help="time the guard on Table 1")
     args = parser.parse_args(argv)
-    print_table(args.seed, args.regularization)
+    if args.cost:
+        print_cost()
+    else:
+        print_table(args.seed, args.regularization)
     return 0
 
 
