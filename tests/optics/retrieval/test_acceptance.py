@@ -3,8 +3,10 @@
 The frames are ``tiwfs simulate --oversample 8`` frames (the user's path: its default
 geometry, 129 pupil pixels on 1024, the full detector with read noise and pixel integration,
 a full well and ADC that do not saturate), one Noll term of 0.1 wave RMS each, 1e6 to 1e10
-photons, seeded.  Errors are RMS against the analytic input over the pupil (full) and inside
-``R - r`` (inner), piston removed.  The guard sees the frame only; here its decision is
+photons, seeded: six of the 24 frames of benchmarks/bench_guard.py's table (docs/methods.md
+§2.5), one per photon count and two at 1e9, where the outcome depends on the aberration.
+Errors are RMS against the analytic input over the pupil (full) and inside ``R - r``
+(inner), piston removed.  The guard sees the frame only; here its decision is
 checked against the true errors of both maps:
 
 - a deconvolved map better than plain over the pupil and not worse inside ``R - r`` by more
@@ -30,8 +32,10 @@ from tiwfs.optics.retrieval.retriever import (
     field_to_retrieval,
 )
 
-PHOTONS = (1e6, 1e7, 1e8, 1e9, 1e10)
-NOLL = (4, 5, 7, 11)
+#: (photons, Noll) and the outcome measured (the table's): kept, and 2.5x better than plain
+#: at 1e6; worse inside R - r at 1e7 to 1e9 (Noll 4, 5: the plain map has no error there);
+#: better at 1e9 on coma and at 1e10.
+FRAMES = ((1e6, 11), (1e7, 4), (1e8, 7), (1e9, 5), (1e9, 7), (1e10, 4))
 AMPLITUDE = 0.1  # waves RMS
 
 
@@ -77,15 +81,12 @@ def _judged(frame):
 def table(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("grey")
     rows = []
-    for photons in PHOTONS:
-        for noll in NOLL:
-            frame = _frame(tmp_path, photons, noll)
-            plain = Retriever.for_frame(frame, "plain", unwrap="none").retrieve(frame)
-            guarded, deconvolved = _judged(frame)
-            rows.append(
-                (photons, noll, _errors(plain, frame, noll), _errors(deconvolved, frame, noll))
-                + (guarded,)
-            )
+    for photons, noll in FRAMES:
+        frame = _frame(tmp_path, photons, noll)
+        plain = Retriever.for_frame(frame, "plain", unwrap="none").retrieve(frame)
+        guarded, deconvolved = _judged(frame)
+        errors = _errors(plain, frame, noll), _errors(deconvolved, frame, noll)
+        rows.append((photons, noll, *errors, guarded))
     return rows
 
 
@@ -98,9 +99,9 @@ def test_no_better_map_is_discarded_and_no_worse_one_kept(table):
         if (better and guarded.fell_back) or (worse and not guarded.fell_back):
             wrong.append((photons, noll, plain, deconvolved, guarded.acceptance.reason))
     assert wrong == []
-    # Both outcomes occur (measured: all kept at 1e6 and 1e10, none at 1e7 and 1e8).
-    outcomes = {guarded.fell_back for *_, guarded in table}
-    assert outcomes == {True, False}
+    # Both outcomes occur (measured: kept at 1e6, 1e10 and on coma at 1e9, not otherwise).
+    outcomes = [guarded.fell_back for *_, guarded in table]
+    assert outcomes.count(True) >= 2 and outcomes.count(False) >= 2
 
 
 def test_the_outcome_is_recorded_in_the_retrieval(table):
@@ -123,10 +124,11 @@ def test_the_estimated_errors_follow_the_true_ones_where_the_noise_dominates(tab
             assert estimate == pytest.approx(deconvolved[0], rel=0.3)
 
 
-@pytest.mark.parametrize("noll", NOLL)
+@pytest.mark.parametrize("noll", [4, 5])
 def test_noiseless_grey_frames_keep_the_deconvolution_at_lambda_over_300(tmp_path, noll):
     # The acceptance for our grey-edge frames.  Their noise is the single-precision
-    # rounding: the guard judges the model's misfit alone (measured 7e-5 to 1.1e-4).
+    # rounding: the guard judges the model's misfit alone (measured 7e-5 to 1.1e-4).  Noll 5
+    # is the frame the earlier guard discarded; Noll 7 and 11 are kept alike (the table).
     path = tmp_path / "grey.fits"
     args = ["simulate", "--out", str(path), "--zernike", f"{noll}={AMPLITUDE}"]
     with contextlib.redirect_stdout(io.StringIO()):
