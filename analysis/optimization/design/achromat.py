@@ -124,41 +124,60 @@ def design_text(original: str, surfaces: Sequence[Surface]) -> str:
     return text
 
 
+#: Wavelengths across the band for the visibility: the fringe phase turns by some hundred
+#: waves across 600-700 nm at the glass' group delay, so fewer would alias (21 samples read
+#: 0.45 where the band holds 0.27).
+VISIBILITY_SAMPLES = 801
+
+
 def dispersion(layout: IntermediateLayout, band: Sequence[float], samples: int = 21) -> dict:
     """OPD between the arms across ``band`` and the fringe visibility it leaves.
 
     The layout is the built instrument seen at each wavelength (``at_wavelength``: the path
     balance of its design wavelength kept), so the OPD is the reference arm's dispersion
-    against the all-reflective main arm.  The visibility of a flat band is
-    ``|mean exp(2 pi i (OPD(lambda) + delay) / lambda)|``: with the delay that zeroes the
-    phase at the centre wavelength (what ``zeroing_setting`` does) and with the delay that
-    maximises it (the glass' group delay, which the delay line has to add).
+    against the all-reflective main arm, traced at ``samples`` wavelengths and interpolated
+    (a cubic spline: the glass' index is smooth) to :data:`VISIBILITY_SAMPLES`.  The
+    visibility of a flat band is ``|mean exp(2 pi i (OPD(lambda) + delay) / lambda)|``: with
+    the delay that zeroes the phase at the centre wavelength (what ``zeroing_setting`` does)
+    and with the delay that maximises it, found about the group delay
+    ``-(OPD + sigma dOPD/dsigma)`` at the centre (``sigma = 1 / lambda``), which the delay
+    line has to add.
 
     Returns
     -------
     dict
-        ``wavelengths``, ``opd`` (m), ``opd_ptv`` (m), ``delay_phase_zero`` and
-        ``visibility_phase_zero``, ``delay_best`` and ``visibility_best`` (m, 1).
+        ``wavelengths``, ``opd`` (m, at the traced wavelengths), ``opd_ptv`` (m),
+        ``delay_phase_zero`` and ``visibility_phase_zero``, ``delay_group``, ``delay_best``
+        and ``visibility_best`` (m, 1).
     """
-    lam = np.linspace(band[0], band[-1], samples)
-    values = np.array([layout.at_wavelength(float(w)).arms.opd_between_arms for w in lam])
-    centre = int(np.argmin(np.abs(lam - np.mean(band))))
+    from scipy.interpolate import CubicSpline
+
+    traced = np.linspace(band[0], band[-1], samples)
+    values = np.array([layout.at_wavelength(float(w)).arms.opd_between_arms for w in traced])
+    spline = CubicSpline(traced, values)
+    lam = np.linspace(band[0], band[-1], VISIBILITY_SAMPLES)
+    dense = spline(lam)
 
     def visibility(delay: float) -> float:
-        return float(np.abs(np.mean(np.exp(2j * np.pi * (values + delay) / lam))))
+        return float(np.abs(np.mean(np.exp(2j * np.pi * (dense + delay) / lam))))
 
-    phase_zero = -float(values[centre])
-    # The best delay lies within a few band-averaged coherence lengths of the group delay:
-    # scan finely around the phase-zero setting.
-    span = 20 * float(np.mean(band)) ** 2 / (band[-1] - band[0])
-    delays = phase_zero + np.linspace(-span, span, 4001)
-    best = float(delays[np.argmax([visibility(d) for d in delays])])
+    centre = float(np.mean(band))
+    phase_zero = -float(spline(centre))
+    # d OPD / d sigma = -lambda^2 d OPD / d lambda.
+    group = -float(spline(centre) - centre * spline(centre, 1))
+    # The second-order dispersion moves the best delay tens of microns off the centre's
+    # group delay: scan twenty coherence lengths each side, a tenth of one apart.
+    span = 20 * centre**2 / (band[-1] - band[0])
+    delays = group + np.linspace(-span, span, 401)
+    fringes = np.exp(2j * np.pi * (dense[None, :] + delays[:, None]) / lam[None, :])
+    best = float(delays[np.argmax(np.abs(fringes.mean(axis=1)))])
     return {
-        "wavelengths": lam.tolist(),
+        "wavelengths": traced.tolist(),
         "opd": values.tolist(),
         "opd_ptv": float(values.max() - values.min()),
         "delay_phase_zero": phase_zero,
         "visibility_phase_zero": visibility(phase_zero),
+        "delay_group": group,
         "delay_best": best,
         "visibility_best": visibility(best),
     }

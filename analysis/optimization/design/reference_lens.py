@@ -19,6 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from tiwfs.analysis.optimization.design import achromat
+from tiwfs.analysis.optimization.design.instrument import (
+    constrain_instrument,
+    instrument_functions,
+    instrument_rows,
+    layout_checks,
+)
 from tiwfs.analysis.optimization.design.report import lens_sections, lens_summary
 from tiwfs.analysis.optimization.design.solve import (
     Progress,
@@ -36,6 +42,7 @@ from tiwfs.analysis.optimization.solver.problem import DesignProblem
 from tiwfs.analysis.optimization.solver.report import write_outcome_report
 from tiwfs.configurations.design_file import load_design
 from tiwfs.configurations.intermediate import IntermediateLayout
+from tiwfs.optics.raytrace.namespace import NUMPY
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.toml_input import InputError
 
@@ -47,7 +54,27 @@ def build(
     solve, :func:`problem_on` on the same model: IPOPT and scipy each get their own)."""
     model = _model(study, surfaces, layout.reference_radius, layout.wavelength)
     refuse_failing_chief_rays(study, model)
-    return model, problem_on(study, model, focal_length)
+    return model, lens_problem(study, model, focal_length, layout)
+
+
+def instrument_arguments(study: DesignStudy, layout: IntermediateLayout) -> tuple:
+    """What :func:`~tiwfs.analysis.optimization.design.instrument.instrument_rows` takes
+    after the model and the variables: the study's ``[instrument]``, its wavelengths, the
+    layout's design wavelength and its delay line's half stroke."""
+    _, _, stroke, _ = layout.actuator()
+    return study.instrument, study.wavelengths, layout.wavelength, stroke / 2
+
+
+def lens_problem(
+    study: DesignStudy, model: ArmModel, focal_length: float, layout: IntermediateLayout
+) -> DesignProblem:
+    """The study's problem on the lens (:func:`problem_on`) with, where the study has an
+    ``[instrument]`` table, the instrument's constraints (the delay line's reach at every
+    study wavelength, the band's fringe visibility)."""
+    problem = problem_on(study, model, focal_length)
+    if study.instrument is not None:
+        constrain_instrument(problem, model, *instrument_arguments(study, layout))
+    return problem
 
 
 def _model(study: DesignStudy, surfaces, radius: float, wavelength: float) -> ArmModel:
@@ -117,14 +144,20 @@ def run_reference_lens_study(
         **retrace(spec, model, outcome),
     }  # fmt: skip
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
-    scipy = _compare(spec, focal, runs, outcome) if compare == "scipy" else None
+    scipy = _compare(spec, focal, runs, outcome, layout) if compare == "scipy" else None
     out.mkdir(parents=True, exist_ok=True)
     lens = _final_surfaces(model, final)
     (out / "design.toml").write_text(achromat.design_text(spec.design_text, lens), encoding="utf-8")
     optimised = load_design(out / "design.toml")
     extra |= _measured(spec, layout, optimised)
+    if spec.instrument is not None:
+        rows = instrument_rows(model, final, *instrument_arguments(spec, layout), NUMPY)
+        extra["instrument_retraced_numpy"] = {name: row[0] for name, row in rows.items()}
+    # The written design re-checked by the layout code at every study wavelength.
+    checks = layout_checks(optimised, spec.wavelengths, spec.instrument)
     extra["total_seconds"] = time.perf_counter() - started
-    outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})
+    outcome = replace(outcome, scipy=scipy, constraints={**outcome.constraints, **checks},
+                      extra={**outcome.extra, **extra})  # fmt: skip
     radius = layout.reference_radius
     before = achromat.lens_system(achromat.lens_surfaces(layout), radius, layout.wavelength)
     sections = lens_sections(spec, model, final, extra, before)
@@ -135,15 +168,20 @@ def run_reference_lens_study(
     return outcome
 
 
-def _compare(spec: DesignStudy, focal: float, runs: list, ours: OptimizationOutcome):
+def _compare(
+    spec: DesignStudy, focal: float, runs: list, ours: OptimizationOutcome, layout
+) -> dict:
     """The same problem (every glass pair, same starts) by scipy's SLSQP with finite
     differences of the numpy engine; the ``scipy`` block: the best pair's figures, the time
     over every pair."""
     results = {}
     for label, _, model, _ in runs:
         # A fresh problem on the same model: IPOPT's Opti instance is not reused.
-        results[label] = problem_on(spec, model, focal).solve_scipy(
-            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        numeric = numeric_functions(spec, model)
+        if spec.instrument is not None:
+            numeric |= instrument_functions(model, *instrument_arguments(spec, layout))
+        results[label] = lens_problem(spec, model, focal, layout).solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric
         )
     feasible = [
         k for k, r in results.items() if all(c["satisfied"] for c in r["constraints"].values())

@@ -56,6 +56,7 @@ from typing import Any
 
 import astropy.units as u
 
+from tiwfs.analysis.optimization.design.instrument import InstrumentSpec, read_instrument
 from tiwfs.analysis.optimization.solver.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
 from tiwfs.optics.raytrace.symbolic import FIELDS
 from tiwfs.optics.toml_input import InputError, Section, TomlDocument, read_text
@@ -138,6 +139,16 @@ class DesignStudy:
     tolerance: float
     refocus: bool = False
     hessian: str = "gauss-newton"
+    instrument: InstrumentSpec | None = None
+
+
+def _instrument(top: Section, arm: str) -> InstrumentSpec | None:
+    """The ``[instrument]`` table: the delay line's reach and the fringe visibility over the
+    band, constraints of a reference-lens study (the lens' glass is what disperses)."""
+    section = top.subtable("instrument")
+    if section.values and arm != "reference_lens":
+        raise top.error("instrument", "the instrument constraints are for arm = 'reference_lens'")
+    return read_instrument(section)
 
 
 def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:
@@ -396,6 +407,7 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
         tolerance=solver.number("tolerance", 1e-8, minimum=0.0, strict=True, maximum=1.0),
         refocus=solve is not None,
         hessian=solver.choice("hessian", tuple(HESSIANS), "gauss-newton"),
+        instrument=_instrument(top, arm),
     )
     solver.reject_unknown()
     top.text("name", "")

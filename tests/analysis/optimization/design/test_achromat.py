@@ -74,13 +74,21 @@ def test_scipy_on_the_same_problem_reaches_an_objective_no_better(run):
 
 
 def test_glass_dispersion_left_between_the_arms_and_its_visibility(run):
-    _, results = run
+    """The band's white-light visibility against a brute-force scan: 401 wavelengths traced
+    by the layout code (no interpolation), delays every 0.2 um over +-600 um; the best is far
+    beyond the delay line's +-50 um (the glass' group delay), and at the phase-zero setting
+    the fringes over the whole band are gone."""
+    out, results = run
     after = results["dispersion_after"]
-    # Glass cannot be dispersion-free: microns of OPD across the band, and the delay line
-    # must add the glass's group delay to keep the fringes (best visibility near 1).
-    assert after["opd_ptv"] > 1e-7
-    assert after["visibility_best"] > after["visibility_phase_zero"]
-    assert after["visibility_best"] > 0.4
+    layout = load_design(out / "design.toml")
+    lam = np.linspace(600e-9, 700e-9, 401)
+    opd = np.array([layout.at_wavelength(float(w)).arms.opd_between_arms for w in lam])
+    delays = np.linspace(-600e-6, 600e-6, 6001)
+    visibility = np.abs(np.exp(2j * np.pi * (opd + delays[:, None]) / lam).mean(axis=1))
+    assert after["visibility_best"] == pytest.approx(visibility.max(), abs=0.01)
+    assert after["delay_best"] == pytest.approx(delays[visibility.argmax()], abs=2e-6)
+    assert abs(after["delay_best"]) > 50e-6
+    assert after["visibility_phase_zero"] < 0.05 < after["visibility_best"]
 
 
 def test_numpy_objective_equals_casadi_to_1e9_away_from_the_optimum():
