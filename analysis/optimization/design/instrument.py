@@ -33,8 +33,8 @@ import numpy as np
 
 from tiwfs.analysis.optimization.solver.models import ArmModel
 from tiwfs.analysis.optimization.solver.problem import DesignProblem
+from tiwfs.optics.io.toml_input import Section
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
-from tiwfs.optics.toml_input import Section
 
 
 @dataclass(frozen=True)
