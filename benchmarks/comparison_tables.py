@@ -125,12 +125,12 @@ def ramp_and_pistons(measurements: Sequence[Measurement]) -> str:
 def replace_block(text: str, name: str, body: str) -> str:
     """``text`` with the lines between the markers of ``name`` replaced by ``body``."""
     pattern = re.compile(
-        rf"(<!-- generated: {re.escape(name)} -->\n).*?(\n<!-- end: {re.escape(name)} -->)",
+        rf"(<!-- generated: {re.escape(name)} -->\n)(?:.*?\n)?(<!-- end: {re.escape(name)} -->)",
         re.DOTALL,
     )
     if not pattern.search(text):
         raise SystemExit(f"docs/comparison.md has no markers for {name!r}")
-    return pattern.sub(lambda match: match.group(1) + body + match.group(2), text)
+    return pattern.sub(lambda match: match.group(1) + body + "\n" + match.group(2), text)
 
 
 def main() -> int:
