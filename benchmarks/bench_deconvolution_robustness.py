@@ -38,7 +38,7 @@ from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.calibration import calibrate_reference
 from tiwfs.optics.retrieval.retriever import Retriever
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "optics"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from instrument_frames import full_and_inner, instrument_frame  # noqa: E402
 
 WAVELENGTH, FOCAL, RADIUS, REF_RADIUS = 1e-6, 5.0, 0.25, 0.025

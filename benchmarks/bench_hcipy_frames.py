@@ -11,8 +11,9 @@ r = 0.035 m, B = 1.13 m, lambda = 0.8 um, F = 12 m, 1.61 um pixels (a 5.8 mm pup
 1024 pixels), Zernike Noll 4 = 0.07, 6 = -0.09, 8 = 0.06, 12 = 0.04 waves.  Each row gives
 the error RMS (waves) against that analytic WFE over the support (full) and over its part
 farther than r from its edge (inner), of the plain method and of the deconvolution with
-default options, whether the deconvolution fell back to the plain map, and its cost (ms,
-calibration included, one frame per retriever).
+default options, whether the deconvolution fell back to the plain map, and its cost (ms):
+the retriever's first frame (the model choice and the self-calibration included) and the
+next one (the same frame again: the kept model and kernel).
 """
 
 from __future__ import annotations
@@ -46,22 +47,32 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=1024, help="detector pixels per side")
     args = parser.parse_args()
     scale = 1024 / args.n  # the same pupil pixel on a smaller detector: coarser PSF sampling
-    print("| frame | plain full / inner | deconvolve full / inner | fell back | ms |")
+    print(
+        "| frame | plain full / inner | deconvolve full / inner | fell back | "
+        "ms, first frame / next |"
+    )
     print("|---|---|---|---|---|")
     for label, changes in ROWS:
         setup = replace(HcipySetup(n=args.n, pitch=HcipySetup.pitch * scale), **changes)
         frame = hcipy_frames.frame(setup)
         cells = []
         for method in ("plain", "deconvolve"):
-            start = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                result = retriever(setup, method).retrieve(frame)
-            elapsed = 1e3 * (time.perf_counter() - start)
+                solver = retriever(setup, method)
+                start = time.perf_counter()
+                result = solver.retrieve(frame)
+                first = 1e3 * (time.perf_counter() - start)
+                start = time.perf_counter()
+                solver.retrieve(frame)
+                later = 1e3 * (time.perf_counter() - start)
             full, inner = hcipy_frames.errors(result, setup)
             cells.append(f"{full:.4f} / {inner:.4f}")
         fell = "yes" if result.fell_back else "no"
-        print(f"| {label} | {cells[0]} | {cells[1]} | {fell} | {elapsed:.0f} |", flush=True)
+        print(
+            f"| {label} | {cells[0]} | {cells[1]} | {fell} | {first:.0f} / {later:.0f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
