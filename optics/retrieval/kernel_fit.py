@@ -121,12 +121,18 @@ class _Fit:
         )
 
     def solve(
-        self, p: np.ndarray, start: np.ndarray | None, iterations: int | None = None
+        self,
+        p: np.ndarray,
+        start: np.ndarray | None,
+        iterations: int | None = None,
+        tau: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The field in kernel ``k(p)`` (at most ``iterations`` PCG iterations, default the
-        solver's) and its residual ``A U - L`` on the padded grid."""
+        solver's; weight ``tau``, default the fit's) and its residual ``A U - L`` on the
+        padded grid."""
         self.model.set_kernel(self.kernel(p), self.model.filters.shape)
-        field, _ = self.solver.solve(self.lobe, self.tau, self.model, iterations, start)
+        tau = self.tau if tau is None else tau
+        field, _ = self.solver.solve(self.lobe, tau, self.model, iterations, start)
         self.solves += 1
         return field, self.solver._lobe_error(self.lobe, field, self.model)
 
@@ -194,7 +200,7 @@ def _centroid(weights: np.ndarray) -> np.ndarray:
     return np.array([(weights * cols).sum() / total, (weights * rows).sum() / total])
 
 
-def fit_kernel(solver, lobe: np.ndarray, tau: float) -> KernelFit:
+def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) -> KernelFit:
     """Fit the reference kernel of the solver's continuous models to one lobe (module
     docstring), choose between them, and leave the solver's :attr:`model` the chosen one,
     with its kernel fitted.
@@ -220,7 +226,9 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float) -> KernelFit:
     lobe : ndarray
         The lobe (reference tilt demodulated).
     tau : float
-        The regularisation weight of the solves.
+        The regularisation weight of the fit's solves.
+    choice_tau : float
+        The frame's own weight, at which the continuous models are compared under noise.
     """
     start_time = time.perf_counter()
     reference = solver.fit_reference
@@ -254,15 +262,19 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float) -> KernelFit:
             trial_field, trial_error = fit.solve(p, None)
             candidates.append((fit.misfit(trial_error), model, trial_field, trial_error))
     misfit, model, field, error = min(candidates, key=lambda candidate: candidate[0])
-    # Under noise the misfits cannot tell the models apart (measured: the exact-area one
+    # Under noise the unregularised misfits do not tell the models apart (the exact-area one
     # "won" HCIPy's frames at 1e9 photons and erred 0.0041 against the band one's 0.0029),
-    # nor fit an edge profile (it fitted the noise: 0.0042 against 0.0030): the instrument's
-    # model, the band-limited one, then stands, with its centre and radius only.
+    # the regularised solves' misfits do (as the retriever's converged choice makes them),
+    # and an edge profile would fit the noise (0.0042 against 0.0030): centre and radius only.
     noisy = misfit < NOISE_DOMINATED * solver.last_noise_residual
-    if noisy:
-        misfit, model, field, error = next(
-            (c for c in candidates if c[1].sampling == "band"), (misfit, model, field, error)
-        )
+    if noisy and choice_tau > tau:
+        regularised = []
+        for _, rival, _, _ in candidates:
+            fit.use(rival)
+            trial_field, _ = fit.solve(p, None, tau=choice_tau)
+            regularised.append(solver.relative_residual(lobe, trial_field, rival))
+        model = candidates[int(np.argmin(regularised))][1]
+        misfit, model, field, error = next(c for c in candidates if c[1] is model)
     fit.use(model)
     solver.model = model
     shape_indices = [2] if noisy else list(range(2, fit.count))
@@ -331,7 +343,7 @@ def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit
     pixel-centre model ``pixel_choice`` the trials chose, if they chose one.  Sets the
     solver's ``model``; returns the fit kept, or ``None``."""
     solver.fit_pending = False
-    fit = fit_kernel(solver, lobe, 0.0)
+    fit = fit_kernel(solver, lobe, 0.0, tau)
     misfit = math.sqrt(max(fit.misfit**2 - solver.last_noise_residual**2, 0.0))
     if solver.misfit_gain * misfit > solver.fit_trust:
         solver.untrusted_calibration = fit
