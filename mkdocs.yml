@@ -6,9 +6,13 @@ exclude_docs: |
   hooks/
 hooks:
   - docs/hooks/api_paths.py
+  # MathJax copied into the site (no CDN): the maths renders offline.
+  - docs/hooks/mathjax_local.py
 strict: true
 theme:
   name: material
+  # The system's fonts, not Google's: the built site loads nothing from elsewhere.
+  font: false
   features:
     - navigation.sections
 nav:
@@ -36,6 +40,7 @@ nav:
       - tiwfs.optics.raytrace: api/raytrace.md
       - tiwfs.configurations: api/configurations.md
       - tiwfs.analysis: api/analysis.md
+      - tiwfs.analysis.optimization: api/optimization.md
 markdown_extensions:
   - toc:
       # GitHub's heading anchors: the guides link each other with them (conventions.md#1-units).
@@ -49,7 +54,7 @@ markdown_extensions:
   - pymdownx.superfences
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-mml-chtml.js
 plugins:
   - search
   - markdown-exec

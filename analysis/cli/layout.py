@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import (
     bounded_length,
     limits,
@@ -54,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.configurations.design_file import load_design
     from tiwfs.configurations.summary import format_layout_summary
 
+    check_kind(args.design, "layout design")
     layout = load_design(args.design, limits(args))
     seen = [layout.at_wavelength(w) for w in args.at_wavelength] if args.at_wavelength else []
     summaries = [built.summary(terms=args.terms) for built in seen or [layout]]
@@ -62,7 +64,11 @@ def run(args: argparse.Namespace) -> int:
         from tiwfs.configurations import geometry3d  # pyvista and vtk only when asked for
 
         if args.render:
-            written.append(geometry3d.render_layout(layout.arms, Path(args.render)))
+            title = (
+                f"{Path(args.design).name}: {layout.KIND} layout, rays at "
+                f"{layout.arms.wavelength * 1e9:.1f} nm"
+            )
+            written.append(geometry3d.render_layout(layout.arms, Path(args.render), title=title))
         if args.export:
             written.append(geometry3d.export_layout(layout.arms, Path(args.export)))
     if args.export_prescriptions:

@@ -166,10 +166,14 @@ def run(args: argparse.Namespace) -> int:
             result.wavelength,
             result.method,
             overwrite=True,
+            requested_method=result.requested_method,
+            outcome=None if result.acceptance is None else result.acceptance.outcome,
         )
     summary = {
         "frame": str(args.frame),
         "method": result.method,
+        "requested_method": result.requested_method,
+        "fell_back": result.fell_back,
         "unwrap": result.unwrap,
         "wavelength_m": result.wavelength,
         "pupil_pixel_m": result.pixel,
@@ -180,6 +184,10 @@ def run(args: argparse.Namespace) -> int:
     }
     if result.regularization is not None:
         summary["regularization"] = result.regularization
+    if args.out:
+        summary["wrote"] = str(args.out)
+    if result.acceptance is not None:
+        summary["guard"] = result.acceptance.summary()
     if result.calibration is not None:
         summary["calibration"] = result.calibration.as_dict()
         summary["calibration"]["frame"] = str(args.calibration_frame or args.frame)
@@ -193,4 +201,9 @@ def run(args: argparse.Namespace) -> int:
             f"waves ({summary['rms_m'] * 1e9:.2f} nm) over {summary['pupil_pixels']} pixels; "
             f"unwrap: {result.unwrap}" + (f"; wrote {args.out}" if args.out else "")
         )
+        if result.fell_back:
+            print(
+                f"method: {result.method} (requested {result.requested_method}: the "
+                "deconvolution was not kept)"
+            )
     return 0

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,7 +35,7 @@ from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.phase_shift import FOUR_STEPS
-from tiwfs.optics.retrieval.retriever import Retrieval, Retriever
+from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, Retrieval, Retriever
 from tiwfs.optics.retrieval.two_wavelength import (
     segment_labels,
     segment_phases,
@@ -141,18 +143,20 @@ def on_case_grid(retrieval: Retrieval, case: ComparisonCase) -> np.ndarray:
 @dataclass(frozen=True)
 class TiwfsSensor:
     """One retrieval method of :data:`~tiwfs.optics.retrieval.retriever.METHODS` on the paper's
-    layout."""
+    layout; ``simulate`` draws its frames (:func:`simulate_frames`, or another path with its
+    signature)."""
 
     name: str
     method: str = "plain"
     steps: tuple[float, ...] | None = None
+    simulate: Callable = simulate_frames
 
     def measure(
         self, case: ComparisonCase, photons: float, rng: np.random.Generator
     ) -> SensorResult:
         """Frames of ``case`` (``photons`` through the main pupil), retrieved by ``method``."""
         photon_density(case, photons)  # checks the budget
-        frames, received = simulate_frames(case, case.wavelength, photons, self.steps, rng)
+        frames, received = self.simulate(case, case.wavelength, photons, self.steps, rng)
         pixels = sum(frame.data.size for frame in frames)
         if self.steps is None:
             retriever = Retriever.for_frame(frames[0], self.method, support=case.aperture)
@@ -162,12 +166,20 @@ class TiwfsSensor:
             data = frames
         start = time.perf_counter()  # the retriever's set-up is once per instrument
         try:
-            retrieval = retriever.retrieve(data)
+            with warnings.catch_warnings():
+                # A fallback is recorded in the result (method, fell_back), row by row.
+                warnings.simplefilter("ignore", DeconvolutionWarning)
+                retrieval = retriever.retrieve(data)
         except ValueError as error:  # no measurable fringes at this photon count
             return SensorResult(None, pixels, received, time.perf_counter() - start, str(error))
         seconds = time.perf_counter() - start
         note = f"{len(frames)} frame(s) of {ARRAY_SIZE}^2, unwrap {retrieval.unwrap}"
-        return SensorResult(on_case_grid(retrieval, case), pixels, received, seconds, None, note)
+        if retrieval.fell_back:
+            note += f"; fell back to {retrieval.method}: {retrieval.acceptance.reason}"
+        phase = on_case_grid(retrieval, case)
+        return SensorResult(
+            phase, pixels, received, seconds, None, note, retrieval.method, retrieval.fell_back
+        )
 
 
 @dataclass(frozen=True)
@@ -183,6 +195,7 @@ class TwoWavelengthSensor:
 
     name: str = "tiwfs two-wavelength"
     segments_only: bool = True
+    simulate: Callable = simulate_frames
 
     def measure(
         self, case: ComparisonCase, photons: float, rng: np.random.Generator
@@ -191,7 +204,7 @@ class TwoWavelengthSensor:
         if case.segments is None:
             raise ValueError(f"{self.name} needs a segmented pupil; case {case.name} has none")
         wavelengths = (case.wavelength, SECOND_WAVELENGTH_RATIO * case.wavelength)
-        simulated = [simulate_frames(case, lam, photons / 2, None, rng) for lam in wavelengths]
+        simulated = [self.simulate(case, lam, photons / 2, None, rng) for lam in wavelengths]
         retrievers = [
             Retriever.for_frame(frames[0], support=case.aperture, unwrap="none")
             for frames, _ in simulated

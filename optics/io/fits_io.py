@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -19,6 +20,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from tiwfs.optics.io.atomic_files import replace_atomically
 from tiwfs.optics.io.fits_header import (
+    MAX_PHASE_STEP,
     FitsKeywordError,
     PathType,
     check_cards,
@@ -67,13 +69,19 @@ def _open(path: PathType) -> fits.HDUList:
     header is parsed here (:func:`~tiwfs.optics.io.fits_header.check_cards`), once for all
     readers."""
     not_fits = f"{path} is not a FITS file: it does not begin with a FITS header (SIMPLE = T)"
-    try:
-        header = fits.Header.fromfile(path)
-    except FileNotFoundError:
-        raise
-    except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
-        # An empty file ends astropy's card reader with EOFError.
-        raise ValueError(not_fits) from None
+    # astropy's warnings about the bytes of a file that is no FITS at all (a PNG's "non-ASCII
+    # characters") would precede the error that says so: they are shown only for a header.
+    with warnings.catch_warnings(record=True) as header_warnings:
+        warnings.simplefilter("always")
+        try:
+            header = fits.Header.fromfile(path)
+        except FileNotFoundError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, IndexError, EOFError):
+            # An empty file ends astropy's card reader with EOFError.
+            raise ValueError(not_fits) from None
+    for caught in header_warnings:
+        warnings.warn_explicit(caught.message, caught.category, caught.filename, caught.lineno)
     check_cards(header, path)
     # astropy builds the HDU with a loop over range(NAXIS): a huge NAXIS would never end.
     naxis = header.get("NAXIS")
@@ -292,7 +300,13 @@ def read_frame_cube(
     for k in range(1, cube.shape[0] + 1):
         if f"PHSTEP{k}" not in header:
             raise FitsKeywordError(f"PHSTEP{k}", path)
-        steps.append(number(header, f"PHSTEP{k}", path))
+        step = number(header, f"PHSTEP{k}", path)
+        if not abs(step) <= MAX_PHASE_STEP:  # NaN too
+            raise ValueError(
+                f"FITS keyword PHSTEP{k} = {header[f'PHSTEP{k}']!r} rad in {path} lies outside "
+                f"-{MAX_PHASE_STEP:.6g} to {MAX_PHASE_STEP:.6g} rad (a thousand waves of delay)"
+            )
+        steps.append(step)
     kwargs = frame_keywords(header, cube.shape[1], overrides, path, wavelengths)
     return [Frame(data=plane, **kwargs) for plane in cube], np.array(steps)
 
@@ -312,7 +326,12 @@ class WfeMap:
     wavelength : float or None
         Wavelength of the measurement in metres, if recorded.
     method : str or None
-        Name of the retrieval method, if recorded.
+        Name of the retrieval method that made the map, if recorded.
+    requested_method : str or None
+        The method asked for (``REQMETH``), if recorded: it differs from ``method`` when the
+        deconvolution's guard returned the plain map.
+    outcome : str or None
+        The guard's outcome (``GUARD``: ``"kept"`` or ``"fell back"``), if recorded.
     """
 
     wfe: np.ndarray
@@ -320,6 +339,8 @@ class WfeMap:
     center: tuple[float, float]
     wavelength: float | None = None
     method: str | None = None
+    requested_method: str | None = None
+    outcome: str | None = None
 
     @property
     def mask(self) -> np.ndarray:
@@ -355,6 +376,8 @@ def write_wfe(
     wavelength: float | None,
     method: str | None,
     overwrite: bool = False,
+    requested_method: str | None = None,
+    outcome: str | None = None,
 ) -> None:
     """Write a WFE map in metres (NaN outside the pupil) as the primary HDU.
 
@@ -371,9 +394,14 @@ def write_wfe(
     wavelength : float or None
         Wavelength in metres (``WAVELEN``); omitted from the header when None.
     method : str or None
-        Retrieval method name (``METHOD``); omitted when None.
+        Name of the method that made the map (``METHOD``); omitted when None.
     overwrite : bool
         Replace an existing file instead of raising ``OSError``.
+    requested_method : str or None
+        The method asked for (``REQMETH``); omitted when None.
+    outcome : str or None
+        The deconvolution guard's outcome (``GUARD``, ``"kept"`` or ``"fell back"``); omitted
+        when None.
 
     Raises
     ------
@@ -403,7 +431,11 @@ def write_wfe(
         require_positive(wavelength=wavelength)
         header["WAVELEN"] = (float(wavelength), "[m] wavelength")
     if method is not None:
-        header["METHOD"] = (method, "retrieval method")
+        header["METHOD"] = (method, "retrieval method that made this map")
+    if requested_method is not None:
+        header["REQMETH"] = (requested_method, "retrieval method requested")
+    if outcome is not None:
+        header["GUARD"] = (outcome, "deconvolution guard: kept or fell back")
     _write_hdu(path, fits.PrimaryHDU(_as_float(wfe), header=header), overwrite)
 
 
@@ -452,5 +484,9 @@ def read_wfe(path: PathType) -> WfeMap:
         number(header, "CRPIX2", path) - 1 if "CRPIX2" in header else ny // 2,
         number(header, "CRPIX1", path) - 1 if "CRPIX1" in header else nx // 2,
     )
-    method = str(header["METHOD"]) if "METHOD" in header else None
-    return WfeMap(wfe * _LENGTH_UNITS[unit], pupil_pixel, center, wavelength, method)
+    method, requested, outcome = (
+        str(header[key]) if key in header else None for key in ("METHOD", "REQMETH", "GUARD")
+    )
+    return WfeMap(
+        wfe * _LENGTH_UNITS[unit], pupil_pixel, center, wavelength, method, requested, outcome
+    )

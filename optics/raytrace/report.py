@@ -28,10 +28,13 @@ def field_report(
     Returns
     -------
     dict
-        ``field_angle_deg`` ``[x, y]``, ``wavelength`` (m), ``efl`` and ``bfl`` (m),
+        ``field_angle_deg`` ``[x, y]``, ``wavelength`` (m), ``efl`` and ``bfl`` (m, ``None``
+        for an afocal system), ``afocal``, ``angular_magnification``,
         ``rms_wfe`` (waves, to the chief ray), ``rms_wfe_centroid`` (waves, piston and tilt
         removed), ``pv_wfe`` (waves), ``rms_spot_radius`` (m) and ``zernike``: Noll index
-        (as a string) to coefficient in waves (unit-RMS terms).
+        (as a string) to coefficient in waves (unit-RMS terms); ``pupil_lost``, the fraction
+        of the pupil map's samples whose ray failed (the figures cover the others), and
+        ``pupil_lost_by``, that fraction by reason.
 
     Raises
     ------
@@ -46,14 +49,23 @@ def field_report(
     return {
         "field_angle_deg": [math.degrees(field[0]), math.degrees(field[1])],
         "wavelength": wavelength,
-        "efl": data.efl,
-        "bfl": data.bfl,
+        "efl": _finite(data.efl),
+        "bfl": _finite(data.bfl),
+        "afocal": data.afocal,
+        "angular_magnification": data.angular_magnification,
         "rms_wfe": wavefront.rms_to_chief / wavelength,
         "rms_wfe_centroid": wavefront.rms_to_centroid / wavelength,
         "pv_wfe": wavefront.peak_to_valley / wavelength,
         "rms_spot_radius": spot_diagram(system, field, wavelength).rms_radius,
         "zernike": {str(j): c / wavelength for j, c in coefficients.items()},
+        "pupil_lost": wavefront.lost_fraction,
+        "pupil_lost_by": dict(wavefront.lost),
     }
+
+
+def _finite(value: float) -> float | None:
+    """``value``, or ``None`` (JSON null) where it is infinite (an afocal system's EFL)."""
+    return value if math.isfinite(value) else None
 
 
 def first_order_table(system: OpticalSystem, wavelength: float) -> str:
@@ -94,7 +106,14 @@ def format_field(report: dict, terms_per_line: int = 6) -> str:
         f"{report['rms_wfe_centroid']:.5f} to centroid, PV {report['pv_wfe']:.5f}; "
         f"RMS spot radius {report['rms_spot_radius'] * 1e6:.3f} um"
     )
-    return "\n".join([headline, *format_zernike_terms(report["zernike"], terms_per_line)])
+    lines = [headline, *format_zernike_terms(report["zernike"], terms_per_line)]
+    if report["pupil_lost"] > 0:
+        reasons = ", ".join(f"{why} {part:.1%}" for why, part in report["pupil_lost_by"].items())
+        lines.append(
+            f"    warning: {report['pupil_lost']:.1%} of the pupil lost ({reasons}); "
+            "the figures above cover the rays that arrived"
+        )
+    return "\n".join(lines)
 
 
 def format_trace(

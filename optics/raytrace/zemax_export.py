@@ -31,17 +31,19 @@ from pathlib import Path
 
 from tiwfs.optics.io.atomic_files import replace_atomically
 from tiwfs.optics.raytrace.agf import AgfGlass
-from tiwfs.optics.raytrace.materials import CATALOGUE, ConstantIndex, Medium, abbe_number
+from tiwfs.optics.raytrace.materials import (
+    CATALOGUE,
+    ZEMAX_NAMES,
+    ConstantIndex,
+    Medium,
+    abbe_number,
+)
 from tiwfs.optics.raytrace.surfaces import RectangularAperture
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
+from tiwfs.optics.raytrace.toroid import Toroid
 
 MM = 1e-3
 """Metres per lens unit of the written file."""
-
-# Our catalogue's glasses in Zemax's SCHOTT catalogue (same names) and in its MISC catalogue
-# (renamed).
-_SCHOTT = ("N-BK7", "N-SF11", "F2", "N-LAK9")
-_MISC = {"FUSED_SILICA": "F_SILICA", "CAF2": "CAF2"}
 
 D_LINE = 587.5618e-9
 """The helium d line (m), where a GLAS record's model ``nd`` is taken."""
@@ -151,8 +153,28 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
     if surface.name:
         lines.append(f"  COMM {surface.name}")
     aspheric = tuple(shape.aspheric)
-    lines.append("  TYPE EVENASPH" if any(aspheric) else "  TYPE STANDARD")
-    lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+    if isinstance(shape, Toroid):
+        if surface.grating is not None:
+            raise ValueError(f"surface {number}: a grating on a toroid has no .zmx form")
+        rotation = float(shape.rotation_radius)
+        lines.append("  TYPE TOROIDAL")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+        lines.append(f"  PARM 1 {_number(0.0 if math.isinf(rotation) else rotation / MM)}")
+        lines += [
+            f"  PARM {i + 1} {_number(a * MM ** (2 * i - 1))}"
+            for i, a in enumerate(aspheric, start=1)
+        ]
+        aspheric = ()
+    elif surface.grating is not None:
+        if any(aspheric):
+            raise ValueError(f"surface {number}: a grating on an asphere has no .zmx form")
+        lines.append("  TYPE DGRATING")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
+        lines.append(f"  PARM 1 {_number(surface.grating.frequency / 1e6)}")  # lines per um
+        lines.append(f"  PARM 2 {_number(surface.grating.order)}")
+    else:
+        lines.append("  TYPE EVENASPH" if any(aspheric) else "  TYPE STANDARD")
+        lines.append(f"  CURV {_number(float(shape.curvature) * MM)}")
     lines += [
         f"  PARM {i} {_number(a * MM ** (2 * i - 1))}" for i, a in enumerate(aspheric, start=1)
     ]
@@ -176,9 +198,7 @@ def _glass_lines(medium: Medium, catalogues: list[str], number: int) -> list[str
     if isinstance(medium, AgfGlass):
         catalogues.append(medium.catalogue)
         return [_named_glass(medium.name, medium)]
-    known = (medium.name, "SCHOTT") if medium.name in _SCHOTT else None
-    if medium.name in _MISC:
-        known = (_MISC[medium.name], "MISC")
+    known = ZEMAX_NAMES.get(medium.name)
     if known is None or CATALOGUE.get(medium.name) != medium:
         raise ValueError(
             f"surface {number}: glass {medium.name!r} has no catalogue name Zemax knows; "

@@ -19,8 +19,8 @@ WAVELENGTH = 632.8e-9
 SMALL = ["--n", "256", "--pupil-samples", "40"]  # pupil pixel 12.5 mm; B + R + r fits
 PUPIL_PIXEL = 0.5 / 40
 SUMMARY_KEYS = {
-    "frame", "method", "unwrap", "wavelength_m", "pupil_pixel_m", "map_shape", "pupil_pixels",
-    "ptv_m", "rms_m", "ptv_waves", "rms_waves",
+    "frame", "method", "requested_method", "fell_back", "unwrap", "wavelength_m",
+    "pupil_pixel_m", "map_shape", "pupil_pixels", "ptv_m", "rms_m", "ptv_waves", "rms_waves",
 }  # fmt: skip
 
 
@@ -83,6 +83,8 @@ def test_retrieve_plain_text_summary(defocus, capsys):
 def test_retrieve_out_writes_a_wfe_fits(defocus, tmp_path, capsys):
     out = tmp_path / "wfe.fits"
     summary = retrieve_json(capsys, defocus, "--out", str(out))
+    assert summary["wrote"] == str(out)  # the JSON says what it wrote (issue 24)
+    assert "wrote" not in retrieve_json(capsys, defocus)
     assert fits.getheader(out)["BUNIT"] == "m"
     wfe_map = read_wfe(out)
     assert list(wfe_map.wfe.shape) == summary["map_shape"]

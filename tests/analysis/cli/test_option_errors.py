@@ -5,6 +5,7 @@ import pytest
 from cli_helpers import fails, rejected_by_argparse
 
 from tiwfs.analysis.cli import main, options, simulate
+from tiwfs.optics.io import fits_header
 from tiwfs.optics.pupil import support
 from tiwfs.optics.retrieval import retriever as retrieval
 
@@ -18,6 +19,7 @@ def test_the_parsers_copies_of_library_limits_are_the_librarys():
         support.MAX_SEGMENT_RINGS,
     )
     assert simulate.MIN_PUPIL_SAMPLES == retrieval.MIN_PUPIL_SAMPLES
+    assert simulate.MAX_PHASE_STEP == fits_header.MAX_PHASE_STEP
 
 
 @pytest.mark.parametrize(

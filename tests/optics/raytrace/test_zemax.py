@@ -23,7 +23,7 @@ from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.prescription import load_prescription, parse_prescription
 from tiwfs.optics.raytrace.wavefront import pupil_map
-from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx
+from tiwfs.optics.raytrace.zemax import load_zmx, parse_zmx, read_zmx_text
 
 from .systems import rays_at_image
 
@@ -201,6 +201,7 @@ def zmx_text(middle: str, unit: str = "MM", glass: str = "N-BK7") -> str:
 
 
 BACK = "SURF 2\n  TYPE STANDARD\n  CURV 0.0\n  DISZ 90\n"
+NO_DIAM = zmx_text(BACK).replace('  DIAM 12 1 0 0 1 ""\n', "")
 
 
 @pytest.mark.parametrize(
@@ -222,18 +223,25 @@ def test_lens_units_scale_every_length(unit, metres):
             r"line 15: surface 1, CURV: expected a number",
         ),
         (
-            zmx_text(BACK.replace("STANDARD", "TOROIDAL")),
-            r"surface 2, TYPE TOROIDAL: surface type TOROIDAL",
+            zmx_text(BACK.replace("STANDARD", "SZERNSAG")),
+            r"surface 2, TYPE SZERNSAG: surface type SZERNSAG",
         ),
         (
-            zmx_text(BACK + "  XDAT 1 0 0 0 0\n"),
-            r"surface 2, XDAT 1 0 0 0 0: keyword XDAT is not supported",
+            zmx_text(BACK + "  SCBD 1 0 0 0 0 90 0 0\n"),
+            r"surface 2, SCBD 1 0 0 0 0 90 0 0: keyword SCBD is not supported",
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
         (zmx_text(BACK, glass="___BLANK 1 0 1.5 50"), r"surface 1.*model glass with dispersion"),
-        (zmx_text(BACK).replace("DISZ INFINITY", "DISZ 1000"), r"surface 0.*object at infinity"),
+        (zmx_text(BACK).replace("FTYP 0", "FTYP 4"), r"FTYP 4 0 1 1 0 0 0: field type 4"),
+        (zmx_text(BACK).replace("ENPD 20", "OBNA 0.1 0"), r"OBNA 0.1 0: .*finite object"),
+        (zmx_text(BACK).replace("ENPD 20", "FNUM 4 1"), r"FNUM 4 1: a non-zero second"),
+        (NO_DIAM.replace("ENPD 20", "FLOA"), r"FLOA: float by stop size needs"),
+        (
+            zmx_text(BACK).replace("DISZ INFINITY", "DISZ 100\n  GLAS N-BK7 0 0"),
+            r"surface 0, GLAS N-BK7 0 0: an object space of another index",
+        ),
         (zmx_text(BACK + "  MAZH 0 0.7\n"), r"surface 2, MAZH 0 0.7: a real-ray"),
-        (zmx_text(BACK).replace("FTYP 0", "FTYP 1"), r"only angle fields"),
+        (zmx_text(BACK).replace("FTYP 0", "FTYP 1"), r"object-height fields need a finite"),
         (zmx_text(BACK).replace("ENPD 20\n", ""), r"no system aperture"),
         (zmx_text(BACK).replace("MODE SEQ", "MODE NSC"), r"only sequential mode"),
     ],
@@ -300,3 +308,71 @@ def test_a_stock_lens_file_matches_the_plano_convex_formula_and_opticstudio_solv
     assert data.efl == pytest.approx(radius / (n - 1.0), rel=1e-12)  # plano-convex, any thickness
     assert data.bfl == pytest.approx(data.efl - thickness / n, rel=1e-12)
     assert system.surfaces[1].thickness == pytest.approx(13.262120360019384e-3, rel=1e-12)
+
+
+@pytest.mark.parametrize(("fields", "wavelengths"), [(1, 3), (3, 1), (2, 3)])
+def test_ftyp_counts_fields_in_slot_3_and_wavelengths_in_slot_4(fields, wavelengths):
+    """``FTYP type norm nfields nwavelengths``: fewer fields than wavelengths and vice versa."""
+    text = (
+        zmx_text(BACK)
+        .replace("FTYP 0 0 1 1", f"FTYP 0 0 {fields} {wavelengths}")
+        .replace("YFLN 0\n", "YFLN 0 1 2 3 0 0\n")
+        .replace("WAVM 1 0.5875618 1\nPWAV 1", "WAVM 1 0.5 1\nWAVM 2 0.6 1\nWAVM 3 0.7 1\nPWAV 1")
+    )
+    text = text.replace("PWAV 1", f"PWAV {wavelengths}")
+    system = parse_zmx(text, "counts.zmx")
+    assert len(system.field_angles) == fields
+    assert system.field_angles[-1] == pytest.approx((0.0, math.radians(fields - 1)))
+    expected = [0.5e-6, 0.6e-6, 0.7e-6][:wavelengths]
+    # the primary (PWAV, here the last one) comes first
+    assert system.wavelengths == pytest.approx((expected[-1], *expected[:-1]))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        zmx_text(BACK).replace("ENPD 20\n", ""),
+        NO_DIAM.replace("ENPD 20", "FLOA"),
+    ],
+)
+def test_aperture_errors_name_the_file_once(text):
+    with pytest.raises(InputError) as caught:
+        parse_zmx(text, "once.zmx")
+    assert str(caught.value).count("once.zmx") == 1
+
+
+def test_records_without_optics_are_skipped_and_listed():
+    """SSID (OpticStudio 2022+), TOLE and tolerance data, and XDAT on a surface type that
+    has no extra data: the same system as without them, and a note for each keyword."""
+    extra = '  SSID 7\n  TOLE 0 0\n  XDAT 1 0 0 0 1 0 0 ""\n  XDAT 2 1E+2 0 0 1 0 0 ""\n'
+    text = zmx_text(BACK + extra).replace("PWAV 1", "PWAV 1\nTOL TOFF 0 0 0 0 0 0\nFOOB 1")
+    read = read_zmx_text(text, "skip.zmx")
+    assert read.system == parse_zmx(zmx_text(BACK), "plain.zmx")
+    notes = "\n".join(read.notes)
+    for expected in ("SSID x1: surface id", "TOLE x1: tolerance", "TOL x1: tolerance"):
+        assert expected in notes
+    assert "XDAT x2: extra data, unused by a STANDARD surface" in notes
+    assert "FOOB x1: header record not read" in notes
+
+
+def test_vignetting_factors_are_refused():
+    text = zmx_text(BACK).replace("PWAV 1", "PWAV 1\nVDYN 0 0.05 0")
+    with pytest.raises(InputError, match=r"line \d+, VDYN 0 0.05 0: vignetting factors"):
+        parse_zmx(text, "vig.zmx")
+
+
+@pytest.mark.parametrize("n", [0.9997, 0.5, 1.5])
+def test_a_model_glass_below_index_1_shifts_the_focus_as_a_slab_does(n):
+    """A plane slab of index n and thickness t in a converging beam moves the paraxial focus
+    by t (1 - 1/n): towards the slab when n < 1."""
+
+    def bfl(index):
+        slab = f"SURF 2\n  DISZ 10\n  GLAS ___BLANK 1 0 {index} 0 0 0 0 0 0\nSURF 3\n  DISZ 80\n"
+        return first_order(parse_zmx(zmx_text(slab), "slab.zmx")).bfl
+
+    assert bfl(n) - bfl(1.0) == pytest.approx(10e-3 * (1 - 1 / n), rel=1e-9)
+
+
+def test_a_model_glass_of_index_0_is_refused():
+    with pytest.raises(InputError, match=r"surface 1, GLAS ___BLANK 1 0 0 0.*must be > 0"):
+        parse_zmx(zmx_text(BACK, glass="___BLANK 1 0 0 0"), "zero.zmx")

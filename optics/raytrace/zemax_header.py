@@ -1,0 +1,130 @@
+"""The header of a ``.zmx`` file: the object, the system aperture and the wavelengths
+(docs/raytrace.md, section 9b; the fields are :mod:`.zemax_fields`).
+
+Header records that carry optics tiwfs does not model are refused, naming the feature;
+those with no optics are counted as skipped (:data:`~.zemax_records.HEADER_SKIPPED`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from tiwfs.optics.raytrace.paraxial import first_order
+from tiwfs.optics.raytrace.surfaces import CircularAperture
+from tiwfs.optics.raytrace.system import OpticalSystem
+from tiwfs.optics.raytrace.zemax_records import HEADER_SKIPPED, Block, Reader
+
+HEADER_READ = frozenset(
+    "MODE NAME UNIT GCAT ENPD FNUM OBNA FLOA FTYP XFLN YFLN WAVM WAVL PWAV RAIM".split()
+    + ["VDXN", "VDYN", "VCXN", "VCYN", "VANN"]
+)
+"""Header records the reader reads (the vignetting factors: to check they are zero)."""
+
+VIGNETTING = ("VDXN", "VDYN", "VCXN", "VCYN", "VANN")
+
+
+def check_header(reader: Reader, header: Block) -> None:
+    """Refuse header records whose optics are not modelled; count the others as skipped."""
+    for line in header.lines:
+        if line.keyword in VIGNETTING:
+            if any(reader.number(line, i) != 0.0 for i in range(len(line.fields))):
+                raise reader.error(
+                    line, "vignetting factors are not supported (they reshape the pupil)"
+                )
+        elif line.keyword == "RAIM" and ray_aiming(reader, header) == 2:
+            reader.note(
+                "RAIM: the file asks for real ray aiming; rays are aimed at the stop with its "
+                "paraxial size (OpticStudio's paraxial aiming), not a real marginal ray's"
+            )
+        elif line.keyword not in HEADER_READ:
+            reader.skip(line, HEADER_SKIPPED.get(line.keyword, "header record not read"))
+
+
+def ray_aiming(reader: Reader, header: Block) -> int:
+    """RAIM's second number: 0 no ray aiming, 1 paraxial, 2 real."""
+    line = header.get("RAIM")
+    return int(reader.number(line, 1, default=0.0)) if line else 0
+
+
+def object_distance(reader: Reader, block: Block, scale: float) -> float:
+    """Surface 0's thickness: the object's distance (metres; ``inf`` at infinity).  The object
+    space must be air (indices are relative to it).  Without DISZ, at infinity (OpticStudio's
+    new lens)."""
+    glas = block.get("GLAS")
+    if glas is not None and glas.fields and glas.fields[0].upper() not in ("", "AIR"):
+        raise reader.error(glas, "an object space of another index than air is not supported", 0)
+    disz = block.get("DISZ")
+    return reader.number(disz, 0, 0) * scale if disz is not None else math.inf
+
+
+def pupil_diameter(
+    reader: Reader, header: Block, system: OpticalSystem, scale: float, stop_semi: float | None
+) -> float:
+    """Entrance-pupil diameter from ENPD, FNUM (image-space F/#), OBNA (object-space NA) or
+    FLOA (float by stop size: the stop's CLAP or FLAP radius, else its DIAM semi-diameter).
+
+    ``system`` has the final surfaces, object and a provisional pupil; ``stop_semi`` is the
+    stop's DIAM in metres, if any.
+    """
+    enpd, fnum, obna, floa = (header.get(key) for key in ("ENPD", "FNUM", "OBNA", "FLOA"))
+    for line, what in ((fnum, "a paraxial working F/#?"), (obna, "an object cone angle?")):
+        if line is not None and reader.number(line, 1, default=0.0) != 0.0:
+            raise reader.error(line, f"a non-zero second field ({what}) is not supported")
+    data = first_order(system)
+    if enpd:
+        value = reader.number(enpd, 0) * scale
+    elif fnum:
+        if data.afocal:
+            raise reader.error(fnum, "an afocal system has no image-space F/#: give ENPD")
+        value = data.efl / reader.number(fnum, 0)
+    elif obna:
+        value = _diameter_from_na(reader, obna, system, data.entrance_pupil_position)
+    elif floa:
+        stop = system.surfaces[system.stop_index].aperture
+        if isinstance(stop, CircularAperture) and math.isfinite(stop.semi_diameter):
+            stop_semi = stop.semi_diameter
+        if stop_semi is None:
+            raise reader.error(floa, "float by stop size needs the stop's DIAM, CLAP or FLAP")
+        value = stop_semi / data.stop_semi_diameter * system.entrance_pupil_diameter
+    else:
+        raise reader.error(None, "no system aperture: ENPD, FNUM, OBNA or FLOA is needed")
+    if not value > 0:
+        raise reader.error(enpd or fnum or obna or floa, "the entrance pupil diameter must be > 0")
+    return abs(value)
+
+
+def _diameter_from_na(reader, line, system: OpticalSystem, z_pupil: float) -> float:
+    """The entrance pupil whose edge the paraxial marginal ray from the axial object point
+    reaches at the object-space NA ``sin u``: ``D = 2 |z| tan(asin NA)``."""
+    if math.isinf(system.object_distance):
+        raise reader.error(line, "an object-space NA needs a finite object distance")
+    aperture = reader.number(line, 0)
+    if not 0.0 < aperture < 1.0:
+        raise reader.error(line, f"the object-space NA must be in (0, 1), got {aperture}")
+    reach = system.object_distance + z_pupil
+    return 2.0 * abs(reach) * math.tan(math.asin(aperture))
+
+
+def read_wavelengths(reader: Reader, header: Block) -> tuple[float, ...]:
+    """WAVM (or the older WAVL) wavelengths in metres, the primary (PWAV) first."""
+    table = {}
+    for line in header.lines:
+        if line.keyword == "WAVM":
+            table[int(reader.number(line, 0))] = reader.number(line, 1) * 1e-6
+        elif line.keyword == "WAVL":
+            table.update({i + 1: float(v) * 1e-6 for i, v in enumerate(line.fields)})
+    count = ftyp_count(reader, header, 4) or len(table)
+    values = [table[i] for i in sorted(table)[:count]]
+    if not values:
+        raise reader.error(None, "no wavelength (WAVM or WAVL)")
+    pwav = header.get("PWAV")
+    primary = int(reader.number(pwav, 0)) if pwav else 1
+    if not 1 <= primary <= len(values):
+        raise reader.error(pwav, f"primary wavelength {primary} of {len(values)}")
+    return (values[primary - 1], *values[: primary - 1], *values[primary:])
+
+
+def ftyp_count(reader: Reader, header: Block, index: int) -> int:
+    """Field ``index`` of FTYP (type, normalisation, fields, wavelengths), 0 when absent."""
+    line = header.get("FTYP")
+    return int(reader.number(line, index - 1, default=0.0)) if line else 0
