@@ -157,15 +157,17 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         # A fit not kept (it did not explain the frame), for the retriever's refusal of a
         # header beyond the fit's bounds.
         self.untrusted_calibration: KernelFit | None = None
+        # The frame's noise on the lobe's grid, set by the retriever before each lobe.
+        self.noise_sample: np.ndarray | None = None
         # The header's baseline vector and reference radius where the retriever was rebuilt
         # at fitted ones (the fit reports against the header), else None.
         self.header_reference: tuple[tuple[float, float], float] | None = None
-        if self.fit_reference is not None:
-            reach += FIT_MARGIN
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
-        self.kernel_x, self.kernel_y, self.kernel_margin = kx, ky, options.kernel_margin
-        # A kernel the fit moves in its box stays whole.
-        self.trim_kernel = options.kernel_margin == 0 and self.fit_reference is None
+        self.kernel_x, self.kernel_y, self.kernel_reach = kx, ky, reach
+        self.kernel_margin = options.kernel_margin
+        self.trim_kernel = options.kernel_margin == 0
+        self.samplings, self.support, self.edge_ring = samplings, support, margin
+        self.fft_backend = options.fft_backend
         pixel = grid.sampling.pupil_pixel
         self.x, self.y = qx * pixel, qy * pixel
         self.mask = support.inside(self.x[None, :], self.y[:, None])
@@ -206,20 +208,28 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         q = _index_range(-reach, reach)
         return q, q
 
-    def _kernel_box(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    def _kernel_box(
+        self, margin: float, reference: CircularPupil | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Row and column pupil-pixel indices ``n`` of the reference kernel's box around
-        ``B``, ``margin`` pixels wider than the disk (calibration moves the kernel in it)."""
+        ``B`` (or ``reference``'s centre), ``margin`` pixels wider than the disk (of radius
+        ``r``, or ``reference``'s)."""
         geometry, pixel = self.grid.geometry, self.grid.sampling.pupil_pixel
-        bx, by = geometry.baseline_vector
-        reach = geometry.reference_radius + margin * pixel
+        bx, by = geometry.baseline_vector if reference is None else reference.center
+        radius = geometry.reference_radius if reference is None else reference.radius
+        reach = radius + margin * pixel
         kx = _index_range((bx - reach) / pixel, (bx + reach) / pixel)
         ky = _index_range((by - reach) / pixel, (by + reach) / pixel)
         return ky, kx
 
-    def _model(self, sampling, support, reference, margin, backend) -> KernelModel:
+    def _model(
+        self, sampling, support, reference, margin, backend, box=None, edge_variance=0.0
+    ) -> KernelModel:
         """One candidate model of the instrument: the kernel of ``reference`` sampled by
-        ``sampling`` and the unknown pixels of ``support`` (with the edge ring of free field
-        for the continuous model)."""
+        ``sampling`` (the band one's edge softened by ``edge_variance``) on the kernel box
+        ``box`` = ``(ky, kx, trim)`` (default the solver's, trimmed unless a
+        ``kernel_margin`` was asked for) and the unknown pixels of ``support`` (with the edge
+        ring of free field for the continuous models)."""
         pixel = self.grid.sampling.pupil_pixel
         x, y = self.x[None, :], self.y[:, None]
         # Which pixels an edge touches needs no exact area: 8 x 8 sub-pixels serve any shape
@@ -229,10 +239,9 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         if continuous:
             touched = with_edge_ring(touched, margin)
         touched, qy, qx = _trim(touched, np.arange(self.y.size), np.arange(self.x.size))
-        kernel = self._sample_kernel(reference, sampling, self.kernel_y, self.kernel_x)
-        ky, kx = self.kernel_y, self.kernel_x
-        # Calibration moves a kernel in its box: keep it whole, unless no fit moves this one.
-        if self.trim_kernel or (sampling not in CONTINUOUS and self.kernel_margin == 0):
+        ky, kx, trim = box or (self.kernel_y, self.kernel_x, self.trim_kernel)
+        kernel = self._sample_kernel(reference, sampling, ky, kx, edge_variance)
+        if trim:  # calibrate_reference moves the kernel in its box: keep it whole
             kernel, ky, kx = _trim(kernel, ky, kx)
         origin = (qy[0], qx[0])  # the model's box in the output grid
         qy, qx = qy + round(self.y[0] / pixel), qx + round(self.x[0] / pixel)
@@ -262,6 +271,30 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         )
         model.set_kernel(kernel, shape)
         return model
+
+    def continuous_models(
+        self, reference: CircularPupil, edge_variance: float = 0.0, wide: bool = False
+    ) -> list[KernelModel]:
+        """The continuous candidate models with the kernel of ``reference`` (the band one's
+        edge softened by ``edge_variance``): in a box :data:`FIT_MARGIN` pixels wider and
+        whole (``wide``, for the self-calibration to move and resize it), else in the
+        solver's usual box around it."""
+        reach = self.kernel_reach + (FIT_MARGIN if wide else 0.0)
+        ky, kx = self._kernel_box(max(self.kernel_margin, reach), reference)
+        box = (ky, kx, self.trim_kernel and not wide)
+        return [
+            self._model(
+                sampling,
+                self.support,
+                reference,
+                self.edge_ring,
+                self.fft_backend,
+                box,
+                edge_variance,
+            )
+            for sampling in self.samplings
+            if sampling in CONTINUOUS
+        ]
 
     def _sample_kernel(
         self,

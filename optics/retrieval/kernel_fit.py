@@ -35,9 +35,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
+from scipy import ndimage
 
 from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.retrieval.instrument_model import CONTINUOUS
@@ -60,6 +61,11 @@ MAX_STEPS = 6
 STEP_TOLERANCE = 2e-3
 #: Amplitude levels (over the median) between which a field's footprint rises from 0 to 1.
 FOOTPRINT_LEVELS = (0.25, 0.75)
+#: Gaussian smoothing (pixels, RMS) of the support and the footprint before their shift is
+#: fitted: the support's gradient then spans a few pixels across its edge.
+FOOTPRINT_SMOOTHING = 1.0
+#: Standard deviations of its noise beyond which a footprint's shift moves the centre.
+SHIFT_SIGMAS = 3.0
 #: Centring moves (one solve each) before and after the radius scan.
 CENTRING_MOVES = 2
 #: PCG iterations of the scan's and the centring's solves (each warm-started from the last):
@@ -70,6 +76,9 @@ RADIUS_SCAN = tuple(range(-16, 17, 4))
 #: A fitted misfit below this multiple of the noise-only residual is the noise's: the models
 #: and an edge profile are not told apart by it.
 NOISE_DOMINATED = 1.5
+#: Fraction of the noise floor's misfit energy by which the header's kernel may exceed it
+#: and still count as fitting the frame (the acceptance guard's misfit_significance).
+FIT_SIGNIFICANCE = 1.5
 #: Halvings of a Gauss-Newton step on the kernel's shape that does not lower the misfit.
 HALVINGS = 3
 #: Central-difference step of the kernel derivatives (in the parameters' units).
@@ -88,12 +97,12 @@ def _real(values: np.ndarray) -> np.ndarray:
 class _Fit:
     """The state of one fit: the solver, its chosen model, the lobe and the kernel family."""
 
-    def __init__(self, solver, lobe: np.ndarray, tau: float, reference: CircularPupil) -> None:
+    def __init__(self, solver, lobe: np.ndarray, tau: float, reference: CircularPupil, model):
         self.solver, self.lobe, self.tau = solver, lobe, tau
         self.reference = reference
         self.pixel = solver.grid.sampling.pupil_pixel
         self.solves = 0
-        self.use(solver.model)
+        self.use(model)
 
     def use(self, model) -> None:
         """Fit ``model`` from now on (its parameters: the band model's edge variance too)."""
@@ -101,15 +110,21 @@ class _Fit:
         self.count = 4 if model.sampling == "band" else 3
         limits = (MAX_SHIFT_PIXELS, MAX_SHIFT_PIXELS, MAX_RADIUS_PERCENT, MAX_EDGE_VARIANCE)
         self.limits = np.array(limits[: self.count])
-        # The support's centroid on the model's box (pixels (x, y)): where a field solved
-        # with the true kernel centre has its own.
-        ny, nx = model.size
-        self.support_centroid = _centroid(model.unknown[:ny, :nx].real)
+        # The support on the model's box, smoothed over a pixel, and its gradient: where the
+        # footprint of a field solved with the true kernel centre lies, and how a shift of
+        # it reads (only near the edges, where the gradient is).
+        (oy, ox), (ny, nx) = model.origin, model.size
+        mask = self.solver.mask[oy : oy + ny, ox : ox + nx].astype(float)
+        self.template = ndimage.gaussian_filter(mask, FOOTPRINT_SMOOTHING)
+        gy, gx = np.gradient(self.template)
+        self.gradient = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        self.interior = self.template > 0.99
 
     def reference_at(self, p: np.ndarray) -> CircularPupil:
         cx, cy = self.reference.center
-        return CircularPupil(
-            self.reference.radius * (1 + 0.01 * p[2]),
+        return replace(
+            self.reference,
+            radius=self.reference.radius * (1 + 0.01 * p[2]),
             center=(cx + p[0] * self.pixel, cy + p[1] * self.pixel),
         )
 
@@ -140,17 +155,37 @@ class _Fit:
         return self.solver._relative(self.lobe, error, self.model)
 
     def field_offset(self, field: np.ndarray) -> np.ndarray:
-        """The centroid of the field's footprint less the support's (pixels ``(x, y)``).
+        """The shift (pixels ``(x, y)``) of the field's footprint from the support's.
 
-        The footprint is the amplitude over its median on the support, saturated to
-        ``[0, 1]`` between :data:`FOOTPRINT_LEVELS`: the edges carry it, not the interior's
-        amplitude, which a detector's pixel response (a lag-dependent factor on the lobe)
-        tilts across the pupil."""
+        The footprint is the amplitude over its median inside the support, saturated to
+        ``[0, 1]`` between :data:`FOOTPRINT_LEVELS` and smoothed like the support: the
+        edges carry it, not the interior's amplitude, which a detector's pixel response
+        tilts across the pupil.  The shift is the least-squares fit of the footprint's
+        difference from the smoothed support by the support's gradient, so that only the
+        pixels near the edges count: a centroid over the whole box also counted the noise
+        of every pixel in the edge ring (1.3 pixels off on a correct header at 1e6
+        photons).  Under noise each component is kept only beyond :data:`SHIFT_SIGMAS` of
+        its noise (from the fit's residual), else 0."""
         amplitude = np.abs(field)
-        median = np.median(amplitude[amplitude > 0]) if amplitude.any() else 1.0
+        inside = amplitude[self.interior]
+        median = np.median(inside) if inside.size and np.median(inside) > 0 else 1.0
         low, high = FOOTPRINT_LEVELS
         footprint = np.clip((amplitude / median - low) / (high - low), 0.0, 1.0)
-        return _centroid(footprint) - self.support_centroid
+        footprint = ndimage.gaussian_filter(footprint, FOOTPRINT_SMOOTHING)
+        # footprint(q) = support(q - offset): difference = -offset . gradient.
+        difference = (footprint - self.template).ravel()
+        offset = -np.linalg.lstsq(self.gradient, difference, rcond=None)[0]
+        # Its noise: the fit's residual, correlated over the smoothing's area 4 pi s^2.
+        residual = difference + self.gradient @ offset
+        variance = residual @ residual / max(residual.size - 2, 1)
+        variance *= 4 * np.pi * FOOTPRINT_SMOOTHING**2
+        sigma = np.sqrt(variance * np.diag(np.linalg.inv(self.gradient.T @ self.gradient)))
+        # A shift the footprint's noise explains is no shift (a correct header at 1e6
+        # photons read 0.5 pixel off without this); on a noiseless frame the residual is the
+        # model's, not noise, and every move counts.
+        if self.solver.last_noise_residual <= self.solver.rounding_noise:
+            return offset
+        return np.where(np.abs(offset) > SHIFT_SIGMAS * sigma, offset, 0.0)
 
     def jacobian(self, p: np.ndarray, field: np.ndarray, indices) -> np.ndarray:
         """Kaufman's variable-projection Jacobian, one real column per parameter index."""
@@ -193,13 +228,6 @@ def _parabola_minimum(x: np.ndarray, y: np.ndarray) -> float:
     return float(x[best] - (y2 - y0) / (2 * step) / curvature)
 
 
-def _centroid(weights: np.ndarray) -> np.ndarray:
-    """Centroid ``(x, y)`` (pixel indices) of a non-negative 2-D array."""
-    rows, cols = np.indices(weights.shape)
-    total = weights.sum()
-    return np.array([(weights * cols).sum() / total, (weights * rows).sum() / total])
-
-
 def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) -> KernelFit:
     """Fit the reference kernel of the solver's continuous models to one lobe (module
     docstring), choose between them, and leave the solver's :attr:`model` the chosen one,
@@ -233,7 +261,10 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
     start_time = time.perf_counter()
     reference = solver.fit_reference
     header_center, header_radius = solver.header_reference or (reference.center, reference.radius)
-    fit = _Fit(solver, lobe, tau, reference)
+    # The fit moves and resizes the kernel in wider boxes than the solver keeps.
+    wide = solver.continuous_models(reference, wide=True)
+    start = next((m for m in wide if m.sampling == solver.model.sampling), wide[0])
+    fit = _Fit(solver, lobe, tau, reference, start)
     p = np.zeros(4)
     field, error = fit.solve(p, None)
     initial = fit.misfit(error)
@@ -256,11 +287,10 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
     field, _ = fit.solve(p, field, SCAN_ITERATIONS)
     p, field = centre(p, field)
     candidates = []
-    for model in solver.models:
-        if model.sampling in CONTINUOUS:
-            fit.use(model)
-            trial_field, trial_error = fit.solve(p, None)
-            candidates.append((fit.misfit(trial_error), model, trial_field, trial_error))
+    for model in wide:
+        fit.use(model)
+        trial_field, trial_error = fit.solve(p, None)
+        candidates.append((fit.misfit(trial_error), model, trial_field, trial_error))
     misfit, model, field, error = min(candidates, key=lambda candidate: candidate[0])
     # Under noise the unregularised misfits do not tell the models apart (the exact-area one
     # "won" HCIPy's frames at 1e9 photons and erred 0.0041 against the band one's 0.0029),
@@ -276,7 +306,6 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
         model = candidates[int(np.argmin(regularised))][1]
         misfit, model, field, error = next(c for c in candidates if c[1] is model)
     fit.use(model)
-    solver.model = model
     shape_indices = [2] if noisy else list(range(2, fit.count))
     p = p[: fit.count]
     steps = 0
@@ -299,7 +328,6 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
         if np.abs(update).max() < STEP_TOLERANCE:
             break
         jacobian = fit.jacobian(p, field, shape_indices)
-    fit.model.set_kernel(fit.kernel(p), fit.model.filters.shape)
     variance = float(np.sum(_real(error) ** 2)) / max(jacobian.shape[0] - fit.count, 1)
     try:
         sigma = np.sqrt(np.diag(np.linalg.inv(jacobian.T @ jacobian)) * variance)
@@ -343,14 +371,15 @@ def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit
     pixel-centre model ``pixel_choice`` the trials chose, if they chose one.  Sets the
     solver's ``model``; returns the fit kept, or ``None``."""
     solver.fit_pending = False
+    if explained_by_noise(solver, lobe):
+        # The header's kernel already fits the frame to its noise: nothing to learn from it
+        # (fitted anyway, the scans chased the noise: REFDIAM +9 % on correct headers).
+        solver.model = pixel_choice or converged_choice(solver, lobe, tau)
+        return None
     fit = fit_kernel(solver, lobe, 0.0, tau)
     misfit = math.sqrt(max(fit.misfit**2 - solver.last_noise_residual**2, 0.0))
     if solver.misfit_gain * misfit > solver.fit_trust:
-        solver.untrusted_calibration = fit
-        for model in solver.models:
-            ky, kx = model.kernel_box
-            nominal = solver._sample_kernel(solver.fit_reference, model.sampling, ky, kx)
-            model.set_kernel(nominal, model.filters.shape)
+        solver.untrusted_calibration = fit  # the solver's models keep the header's kernel
         solver.model = pixel_choice or solver.model
         return None
     if pixel_choice is not None:
@@ -358,7 +387,35 @@ def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit
         if solver.relative_residual(lobe, trial, pixel_choice) < fit.misfit:
             solver.model = pixel_choice
             return None
+    # The fitted kernel into the solver's own boxes (trimmed as before the fit: later frames
+    # cost what they did), for every continuous model.
+    fitted = replace(solver.fit_reference, radius=fit.radius, center=fit.center)
+    compact = {
+        model.sampling: model
+        for model in solver.continuous_models(fitted, fit.parameters.edge_variance)
+    }
+    solver.models = [compact.get(model.sampling, model) for model in solver.models]
+    solver.model = next(m for m in solver.models if str(m.sampling) == fit.sampling)
     return fit
+
+
+def explained_by_noise(solver, lobe: np.ndarray) -> bool:
+    """Whether the solver's current model, with the header's kernel, fits the lobe within
+    the frame's noise: its misfit against the noise floor of the same model, the misfit of
+    its own model lobe plus the frame's noise sample (``solver.noise_sample``, the lobe
+    source's ``noise_lobe``) solved again, as the acceptance guard's bootstrap measures it.
+    A frame without a noise sample (noiseless, or no lags of noise alone) is never
+    explained by its noise."""
+    noise = getattr(solver, "noise_sample", None)
+    if noise is None or solver.last_noise_residual <= solver.rounding_noise:
+        return False
+    model = solver.model
+    field, _ = solver.solve(lobe, 0.0, model)
+    misfit = solver.relative_residual(lobe, field, model)
+    synthetic = solver._model_lobe(field, lobe) + noise
+    again, _ = solver.solve(synthetic, 0.0, model)
+    floor = solver.relative_residual(synthetic, again, model)
+    return misfit**2 <= (1 + FIT_SIGNIFICANCE) * floor**2
 
 
 def converged_choice(solver, lobe: np.ndarray, tau: float):

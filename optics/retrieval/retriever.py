@@ -411,11 +411,15 @@ class Retriever:
         # (the source's noise rows also cross the central term and the twin lobe when the
         # baseline lies mostly along y).
         powers = self.fringe_check(spectrum, total, lobe)
+        noise = None
+        if self.fallback is not None and powers is not None:
+            noise = self.source.noise_lobe(spectrum, total, self.fringe_check.rows)
+            # The self-calibration's noise floor reads it too (kernel_fit.explained_by_noise).
+            self.solver.noise_sample = noise
         field = self.solver.field(lobe, powers)
         if self.fallback is None:
             return self._finish(field, self.solver, self.method)
-        noise = self.source.noise_lobe(spectrum, total, self.fringe_check.rows)
-        verdict = self.solver.judge(None if powers is None else noise)
+        verdict = self.solver.judge(noise)
         if verdict.kept:
             result = self._finish(field, self.solver, self.method)
         else:
