@@ -34,7 +34,8 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     trial ends within it; writes ``design.toml`` (trial 0 realigned) and ``report.html``.
 
     ``study`` is the parsed study (a ``TomlDocument`` or its data); a true ``progress``
-    prints one line per pass.  The outcome's ``seconds`` is the whole run's wall time.
+    prints one line per pass.  The outcome's ``seconds`` is trial 0's solves', ``extra``'s
+    ``total_seconds`` the whole run's wall time.
     """
     started = time.perf_counter()
     parsed = load_realign_study(study, Path(study_path))
@@ -88,12 +89,13 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     result = OptimizationOutcome(
         objective_initial=first["before"], objective_final=first["steps"][-1].residual,
         iterations=sum(s.iterations for s in first["steps"]),
-        seconds=time.perf_counter() - started,
+        seconds=sum(s.seconds for s in solves),
         solver_status=_status(trials, constraints, parsed.passes), variables=variables,
         constraints=constraints, scipy=scipy,
         extra={"objective_name": "residual_wfe", "objective_unit": "m",
                "sensor_error": parsed.sensor_error, "noise_floor": floor,
                "convergence_threshold": CONVERGENCE_FACTOR * floor,
+        "total_seconds": time.perf_counter() - started,
                "null_space": [_null_json(realigner, v, trials) for v in null],
                "trials": [_trial_json(t) for t in trials],
                # What scipy's block compares with: the first pass's misfit (nm^2).

@@ -9,7 +9,11 @@ quadrature, each a law of the reference ratio ``rho = r / R``, the baseline rati
 - **reference arm**: ``gamma w_ref`` with ``w_ref = w0 rho^e b^c`` the reference arm's RMS
   WFE (off-axis sections of the parent M1 and M2, fitted to the ray trace);
 - **bandwidth** (each wavelength maps the main pupil to the lobe with its own scale, which
-  shifts it by ``B Delta lambda / lambda``): ``sigma_band = beta (b f)^q``;
+  shifts it by ``B Delta lambda / lambda``), with the residual delay ``d``'s signed share:
+  ``sigma_band = |beta (b f)^q + eta d f / lambda|``: the delay's phase runs across the band by
+  ``d f / lambda`` waves and adds to the band's own error for one sign of ``d``, takes from it
+  for the other (the study's optimum is found at the worse sign, which an instrument's
+  residual delay can take);
 - **photon noise**: ``kappa rho^s`` times the law of docs/noise.md section 1.5 with
   ``C = rho^2`` (``s`` absorbs the pixelised reference disk's area and the map average),
   divided by the fringe visibility ``V = (1 - nu (b f)^2) |sinc(d f / lambda)|`` (the band's
@@ -18,9 +22,11 @@ quadrature, each a law of the reference ratio ``rho = r / R``, the baseline rati
 
 :func:`fit_laws` runs the sweeps with :class:`~tiwfs.analysis.tolerancing.criterion.Evaluator`
 (frames from the traced arms, retrieved from the frame alone, compared with the traced truth)
-and fits ``a, p, gamma`` (noiseless monochromatic grid over ``rho`` and ``b``), ``w0, e, c``
-(ray trace), ``beta, q, nu`` (bandwidth sweep, no delay: the delay enters by the sinc) and
-``kappa, s`` (noisy frames, seeded).  :meth:`SensorLaws.terms` evaluates the laws on numpy
+and fits ``a, p, gamma`` (noiseless monochromatic grid over ``rho`` and ``b``; ``gamma`` is
+0 and marked unresolved where the fit leaves it at its bound: the reference arm's WFE then
+hides under the rim error), ``w0, e, c`` (ray trace), ``beta, q, nu`` (bandwidth sweep, no
+delay), ``eta`` (the same sweep at ``+d`` and ``-d``) and ``kappa, s`` (noisy frames,
+seeded).  :meth:`SensorLaws.terms` evaluates the laws on numpy
 floats or on casadi symbols (the optimizer's exact derivatives).  Nothing is cached: each
 study refits its laws from fresh sweeps.
 """
@@ -145,11 +151,16 @@ class Conditions:
         return self.star.photons_per_area() * area * f
 
     def measure(
-        self, point: Point, photons: float | None, delayed: bool, seeds: Sequence[int] = ()
+        self,
+        point: Point,
+        photons: float | None,
+        delayed: bool,
+        seeds: Sequence[int] = (),
+        delay: float | None = None,
     ) -> dict[str, float]:
         """The Fourier engine's retrieval error at ``point`` (band ``f``, ``photons`` or none):
         RMS over ``seeds`` of the map RMS (m), and the visibility; with the residual delay
-        when ``delayed``.
+        (``delay``, default the conditions') when ``delayed``.
 
         A point inside ``B <= 3R + r`` is simulated with the lobes overlapping (a warning is
         silenced, the value says it).
@@ -166,7 +177,8 @@ class Conditions:
             warnings.filterwarnings("ignore", r"baseline .*3R \+ r")
             layout = self.layout_at(point, overlap)
             evaluator = Evaluator(layout, settings)
-            observed = layout.perturbed(delay_error=self.delay) if delayed else layout
+            delay = self.delay if delay is None else delay
+            observed = layout.perturbed(delay_error=delay) if delayed else layout
             runs = [evaluator.evaluate(observed, trial_generator(s, 0)) for s in seeds or [0]]
         return {
             "rms": float(np.sqrt(np.mean([run["rms"] ** 2 for run in runs]))),
@@ -195,10 +207,14 @@ class SensorLaws:
         Share of the reference arm's WFE that reaches the retrieved map.
     beta, q : float
         Bandwidth law ``beta (b f)^q`` (metres).
+    eta : float
+        The residual delay's signed share of it, ``eta d f / lambda`` (metres).
     nu : float
         Visibility lost to the band's smearing, ``1 - nu (b f)^2``.
     kappa, s : float
         Measured map RMS of photon noise over the per-pixel law, ``kappa rho^s``.
+    gamma_resolved : bool
+        False where the rim fit left ``gamma`` at its bound (then 0).
     residuals : dict of str to float
         RMS relative residual of each fit.
     ranges : dict of str to tuple of float
@@ -219,15 +235,21 @@ class SensorLaws:
     nu: float
     kappa: float
     s: float
+    eta: float = 0.0
+    gamma_resolved: bool = True
     residuals: dict = field(default_factory=dict)
     ranges: dict = field(default_factory=dict)
     samples: dict = field(default_factory=dict, repr=False)
 
-    def terms(self, conditions: Conditions, rho, b, f, algebra: ModuleType = np) -> dict:
+    def terms(
+        self, conditions: Conditions, rho, b, f, algebra: ModuleType = np, sign: int | None = None
+    ) -> dict:
         """The four error terms (metres) and the visibility at ``(rho, b, f)``.
 
         ``algebra`` is ``numpy`` or ``casadi`` (its ``sqrt`` and ``sin``): the same expressions
-        serve the numpy check and the casadi optimizer.
+        serve the numpy check and the casadi optimizer.  ``sign`` is the residual delay's
+        (``+1``: ``+d``, ``-1``: ``-d``); None, the worse of the two (an instrument's residual
+        delay can take either sign): the delay's share adds to the band's own error.
         """
         wavelength = conditions.wavelength
         ratio = conditions.layout.arms.amplitude_ratio
@@ -240,33 +262,70 @@ class SensorLaws:
         return {
             "rim": self.a * rho**self.p,
             "reference_arm": self.gamma * self.w0 * rho**self.e * b**self.c,
-            "bandwidth": self.beta * smear**self.q,
+            "bandwidth": self._bandwidth(conditions, smear, f, algebra, sign),
             "photon_noise": self.kappa * rho**self.s * noise / visibility,
             "visibility": visibility,
         }
 
-    def total(self, conditions: Conditions, rho, b, f, algebra: ModuleType = np):
-        """The modelled total error, metres: the four terms in quadrature."""
-        terms = self.terms(conditions, rho, b, f, algebra)
+    def _bandwidth(self, conditions: Conditions, smear, f, algebra, sign: int | None):
+        """``|beta (b f)^q + sign eta d f / lambda|`` at the delay's ``sign``, or its larger
+        value ``beta (b f)^q + |eta| d f / lambda`` (``d >= 0``, ``f > 0``) for None."""
+        band = self.beta * smear**self.q
+        waves = conditions.delay * f / conditions.wavelength
+        if sign is None:
+            return band + abs(self.eta) * waves
+        return algebra.fabs(band + sign * self.eta * waves)
+
+    def worse_delay(self, conditions: Conditions) -> float:
+        """The residual delay of the conditions' size with the sign that costs more."""
+        return math.copysign(conditions.delay, self.eta) if self.eta else conditions.delay
+
+    def total(
+        self, conditions: Conditions, rho, b, f, algebra: ModuleType = np, sign: int | None = None
+    ):
+        """The modelled total error, metres: the four terms in quadrature (``sign``: as for
+        :meth:`terms`)."""
+        terms = self.terms(conditions, rho, b, f, algebra, sign)
         return algebra.sqrt(sum(terms[k] ** 2 for k in TERMS))
 
     def table(self) -> list[list]:
         """Rows ``[law, coefficients, fit residual, range]`` for reports and docs."""
         r, g = self.residuals, self.ranges
+        gamma = (f"gamma = {self.gamma:.3g} (fitted with the rim law)" if self.gamma_resolved
+                 else "gamma = 0: not resolved (the fit left it at its bound: the reference "
+                 "arm's WFE is below what the rim law leaves)")  # fmt: skip
         return [
             ["rim: a rho^p", f"a = {self.a * 1e9:.4g} nm, p = {self.p:.3g}", r["rim"],
              f"rho in {g['rho']}"],
             ["reference arm WFE: w0 rho^e b^c", f"w0 = {self.w0 * 1e9:.4g} nm, e = {self.e:.3g}, "
              f"c = {self.c:.3g}", r["reference_wfe"], f"rho in {g['rho']}, b in {g['b']}"],
-            ["reference arm in the map: gamma w_ref", f"gamma = {self.gamma:.3g}", r["rim"],
-             f"b in {g['b']}"],
+            ["reference arm in the map: gamma w_ref", gamma, r["rim"], f"b in {g['b']}"],
             ["bandwidth: beta (b f)^q", f"beta = {self.beta * 1e9:.4g} nm, q = {self.q:.3g}",
              r["bandwidth"], f"b f in {g['bf']}"],
+            ["delay: + eta d f / lambda in the bandwidth law", f"eta = {self.eta * 1e9:.4g} nm",
+             r.get("delay", 0.0), f"b f in {g['bf']}"],
             ["visibility: 1 - nu (b f)^2", f"nu = {self.nu:.3g}", r["visibility"],
              f"b f in {g['bf']}"],
             ["photon noise: kappa rho^s x law", f"kappa = {self.kappa:.3g}, s = {self.s:.3g}",
              r["photon_noise"], f"N in {g['photons']}, rho in {g['rho']}"],
         ]  # fmt: skip
+
+    def numbers(self) -> dict:
+        """The laws as numbers (SI) for ``results.json``: each law's coefficients, its fit
+        residual (RMS relative) and the ranges swept."""
+        r = self.residuals
+        return {
+            "rim": {"a": self.a, "p": self.p, "residual": r["rim"]},
+            "reference_wfe": {"w0": self.w0, "e": self.e, "c": self.c,
+                              "residual": r["reference_wfe"]},
+            "reference_in_map": {"gamma": self.gamma, "resolved": self.gamma_resolved,
+                                 "residual": r["rim"]},
+            "bandwidth": {"beta": self.beta, "q": self.q, "residual": r["bandwidth"]},
+            "delay": {"eta": self.eta, "residual": r.get("delay", 0.0)},
+            "visibility": {"nu": self.nu, "residual": r["visibility"]},
+            "photon_noise": {"kappa": self.kappa, "s": self.s, "residual": r["photon_noise"]},
+            "ranges": {k: list(v) for k, v in self.ranges.items()},
+        }  # fmt: skip
 
 
 #: The error terms added in quadrature.
@@ -320,6 +379,13 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
 
     start = [math.log(noiseless.max() / sweep.rhos[-1]), 1.0, 0.1]
     rim = least_squares(rim_misfit, start, bounds=([-60, 0, 0], [0, 4, 10]))
+    # A gamma the fit pushes to its bound is not measured: the reference arm's WFE hides
+    # under the rim error everywhere on the grid (the rim law alone fits as well).
+    resolved = bool(rim.x[2] > 1e-6)
+    if not resolved:
+        rim = least_squares(lambda x: rim_misfit([*x, 0.0]), start[:2],
+                            bounds=([-60, 0], [0, 4]))  # fmt: skip
+        rim.x = np.array([*rim.x, 0.0])
     middle = sweep.rhos[len(sweep.rhos) // 2]
     band_points = [Point(middle, bb, f) for bb in sweep.bs for f in sweep.fractions]
     # Without the residual delay: it enters the model through the sinc of the coherence law
@@ -334,6 +400,7 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
     (log_beta, q), band_residual = _log_fit(
         np.column_stack([np.ones(keep.sum()), np.log(smear[keep])]), np.sqrt(excess[keep])
     )
+    eta, delay_residual = _fit_delay(conditions, band_points, base, excess)
     lost = 1 - np.array([m["visibility"] for m in band])
     nu = float(np.sum(lost * smear**2) / np.sum(smear**4))
     visibility_residual = float(np.sqrt(np.mean((1 - nu * smear**2 - (1 - lost)) ** 2)))
@@ -341,9 +408,10 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
     return SensorLaws(
         a=float(np.exp(rim.x[0])), p=float(rim.x[1]), w0=float(np.exp(log_w0)), e=float(e),
         c=float(c), gamma=float(rim.x[2]), beta=float(np.exp(log_beta)), q=float(q), nu=nu,
-        kappa=kappa, s=s,
+        kappa=kappa, s=s, eta=eta, gamma_resolved=resolved,
         residuals={"rim": _rms_relative(np.exp(rim_misfit(rim.x)), 1.0),
                    "reference_wfe": w_residual, "bandwidth": band_residual,
+                   "delay": delay_residual,
                    "visibility": visibility_residual, "photon_noise": noise_residual},
         ranges={"rho": (min(sweep.rhos), max(sweep.rhos)), "b": (min(sweep.bs), max(sweep.bs)),
                 "bf": (float(smear.min()), float(smear.max())),
@@ -353,6 +421,41 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
                                "excess": np.sqrt(excess[keep]).tolist()},
                  "photon_noise": noise_samples},
     )  # fmt: skip
+
+
+def _fit_delay(conditions, points, base, excess) -> tuple[float, float]:
+    """``eta`` of the delay's signed share of the band's error, from the band sweep run again
+    at ``+d`` and ``-d`` (noiseless): its sign is the sign that raises the error more (the
+    amplitudes above the monochromatic error, ``A_+-``, compared by least squares), its size
+    fitted where it matters to the optimum, at that worse sign, in relative terms
+    (``A_0 + |eta| w`` against ``A_worse``, ``w = d f / lambda``); 0 without a residual delay.
+    Also the RMS relative residual of ``A_0 +- eta w`` against ``A_+-`` (both signs)."""
+    d, wavelength = conditions.delay, conditions.wavelength
+    if not d:
+        return 0.0, 0.0
+    bases = np.array([base[(pt.rho, pt.b)] for pt in points])
+    steady = np.sqrt(np.maximum(excess, 0.0))
+    amplitude = {}
+    for sign in (1, -1):
+        runs = [conditions.measure(pt, None, True, delay=sign * d) for pt in points]
+        amplitude[sign] = np.sqrt(np.maximum(np.array([m["rms"] ** 2 for m in runs])
+                                             - bases**2, 0.0))  # fmt: skip
+    waves = np.array([d * pt.f / wavelength for pt in points])
+    sign = 1.0 if np.sum((amplitude[1] - amplitude[-1]) * waves) >= 0 else -1.0
+    worse = amplitude[int(sign)]
+    keep = worse > 0
+    if not keep.any():
+        raise ValueError("the delayed bandwidth sweep shows no error above the monochromatic one")
+    # min sum ((A_0 + x w) / A_w - 1)^2 over x: linear least squares in x.
+    ratio = waves[keep] / worse[keep]
+    size = float(np.sum(ratio * (1 - steady[keep] / worse[keep])) / np.sum(ratio**2))
+    eta = sign * max(size, 0.0)
+    residuals = [
+        (steady[keep] + s * eta * waves[keep]) / np.maximum(amplitude[s][keep], 1e-30) - 1
+        for s in (1, -1)
+        if np.all(amplitude[s][keep] > 0)
+    ]
+    return eta, float(np.sqrt(np.mean(np.square(residuals)))) if residuals else float("nan")
 
 
 def _fit_kappa(

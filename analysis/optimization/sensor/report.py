@@ -122,14 +122,23 @@ def _tables(laws, outcome, rows, point, conditions) -> list[Table]:
         units=["", "", "", "", "", "nm", "nm", ""],
         formats=[None, ".4f", ".4f", ".4f", ".3g", ".3f", ".3f", None],
     )  # fmt: skip
-    return [law_table, budget_table, check]
+    delays = Table(
+        "The delay's sign at the optimum",
+        ["residual delay", "measured", "modelled"],
+        [[d["delay"] * 1e6, d["measured"] * NM, d["modelled"] * NM]
+         for d in outcome.extra.get("delay_check", [])],
+        units=["um", "nm", "nm"], formats=[".3g", ".3f", ".3f"],
+        note="The same frames' photons and seeds at +d, 0 and -d: the model's signed delay term "
+        "(eta d f / lambda in the bandwidth law) against the Fourier engine.",
+    )  # fmt: skip
+    return [law_table, budget_table, check, delays]
 
 
 def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
     """``report.html`` (and the tables) for a sensor study in ``out``."""
     conditions = parsed.conditions
     point = optimum_point(outcome, conditions)
-    laws_table, budget, check_table = _tables(laws, outcome, rows, point, conditions)
+    laws_table, budget, check_table, delay_table = _tables(laws, outcome, rows, point, conditions)
     verdict = "within" if check["satisfied"] else "NOT within"
     summary = (
         f"The sensor's total error for a magnitude {conditions.star.magnitude:g} star "
@@ -152,7 +161,8 @@ def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
                 [budget]),
         Section("Fourier-engine check", f"Frames simulated with the star's photon noise "
                 f"({parsed.verify_seeds} seeds), the band and a residual delay of "
-                f"{conditions.delay * 1e6:g} um, retrieved from the frame alone.", [check_table],
+                f"{conditions.delay * 1e6:g} um, retrieved from the frame alone.",
+                [check_table, delay_table],
                 [Figure("Model and measurement through the optimum",
                         check_figure(laws, conditions, point, rows, parsed.step),
                         "Black: the fitted laws' total along one variable, the others at the "

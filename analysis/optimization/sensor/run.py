@@ -3,6 +3,7 @@ check with the Fourier engine, write the design and the report."""
 
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from tiwfs.analysis.optimization.sensor.report import write_sensor_report
 from tiwfs.analysis.optimization.sensor.solve import (
     acceptance,
     breakdown,
+    delay_check,
     design_text,
     optimum_point,
     problem,
@@ -28,6 +30,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     ``study`` is the parsed study (a ``TomlDocument`` or its data); ``progress`` a callable
     ``(iteration, objective, violation)`` or a bool (print this module's lines or not).
     """
+    started = time.perf_counter()
     parsed = load_sensor_study(study, Path(study_path))
     conditions = parsed.conditions
     say = print if progress else None
@@ -47,6 +50,7 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     seeds = [parsed.seed * 1000 + 500 + k for k in range(parsed.verify_seeds)]
     rows = verify(conditions, laws, point, seeds, parsed.step)
     check = acceptance(rows, parsed.tolerance)
+    delays = delay_check(conditions, laws, point, seeds) if conditions.delay else []
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     text = design_text(parsed.design_path.read_text(), {
@@ -56,11 +60,15 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     write_text_atomically(out / "design.toml", text)
     extra = {
         **outcome.extra,
-        "laws": laws.table(),
+        "laws": laws.numbers(),
         "breakdown": breakdown(laws, conditions, point),
         "verification": rows,
+        "delay_check": delays,
         "acceptance": check,
         "bandwidth_fraction": point.f,
+        # The whole command: the sweeps and the engine's check dominate; the solve is
+        # ``seconds``.
+        "total_seconds": time.perf_counter() - started,
     }
     result = replace(outcome, scipy=scipy, extra=extra)
     write_sensor_report(out, parsed, laws, result, rows, check)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -102,8 +102,9 @@ def verify(
     """The Fourier engine at ``point`` and at ``1 +- step`` times each variable.
 
     Each point is simulated with its own photon count (star, ``r``, band), its band and the
-    residual delay, and retrieved from the frame alone; the error is the RMS over ``seeds``
-    (the same seeds at every point, so that the comparison is not blurred by draws).
+    residual delay (with the sign the model finds worse), and retrieved from the frame alone;
+    the error is the RMS over ``seeds`` (the same seeds at every point, so that the
+    comparison is not blurred by draws).
 
     Returns
     -------
@@ -117,15 +118,41 @@ def verify(
         points += [(f"{label} {sign}{step:.0%}", point.scaled(name, 1 + s * step))
                    for sign, s in (("-", -1), ("+", 1))]  # fmt: skip
     rows = []
+    # The model is the worse sign's: the engine is run at it.
+    delay = laws.worse_delay(conditions)
     for label, at in points:
         photons = conditions.photons(at.rho, at.f)
-        measured = conditions.measure(at, photons, True, seeds)
+        measured = conditions.measure(at, photons, True, seeds, delay=delay)
         rows.append({
             "label": label, "rho": at.rho, "b": at.b, "f": at.f, "photons": photons,
             "measured": measured["rms"], "visibility": measured["visibility"],
             "modelled": float(laws.total(conditions, at.rho, at.b, at.f)),
             "overlap": at.b <= 3 + at.rho,
         })  # fmt: skip
+    return rows
+
+
+def delay_check(
+    conditions: Conditions, laws: SensorLaws, point: Point, seeds: Iterable[int]
+) -> list[dict]:
+    """The Fourier engine at ``point`` with the residual delay at ``+d``, ``0`` and ``-d``
+    (the same photons and seeds), against the model at each: whether the model knows the
+    delay's sign.
+
+    Returns
+    -------
+    list of dict
+        ``delay`` (m), ``measured`` and ``modelled`` (m), ``+d`` first.
+    """
+    seeds = list(seeds)
+    photons = conditions.photons(point.rho, point.f)
+    rows = []
+    for sign in (1, 0, -1):
+        at = replace(conditions, delay=conditions.delay * abs(sign))
+        measured = conditions.measure(point, photons, True, seeds, delay=sign * conditions.delay)
+        modelled = laws.total(at, point.rho, point.b, point.f, sign=sign or 1)
+        rows.append({"delay": sign * conditions.delay, "measured": measured["rms"],
+                     "modelled": float(modelled)})  # fmt: skip
     return rows
 
 

@@ -75,9 +75,10 @@ class OptimizationOutcome:
     def summary_lines(self) -> list[str]:
         """The terminal summary: status, objective, each variable and constraint."""
         unit = self.extra.get("objective_unit", "")
+        whole = self.extra.get("total_seconds")
         lines = [
             f"status: {self.solver_status} after {self.iterations} iterations, "
-            f"{self.seconds:.2f} s",
+            f"{self.seconds:.2f} s" + ("" if whole is None else f" (the whole run {whole:.1f} s)"),
             f"objective: {self.objective_initial:.6g} -> {self.objective_final:.6g} "
             f"{unit}".rstrip(),
         ]
@@ -88,6 +89,8 @@ class OptimizationOutcome:
             )
         for name, c in self.constraints.items():
             mark = "ok" if c["satisfied"] else "VIOLATED"
+            if c["satisfied"] and not _strictly(c["value"], c.get("kind", ""), c["bound"]):
+                mark = "ok (at its bound, within the solver's tolerance)"
             lines.append(f"  {name}: {c['value']:.9g} {c.get('kind', '')} {c['bound']:.9g} {mark}")
         if self.scipy is not None:
             s = self.scipy
@@ -96,3 +99,9 @@ class OptimizationOutcome:
                 f"{s['seconds']:.2f} s, {s['iterations']} iterations"
             )
         return lines
+
+
+def _strictly(value: float, kind: str, bound: float) -> bool:
+    """Whether ``value kind bound`` holds without any tolerance (``==`` always does: an
+    equality is met to its tolerance by definition)."""
+    return {"<=": value <= bound, ">=": value >= bound}.get(kind, True)

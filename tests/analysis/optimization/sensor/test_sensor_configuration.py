@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from tiwfs.analysis.optimization.sensor.laws import (
+    Point,
     Sweep,
     fit_laws,
     photon_noise,
@@ -201,3 +202,49 @@ def test_example_study_meets_the_issue_acceptance(tmp_path):
     assert outcome.scipy["objective_final"] >= outcome.objective_final * (1 - 1e-6)
     assert (tmp_path / "report.html").is_file()
     assert math.isfinite(outcome.objective_final)
+    # The whole command's time beside the solve's; the delay checked at both signs.
+    assert outcome.extra["total_seconds"] > 10 * outcome.seconds
+    delays = outcome.extra["delay_check"]
+    assert [d["delay"] for d in delays] == [1e-6, 0.0, -1e-6]
+    for row in delays:  # near the optimum the delay moves the error by a few per cent only
+        assert row["modelled"] == pytest.approx(row["measured"], rel=0.15), row
+
+
+def test_the_delay_model_knows_its_sign(laws, study):
+    """The Fourier engine (noiseless, b f = 0.34) at +1 um and -1 um of residual delay against
+    the model's signed delay term: the delay changes the error by its sign (by more than a
+    fifth), the model orders the two signs as the engine does, and at the worse sign (the
+    one the optimiser uses) it is within 20 % of the engine (16 % with this reduced sweep).
+    (At the better sign the linear term, fitted where it matters, is less accurate:
+    docs/optimization.md, Problem 2.)"""
+    conditions = study.conditions
+    point = Point(0.1, 3.4, 0.1)
+    measured, modelled = {}, {}
+    for sign in (1, -1):
+        measured[sign] = conditions.measure(point, None, True, delay=sign * conditions.delay)["rms"]
+        terms = laws.terms(conditions, point.rho, point.b, point.f, sign=sign)
+        modelled[sign] = math.sqrt(sum(terms[k] ** 2 for k in ("rim", "reference_arm",
+                                                                 "bandwidth")))  # fmt: skip
+    assert abs(measured[1] - measured[-1]) > 0.2 * min(measured.values())  # the sign matters
+    assert (measured[1] > measured[-1]) == (modelled[1] > modelled[-1])
+    worse = max(measured, key=measured.get)
+    assert laws.worse_delay(conditions) == pytest.approx(worse * conditions.delay)
+    assert modelled[worse] == pytest.approx(measured[worse], rel=0.2)
+    terms = laws.terms(conditions, point.rho, point.b, point.f)  # sign None: the worse one
+    assert terms["bandwidth"] == pytest.approx(
+        laws.terms(conditions, point.rho, point.b, point.f, sign=worse)["bandwidth"], rel=1e-12
+    )
+
+
+def test_the_laws_are_numbers_and_an_unresolved_gamma_is_zero(laws, study):
+    numbers = laws.numbers()
+    leaves = [v for law in numbers.values() for v in law.values()]
+    assert all(isinstance(v, (float, bool, list)) for v in leaves), numbers
+    assert numbers["rim"]["a"] == laws.a and numbers["delay"]["eta"] == laws.eta
+    point = Point(0.1, 3.4, 0.05)
+    share = laws.terms(study.conditions, point.rho, point.b, point.f)["reference_arm"]
+    if laws.gamma_resolved:
+        assert laws.gamma > 1e-6 and share > 0
+    else:  # the rim fit left gamma at its bound: no budget term, and the table says so
+        assert laws.gamma == 0.0 and share == 0.0
+        assert "not resolved" in laws.table()[2][1]
