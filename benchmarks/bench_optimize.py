@@ -1,61 +1,126 @@
-"""IPOPT with exact derivatives against scipy.optimize with finite differences, on problem 1.
+"""Time to the same objective on problem 1: IPOPT and SLSQP given the same exact derivatives,
+and SLSQP with finite differences.
 
-The shipped study (``analysis/examples/optimize_achromat.toml``, the achromatic reference
-lens) is solved for its best glass pair three ways, in one run, from the same start:
+The shipped study (``analysis/examples/optimize_achromat.toml``: the achromatic reference
+lens with its instrument constraints) is solved for each glass pair from the same start, on
+the same scaled problem (same variables, bounds, constraints and objective, the RMS WFE),
+by:
 
-* IPOPT through casadi: exact gradients, a Gauss-Newton Hessian of the RMS (what
-  ``tiwfs optimize`` does);
-* scipy SLSQP with finite-difference gradients of the numpy engine (the ``--compare scipy``
-  run: how one optimises without the layer);
-* scipy SLSQP with finite differences of the same compiled casadi functions (values only: the
-  fastest evaluations scipy could be given).
+* IPOPT through casadi, exact first derivatives, a Gauss-Newton Hessian of the mean square
+  (what ``tiwfs optimize`` does);
+* scipy SLSQP with the exact gradients of the same casadi expressions
+  (``DesignProblem.solve_scipy(exact=True)``: the derivatives IPOPT has, BFGS for the rest);
+* scipy SLSQP with finite differences of the compiled casadi values;
+* scipy SLSQP with finite differences of the numpy engine (the ``--compare scipy`` run: how
+  one optimises without the layer).
 
-Prints the objective reached, iterations, evaluations, wall time and the time ratios.
-Timings depend on the machine and its load; rerun on your own hardware.
+The target is the best final objective of the four; each solver's *time to objective* is the
+wall time of its first iterate within 0.1 % of it with every constraint met (to 1e-6 of its
+bound), read from its iterates' trace (IPOPT's per-iteration callback, scipy's
+``callback``); a solver that never gets there is shown so, with its final objective.  Each
+solve is repeated (``--repeats``, interleaved: IPOPT, SLSQP exact, ... again) and the median
+time shown.  Timings depend on the machine and its load; the ratios are against IPOPT in the
+same run.
 
-    python benchmarks/bench_optimize.py
+    python benchmarks/bench_optimize.py [--repeats 3]
 """
 
 from __future__ import annotations
 
+import argparse
+import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+
 from tiwfs.analysis.optimization.design import reference_lens, solve
-from tiwfs.analysis.optimization.design.study import parse_design_study
+from tiwfs.analysis.optimization.design.instrument import instrument_functions
+from tiwfs.analysis.optimization.design.study import HESSIANS, parse_design_study
 from tiwfs.configurations.design_file import load_design
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.toml_input import TomlDocument
 
 STUDY = Path(__file__).resolve().parents[1] / "analysis/examples/optimize_achromat.toml"
+#: Within this fraction of the target objective, and constraints met to this of their bound.
+OBJECTIVE_TOLERANCE, FEASIBILITY = 1e-3, 1e-6
+SOLVERS = (
+    "IPOPT, exact derivatives",
+    "SLSQP, exact derivatives",
+    "SLSQP, FD of casadi values",
+    "SLSQP, FD of the numpy engine",
+)
+
+
+def run_once(name: str, spec, model, focal, layout) -> tuple[list, float, float]:
+    """One solve: its trace ``[(seconds, objective, violation)]``, final objective, seconds."""
+    problem = reference_lens.lens_problem(spec, model, focal, layout)
+    objective = problem.function(problem.objective)
+    if name.startswith("IPOPT"):
+        trace, started = [], time.perf_counter()
+
+        def progress(iteration: int, value: float, violation: float) -> None:
+            trace.append((time.perf_counter() - started, value, violation))
+
+        outcome = problem.solve(max_iterations=spec.max_iterations, tolerance=spec.tolerance,
+                                progress=progress, options=HESSIANS[spec.hessian])  # fmt: skip
+        return trace, outcome.objective_final, outcome.seconds
+    numeric, exact = None, name == "SLSQP, exact derivatives"
+    if name.endswith("numpy engine"):
+        numeric = solve.numeric_functions(spec, model) | instrument_functions(
+            model, *reference_lens.instrument_arguments(spec, layout)
+        )
+    iterates: list = []
+    result = problem.solve_scipy(max_iterations=spec.max_iterations, numeric=numeric,
+                                 exact=exact, trace=iterates)  # fmt: skip
+    compiled = {id(c.expression): problem.function(c.expression) for c in problem.constraints}
+
+    def violation(p: np.ndarray) -> float:
+        return problem._violation(lambda e: compiled[id(e)](p).ravel()[0])
+
+    trace = [(s, float(objective(p).ravel()[0]), violation(p)) for s, p in iterates]
+    return trace, result["objective_final"], result["seconds"]
+
+
+def time_to(trace: list, target: float) -> float | None:
+    """The first iterate's time within ``OBJECTIVE_TOLERANCE`` of ``target``, feasible."""
+    for seconds, value, violation in trace:
+        if value <= target * (1 + OBJECTIVE_TOLERANCE) and violation <= FEASIBILITY:
+            return seconds
+    return None
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3, help="solves per solver (median)")
+    args = parser.parse_args()
     spec = parse_design_study(TomlDocument.read(STUDY), STUDY)
     layout = load_design(spec.design_path)
     focal = first_order(layout.arms.main, layout.wavelength).efl
-    rows = []
+    print(f"{'glass pair':16s} {'solver':30s} {'final [nm]':>10s} {'to 0.1 % [s]':>12s} "
+          f"{'total [s]':>9s} {'x IPOPT':>8s}")  # fmt: skip
     for label, surfaces in reference_lens.candidates(spec, layout, focal):
-        model, problem = reference_lens.build(spec, layout, surfaces, focal)
-        started = time.perf_counter()
-        ours = solve.solve_ipopt(spec, problem)
-        seconds = time.perf_counter() - started
-        rows.append((label, "IPOPT, exact derivatives", ours.objective_final, ours.iterations,
-                     "", seconds))  # fmt: skip
-        for name, numeric in (
-            ("SLSQP, FD of the numpy engine", solve.numeric_functions(spec, model)),
-            ("SLSQP, FD of casadi values", None),
-        ):
-            again = solve.problem_on(spec, model, focal)
-            scipy = again.solve_scipy(max_iterations=spec.max_iterations, numeric=numeric)
-            rows.append((label, name, scipy["objective_final"], scipy["iterations"],
-                         scipy["function_evaluations"], scipy["seconds"]))  # fmt: skip
-    print(f"{'glass pair':16s} {'solver':32s} {'RMS [nm]':>9s} {'iter':>5s} {'evals':>6s} "
-          f"{'s':>7s} {'s / IPOPT s':>11s}")  # fmt: skip
-    for label, name, objective, iterations, evaluations, seconds in rows:
-        reference = next(r[5] for r in rows if r[0] == label and r[1].startswith("IPOPT"))
-        print(f"{label:16s} {name:32s} {objective * 1e9:9.4f} {iterations:5d} "
-              f"{evaluations!s:>6s} {seconds:7.2f} {seconds / reference:11.2f}")  # fmt: skip
+        model, _ = reference_lens.build(spec, layout, surfaces, focal)
+        runs = {name: [] for name in SOLVERS}
+        for _ in range(args.repeats):
+            for name in SOLVERS:  # interleaved: a load change hits every solver alike
+                runs[name].append(run_once(name, spec, model, focal, layout))
+        target = min(final for results in runs.values() for _, final, _ in results)
+        reached = {name: [time_to(trace, target) for trace, _, _ in results]
+                   for name, results in runs.items()}  # fmt: skip
+        reference = statistics.median(t for t in reached[SOLVERS[0]] if t is not None)
+        for name in SOLVERS:
+            times = [t for t in reached[name] if t is not None]
+            final = np.median([f for _, f, _ in runs[name]])
+            total = statistics.median(s for _, _, s in runs[name])
+            if len(times) < len(reached[name]):
+                shown, ratio = "not reached", ""
+            else:
+                median = statistics.median(times)
+                shown, ratio = f"{median:.3f}", f"{median / reference:.2f}"
+            print(f"{label:16s} {name:30s} {final * 1e9:10.4f} {shown:>12s} {total:9.2f} "
+                  f"{ratio:>8s}")  # fmt: skip
+        print(f"{'':16s} target {target * 1e9:.4f} nm (the best final objective)")
 
 
 if __name__ == "__main__":

@@ -298,6 +298,22 @@ class DesignProblem:
             )
         return worst
 
+    def _gradients(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+        """The objective's and each constraint's gradient in the scaled variables ``z``
+        (compiled casadi functions of ``z``), by name (``"objective"`` for the objective)."""
+        import casadi
+
+        expressions = {c.name: c.expression for c in self.constraints}
+        expressions["objective"] = self.objective
+        compiled = {
+            name: casadi.Function(f"d_{k}", [self.z], [casadi.gradient(casadi.MX(e), self.z)])
+            for k, (name, e) in enumerate(expressions.items())
+        }
+        return {
+            name: (lambda z, f=f: np.asarray(f(z), dtype=float).ravel())
+            for name, f in compiled.items()
+        }
+
     def _outcome(self, f0, final, iterations, seconds, status, history) -> OptimizationOutcome:
         """The outcome at ``final`` (SI variable values)."""
         constraints = {}
@@ -339,15 +355,24 @@ class DesignProblem:
         method: str = "SLSQP",
         max_iterations: int = 200,
         numeric: dict[str, Callable[[np.ndarray], float]] | None = None,
+        exact: bool = False,
+        trace: list | None = None,
     ) -> dict[str, Any]:
-        """The same scaled problem by scipy.optimize with finite-difference gradients.
+        """The same scaled problem by scipy.optimize, with finite-difference gradients or
+        (``exact``) the exact gradients of the casadi expressions.
 
         Parameters
         ----------
         numeric : dict, optional
             ``"objective"`` and each constraint's name to a function of the SI variable
             values: how scipy evaluates them (the numpy engine, say).  Default: the compiled
-            casadi functions, values only.
+            casadi functions, values only.  Not with ``exact``.
+        exact : bool
+            Give scipy the objective's and the constraints' exact gradients (casadi's reverse
+            mode, compiled once): the same derivatives IPOPT has.
+        trace : list, optional
+            Appended with ``(seconds, SI variable values)`` at each iterate (scipy's
+            ``callback``; seconds since the solve started), for time-to-objective studies.
 
         Returns
         -------
@@ -357,10 +382,13 @@ class DesignProblem:
         """
         from scipy.optimize import Bounds, NonlinearConstraint, minimize
 
+        if exact and numeric is not None:
+            raise ValueError("exact gradients are the casadi expressions': give no numeric")
         f0, scale, _ = self._scaled()
         numeric = numeric or {
             c.name: _scalar(self.function(c.expression)) for c in self.constraints
         } | {"objective": _scalar(self.function(self.objective))}
+        gradients = self._gradients() if exact else {}
         started = time.perf_counter()
         lower, upper = self._box
 
@@ -370,17 +398,25 @@ class DesignProblem:
         nonlinear = []
         for c in self.constraints:
             low, high = {"==": (0.0, 0.0), "<=": (-np.inf, 0.0), ">=": (0.0, np.inf)}[c.kind]
+            jacobian = (lambda z, g=gradients[c.name], c=c: g(z) / c.scale) if exact else "2-point"
             nonlinear.append(
                 NonlinearConstraint(
-                    lambda z, c=c: (numeric[c.name](at(z)) - c.bound) / c.scale, low, high
+                    lambda z, c=c: (numeric[c.name](at(z)) - c.bound) / c.scale,
+                    low,
+                    high,
+                    jac=jacobian,
                 )
             )
         result = minimize(
             lambda z: numeric["objective"](at(z)) * scale,
             np.zeros(len(self.variables)),
+            jac=(lambda z: gradients["objective"](z) * scale) if exact else None,
             method=method,
             bounds=Bounds(lower, upper),
             constraints=nonlinear,
+            callback=None
+            if trace is None
+            else lambda z: trace.append((time.perf_counter() - started, at(np.asarray(z)))),
             options={"maxiter": max_iterations, "ftol": 1e-14}
             if method == "SLSQP"
             else {"maxiter": max_iterations},

@@ -36,14 +36,13 @@ def test_reference_arm_variables_that_move_the_main_arm_are_refused():
         layout_arm(layout, "main", ["m3_tilt"])
 
 
-def test_ipopt_finds_the_plano_convex_curvature_of_a_given_focal_length():
-    # A plano-convex lens has EFL = R / (n - 1) whatever its thickness: the EFL constraint
-    # alone fixes the front curvature; the back distance then minimises the RMS WFE.
+def plano_convex_problem() -> DesignProblem:
+    """The singlet's front curvature and back distance for an EFL of 0.12 m at 587.6 nm,
+    minimising the RMS WFE on axis."""
     system = load_prescription("optics/raytrace/examples/singlet.toml")
     arm = prescription_arm(
         system, {"c1": (0, "curvature"), "back": (1, "thickness")}, n=16, fields=[(0.0, 0.0)]
     )
-    wavelength = 587.6e-9
     problem = DesignProblem(
         [
             Variable("c1", arm.initial[0], 5.0, 40.0, "1/m"),
@@ -52,8 +51,15 @@ def test_ipopt_finds_the_plano_convex_curvature_of_a_given_focal_length():
     )
     rms = arm.rms(problem.p)
     problem.minimize(casadi.sqrt(casadi.sum2(rms * rms) / rms.shape[1]), "rms_wfe", "m")
-    problem.constrain("efl", arm.first_order(problem.p, wavelength).efl, "==", 0.12)
-    outcome = problem.solve()
+    problem.constrain("efl", arm.first_order(problem.p, 587.6e-9).efl, "==", 0.12)
+    return problem
+
+
+def test_ipopt_finds_the_plano_convex_curvature_of_a_given_focal_length():
+    # A plano-convex lens has EFL = R / (n - 1) whatever its thickness: the EFL constraint
+    # alone fixes the front curvature; the back distance then minimises the RMS WFE.
+    wavelength = 587.6e-9
+    outcome = plano_convex_problem().solve()
     assert outcome.solved, outcome.solver_status
     n = float(glass("N-BK7").index(wavelength))
     assert outcome.variables["c1"]["final"] == pytest.approx(1 / ((n - 1) * 0.12), rel=1e-9)
@@ -68,3 +74,29 @@ def test_bad_variables_are_named():
     problem = DesignProblem([Variable("r1", 0.5, 0.0, 1.0, "m")])
     with pytest.raises(ValueError, match="kind must be one of"):
         problem.constrain("efl", problem.p[0], "<", 1.0)
+
+
+def test_slsqp_with_the_exact_gradients_reaches_the_analytic_optimum_too():
+    """The plano-convex problem by scipy's SLSQP given casadi's exact gradients: the same
+    analytic curvature; its gradients equal central differences of the compiled values."""
+    problem = plano_convex_problem()
+    wavelength = 587.6e-9
+    trace = []
+    result = problem.solve_scipy(exact=True, trace=trace)
+    n = float(glass("N-BK7").index(wavelength))
+    assert result["variables"]["c1"]["final"] == pytest.approx(1 / ((n - 1) * 0.12), rel=1e-6)
+    assert len(trace) == result["iterations"] and trace[-1][0] <= result["seconds"]
+    gradients = problem._gradients()
+    z = np.array([0.1, -0.2])
+    for name in ("objective", "efl"):
+        value = problem.function(problem.objective if name == "objective" else
+                                 problem.constraints[0].expression)  # fmt: skip
+        for k in range(2):
+            h = np.zeros(2)
+            h[k] = 1e-6
+            plus = value(problem._initial + problem._half * (z + h))
+            minus = value(problem._initial + problem._half * (z - h))
+            numeric = (plus - minus).ravel()[0] / 2e-6
+            assert gradients[name](z)[k] == pytest.approx(numeric, rel=1e-5, abs=1e-12)
+    with pytest.raises(ValueError, match="give no numeric"):
+        problem.solve_scipy(exact=True, numeric={"objective": lambda p: 0.0})
