@@ -50,6 +50,8 @@ def test_format_bench_lists_every_stage():
         },
         "repeats": 7,
         "deconvolution_iterations": {1: 18, 2: 14},
+        "deconvolution_first_frame_ms": {1: 41.0, 2: 57.0},
+        "deconvolution_models": {1: "exact", 2: "band"},
         "raytrace": {"rays": 1000, "surfaces": 3, "seconds": 1e-4, "intersections_per_second": 3e7},
     }
     text = format_bench(report)
@@ -60,6 +62,8 @@ def test_format_bench_lists_every_stage():
         assert line.split()[-1] == f"{value:.2f}"
     assert "250 frames/s" in text
     assert "iterations (case 1: 18, case 2: 14)" in text
+    assert "first frame, model choice and self-calibration included" in text
+    assert "case 1: 41 ms (exact), case 2: 57 ms (band)" in text
     assert "30.0 million ray-surface intersections/s" in text
     assert "no established tracer" in text
     report["raytrace"].update(optiland_seconds=5e-4, speed_ratio=5.0)
