@@ -59,7 +59,7 @@ from tiwfs.optics.retrieval.instrument_model import (
     taper_blur,
     with_edge_ring,
 )
-from tiwfs.optics.retrieval.kernel_fit import FIT_MARGIN, converged_choice, fit_or_keep
+from tiwfs.optics.retrieval.kernel_fit import converged_choice, fit_or_keep
 from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
@@ -271,30 +271,6 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         )
         model.set_kernel(kernel, shape)
         return model
-
-    def continuous_models(
-        self, reference: CircularPupil, edge_variance: float = 0.0, wide: bool = False
-    ) -> list[KernelModel]:
-        """The continuous candidate models with the kernel of ``reference`` (the band one's
-        edge softened by ``edge_variance``): in a box :data:`FIT_MARGIN` pixels wider and
-        whole (``wide``, for the self-calibration to move and resize it), else in the
-        solver's usual box around it."""
-        reach = self.kernel_reach + (FIT_MARGIN if wide else 0.0)
-        ky, kx = self._kernel_box(max(self.kernel_margin, reach), reference)
-        box = (ky, kx, self.trim_kernel and not wide)
-        return [
-            self._model(
-                sampling,
-                self.support,
-                reference,
-                self.edge_ring,
-                self.fft_backend,
-                box,
-                edge_variance,
-            )
-            for sampling in self.samplings
-            if sampling in CONTINUOUS
-        ]
 
     def _sample_kernel(
         self,

@@ -249,8 +249,9 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
     Parameters
     ----------
     solver : DeconvolutionSolver
-        Its current :attr:`model` a continuous one on a kernel box with :data:`FIT_MARGIN`
-        pixels of room.
+        Its current :attr:`model` a continuous one, where the fit starts; the fit runs in
+        models of its own (:func:`continuous_models`, ``wide``) and leaves the solver's
+        untouched (:func:`fit_or_keep` puts the fitted kernel in them).
     lobe : ndarray
         The lobe (reference tilt demodulated).
     tau : float
@@ -262,7 +263,7 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
     reference = solver.fit_reference
     header_center, header_radius = solver.header_reference or (reference.center, reference.radius)
     # The fit moves and resizes the kernel in wider boxes than the solver keeps.
-    wide = solver.continuous_models(reference, wide=True)
+    wide = continuous_models(solver, reference, wide=True)
     start = next((m for m in wide if m.sampling == solver.model.sampling), wide[0])
     fit = _Fit(solver, lobe, tau, reference, start)
     p = np.zeros(4)
@@ -362,6 +363,29 @@ def fit_kernel(solver, lobe: np.ndarray, tau: float, choice_tau: float = 0.0) ->
     )
 
 
+def continuous_models(solver, reference, edge_variance: float = 0.0, wide: bool = False) -> list:
+    """The solver's continuous candidate models with the kernel of ``reference`` (the band
+    one's edge softened by ``edge_variance``): in a box :data:`FIT_MARGIN` pixels wider and
+    whole (``wide``, for the fit to move and resize it), else in the solver's usual box
+    around it."""
+    reach = solver.kernel_reach + (FIT_MARGIN if wide else 0.0)
+    ky, kx = solver._kernel_box(max(solver.kernel_margin, reach), reference)
+    box = (ky, kx, solver.trim_kernel and not wide)
+    return [
+        solver._model(
+            sampling,
+            solver.support,
+            reference,
+            solver.edge_ring,
+            solver.fft_backend,
+            box,
+            edge_variance,
+        )
+        for sampling in solver.samplings
+        if sampling in CONTINUOUS
+    ]
+
+
 def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit | None:
     """Fit the solver's continuous models' kernel (:func:`fit_kernel`, which also chooses
     between them) and keep the fit if it explains the frame: its misfit, less the noise's,
@@ -392,7 +416,7 @@ def fit_or_keep(solver, lobe: np.ndarray, tau: float, pixel_choice) -> KernelFit
     fitted = replace(solver.fit_reference, radius=fit.radius, center=fit.center)
     compact = {
         model.sampling: model
-        for model in solver.continuous_models(fitted, fit.parameters.edge_variance)
+        for model in continuous_models(solver, fitted, fit.parameters.edge_variance)
     }
     solver.models = [compact.get(model.sampling, model) for model in solver.models]
     solver.model = next(m for m in solver.models if str(m.sampling) == fit.sampling)
