@@ -26,36 +26,16 @@ from __future__ import annotations
 import os
 import platform
 import sys
-import time
 from collections.abc import Callable
 
 import numpy as np
 import scipy
 import scipy.fft as sfft
 
+from tiwfs.analysis.bench.timing import interleaved_seconds, ratio_table
 from tiwfs.analysis.paper.cases import CASES, build_input
 from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
-
-
-def interleaved_seconds(functions: dict[str, Callable[[], object]], rounds: int) -> dict:
-    """Seconds of each call, the functions called in turn ``rounds`` times after a warm-up.
-
-    Each timed call follows an untimed one of the same function: that one absorbs what the
-    previous function left behind (OpenBLAS's threads, which HCIPy's matrix products wake,
-    spin for about 0.1 s afterwards; caches filled with other arrays).
-    """
-    for function in functions.values():
-        for _ in range(3):
-            function()
-    times = {name: [] for name in functions}
-    for _ in range(rounds):
-        for name, function in functions.items():
-            function()
-            start = time.perf_counter()
-            function()
-            times[name].append(time.perf_counter() - start)
-    return {name: np.array(values) for name, values in times.items()}
 
 
 def hcipy_frame_function(pupil, sampling) -> tuple[Callable[[], np.ndarray], np.ndarray] | None:
@@ -110,17 +90,13 @@ def main(rounds: int = 40) -> int:
         functions["HCIPy 0.7 FraunhoferPropagator, cropped grid"] = frame
         mismatch = np.abs(image / image.max() - ours / ours.max()).max()
     times = interleaved_seconds(functions, rounds)
-    floor = times["complex64 fft2 1024^2, all workers (floor)"]
-    tiwfs_times = times["tiwfs ForwardModel.intensity"]
     print(
         f"forward model, Table 1 case 1 ({sampling.n}^2 frame), {rounds} interleaved rounds; "
         f"{os.cpu_count()} cores ({platform.processor() or platform.machine()}), numpy "
         f"{np.__version__}, scipy {scipy.__version__}"
     )
-    print(f"{'':<48}{'median ms':>10}{'/ floor':>10}{'/ tiwfs':>10}")
-    for name, values in times.items():
-        to_floor, to_tiwfs = (float(np.median(values / t)) for t in (floor, tiwfs_times))
-        print(f"{name:<48}{np.median(values) * 1e3:>10.2f}{to_floor:>10.2f}{to_tiwfs:>10.2f}")
+    floor, ours = list(functions)[:2]
+    print(ratio_table(times, {"/ floor": floor, "/ tiwfs": ours}))
     if peer is None:
         print("HCIPy not installed: no peer timed (pip install -e '.[hcipy]')")
     else:

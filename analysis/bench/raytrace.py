@@ -19,7 +19,7 @@ from tiwfs.optics.raytrace.wavefront import launch
 HUBBLE = files("tiwfs.optics.raytrace") / "examples" / "hubble.toml"
 
 
-def _pupil_points(system: OpticalSystem, count: int, seed: int = 0) -> np.ndarray:
+def pupil_points(system: OpticalSystem, count: int, seed: int = 0) -> np.ndarray:
     """``count`` random points inside the entrance pupil, metres (seeded)."""
     rng = np.random.default_rng(seed)
     radius = system.entrance_pupil_diameter / 2
@@ -33,8 +33,9 @@ def _best_seconds(function, repeats: int) -> float:
     return min(call_seconds(function, repeats, warmup=1))
 
 
-def _optiland_seconds(system: OpticalSystem, points: np.ndarray, repeats: int) -> float | None:
-    """Time Optiland tracing the same Hubble rays, or ``None`` when it is not installed."""
+def optiland_tracer(system: OpticalSystem, points: np.ndarray):
+    """A callable tracing the pupil ``points`` (metres) through ``system`` rebuilt in
+    Optiland (mirrors and conics only, on axis), or ``None`` when Optiland is not installed."""
     try:
         from optiland.optic import Optic
     except ImportError:
@@ -57,15 +58,21 @@ def _optiland_seconds(system: OpticalSystem, points: np.ndarray, repeats: int) -
     lens.add_field(y=0)
     lens.add_wavelength(value=system.wavelengths[0] * 1e6, is_primary=True)
     normalised = points / (system.entrance_pupil_diameter / 2)
-    with warnings.catch_warnings():
-        # Its numba kernels print compiler diagnostics on the first call.
-        warnings.simplefilter("ignore")
-        return _best_seconds(
-            lambda: lens.trace_generic(
-                0.0, 0.0, normalised[0], normalised[1], system.wavelengths[0] * 1e6
-            ),
-            repeats,
-        )
+    wavelength_um = system.wavelengths[0] * 1e6
+
+    def trace():
+        with warnings.catch_warnings():
+            # Its numba kernels print compiler diagnostics on the first call.
+            warnings.simplefilter("ignore")
+            return lens.trace_generic(0.0, 0.0, normalised[0], normalised[1], wavelength_um)
+
+    return trace
+
+
+def _optiland_seconds(system: OpticalSystem, points: np.ndarray, repeats: int) -> float | None:
+    """Time Optiland tracing the same Hubble rays, or ``None`` when it is not installed."""
+    tracer = optiland_tracer(system, points)
+    return None if tracer is None else _best_seconds(tracer, repeats)
 
 
 def raytrace_bench(rays: int = 1_000_000, repeats: int = 5, compare: bool = True) -> dict:
@@ -82,7 +89,7 @@ def raytrace_bench(rays: int = 1_000_000, repeats: int = 5, compare: bool = True
     if rays < 1 or repeats < 1:
         raise ValueError(f"rays and repeats must be >= 1, got {rays} and {repeats}")
     system = load_prescription(HUBBLE)
-    points = _pupil_points(system, rays)
+    points = pupil_points(system, rays)
     seconds = _best_seconds(lambda: launch(system, points[0], points[1]), repeats)
     surfaces = len(system.surfaces)
     report = {

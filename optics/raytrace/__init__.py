@@ -7,6 +7,7 @@ Modules, each with one job:
 * :mod:`~tiwfs.optics.raytrace.placement` - frames, decenters and tilts;
 * :mod:`~tiwfs.optics.raytrace.materials` - glass catalogue (Sellmeier);
 * :mod:`~tiwfs.optics.raytrace.system` - the sequential system and its real-ray trace;
+* :mod:`~tiwfs.optics.raytrace.kernel` - that trace compiled (numba) for numeric systems;
 * :mod:`~tiwfs.optics.raytrace.paraxial` - first-order data;
 * :mod:`~tiwfs.optics.raytrace.wavefront` - OPD, pupil maps on the Fourier grid, spot diagrams;
 * :mod:`~tiwfs.optics.raytrace.symbolic` - a pupil grid traced as casadi expressions (optimisation);

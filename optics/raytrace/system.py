@@ -20,6 +20,7 @@ travels towards ``-z`` and thicknesses are negative, as in every lens-design cod
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -121,6 +122,9 @@ class TraceResult:
         Index (in ``system.surfaces``) of the surface where each ray first failed, -1 if none.
     path : list of tuple of arrays, optional
         Global ``(x, y, z)`` of each traced surface's intersection, when recorded.
+    engine : {"numpy", "numba", "casadi"}
+        What traced the rays: the namespace code on numpy arrays, the compiled kernel
+        (:mod:`tiwfs.optics.raytrace.kernel`) or the namespace code on casadi symbols.
     """
 
     position: tuple[Any, Any, Any]
@@ -130,6 +134,7 @@ class TraceResult:
     failure: Any = None
     failed_at: Any = None
     path: list | None = None
+    engine: str = "numpy"
 
 
 @dataclass(frozen=True)
@@ -245,6 +250,7 @@ class OpticalSystem:
         ns: ArrayNamespace = NUMPY,
         record: bool = False,
         workers: int | None = None,
+        engine: Literal["auto", "numba", "numpy"] = "auto",
     ) -> TraceResult:
         """Trace rays given in surface 0's axis frame (the object-space frame).
 
@@ -262,15 +268,51 @@ class OpticalSystem:
         record : bool
             Keep each surface's intersection in global coordinates (``TraceResult.path``).
         workers : int, optional
-            Threads for large numpy bundles (default: the CPU count); rays are traced in
-            cache-sized chunks, numpy releasing the GIL inside each operation.
+            Threads for large numpy bundles (default: the CPU count).
+        engine : {"auto", "numba", "numpy"}
+            For numbers: ``"numba"`` the compiled kernel (:mod:`~tiwfs.optics.raytrace.kernel`,
+            about 5x faster), ``"numpy"`` the namespace code on cache-sized chunks of rays
+            (numpy releasing the GIL inside each operation), ``"auto"`` the kernel where
+            numba is installed and the system's parameters are all numbers.  The result's
+            ``engine`` says which ran.
         """
+        if engine not in ("auto", "numba", "numpy"):
+            raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
         media = self.media(self.resolve_wavelength(wavelength))
         if ns.symbolic:
-            return self._trace_chunk(position, direction, opl, media, ns, record)
+            return replace(
+                self._trace_chunk(position, direction, opl, media, ns, record), engine="casadi"
+            )
         arrays = np.broadcast_arrays(*position, *direction, np.asarray(opl, dtype=float))
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
+        kernel = None if engine == "numpy" else compiled_kernel()
+        tables = None if kernel is None else kernel.system_tables(self, media)
+        traced = None
+        if tables is not None:
+            try:
+                traced = kernel.trace(*tables, flat, record, workers)
+            except kernel.NumbaError as error:  # a numba that cannot compile it here
+                _KERNEL_STATE["failure"] = error
+                warnings.warn(f"ray kernel unavailable, numpy engine used: {error}", stacklevel=2)
+        if traced is None and engine == "numba":
+            raise ValueError(
+                "engine 'numba' needs numba (installed, JIT enabled) and a system whose "
+                "parameters are all numbers"
+            )
+        if traced is not None:
+            (*values, valid, failure, failed_at), path = traced
+            x, y, z, u, v, w, traced_opl = (a.reshape(shape) for a in values)
+            return TraceResult(
+                (x, y, z),
+                (u, v, w),
+                traced_opl,
+                valid.reshape(shape),
+                failure.reshape(shape),
+                failed_at.reshape(shape),
+                None if path is None else [tuple(c.reshape(shape) for c in p) for p in path],
+                engine="numba",
+            )
         size = flat[0].size
         bounds = list(range(0, size, CHUNK)) + [size]
         pieces = [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)] or [
@@ -343,6 +385,30 @@ class OpticalSystem:
             if record:
                 path.append(frame.to_global(p))
         return TraceResult(p, d, opl, valid, failure, failed_at, path)
+
+
+#: What became of the compiled kernel in this process: the module, or why there is none.
+_KERNEL_STATE: dict[str, Any] = {}
+
+
+def compiled_kernel():
+    """:mod:`tiwfs.optics.raytrace.kernel`, or None where numba is not installed, its JIT is
+    disabled (``NUMBA_DISABLE_JIT``: the kernel would run as Python, per ray) or it failed
+    to compile the kernel in this process.  Imported on first use: numba loads only for a
+    numeric trace."""
+    if "failure" in _KERNEL_STATE:
+        return None
+    if "module" not in _KERNEL_STATE:
+        try:
+            from tiwfs.optics.raytrace import kernel
+        except ImportError as error:
+            _KERNEL_STATE["failure"] = error
+            return None
+        if kernel.numba.config.DISABLE_JIT:
+            _KERNEL_STATE["failure"] = "NUMBA_DISABLE_JIT is set"
+            return None
+        _KERNEL_STATE["module"] = kernel
+    return _KERNEL_STATE["module"]
 
 
 def _same(a: Any, b: Any) -> bool:

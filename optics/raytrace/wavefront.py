@@ -50,6 +50,7 @@ def launch(
     *,
     apertures: bool = True,
     record: bool = False,
+    engine: str = "auto",
 ) -> TraceResult:
     """Trace collimated rays through the entrance-pupil points ``(x, y)`` (metres).
 
@@ -67,6 +68,8 @@ def launch(
         obscured telescope).
     record : bool
         Keep the global intersection points (for layout plots).
+    engine : {"auto", "numba", "numpy"}
+        What traces the rays (:meth:`OpticalSystem.trace`).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     z_pupil = system.paraxial(wavelength).entrance_pupil_position
@@ -76,7 +79,7 @@ def launch(
     opl = x * dx + y * dy + z * dz
     direction = (np.full(x.shape, dx), np.full(x.shape, dy), np.full(x.shape, dz))
     target = system if apertures else _without_apertures(system)
-    return target.trace((x, y, z), direction, wavelength, opl=opl, record=record)
+    return target.trace((x, y, z), direction, wavelength, opl=opl, record=record, engine=engine)
 
 
 def _chief_ray(
