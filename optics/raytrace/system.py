@@ -287,7 +287,7 @@ class OpticalSystem:
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
         kernel = None if engine == "numpy" else compiled_kernel()
-        tables = None if kernel is None else kernel.system_tables(self, media)
+        tables = None if kernel is None else self._kernel_tables(kernel, wavelength, media)
         traced = None
         if tables is not None:
             try:
@@ -348,6 +348,14 @@ class OpticalSystem:
             join(lambda r: r.failed_at),
             path,
         )
+
+    def _kernel_tables(self, kernel, wavelength: float | None, media):
+        """The kernel's tables of this system at ``wavelength``, made once per wavelength."""
+        cache = self.__dict__.setdefault("_tables", {})
+        key = self.resolve_wavelength(wavelength)
+        if key not in cache:
+            cache[key] = kernel.system_tables(self, media)
+        return cache[key]
 
     def _trace_chunk(self, p, d, opl, media, ns: ArrayNamespace, record: bool) -> TraceResult:
         """Trace one chunk of rays (or one symbolic ray) through every surface."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -97,12 +97,18 @@ def _chief_ray(
 
 
 def _without_apertures(system: OpticalSystem) -> OpticalSystem:
-    """The same system with every clear aperture removed."""
-    result = system
-    for index, surface in enumerate(system.surfaces):
-        if surface.aperture is not None:
-            result = result.replace_surface(index, aperture=None)
-    return result
+    """The same system with every clear aperture removed, made once per system (every chief
+    ray and reference sphere of a traced layout asks for it)."""
+    cached = system.__dict__.get("_without_apertures")
+    if cached is None:
+        elements = tuple(
+            replace(e, aperture=None) if getattr(e, "aperture", None) is not None else e
+            for e in system.elements
+        )
+        same = all(a is b for a, b in zip(elements, system.elements, strict=True))
+        cached = system if same else replace(system, elements=elements)
+        system.__dict__["_without_apertures"] = cached
+    return cached
 
 
 def trace_chief(
