@@ -18,6 +18,7 @@ the compilation fails; ``TraceResult.engine`` says which one ran.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 import threading
 
@@ -98,12 +99,16 @@ def trace(floats, ints, flat, record: bool, workers: int | None):
     failure = np.zeros(count, dtype=np.int8)
     failed_at = np.full(count, -1, dtype=np.int16)
     path = np.empty((len(floats), 3, count if record else 0))
-    threads = min(workers or os.cpu_count() or 1, numba.config.NUMBA_NUM_THREADS)
+    if workers is None:
+        # A worker process of a parallel study shares the cores with its siblings.
+        workers = 1 if multiprocessing.parent_process() is not None else os.cpu_count() or 1
+    threads = min(workers, numba.config.NUMBA_NUM_THREADS)
     arguments = (floats, ints, *flat, *out, valid, failure, failed_at, path, record)
-    # The threaded kernel from the main thread only (numba's fallback threading layer,
-    # workqueue, must not be entered from two threads at once: a thread pool of Monte Carlo
-    # trials takes the serial one), and for bundles of several blocks.
-    if threads > 1 and count > 4 * BLOCK and threading.current_thread() is threading.main_thread():
+    # Threads for large bundles only, from the main thread only (numba's fallback threading
+    # layer, workqueue, must not be entered from two threads at once: a thread pool of
+    # trials takes the serial kernel).
+    main = threading.current_thread() is threading.main_thread()
+    if threads > 1 and count >= PARALLEL_RAYS and main:
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:
@@ -222,6 +227,9 @@ def _check(valid, failure, failed_at, ray, code, index, passed):
     failed_at[ray] = index if newly else failed_at[ray]
     valid[ray] = valid[ray] and passed
 
+
+#: Fewest rays traced in threads: below, starting them costs more than they save.
+PARALLEL_RAYS = 65536
 
 #: Rays per block of the kernel: a block's state stays in the CPU cache from surface to
 #: surface, and each surface's loop over the block is branch-free, hence vectorised.

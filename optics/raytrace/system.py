@@ -268,7 +268,8 @@ class OpticalSystem:
         record : bool
             Keep each surface's intersection in global coordinates (``TraceResult.path``).
         workers : int, optional
-            Threads for large numpy bundles (default: the CPU count).
+            Threads for large bundles (default: the CPU count; for the kernel, one in a
+            worker process of a parallel study, and one below 65536 rays).
         engine : {"auto", "numba", "numpy"}
             For numbers: ``"numba"`` the compiled kernel (:mod:`~tiwfs.optics.raytrace.kernel`,
             about 5x faster), ``"numpy"`` the namespace code on cache-sized chunks of rays
