@@ -11,6 +11,7 @@ from tiwfs.analysis.cli.options import (
     output_folder,
     wavelength_limits_option,
 )
+from tiwfs.analysis.cli.runner_options import add_runner_options, runner_options
 
 
 def register(commands) -> None:
@@ -21,7 +22,8 @@ def register(commands) -> None:
         description="Compare layout designs with one criterion: each design's nominal error, "
         "sensitivity ranking, C_A, delay-line stroke and bandwidth limit, in an HTML report; "
         "the rankings are printed here. The frames are noiseless, so a trade draws nothing at "
-        "random and needs no seed.",
+        "random and needs no seed. Each design is one trial of the study runner (--workers, "
+        "--scheduler, --resume as for tiwfs tolerance).",
     )
     trade.add_argument("designs", nargs="+", help="layout design TOML files")
     trade.add_argument(
@@ -32,6 +34,7 @@ def register(commands) -> None:
     trade.add_argument(
         "--pupil-samples", type=number(4.0, 4096.0), default=64, help="pupil pixels across 2R"
     )
+    add_runner_options(trade)
     wavelength_limits_option(trade)
     trade.set_defaults(run=run)
 
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     from tiwfs.analysis.tolerancing.trades import format_trade, run_trade
 
     settings = Settings(n=args.n, pupil_samples=args.pupil_samples)
-    paths, rows = run_trade(args.designs, args.out, settings, limits(args))
+    paths, rows = run_trade(args.designs, args.out, settings, limits(args), **runner_options(args))
     print(format_trade(rows, args.designs))
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     return 0

@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from tiwfs.analysis.execution.runner import run_trials
+from tiwfs.analysis.execution.store import TrialStore, study_key
 from tiwfs.analysis.reporting import report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.tolerancing.analyses import Study, Tolerance, sensitivity
@@ -81,6 +83,16 @@ def trade_row(layout: Layout, settings: Settings) -> dict[str, Any]:
         "reference_reflections": arms.reference_reflections,
         "coupling": getattr(layout, "coupling", None),
     }
+
+
+def trade_trial(index: int, rng: np.random.Generator, context: tuple) -> dict[str, Any]:
+    """Design ``index``'s row (:func:`trade_row`), one trial of
+    :func:`tiwfs.analysis.execution.runner.run_trials` (module-level, picklable); ``context``
+    is ``(layouts, settings)``.  ``rng`` goes unused: the frames are noiseless."""
+    layouts, settings = context
+    layout = layouts[index]
+    # The same probe WFE for every layout when none is given: a flat wavefront hides errors.
+    return trade_row(layout, probed(settings, layout.arms.wavelength))
 
 
 def _figure(rows: list[dict]):
@@ -151,20 +163,32 @@ def run_trade(
     out: str | Path,
     settings: Settings,
     wavelengths: tuple[float, float] | None = None,
+    **runner: Any,
 ) -> tuple[dict[str, Path], list[dict[str, Any]]]:
     """Evaluate each design and write the comparison report under ``out``; ``wavelengths``:
     the range of wavelengths the designs may give (as for
     :func:`~tiwfs.configurations.design_file.load_design`).
 
-    Returns the report's paths (as :func:`~tiwfs.analysis.reporting.report.write_report`) and
-    the rows of :func:`trade_row`, one per design.  Nothing is drawn at random (the frames are
-    noiseless), so a trade needs no seed and reruns give identical numbers.
+    Each design is one trial of :func:`~tiwfs.analysis.execution.runner.run_trials`, stored
+    in ``out``'s trial store; ``runner`` goes to it (``resume``, ``scheduler``, ``workers``,
+    ``progress``), as for ``tiwfs tolerance``.  Returns the report's paths (as
+    :func:`~tiwfs.analysis.reporting.report.write_report`) and the rows of :func:`trade_row`,
+    one per design.  Nothing is drawn at random (the frames are noiseless), so a trade needs
+    no seed and gives identical numbers on any executor and in any order.
     """
     if not designs:
         raise ValueError("a trade needs at least one design")
     layouts = [load_design(path, wavelengths) for path in designs]
-    # The same probe WFE for every layout when none is given: a flat wavefront hides errors.
-    rows = [trade_row(layout, probed(settings, layout.arms.wavelength)) for layout in layouts]
+    key = study_key(function="trade_trial/1", layouts=[repr(layout) for layout in layouts],
+                    settings=repr(settings))  # fmt: skip
+    Path(out).mkdir(parents=True, exist_ok=True)
+    with TrialStore.in_directory(out, key) as store:
+        rows = list(run_trials(trade_trial, len(layouts), store, context=(layouts, settings),
+                               **runner))  # fmt: skip
+    for row in rows:
+        # The store keeps JSON, where an unbounded limit (beyond the widest band) reads null.
+        if row["bandwidth_limit"] is None:
+            row["bandwidth_limit"] = math.inf
     comparison = report.Table(
         "Layouts side by side",
         [
