@@ -17,6 +17,7 @@ the compilation fails; ``TraceResult.engine`` says which one ran.
 
 from __future__ import annotations
 
+import importlib
 import math
 import multiprocessing
 import os
@@ -92,7 +93,8 @@ def system_tables(system, media) -> tuple[np.ndarray, np.ndarray] | None:
 def trace(floats, ints, flat, record: bool, workers: int | None):
     """Trace the flat ray arrays ``(x, y, z, u, v, w, opl)``; returns the new arrays
     ``(x, y, z, u, v, w, opl, valid, failure, failed_at)`` and ``path``, the global
-    intersections ``(surfaces, 3, n)`` when recorded (else None)."""
+    intersections ``(surfaces, 3, n)`` when recorded (else None); or None, from a thread other
+    than the main one where numba's threading layer is not thread-safe."""
     count = flat[0].size
     out = tuple(np.empty(count) for _ in range(7))
     valid = np.ones(count, dtype=np.bool_)
@@ -102,21 +104,17 @@ def trace(floats, ints, flat, record: bool, workers: int | None):
     if workers is None:
         # A worker process of a parallel study shares the cores with its siblings.
         workers = 1 if multiprocessing.parent_process() is not None else os.cpu_count() or 1
-    threads = min(workers, numba.config.NUMBA_NUM_THREADS)
-    arguments = (floats, ints, *flat, *out, valid, failure, failed_at, path, record)
-    # Threads for large bundles only, from the main thread only (numba's fallback threading
-    # layer, workqueue, must not be entered from two threads at once: a thread pool of
-    # trials takes the serial kernel).
     main = threading.current_thread() is threading.main_thread()
-    if threads > 1 and count >= PARALLEL_RAYS and main:
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        try:
-            _kernel(*arguments)
-        finally:
-            numba.set_num_threads(previous)
-    else:
-        _serial_kernel(*arguments)
+    if not (main or THREADSAFE):
+        return None  # numba's workqueue layer must not be entered from two threads at once
+    # Threads for large bundles only: below, starting them costs more than they save.
+    threads = min(workers, numba.config.NUMBA_NUM_THREADS) if count >= PARALLEL_RAYS else 1
+    previous = numba.get_num_threads()
+    numba.set_num_threads(max(1, threads))
+    try:
+        _kernel(floats, ints, *flat, *out, valid, failure, failed_at, path, record)
+    finally:
+        numba.set_num_threads(previous)
     return (*out, valid, failure, failed_at), (path if record else None)
 
 
@@ -228,8 +226,25 @@ def _check(valid, failure, failed_at, ray, code, index, passed):
     valid[ray] = valid[ray] and passed
 
 
-#: Fewest rays traced in threads: below, starting them costs more than they save.
+#: Fewest rays traced in threads: below, starting them costs more than they save.  (One
+#: kernel serves both: compiled without ``parallel``, its loops over many arrays need runtime
+#: alias checks, and LLVM then leaves them scalar, 7x slower.)
 PARALLEL_RAYS = 65536
+
+
+def _threadsafe_layer() -> bool:
+    """True where numba has a thread-safe threading layer (TBB or OpenMP), which the kernel
+    may enter from several threads at once; its fallback, workqueue, may not."""
+    for layer in ("tbbpool", "omppool"):
+        try:
+            importlib.import_module(f"numba.np.ufunc.{layer}")
+        except ImportError:
+            continue
+        return True
+    return False
+
+
+THREADSAFE = _threadsafe_layer()
 
 #: Rays per block of the kernel: a block's state stays in the CPU cache from surface to
 #: surface, and each surface's loop over the block is branch-free, hence vectorised.
@@ -362,7 +377,3 @@ def _record(f, s, xs, ys, zs, path):
         path[0, r] = f[s, FRAME + 9] + gx
         path[1, r] = f[s, FRAME + 10] + gy
         path[2, r] = f[s, FRAME + 11] + gz
-
-
-#: The same kernel without threads.
-_serial_kernel = numba.njit(_kernel.py_func, error_model="numpy", cache=True, nogil=True)

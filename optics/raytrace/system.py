@@ -298,8 +298,8 @@ class OpticalSystem:
                 warnings.warn(f"ray kernel unavailable, numpy engine used: {error}", stacklevel=2)
         if traced is None and engine == "numba":
             raise ValueError(
-                "engine 'numba' needs numba (installed, JIT enabled) and a system whose "
-                "parameters are all numbers"
+                "engine 'numba' needs numba (installed, JIT enabled, a thread-safe threading "
+                "layer off the main thread) and a system whose parameters are all numbers"
             )
         if traced is not None:
             (*values, valid, failure, failed_at), path = traced
