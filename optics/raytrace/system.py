@@ -38,6 +38,10 @@ After = Literal["return", "follow", "fold"]
 CHUNK = 65536
 """Rays per chunk of a numpy trace: the chunk's temporaries stay in the CPU cache."""
 
+KERNEL_RAYS = 65536
+"""Fewest rays that ``engine="auto"`` gives the compiled kernel (smaller bundles: the numpy
+engine, and no numba import for a command that traces only those)."""
+
 # Why a ray stopped, in TraceResult.failure.
 OK, MISSED, VIGNETTED, TOTAL_INTERNAL_REFLECTION = 0, 1, 2, 3
 FAILURE_NAMES = {
@@ -272,10 +276,10 @@ class OpticalSystem:
             worker process of a parallel study, and one below 65536 rays).
         engine : {"auto", "numba", "numpy"}
             For numbers: ``"numba"`` the compiled kernel (:mod:`~tiwfs.optics.raytrace.kernel`,
-            about 5x faster), ``"numpy"`` the namespace code on cache-sized chunks of rays
-            (numpy releasing the GIL inside each operation), ``"auto"`` the kernel where
-            numba is installed and the system's parameters are all numbers.  The result's
-            ``engine`` says which ran.
+            2.5-4x faster), ``"numpy"`` the namespace code on cache-sized chunks of rays
+            (numpy releasing the GIL inside each operation), ``"auto"`` the kernel for
+            bundles of :data:`KERNEL_RAYS` rays or more where numba is installed and the
+            system's parameters are all numbers.  The result's ``engine`` says which ran.
         """
         if engine not in ("auto", "numba", "numpy"):
             raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
@@ -287,7 +291,10 @@ class OpticalSystem:
         arrays = np.broadcast_arrays(*position, *direction, np.asarray(opl, dtype=float))
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
-        kernel = None if engine == "numpy" else compiled_kernel()
+        # The kernel where it pays: numba's import and the kernel's loading cost about a
+        # second per process, what the numpy engine takes for some 3e6 rays.
+        wanted = engine == "numba" or (engine == "auto" and flat[0].size >= KERNEL_RAYS)
+        kernel = compiled_kernel() if wanted else None
         tables = None if kernel is None else self._kernel_tables(kernel, wavelength, media)
         traced = None
         if tables is not None:

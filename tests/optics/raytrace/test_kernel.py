@@ -17,7 +17,7 @@ from tiwfs.optics.raytrace import kernel
 from tiwfs.optics.raytrace import system as system_module
 from tiwfs.optics.raytrace.prescription import load_prescription
 from tiwfs.optics.raytrace.surfaces import RectangularAperture, Shape
-from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
+from tiwfs.optics.raytrace.system import KERNEL_RAYS, CoordinateBreak, OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import launch
 
 from .systems import WATER_LIKE, singlet, two_mirror
@@ -108,11 +108,14 @@ def test_tilted_asphere_fold_and_total_reflection_agree_to_rounding():
         np.testing.assert_allclose(a[ok], b[ok], rtol=1e-12, atol=1e-15)
 
 
-def test_without_numba_the_numpy_engine_traces_and_says_so(monkeypatch):
+def test_auto_takes_the_kernel_for_large_bundles_only_and_says_so(monkeypatch):
     system = load_prescription(HUBBLE)
-    expected = traces(system)[1]
+    x, y = pupil_rays(system, KERNEL_RAYS)
+    assert launch(system, x, y).engine == "numba"
+    assert launch(system, x[:-1], y[:-1]).engine == "numpy"
+    expected = launch(system, x, y, engine="numpy")
+    # Without numba (or its JIT) the numpy engine traces the large bundle too.
     monkeypatch.setattr(system_module, "_KERNEL_STATE", {"failure": ImportError("numba")})
-    x, y = pupil_rays(system)
     fallback = launch(system, x, y)
     assert fallback.engine == "numpy"
     for a, b in zip(flat_outputs(fallback), flat_outputs(expected), strict=True):
