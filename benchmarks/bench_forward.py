@@ -15,10 +15,11 @@ the aberrated two-arm pupil by
   (``FraunhoferPropagator``) from a pupil grid cropped to the bounding box of both arms onto
   the same 1024 x 1024 detector, and the same field.
 
-The three are called in turn, round after round, so that the load of a shared machine falls
-on all of them alike; the table gives each one's median and the medians of its per-round
-ratios to the floor and to tiwfs.  HCIPy's frame is also compared with ours (peak-normalised),
-so that the timing is of the same image.  Timings are printed, never asserted.
+The floor and tiwfs are called in turn, round after round, so that the load of a shared machine
+falls on both alike; then tiwfs and HCIPy, in rounds of their own (HCIPy's matrix products slow
+whatever runs next).  Each table gives medians and the median of the per-round ratios.
+HCIPy's frame is also compared with ours (peak-normalised), so that the timing is of the same
+image.  Timings are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -80,27 +81,26 @@ def main(rounds: int = 40) -> int:
     square = (rng.standard_normal(ours.shape) + 1j * rng.standard_normal(ours.shape)).astype(
         np.complex64
     )
-    functions = {
-        "complex64 fft2 1024^2, all workers (floor)": lambda: sfft.fft2(square, workers=-1),
-        "tiwfs ForwardModel.intensity": lambda: model.intensity(pupil),
-    }
-    peer = hcipy_frame_function(pupil, sampling)
-    if peer is not None:
-        frame, image = peer
-        functions["HCIPy 0.7 FraunhoferPropagator, cropped grid"] = frame
-        mismatch = np.abs(image / image.max() - ours / ours.max()).max()
-    times = interleaved_seconds(functions, rounds)
+    floor, tiwfs = "complex64 fft2 1024^2, all workers (floor)", "tiwfs ForwardModel.intensity"
     print(
         f"forward model, Table 1 case 1 ({sampling.n}^2 frame), {rounds} interleaved rounds; "
         f"{os.cpu_count()} cores ({platform.processor() or platform.machine()}), numpy "
         f"{np.__version__}, scipy {scipy.__version__}"
     )
-    floor, ours = list(functions)[:2]
-    print(ratio_table(times, {"/ floor": floor, "/ tiwfs": ours}))
+    ours_call = lambda: model.intensity(pupil)  # noqa: E731
+    # The floor and tiwfs alone first: HCIPy's matrix products (OpenBLAS threads, large
+    # arrays) slow whatever runs next, so the peer is timed against tiwfs in its own rounds.
+    functions = {floor: lambda: sfft.fft2(square, workers=-1), tiwfs: ours_call}
+    print(ratio_table(interleaved_seconds(functions, rounds), {"/ floor": floor}))
+    peer = hcipy_frame_function(pupil, sampling)
     if peer is None:
         print("HCIPy not installed: no peer timed (pip install -e '.[hcipy]')")
-    else:
-        print(f"HCIPy's frame against ours, peak-normalised: max |difference| {mismatch:.1e}")
+        return 0
+    frame, image = peer
+    functions = {tiwfs: ours_call, "HCIPy 0.7 FraunhoferPropagator, cropped grid": frame}
+    print(ratio_table(interleaved_seconds(functions, rounds), {"/ tiwfs": tiwfs}))
+    mismatch = np.abs(image / image.max() - ours / ours.max()).max()
+    print(f"HCIPy's frame against ours, peak-normalised: max |difference| {mismatch:.1e}")
     return 0
 
 
