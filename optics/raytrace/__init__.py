@@ -12,6 +12,8 @@ Modules, each with one job:
 * :mod:`~tiwfs.optics.raytrace.object_space`, :mod:`~tiwfs.optics.raytrace.launch` and
   :mod:`~tiwfs.optics.raytrace.aiming` - field points, ray bundles from the object and ray
   aiming;
+* :mod:`~tiwfs.optics.raytrace.kernel` - that trace compiled (numba) for numeric systems of
+  the surfaces it knows (the numpy engine for the others);
 * :mod:`~tiwfs.optics.raytrace.paraxial` - first-order data (focal and afocal);
 * :mod:`~tiwfs.optics.raytrace.wavefront` - OPD, pupil maps on the Fourier grid, spot diagrams;
 * :mod:`~tiwfs.optics.raytrace.symbolic` - a pupil grid traced as casadi expressions

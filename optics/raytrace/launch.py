@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,7 @@ def launch(
     *,
     apertures: bool = True,
     record: bool = False,
+    engine: str = "auto",
 ) -> TraceResult:
     """Trace collimated rays through the entrance-pupil points ``(x, y)`` (metres).
 
@@ -48,6 +50,8 @@ def launch(
         obscured telescope).
     record : bool
         Keep the global intersection points (for layout plots).
+    engine : {"auto", "numba", "numpy"}
+        What traces the rays (:meth:`OpticalSystem.trace`).
     """
     x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
     x, y = vignetted(system, x, y, field)
@@ -55,7 +59,7 @@ def launch(
         x, y = aim(system, x, y, field, wavelength)
     position, direction, opl = incoming_rays(system, x, y, field, wavelength)
     target = system if apertures else _without_apertures(system)
-    return target.trace(position, direction, wavelength, opl=opl, record=record)
+    return target.trace(position, direction, wavelength, opl=opl, record=record, engine=engine)
 
 
 def vignetted(system: OpticalSystem, x, y, field) -> tuple[np.ndarray, np.ndarray]:
@@ -84,12 +88,18 @@ def chief_ray(
 
 
 def _without_apertures(system: OpticalSystem) -> OpticalSystem:
-    """The same system with every clear aperture removed."""
-    result = system
-    for index, surface in enumerate(system.surfaces):
-        if surface.aperture is not None:
-            result = result.replace_surface(index, aperture=None)
-    return result
+    """The same system with every clear aperture removed, made once per system (every chief
+    ray and reference sphere of a traced layout asks for it)."""
+    cached = system.__dict__.get("_without_apertures")
+    if cached is None:
+        elements = tuple(
+            replace(e, aperture=None) if getattr(e, "aperture", None) is not None else e
+            for e in system.elements
+        )
+        same = all(a is b for a, b in zip(elements, system.elements, strict=True))
+        cached = system if same else replace(system, elements=elements)
+        system.__dict__["_without_apertures"] = cached
+    return cached
 
 
 def trace_chief(
