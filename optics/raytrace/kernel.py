@@ -17,6 +17,7 @@ the compilation fails; ``TraceResult.engine`` says which one ran.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import multiprocessing
@@ -33,6 +34,7 @@ from tiwfs.optics.raytrace.surfaces import (
     NEWTON_STEPS,
     CircularAperture,
     RectangularAperture,
+    Shape,
 )
 
 __all__ = ["NumbaError", "system_tables", "trace"]
@@ -47,10 +49,38 @@ Z_SHIFT, SHIFT, ROTATE = 0, 1, 2
 NO_APERTURE, CIRCLE, RECTANGLE = 0, 1, 2
 
 
+#: The surface fields whose physics the kernel implements; a surface with any other field set
+#: away from its default (a kind of surface added later) goes to the namespace code.
+KNOWN_FIELDS = frozenset(
+    ("shape", "thickness", "medium", "mirror", "aperture", "decenter", "tilt", "after", "stop",
+     "name")
+)  # fmt: skip
+
+
+def supported(surface) -> bool:
+    """True where the kernel traces ``surface`` exactly as the namespace code does: the plain
+    conic/aspheric :class:`~tiwfs.optics.raytrace.surfaces.Shape` (not a subclass) and no field
+    beyond :data:`KNOWN_FIELDS` away from its default."""
+    if type(surface.shape) is not Shape:
+        return False
+    for spec in dataclasses.fields(surface):
+        if spec.name in KNOWN_FIELDS:
+            continue
+        default = (
+            spec.default_factory() if spec.default_factory is not dataclasses.MISSING
+            else spec.default
+        )  # fmt: skip
+        if default is dataclasses.MISSING or getattr(surface, spec.name) != default:
+            return False
+    return True
+
+
 def system_tables(system, media) -> tuple[np.ndarray, np.ndarray] | None:
     """The kernel's float and integer tables of ``system`` at ``media``; None where the kernel
-    cannot trace it (a parameter that is not a number)."""
+    cannot trace it (a parameter that is not a number, a surface it does not implement)."""
     surfaces = system.surfaces
+    if not all(supported(surface) for surface in surfaces):
+        return None
     floats = np.zeros((len(surfaces), FLOATS))
     ints = np.zeros((len(surfaces), INTS), dtype=np.int64)
     try:

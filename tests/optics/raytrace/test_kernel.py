@@ -7,6 +7,7 @@ Conic systems must trace to the same bits; aspheres (whose powers numba and nump
 differently) to 1e-12 relative.  And the fallbacks: no numba, a casadi symbol.
 """
 
+import dataclasses
 import math
 from importlib.resources import files
 
@@ -145,3 +146,29 @@ def test_an_unknown_engine_is_named():
     system = load_prescription(HUBBLE)
     with pytest.raises(ValueError, match="engine must be 'auto', 'numba' or 'numpy', got 'gpu'"):
         launch(system, [0.0], [0.0], engine="gpu")
+
+
+def test_a_surface_the_kernel_does_not_implement_goes_to_the_numpy_engine():
+    """A shape subclass (a kind of surface the kernel knows nothing of) or a surface field
+    beyond those it implements must never be traced as a plain conic."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Bent(Shape):
+        def sag(self, x, y, ns=None):
+            return super().sag(x, y) + 1e-4 * x
+
+    @dataclasses.dataclass(frozen=True)
+    class Ruled(Surface):
+        grooves: float = 0.0
+
+    system = load_prescription(HUBBLE)
+    x, y = pupil_rays(system, KERNEL_RAYS)
+    bent = system.replace_surface(0, shape=Bent(*dataclasses.astuple(system.surfaces[0].shape)))
+    assert launch(bent, x, y).engine == "numpy"
+    elements = list(system.elements)
+    elements[0] = Ruled(**{f.name: getattr(elements[0], f.name)
+                           for f in dataclasses.fields(Surface)}, grooves=1e5)  # fmt: skip
+    assert launch(dataclasses.replace(system, elements=tuple(elements)), x, y).engine == "numpy"
+    # The same subclass left at its defaults is a plain surface: the kernel may trace it.
+    elements[0] = dataclasses.replace(elements[0], grooves=0.0)
+    assert launch(dataclasses.replace(system, elements=tuple(elements)), x, y).engine == "numba"
