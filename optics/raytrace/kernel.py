@@ -17,6 +17,7 @@ the compilation fails; ``TraceResult.engine`` says which one ran.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 import multiprocessing
@@ -48,11 +49,38 @@ Z_SHIFT, SHIFT, ROTATE = 0, 1, 2
 NO_APERTURE, CIRCLE, RECTANGLE = 0, 1, 2
 
 
+#: The surface fields whose physics the kernel implements; a surface with any other field set
+#: away from its default (a kind of surface added later) goes to the namespace code.
+KNOWN_FIELDS = frozenset(
+    ("shape", "thickness", "medium", "mirror", "aperture", "decenter", "tilt", "after", "stop",
+     "name")
+)  # fmt: skip
+
+
+def supported(surface) -> bool:
+    """True where the kernel traces ``surface`` exactly as the namespace code does: the plain
+    conic/aspheric :class:`~tiwfs.optics.raytrace.surfaces.Shape` (not a subclass) and no field
+    beyond :data:`KNOWN_FIELDS` away from its default."""
+    if type(surface.shape) is not Shape:
+        return False
+    for spec in dataclasses.fields(surface):
+        if spec.name in KNOWN_FIELDS:
+            continue
+        default = (
+            spec.default_factory() if spec.default_factory is not dataclasses.MISSING
+            else spec.default
+        )  # fmt: skip
+        if default is dataclasses.MISSING or getattr(surface, spec.name) != default:
+            return False
+    return True
+
+
 def system_tables(system, media) -> tuple[np.ndarray, np.ndarray] | None:
     """The kernel's float and integer tables of ``system`` at ``media``; None where the kernel
-    cannot trace it (a parameter that is not a number, or a surface it does not know: a
-    toroid, a grating), which the numpy engine then traces."""
+    cannot trace it (a parameter that is not a number, a surface it does not implement)."""
     surfaces = system.surfaces
+    if not all(supported(surface) for surface in surfaces):
+        return None
     floats = np.zeros((len(surfaces), FLOATS))
     ints = np.zeros((len(surfaces), INTS), dtype=np.int64)
     try:
@@ -63,8 +91,6 @@ def system_tables(system, media) -> tuple[np.ndarray, np.ndarray] | None:
             f[STEP : STEP + 12] = [*np.ravel(step.matrix), *step.origin]
             f[FRAME : FRAME + 12] = [*np.ravel(frame.matrix), *frame.origin]
             shape = surface.shape
-            if type(shape) is not Shape or surface.grating is not None:
-                return None
             coefficients = tuple(shape.aspheric)
             f[SHAPE : SHAPE + 2 + len(coefficients)] = [shape.curvature, shape.conic, *coefficients]
             f[MEDIA : MEDIA + 2] = [n_before, n_after]
