@@ -139,8 +139,8 @@ def run_reference_lens_study(
     final = variable_values(outcome)
     extra = {
         "glass_pair": label,
-        "pairs": {r[0]: {"objective_final": r[3].objective_final, "status": r[3].solver_status}
-                  for r in runs},
+        "pairs": {r[0]: {"objective_final": r[3].objective_final, "status": r[3].solver_status,
+                         "history": r[3].extra.get("history", {})} for r in runs},
         **retrace(spec, model, outcome),
     }  # fmt: skip
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))

@@ -13,7 +13,7 @@ import numpy as np
 from tiwfs.analysis.optimization.design.study import DesignStudy
 from tiwfs.analysis.optimization.solver.models import ArmModel
 from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
-from tiwfs.analysis.optimization.solver.report import opd_rows, write_outcome_report
+from tiwfs.analysis.optimization.solver.report import nm_text, opd_rows, write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.report import Figure, Section, Table
 from tiwfs.optics.pupil import zernike
@@ -73,6 +73,7 @@ def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
     the objective's removed modes fitted out (:func:`shown_modes`)."""
     fields = spec.fields[:SHOWN_FIELDS]
     modes = shown_modes(spec)
+    wavelength = f"{spec.wavelengths[0] * 1e9:.1f} nm"
     figure = agg_figure(figsize=(3.4 * len(fields) + 1.2, 6.2), layout="constrained")
     rows = []
     for row, p in enumerate(points):
@@ -82,11 +83,16 @@ def maps_figure(model: ArmModel, points: list[np.ndarray], spec: DesignStudy):
         maps = []
         for pupil, label in zip(pupils, field_labels(fields), strict=True):
             opd = without_modes(pupil, modes) * 1e9
-            rms = float(np.sqrt(np.mean(opd[pupil.mask] ** 2)))
-            maps.append((opd, pupil.mask, f"{state}, field {label}\nRMS {rms:.3g} nm"))
+            title = f"{state}, field {label}\n{wavelength}, RMS {rms_text(opd, pupil.mask)}"
+            maps.append((opd, pupil.mask, title))
         rows.append(maps)
     opd_rows(figure, rows)
     return figure
+
+
+def rms_text(opd_nm: np.ndarray, mask: np.ndarray) -> str:
+    """The RMS of a map in nm over its pupil, as a title shows it (:func:`nm_text`)."""
+    return nm_text(float(np.sqrt(np.mean(opd_nm[mask] ** 2))))
 
 
 def maps_caption(spec: DesignStudy, start: str) -> str:
@@ -153,7 +159,8 @@ def lens_sections(
         lens_maps_figure([before, model.numeric(final)], spec.wavelengths),
         "Top row: the design's lens as given; bottom row: the optimised one; columns: the "
         "band's first, centre and last wavelength. OPD in nm about the reference sphere "
-        "centred on the image point (piston included); each row has its own colour scale.",
+        "centred on the image point (piston included); each map has its own colour scale and "
+        "colour bar (the maps differ by orders across the band), its RMS in its title.",
     )
     text = (
         f"Re-trace of the optimum by the numpy engine: objective "
@@ -171,7 +178,8 @@ def lens_maps_figure(systems, wavelengths):
     for row, system in enumerate(systems):
         label = "as designed" if row == 0 else "optimised"
         maps = [pupil_map(system, 64, wavelength=w) for w in picks]
-        rows.append([(m.opd * 1e9, m.mask, f"{label}, {w * 1e9:.0f} nm")
+        rows.append([(m.opd * 1e9, m.mask,
+                      f"{label}, {w * 1e9:.0f} nm\nRMS {rms_text(m.opd * 1e9, m.mask)}")
                      for w, m in zip(picks, maps, strict=True)])  # fmt: skip
-    opd_rows(figure, rows)
+    opd_rows(figure, rows, per_panel=True)
     return figure

@@ -11,6 +11,7 @@ the CLI.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -78,56 +79,99 @@ def outcome_section(outcome: OptimizationOutcome) -> Section:
     )
     figures = []
     history = outcome.extra.get("history", {})
+    runs = {
+        label: run["history"]
+        for label, run in outcome.extra.get("pairs", {}).items()
+        if run.get("history", {}).get("objective")
+    }
     if history.get("objective"):
-        figures.append(
-            Figure(
-                "Convergence",
-                convergence_figure(
-                    history, outcome.extra.get("objective_unit", ""), bool(outcome.constraints)
-                ),
-                "Left: the objective at each IPOPT iteration (log scale). Right: the largest "
-                "constraint violation IPOPT reports (scaled constraints, log scale), where "
-                "the study has constraints.",
-            )
+        unit = outcome.extra.get("objective_unit", "")
+        figure = convergence_figure(history, unit, bool(outcome.constraints), runs or None)
+        caption = (
+            "Left: the objective at each IPOPT iteration (log scale). Right: the largest "
+            "constraint violation IPOPT reports (scaled constraints, log scale), where "
+            "the study has constraints."
         )
+        if runs:
+            caption += (
+                " One line per glass pair, each its own IPOPT run from its own iteration 0 "
+                f"(the optimum reported is {outcome.extra.get('glass_pair')}'s); a jump "
+                "within one line is IPOPT's own step, not a new start."
+            )
+        figures.append(Figure("Convergence", figure, caption))
     return Section("Optimisation result", text, tables, figures)
 
 
-def convergence_figure(history: dict, unit: str, constrained: bool = True):
+def convergence_figure(
+    history: dict, unit: str, constrained: bool = True, runs: dict[str, dict] | None = None
+):
     """Objective and (where the study has constraints) constraint violation against the
-    iteration."""
+    iteration: of ``history``, or of each of ``runs`` (label -> history, separate IPOPT runs
+    such as the glass pairs of a reference-lens study) as its own labelled line."""
+    lines = runs if runs else {"": history}
     figure = agg_figure(figsize=(9, 3.4) if constrained else (4.8, 3.4), layout="constrained")
     if not constrained:
         left = figure.subplots()
-        _objective_panel(left, history, unit)
+        _objective_panel(left, lines, unit)
         return figure
     left, right = figure.subplots(1, 2)
-    _objective_panel(left, history, unit)
-    violation = np.asarray(history.get("violation", []), dtype=float)
-    right.semilogy(np.arange(violation.size), np.maximum(violation, 1e-17), "o-", ms=3, color="C3")
+    _objective_panel(left, lines, unit)
+    for label, run in lines.items():
+        violation = np.asarray(run.get("violation", []), dtype=float)
+        right.semilogy(
+            np.arange(violation.size), np.maximum(violation, 1e-17), "o-", ms=3,
+            color=None if runs else "C3", label=label or None,
+        )  # fmt: skip
     right.set_xlabel("iteration")
     right.set_ylabel("constraint violation (relative)")
     right.grid(True, alpha=0.3)
+    if runs:
+        right.legend(title="glass pair")
     return figure
 
 
-def _objective_panel(axes, history: dict, unit: str) -> None:
-    """The objective at each iteration, log scale (its magnitude: a signed objective's sign
-    is in the table)."""
-    objective = np.abs(np.asarray(history["objective"], dtype=float))
-    axes.semilogy(np.arange(objective.size), np.maximum(objective, 1e-300), "o-", ms=3)
+def _objective_panel(axes, lines: dict[str, dict], unit: str) -> None:
+    """The objective at each iteration of each run, log scale (its magnitude: a signed
+    objective's sign is in the table); a legend where the runs have labels."""
+    for label, run in lines.items():
+        objective = np.abs(np.asarray(run["objective"], dtype=float))
+        axes.semilogy(
+            np.arange(objective.size), np.maximum(objective, 1e-300), "o-", ms=3,
+            label=label or None,
+        )  # fmt: skip
     axes.set_xlabel("iteration")
     axes.set_ylabel(f"objective [{unit}]" if unit else "objective")
     axes.grid(True, alpha=0.3)
+    if any(lines):
+        axes.legend(title="glass pair")
 
 
-def opd_rows(figure, rows: Sequence[Sequence[tuple[np.ndarray, np.ndarray, str]]]) -> None:
+def nm_text(value_nm: float) -> str:
+    """A length given in nm written for a reader: three significant figures in fixed notation
+    (``1030 nm``, ``0.0894 nm``, never ``1e+03 nm``), in um from 10 um up."""
+    if not math.isfinite(value_nm) or value_nm == 0:
+        return f"{value_nm:g} nm"
+    value, unit = (value_nm / 1e3, "\u00b5m") if abs(value_nm) >= 1e4 else (value_nm, "nm")
+    decimals = 2 - math.floor(math.log10(abs(value)))
+    value = round(value, decimals)
+    if value and math.floor(math.log10(abs(value))) > 2 - decimals:  # 999.7 rounds to 1000
+        decimals -= 1
+    return f"{value:.{max(decimals, 0)}f} {unit}"
+
+
+def opd_rows(
+    figure, rows: Sequence[Sequence[tuple[np.ndarray, np.ndarray, str]]], *, per_panel=False
+) -> None:
     """Draw rows of OPD maps on ``figure``, each ``(opd in nm, mask, title)``: one colour scale
-    per row, symmetric about zero, and one colour bar per row."""
+    per row (``per_panel``: per map, each with its own colour bar, for maps whose sizes differ
+    by orders, such as a lens's at the ends and centre of its band), symmetric about zero,
+    and one colour bar per row."""
     axes = np.asarray(figure.subplots(len(rows), len(rows[0]), squeeze=False))
     for row, maps in enumerate(rows):
         extent = max(float(np.abs(opd[mask]).max()) for opd, mask, _ in maps) or 1.0
         for column, (opd, mask, title) in enumerate(maps):
+            if per_panel:
+                extent = float(np.abs(opd[mask]).max()) or 1.0
             image = axes[row, column].imshow(
                 np.where(mask, opd, np.nan), cmap="RdBu_r", vmin=-extent, vmax=extent,
                 origin="lower",
@@ -135,7 +179,10 @@ def opd_rows(figure, rows: Sequence[Sequence[tuple[np.ndarray, np.ndarray, str]]
             axes[row, column].set_title(title)
             axes[row, column].set_xticks([])
             axes[row, column].set_yticks([])
-        figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
+            if per_panel:
+                figure.colorbar(image, ax=axes[row, column], label="OPD [nm]", shrink=0.8)
+        if not per_panel:
+            figure.colorbar(image, ax=axes[row, :], label="OPD [nm]", shrink=0.9)
 
 
 def write_outcome_report(

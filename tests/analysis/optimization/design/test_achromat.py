@@ -113,3 +113,40 @@ def test_numpy_objective_equals_casadi_to_1e9_away_from_the_optimum():
     symbolic = casadi.Function("f", [p], [quantity.expression(model, p)])
     point = model.initial * [1.001, 0.999]
     assert float(symbolic(point)) == pytest.approx(quantity.value(model, point), rel=1e-9)
+
+
+def test_each_glass_pairs_run_is_recorded_from_its_own_start(run):
+    """The convergence figure draws one line per pair: each pair's history is its own run,
+    ending at that pair's reported objective, the best pair's the outcome's."""
+    _, results = run
+    pairs = results["pairs"]
+    assert len(pairs) == 2
+    for pair in pairs.values():
+        assert pair["history"]["objective"][-1] == pytest.approx(pair["objective_final"])
+    assert pairs[results["glass_pair"]]["history"] == results["history"]
+
+
+def test_the_lens_maps_have_a_colour_scale_and_rms_per_wavelength():
+    """Before the achromatisation the lens's OPD differs by a factor ~4 across the band: each
+    map on its own scale (the largest |OPD| of that map), its RMS in its title."""
+    from tiwfs.analysis.optimization.design.report import lens_maps_figure
+    from tiwfs.optics.raytrace.wavefront import pupil_map
+
+    layout = load_design(ROOT / "configurations/examples/intermediate_0p5m.toml")
+    system = achromat.lens_system(
+        achromat.lens_surfaces(layout), layout.reference_radius, layout.wavelength
+    )
+    wavelengths = [600e-9, 650e-9, 700e-9]
+    figure = lens_maps_figure([system, system], wavelengths)
+    panels = [axes for axes in figure.axes if axes.images]
+    assert len(panels) == 6
+    peaks = []
+    for axes, w in zip(panels[:3], wavelengths, strict=True):
+        opd = pupil_map(system, 64, wavelength=w)
+        values = opd.opd[opd.mask] * 1e9
+        peak = np.abs(values).max()
+        assert axes.images[0].get_clim() == pytest.approx((-peak, peak))
+        rms = np.sqrt(np.mean(values**2))
+        assert f"RMS {rms:.3g} nm" in axes.get_title()
+        peaks.append(peak)
+    assert max(peaks) > 3 * min(peaks)  # a shared scale would flatten the smallest

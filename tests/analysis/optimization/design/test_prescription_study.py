@@ -110,3 +110,21 @@ def test_wavelengths_and_fields_default_to_the_prescriptions(tmp_path):
     singlet = load_prescription(SINGLET)
     assert spec.wavelengths == singlet.wavelengths and spec.fields == singlet.field_angles
     assert spec.refocus and np.isclose(spec.constraints[0].quantity.wavelength, 587.6e-9)
+
+
+def test_the_maps_state_their_wavelength_in_every_panel_title(tmp_path):
+    """The singlet's maps are at the prescription's first wavelength (d line): each panel
+    says so."""
+    from tiwfs.analysis.optimization.design.prescription import prescription_model
+    from tiwfs.analysis.optimization.design.report import maps_figure
+    from tiwfs.analysis.optimization.design.study import parse_design_study
+    from tiwfs.optics.io.toml_input import TomlDocument
+
+    path = study_file(tmp_path, STUDY)
+    spec = parse_design_study(TomlDocument.read(path), path)
+    model = prescription_model(spec)
+    figure = maps_figure(model, [model.initial, model.initial], spec)
+    titles = [axes.get_title() for axes in figure.axes if axes.images]
+    first = load_prescription(SINGLET).wavelengths[0]
+    assert len(titles) == 6
+    assert all(f"{first * 1e9:.1f} nm" in title for title in titles), titles
