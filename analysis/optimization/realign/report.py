@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tiwfs.analysis.optimization.solver.report import write_outcome_report
+from tiwfs.analysis.optimization.solver.report import nm_text, write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
 from tiwfs.optics.evaluation.metrics import remove_tilt
@@ -18,12 +18,14 @@ NM = 1e9
 
 
 def traced_map(layout, n: int = 96) -> tuple[np.ndarray, float]:
-    """The main arm's traced OPD on an ``n x n`` grid over the main pupil's support (piston
-    and tilt removed over the valid rays, NaN elsewhere), metres, and the grid's half width."""
+    """The main arm's traced OPD on an ``n x n`` grid over the main pupil's full disk (the
+    central obscuration included: the region the residual and its bound are judged on,
+    :func:`~tiwfs.analysis.optimization.realign.measurement.residual_wfe`), piston and tilt
+    removed over the valid rays, NaN elsewhere, metres; and the grid's half width."""
     radius = layout.arms.geometry.pupil_radius
     axis = (np.arange(n) - (n - 1) / 2) * (2 * radius / n)
     x, y = np.meshgrid(axis, axis)
-    inside = layout.telescope.support.aperture(radius).inside(x, y)
+    inside = x**2 + y**2 <= radius**2
     opd = np.full(x.shape, np.nan)
     values, valid = layout.arms.main_map(x[inside], y[inside])
     opd[inside] = np.where(valid, values, np.nan)
@@ -31,8 +33,9 @@ def traced_map(layout, n: int = 96) -> tuple[np.ndarray, float]:
 
 
 def maps_figure(trial: dict, sensor_error: float):
-    """Trial 0: the retrieved map of the first pass, that of the last, and the traced
-    residual after the last correction."""
+    """Trial 0: the retrieved map of the first pass, that of the last (over the sensor's
+    pupil, the obscured annulus), and the traced residual after the last correction (over
+    the full disk, where its RMS and the bound are judged)."""
     steps = trial["steps"]
     fig = agg_figure(figsize=(12, 3.8))
     axes = fig.subplots(1, 3)
@@ -46,13 +49,13 @@ def maps_figure(trial: dict, sensor_error: float):
         extent = [retrieval.x[0], retrieval.x[-1], retrieval.y[0], retrieval.y[-1]]
         image = ax.imshow(wfe, origin="lower", extent=extent, cmap="RdBu_r")
         fig.colorbar(image, ax=ax, label="WFE [nm]", shrink=0.8)
-        ax.set_title(f"{title}\nRMS {np.nanstd(wfe):.3g} nm", fontsize=9)
+        ax.set_title(f"{title}\nRMS {nm_text(float(np.nanstd(wfe)))} (annulus)", fontsize=9)
     image = axes[2].imshow(after * NM, origin="lower", extent=[-radius, radius, -radius, radius],
                            cmap="RdBu_r")  # fmt: skip
     fig.colorbar(image, ax=axes[2], label="WFE [nm]", shrink=0.8)
-    axes[2].set_title(f"traced residual, pass {len(steps)} (truth)\nRMS "
-                      f"{np.nanstd(after) * NM:.3g} nm (bound {2 * sensor_error * NM:.3g} nm)",
-                      fontsize=9)  # fmt: skip
+    residual, bound = nm_text(steps[-1].residual * NM), nm_text(2 * sensor_error * NM)
+    axes[2].set_title(f"traced residual, pass {len(steps)} (truth)\nRMS {residual} over the "
+                      f"full disk\n(bound {bound}, on the full disk)", fontsize=9)  # fmt: skip
     for ax in axes:
         ax.set(xlabel="x [m]", ylabel="y [m]")
     fig.tight_layout()
@@ -133,10 +136,11 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
         f"were each focused (the detector moved to the sharpest frame), measured by the "
         f"sensor (frame simulated from the traced layout, retrieved from the frame alone), "
         f"solved for the M2 motions by IPOPT on the symbolic trace, and corrected, until the "
-        f"reading fell within {outcome.extra['convergence_threshold'] * NM:.3g} nm (twice "
+        f"reading fell within {nm_text(outcome.extra['convergence_threshold'] * NM)} (twice "
         f"what the sensor reads on the aligned design) or {parsed.passes} passes. "
         f"{outcome.solver_status.capitalize()}. The worst traced residual is "
-        f"{worst * NM:.3g} nm RMS against twice the sensor's own error, {bound * NM:.3g} nm: "
+        f"{nm_text(worst * NM)} RMS (full disk) against twice the sensor's own error, "
+        f"{nm_text(bound * NM)}: "
         f"{'within' if worst <= bound else 'NOT within'} it. On-axis focus and coma cannot "
         f"see {len(outcome.extra['null_space'])} combination(s) of the motions: {unseen}."
     )
@@ -144,8 +148,10 @@ def write_realign_report(out: Path, parsed, trials: list[dict], outcome) -> None
         Section("Residual maps", "Trial 0 (every toleranced motion at +3 sigma).", [],
                 [Figure("Before and after", maps_figure(trials[0], parsed.sensor_error),
                         "Left and middle: the sensor's retrieved maps (piston removed, tilt "
-                        "kept: the sensor measures the tilt between the arms); right: the "
-                        "traced main-arm residual, piston and tilt removed.")]),
+                        "kept: the sensor measures the tilt between the arms), over the "
+                        "sensor's pupil (the annulus the obscuration leaves); right: the "
+                        "traced main-arm residual, piston and tilt removed, over the full "
+                        "disk, the region its RMS and the bound are judged on.")]),
         Section("Passes", "Each pass re-points the reference (the instrument's own actuator), "
                 "measures, solves and moves M2.", [trials_table(trials, names, bound)],
                 [Figure("Residual per pass", passes_figure(trials, parsed.sensor_error),

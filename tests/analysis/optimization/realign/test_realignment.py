@@ -270,3 +270,31 @@ def test_a_trial_left_above_the_bound_exits_non_zero(tmp_path, capsys):
     path = _scaled_study(tmp_path, 10, 5, trials=1, passes=1)
     assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) == 1
     assert "not realigned: trial(s) 0 above the bound after 1 passes" in capsys.readouterr().out
+
+
+def test_the_truth_panel_shows_the_residual_over_the_region_its_bound_is_judged_on(nominal):
+    """The traced residual is judged on the full disk (the layout summary's RMS): the truth
+    map covers that disk, central obscuration included, and its title gives that RMS, in
+    plain figures, beside the bound."""
+    from types import SimpleNamespace
+
+    from tiwfs.analysis.optimization.realign.measurement import residual_wfe
+    from tiwfs.analysis.optimization.realign.report import maps_figure
+    from tiwfs.analysis.optimization.solver.report import nm_text
+
+    layout = nominal.perturbed(m2_decenter_x=20e-6, m2_tilt_y=10 * ARCSEC)
+    residual = residual_wfe(layout)
+    axis = np.linspace(-0.25, 0.25, 32)
+    retrieval = SimpleNamespace(x=axis, y=axis, mask=np.ones((32, 32), bool),
+                                wfe=np.outer(axis, axis) * 1e-6)  # fmt: skip
+    step = SimpleNamespace(measurement=SimpleNamespace(retrieval=retrieval), layout=layout,
+                           residual=residual)  # fmt: skip
+    figure = maps_figure({"steps": [step, step]}, sensor_error=500e-9)
+    truth = figure.axes[2]  # the three panels, then their colour bars
+    title = truth.get_title()
+    assert f"RMS {nm_text(residual * 1e9)} over the full disk" in title
+    assert "bound 1000 nm, on the full disk" in title and "e+" not in title
+    drawn = np.asarray(truth.images[0].get_array().filled(np.nan))
+    n = drawn.shape[0]
+    assert np.isfinite(drawn[n // 2, n // 2])  # the obscured centre is part of the disk
+    assert np.sqrt(np.nanmean(drawn**2)) == pytest.approx(residual * 1e9, rel=0.05)
