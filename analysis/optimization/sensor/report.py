@@ -26,12 +26,15 @@ def laws_figure(laws: SensorLaws):
     rim = laws.samples["rim"]
     rho, b = np.array(rim["rho"]), np.array(rim["b"])
     line = np.geomspace(rho.min() * 0.9, rho.max() * 1.1, 50)
-    for value in sorted(set(b)):
+    # One fitted line per measured series (the law at that series' B/R), dashed in turn:
+    # the reference arm's share is small, so the lines nearly coincide.
+    for k, value in enumerate(sorted(set(b))):
         pick = b == value
         (mark,) = rim_ax.plot(rho[pick], np.array(rim["rms"])[pick] * NM, "o",
                               label=f"measured, B/R = {value:g}")  # fmt: skip
         model = np.hypot(laws.a * line**laws.p, laws.gamma * laws.w0 * line**laws.e * value**laws.c)
-        rim_ax.plot(line, model * NM, "-", color=mark.get_color(), lw=1)
+        rim_ax.plot(line, model * NM, "-" if k % 2 == 0 else "--", color=mark.get_color(), lw=1,
+                    label=f"fitted law, B/R = {value:g}")  # fmt: skip
     rim_ax.set(xscale="log", yscale="log", xlabel="r / R", ylabel="noiseless error RMS [nm]",
                title=f"rim: {laws.a * NM:.3g} nm (r/R)^{laws.p:.3g}")  # fmt: skip
     band = laws.samples["bandwidth"]
@@ -45,11 +48,15 @@ def laws_figure(laws: SensorLaws):
     noise = laws.samples["photon_noise"]
     for value in sorted(set(noise["rho"])):
         pick = np.array(noise["rho"]) == value
-        noise_ax.plot(np.array(noise["photons"])[pick], np.array(noise["ratio"])[pick], "o",
-                      label=f"r/R = {value:g}")  # fmt: skip
-    for value in sorted(set(noise["rho"])):
-        noise_ax.axhline(laws.kappa * value**laws.s, color="k", lw=1, ls=":")
-    noise_ax.plot([], [], "k:", lw=1, label=f"{laws.kappa:.3g} (r/R)^{laws.s:.3g}")
+        (mark,) = noise_ax.plot(np.array(noise["photons"])[pick], np.array(noise["ratio"])[pick],
+                                "o", label=f"measured, r/R = {value:g}")  # fmt: skip
+        noise_ax.axhline(
+            laws.kappa * value**laws.s,
+            color=mark.get_color(),
+            lw=1,
+            ls=":",
+            label=f"fitted {laws.kappa:.3g} (r/R)^{laws.s:.3g}, r/R = {value:g}",
+        )
     noise_ax.set(xscale="log", xlabel="photons per frame", ylabel="map noise / per-pixel law",
                  title="photon noise", ylim=(0, max(1.5, max(noise["ratio"]) * 1.2)))  # fmt: skip
     for ax in (rim_ax, band_ax, noise_ax):
@@ -153,9 +160,11 @@ def write_sensor_report(out: Path, parsed, laws, outcome, rows, check) -> None:
         Section("Fitted laws", "Each law's form, coefficients, fit residual and the range it "
                 "was fitted over (docs/optimization.md, Problem 2).", [laws_table],
                 [Figure("Laws against their sweeps", laws_figure(laws),
-                        "Left: noiseless monochromatic error against r/R; middle: the error "
-                        "the band adds (in quadrature) against (B/R)(dl/l); right: the map's "
-                        "photon noise over the per-pixel law of docs/noise.md.")]),
+                        "Left: noiseless monochromatic error against r/R, with the fitted "
+                        "law at each series' B/R (the lines nearly coincide: the reference "
+                        "arm's share is small); middle: the error the band adds (in "
+                        "quadrature) against (B/R)(dl/l); right: the map's photon noise over "
+                        "the per-pixel law of docs/noise.md, the fitted law at each r/R.")]),
         Section("Optimum", "IPOPT on the fitted laws, exact derivatives by casadi (the "
                 "variables, the constraint and the convergence are in the section above).",
                 [budget]),
