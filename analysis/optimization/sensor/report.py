@@ -11,7 +11,7 @@ from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
 from tiwfs.analysis.optimization.sensor.laws import TERMS, SensorLaws
 from tiwfs.analysis.optimization.sensor.solve import model_grid, optimum_point
-from tiwfs.analysis.optimization.solver.report import write_outcome_report
+from tiwfs.analysis.optimization.solver.report import nm_text, write_outcome_report
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.reporting.content import Figure, Section, Table
 
@@ -95,7 +95,7 @@ def check_figure(laws: SensorLaws, conditions, point, rows: list[dict], step: fl
                        label="B < 3R + r (lobes overlap)")  # fmt: skip
             for row in picks:
                 if row["overlap"]:  # far above the others: named, not drawn off the axes
-                    ax.annotate(f"{row['label']}: {row['measured'] * NM:.3g} nm\n(off scale)",
+                    ax.annotate(f"{row['label']}: {nm_text(row['measured'] * NM)}\n(off scale)",
                                 (row["b"], 0.5), xycoords=("data", "axes fraction"),
                                 ha="center", fontsize=7, color="tab:red")  # fmt: skip
         ax.set(xlabel=label, title=f"through the optimum along {label}")
