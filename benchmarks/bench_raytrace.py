@@ -8,7 +8,7 @@ Run from the repository root::
 The same seeded 1e6 entrance-pupil points through ``optics/raytrace/examples/hubble.toml``
 (M1, M2, image; the central obscuration vignettes a sixth of them), by
 
-* tiwfs ``launch`` with the compiled kernel (:mod:`tiwfs.optics.raytrace.kernel`, numba,
+* tiwfs ``launch`` with the compiled kernel (:mod:`tiwfs.optics.raytrace.kernel.compiled`, numba,
   all cores), the default where numba is installed;
 * tiwfs ``launch`` with ``engine="numpy"``: the namespace code on numpy arrays (the engine
   before the kernel, and the fallback without numba);

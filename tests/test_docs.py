@@ -54,8 +54,11 @@ def test_cited_files_and_tests_exist(page):
 def test_the_comparisons_faint_light_shack_hartmann_range_is_its_tables():
     # Issue 24: the text quoted 0.012 to 0.07 waves beside a table reading 0.016 to 0.040.
     text = (ROOT / "docs" / "comparison.md").read_text()
-    faint = text[text.index("| **10⁵ photons** |") :]
-    row = next(line for line in faint.splitlines() if line.startswith("| Shack-Hartmann zonal |"))
+    # The first table of the page (model frames, benchmarks/comparison_tables.py writes it).
+    faint = text[text.index("| **1e+05 photons** |") :]
+    row = next(
+        line for line in faint.splitlines() if line.startswith("| Shack-Hartmann 16x16 zonal |")
+    )
     cells = [cell.strip() for cell in row.strip("|").split("|")]
     continuous = [float(cells[k]) for k in (1, 2, 4)]  # cases 1, 2 and 4 (3 is segmented)
     quoted = f"still measures {min(continuous):.3f} to {max(continuous):.3f} waves (zonal)"

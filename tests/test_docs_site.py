@@ -26,7 +26,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: API page -> the packages whose modules it documents (analysis.cli: see docs/api/analysis.md).
 API_PAGES = {
     "optics": ["tiwfs.optics", *(f"tiwfs.optics.{room}" for room in ROOMS)],
-    "raytrace": ["tiwfs.optics.raytrace", "tiwfs.optics.raytrace.files"],
+    "raytrace": [
+        "tiwfs.optics.raytrace",
+        "tiwfs.optics.raytrace.files",
+        "tiwfs.optics.raytrace.kernel",
+    ],
     "configurations": ["tiwfs.configurations", "tiwfs.configurations.geometry3d"],
     "analysis": [
         "tiwfs.analysis",

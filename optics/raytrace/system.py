@@ -29,6 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from tiwfs.optics.raytrace.kernel import compiled_kernel, kernel_failed
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.placement import Placement, apply, euler_xyz, is_identity, is_zero
@@ -322,7 +323,7 @@ class OpticalSystem:
             try:
                 traced = kernel.trace(*tables, flat, record, workers)
             except kernel.NumbaError as error:  # a numba that cannot compile it here
-                _KERNEL_STATE["failure"] = error
+                kernel_failed(error)
                 warnings.warn(f"ray kernel unavailable, numpy engine used: {error}", stacklevel=2)
         if traced is None and engine == "numba":
             raise ValueError(
@@ -442,30 +443,6 @@ class OpticalSystem:
             if record:
                 path.append(frame.to_global(p))
         return TraceResult(p, d, opl, valid, failure, failed_at, path)
-
-
-#: What became of the compiled kernel in this process: the module, or why there is none.
-_KERNEL_STATE: dict[str, Any] = {}
-
-
-def compiled_kernel():
-    """:mod:`tiwfs.optics.raytrace.kernel`, or None where numba is not installed, its JIT is
-    disabled (``NUMBA_DISABLE_JIT``: the kernel would run as Python, per ray) or it failed
-    to compile the kernel in this process.  Imported on first use: numba loads only for a
-    numeric trace."""
-    if "failure" in _KERNEL_STATE:
-        return None
-    if "module" not in _KERNEL_STATE:
-        try:
-            from tiwfs.optics.raytrace import kernel
-        except ImportError as error:
-            _KERNEL_STATE["failure"] = error
-            return None
-        if kernel.numba.config.DISABLE_JIT:
-            _KERNEL_STATE["failure"] = "NUMBA_DISABLE_JIT is set"
-            return None
-        _KERNEL_STATE["module"] = kernel
-    return _KERNEL_STATE["module"]
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -14,9 +14,9 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from tiwfs.optics.raytrace import kernel
-from tiwfs.optics.raytrace import system as system_module
+from tiwfs.optics.raytrace import kernel as kernel_package
 from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.kernel import compiled as kernel
 from tiwfs.optics.raytrace.surfaces import RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import KERNEL_RAYS, CoordinateBreak, OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import launch
@@ -116,7 +116,7 @@ def test_auto_takes_the_kernel_for_large_bundles_only_and_says_so(monkeypatch):
     assert launch(system, x[:-1], y[:-1]).engine == "numpy"
     expected = launch(system, x, y, engine="numpy")
     # Without numba (or its JIT) the numpy engine traces the large bundle too.
-    monkeypatch.setattr(system_module, "_KERNEL_STATE", {"failure": ImportError("numba")})
+    monkeypatch.setattr(kernel_package, "_STATE", {"failure": ImportError("numba")})
     fallback = launch(system, x, y)
     assert fallback.engine == "numpy"
     for a, b in zip(flat_outputs(fallback), flat_outputs(expected), strict=True):

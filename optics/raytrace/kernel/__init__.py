@@ -1,0 +1,42 @@
+"""The ray trace compiled with numba, loaded only when a numeric trace asks for it.
+
+:mod:`.compiled` holds the kernel (the per-ray surface arithmetic of
+:meth:`~tiwfs.optics.raytrace.system.OpticalSystem.trace`, term for term, for the surfaces it
+implements); this package's own module only finds out whether it can be used here, so that
+importing the ray engine never imports numba.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["compiled_kernel", "kernel_failed"]
+
+#: What became of the compiled kernel in this process: the module, or why there is none.
+_STATE: dict[str, Any] = {}
+
+
+def compiled_kernel():
+    """:mod:`tiwfs.optics.raytrace.kernel.compiled`, or None where numba is not installed, its
+    JIT is disabled (``NUMBA_DISABLE_JIT``: the kernel would run as Python, per ray) or it
+    failed to compile the kernel in this process.  Imported on first use: numba loads only
+    for a numeric trace."""
+    if "failure" in _STATE:
+        return None
+    if "module" not in _STATE:
+        try:
+            from tiwfs.optics.raytrace.kernel import compiled
+        except ImportError as error:
+            _STATE["failure"] = error
+            return None
+        if compiled.numba.config.DISABLE_JIT:
+            _STATE["failure"] = "NUMBA_DISABLE_JIT is set"
+            return None
+        _STATE["module"] = compiled
+    return _STATE["module"]
+
+
+def kernel_failed(error: Exception) -> None:
+    """Record that the kernel cannot run in this process (a numba that cannot compile it):
+    every later trace takes the numpy engine without trying again."""
+    _STATE["failure"] = error
