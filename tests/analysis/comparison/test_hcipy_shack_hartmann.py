@@ -11,6 +11,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("hcipy")
+# HCIPy 0.7's Shack-Hartmann estimator still calls scipy.ndimage.measurements (deprecated):
+# its warning, not ours.
+pytestmark = pytest.mark.filterwarnings("ignore:Please import `sum`:DeprecationWarning")
 
 from tiwfs.analysis.comparison.cases import build_case  # noqa: E402
 from tiwfs.analysis.comparison.hcipy_shack_hartmann import HcipyShackHartmannSensor  # noqa: E402

@@ -1,6 +1,7 @@
 """Reference-arm calibration: the fitted centre, radius and tilt against the simulated truth."""
 
 import math
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -99,7 +100,12 @@ def test_calibration_under_photon_noise_reaches_the_true_references_accuracy(mis
             truth, noisy.sampling, "deconvolve", oversample="exact", reference_tilt=(slope, 0.0)
         ).retrieve(noisy)
     )
-    nominal = _error(Retriever.for_frame(noisy, "deconvolve", oversample="exact").retrieve(noisy))
+    # The nominal reference misfits the frame: its guard returns the plain map, with a
+    # warning; what the user gets without the calibration is what is compared.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeconvolutionWarning)
+        nominal_retrieval = Retriever.for_frame(noisy, "deconvolve", oversample="exact")
+        nominal = _error(nominal_retrieval.retrieve(noisy))
     assert calibrated < 1.1 * oracle  # as good as knowing the true reference
     assert calibrated < nominal / 5
 
