@@ -31,7 +31,7 @@ import numpy as np
 from tiwfs.analysis.bench.raytrace import HUBBLE, optiland_tracer, pupil_points
 from tiwfs.analysis.bench.timing import interleaved_seconds, ratio_table
 from tiwfs.optics.raytrace.files.prescription import load_prescription
-from tiwfs.optics.raytrace.wavefront import launch
+from tiwfs.optics.raytrace.launch import launch
 
 
 def main(rounds: int = 10) -> int:

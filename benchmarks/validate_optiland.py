@@ -39,14 +39,10 @@ from importlib.resources import files
 import numpy as np
 
 from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import (
-    launch,
-    opd,
-    pupil_map,
-    reference_sphere,
-)
+from tiwfs.optics.raytrace.wavefront import opd, pupil_map, reference_sphere
 
 HUBBLE = files("tiwfs.optics.raytrace") / "examples" / "hubble.toml"
 FIELDS_DEG = (0.0, 0.1)

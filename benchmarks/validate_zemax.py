@@ -60,9 +60,10 @@ from tiwfs.optics.raytrace.files.agf import read_zemax_text
 from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.files.zemax import load_zmx
 from tiwfs.optics.raytrace.files.zemax_export import write_zmx
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import launch, pupil_map
+from tiwfs.optics.raytrace.wavefront import pupil_map
 
 ROOT = Path(__file__).resolve().parent.parent
 ZMX = ROOT / "tests" / "optics" / "raytrace" / "zmx"

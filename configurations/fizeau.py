@@ -18,9 +18,9 @@ from tiwfs.configurations.degrees_of_freedom import FIZEAU, DegreesOfFreedom
 from tiwfs.configurations.elements import DelayLine, amplitude_ratio
 from tiwfs.configurations.layout import Layout, TwoArms, cached_property
 from tiwfs.configurations.telescope import Telescope
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.surfaces import CircularAperture
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
-from tiwfs.optics.raytrace.wavefront import launch
 
 
 def main_arm(telescope: Telescope, layout: Layout, wavelength: float) -> OpticalSystem:

@@ -30,9 +30,10 @@ from tiwfs.optics.pupil import zernike
 from tiwfs.optics.pupil.apertures import Aperture
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.pupil.sampling import Geometry
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import ReferenceSphere, launch, opd, reference_sphere
+from tiwfs.optics.raytrace.wavefront import ReferenceSphere, opd, reference_sphere
 
 
 class cached_property:

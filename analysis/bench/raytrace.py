@@ -13,8 +13,8 @@ import numpy as np
 
 from tiwfs.analysis.bench.timing import call_seconds
 from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import launch
 
 HUBBLE = files("tiwfs.optics.raytrace") / "examples" / "hubble.toml"
 

@@ -34,7 +34,7 @@ from scipy.ndimage import distance_transform_edt, map_coordinates
 
 from tiwfs.analysis.comparison.cases import ComparisonCase
 from tiwfs.analysis.comparison.sensors import read_out
-from tiwfs.analysis.comparison.tiwfs_sensors import _sampling, reference_diameter
+from tiwfs.analysis.comparison.tiwfs_sensors import case_sampling, reference_diameter
 from tiwfs.analysis.paper.cases import BASELINE
 from tiwfs.optics.io.frame import Frame
 from tiwfs.optics.pupil.grid import PupilGrid
@@ -178,7 +178,7 @@ def fine_focal_image(
 
 def _tiwfs_fields(case: ComparisonCase, wavelength: float):
     """The main and reference arms' focal fields on the detector's sub-pixel points."""
-    sampling = _sampling(case, wavelength)
+    sampling = case_sampling(case, wavelength)
     geometry = Geometry(case.radius, reference_diameter(case) / 2, BASELINE)
     main = fine_pupil(case)
     axis = main.grid.axis()

@@ -54,7 +54,7 @@ def reference_diameter(case: ComparisonCase) -> float:
     return CASES[number - 1].reference_diameter
 
 
-def _sampling(case: ComparisonCase, wavelength: float) -> Sampling:
+def case_sampling(case: ComparisonCase, wavelength: float) -> Sampling:
     """The detector whose OTF pixel is the case's pupil pixel at ``case.wavelength``."""
     pitch = Sampling.from_pupil_pixel(
         ARRAY_SIZE, case.wavelength, FOCAL_LENGTH, case.grid.pixel
@@ -100,7 +100,7 @@ def simulate_frames(
     received : float
         Photons all these frames received, the reference hole's included.
     """
-    sampling = _sampling(case, wavelength)
+    sampling = case_sampling(case, wavelength)
     geometry = Geometry(case.radius, reference_diameter(case) / 2, BASELINE)
     pixel = sampling.pupil_pixel
     pupil = two_arm_pupil(

@@ -13,10 +13,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from tiwfs.configurations.geometry3d.solids import ellipse, rectangle
+from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.object_space import field_direction
 from tiwfs.optics.raytrace.placement import Placement
 from tiwfs.optics.raytrace.surfaces import CircularAperture, RectangularAperture
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
-from tiwfs.optics.raytrace.wavefront import field_direction, launch
 
 RING_RAYS = 48
 """Rim rays traced to find the beam footprint on each surface."""

@@ -17,8 +17,9 @@ from tiwfs.configurations.geometry3d.footprints import beam_segments
 from tiwfs.configurations.geometry3d.meshes import element_meshes
 from tiwfs.configurations.geometry3d.solids import coincide
 from tiwfs.configurations.layout import TwoArms
+from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.object_space import field_direction
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import field_direction, launch
 
 
 @dataclass(frozen=True)

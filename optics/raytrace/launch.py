@@ -15,7 +15,6 @@ import numpy as np
 from tiwfs.optics.raytrace.aiming import aim
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.object_space import incoming_rays
-from tiwfs.optics.raytrace.object_space import object_point as object_point  # re-exported
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, TraceResult
 

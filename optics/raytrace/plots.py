@@ -16,9 +16,11 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.object_space import field_direction
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import PupilMap, SpotDiagram, field_direction, launch
+from tiwfs.optics.raytrace.wavefront import PupilMap, SpotDiagram
 
 _DPI = 120
 

@@ -46,15 +46,12 @@ import numpy as np
 
 from tiwfs.optics.pupil import zernike
 from tiwfs.optics.pupil.grid import PupilGrid
+from tiwfs.optics.raytrace.launch import trace_chief
 from tiwfs.optics.raytrace.namespace import casadi_namespace
+from tiwfs.optics.raytrace.object_space import field_direction
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
-from tiwfs.optics.raytrace.wavefront import (
-    field_direction,
-    reference_sphere,
-    step_to_sphere,
-    trace_chief,
-)
+from tiwfs.optics.raytrace.wavefront import reference_sphere, step_to_sphere
 
 #: Element fields :func:`substitute` can replace: shape, spacing and placement.
 FIELDS = (

@@ -33,10 +33,7 @@ import numpy as np
 from tiwfs.optics.pupil import zernike
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.raytrace.launch import chief_ray, launch
-from tiwfs.optics.raytrace.launch import trace_chief as trace_chief  # re-exported
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.object_space import field_direction as field_direction  # re-exported
-from tiwfs.optics.raytrace.object_space import object_point as object_point  # re-exported
 from tiwfs.optics.raytrace.paraxial import paraxial_data
 from tiwfs.optics.raytrace.system import FAILURE_NAMES, OpticalSystem, TraceResult
 

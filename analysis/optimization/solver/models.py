@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from tiwfs.optics.raytrace.launch import trace_chief
 from tiwfs.optics.raytrace.namespace import casadi_namespace
 from tiwfs.optics.raytrace.paraxial import FirstOrder, first_order
 from tiwfs.optics.raytrace.symbolic import (
@@ -43,7 +44,6 @@ from tiwfs.optics.raytrace.symbolic import (
     zernike_terms,
 )
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import trace_chief
 
 #: Probe steps of a binding, in the degree of freedom's SI unit (m or rad; conics and other
 #: numbers): small enough to stay linear where the layout is affine, large enough for 1e-9.

@@ -42,10 +42,12 @@ from typing import Any
 import numpy as np
 
 from tiwfs.analysis.optimization.solver.models import ArmModel, TwoArmModel
+from tiwfs.optics.raytrace.launch import trace_chief
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
+from tiwfs.optics.raytrace.object_space import field_direction
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
-from tiwfs.optics.raytrace.wavefront import field_direction, opd, trace_chief
+from tiwfs.optics.raytrace.wavefront import opd
 
 #: Names of the modes ``rms_wfe`` can remove, as Noll indices.
 REMOVABLE = {"piston": (1,), "tilt": (2, 3), "focus": (4,)}

@@ -61,8 +61,8 @@ def test_layout_exports_each_arm_as_toml_and_zmx_that_trace_alike(tmp_path, caps
 
     from tiwfs.optics.raytrace.files.prescription import load_prescription
     from tiwfs.optics.raytrace.files.zemax import load_zmx
+    from tiwfs.optics.raytrace.launch import launch
     from tiwfs.optics.raytrace.paraxial import first_order
-    from tiwfs.optics.raytrace.wavefront import launch
 
     design = "configurations/examples/fizeau_0p5m.toml"
     assert main(["layout", design, "--export-prescriptions", str(tmp_path)]) == 0

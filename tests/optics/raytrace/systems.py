@@ -82,7 +82,7 @@ def rays_at_image(system: OpticalSystem, field=(0.0, 0.0)):
     the rays that fail, such as those a central obscuration stops)."""
     import numpy as np
 
-    from tiwfs.optics.raytrace.wavefront import launch
+    from tiwfs.optics.raytrace.launch import launch
 
     r = system.entrance_pupil_diameter / 2.0
     x, y = np.meshgrid(np.linspace(-0.7 * r, 0.7 * r, 5), np.linspace(-0.7 * r, 0.7 * r, 5))

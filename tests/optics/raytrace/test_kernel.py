@@ -17,9 +17,9 @@ import pytest
 from tiwfs.optics.raytrace import kernel as kernel_package
 from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.kernel import compiled as kernel
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.surfaces import RectangularAperture, Shape
 from tiwfs.optics.raytrace.system import KERNEL_RAYS, CoordinateBreak, OpticalSystem, Surface
-from tiwfs.optics.raytrace.wavefront import launch
 
 from .systems import WATER_LIKE, singlet, two_mirror
 

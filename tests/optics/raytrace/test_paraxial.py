@@ -115,8 +115,8 @@ def test_thin_lens_at_finite_conjugates_images_by_the_lens_equation(distance):
 def test_leading_coordinate_break_moves_the_entrance_pupil_with_the_stop():
     # A stop 0.5 m further along the axis: its pupil moves with it, and an off-axis chief
     # ray aimed at it crosses the stop at its centre.
+    from tiwfs.optics.raytrace.launch import launch
     from tiwfs.optics.raytrace.system import CoordinateBreak
-    from tiwfs.optics.raytrace.wavefront import launch
 
     mirror_stop = Surface(Shape.from_radius(-2.0, -1.0), -1.0, mirror=True, stop=True)
     moved = OpticalSystem((CoordinateBreak(thickness=0.5), mirror_stop, Surface()), 0.2)

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.materials import ConstantIndex, glass
 from tiwfs.optics.raytrace.surfaces import CircularAperture, Shape
 from tiwfs.optics.raytrace.system import (
@@ -15,7 +16,7 @@ from tiwfs.optics.raytrace.system import (
     OpticalSystem,
     Surface,
 )
-from tiwfs.optics.raytrace.wavefront import launch, pupil_map
+from tiwfs.optics.raytrace.wavefront import pupil_map
 
 from .systems import WAVELENGTH, mirror, singlet
 

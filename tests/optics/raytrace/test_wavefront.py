@@ -9,13 +9,12 @@ import pytest
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry
 from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.object_space import field_direction, object_point
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.surfaces import Shape
 from tiwfs.optics.raytrace.system import OpticalSystem, Surface
 from tiwfs.optics.raytrace.wavefront import (
-    field_direction,
-    launch,
-    object_point,
     opd,
     opd_function,
     pupil_map,
