@@ -7,6 +7,7 @@ import shlex
 import time
 
 from tiwfs.analysis.cli.options import count, number, output_folder
+from tiwfs.analysis.cli.runner_options import add_runner_options, runner_errors, runner_options
 
 #: The largest photon budget accepted: beyond it the Poisson draws lose integer precision.
 MAX_PHOTONS = 1e15
@@ -22,7 +23,9 @@ def register(commands) -> None:
         help="tiwfs beside Shack-Hartmann, Gerchberg-Saxton and phase diversity",
         description="Run every sensor on the same wavefronts (Table 1's cases, an 18-segment "
         "pupil, a defocus ramp) and photon budgets; print a table and write DIR/results.json "
-        "and DIR/report.html.",
+        "and DIR/report.html. Each measurement is one trial of the study runner (--workers, "
+        "--scheduler, --resume as for tiwfs tolerance), seeded by its place in the run: the "
+        "same numbers on any executor.",
     )
     compare.add_argument(
         "--out", required=True, type=output_folder, help="output folder (made if missing)"
@@ -58,6 +61,7 @@ def register(commands) -> None:
         "finer pupil with pixel-integrated detectors and HCIPy's Shack-Hartmann, so that no "
         "reconstructor inverts the transform that made its frames (docs/comparison.md)",
     )
+    add_runner_options(compare)
     compare.set_defaults(run=run)
 
 
@@ -78,7 +82,9 @@ def run(args: argparse.Namespace) -> int:
         from tiwfs.analysis.comparison.independent_sensors import independent_sensors
 
         sensors = independent_sensors()
-    built, measurements = run_comparison(cases, photons, sensors, seed=args.seed)
+    with runner_errors():
+        built, measurements = run_comparison(cases, photons, sensors, args.seed, args.out,
+                                             **runner_options(args))  # fmt: skip
     # The run as a command line that repeats it, whatever started it (a shell, main(argv)).
     command = shlex.join(
         ["tiwfs", "compare", "--cases", *cases, "--photons", *(f"{p:.12g}" for p in photons),

@@ -5,10 +5,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Iterator
 
 from tiwfs.analysis.cli.options import count
 
-__all__ = ["add_runner_options", "runner_options"]
+__all__ = ["add_runner_options", "runner_errors", "runner_options"]
 
 
 def add_runner_options(parser: argparse.ArgumentParser) -> None:
@@ -48,3 +50,19 @@ def runner_options(args: argparse.Namespace) -> dict:
         "workers": args.workers,
         "progress": False if args.quiet else None,
     }
+
+
+@contextlib.contextmanager
+def runner_errors() -> Iterator[None]:
+    """Around a study run by a command: the runner's errors name the option, not the keyword.
+
+    The library's hint (:data:`~tiwfs.analysis.execution.results.RESUME_HINT`) names both
+    ``resume=True`` and ``--resume``; on the command line only the option exists.
+    """
+    from tiwfs.analysis.execution.results import RESUME_HINT, TrialsFailed
+
+    try:
+        yield
+    except (ValueError, TrialsFailed) as error:
+        error.args = (str(error).replace(RESUME_HINT, "--resume"),)
+        raise

@@ -6,7 +6,7 @@ import argparse
 
 from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import limits, output_folder, wavelength_limits_option
-from tiwfs.analysis.cli.runner_options import add_runner_options, runner_options
+from tiwfs.analysis.cli.runner_options import add_runner_options, runner_errors, runner_options
 
 
 def register(commands) -> None:
@@ -24,18 +24,13 @@ def register(commands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tiwfs.analysis.execution.results import RESUME_HINT, TrialsFailed
     from tiwfs.analysis.tolerancing.run import run_study
     from tiwfs.analysis.tolerancing.study import load_study
 
     check_kind(args.study, "tolerance study")
     study = load_study(args.study, limits(args))
-    try:
+    with runner_errors():
         paths, results = run_study(study, args.out, **runner_options(args))
-    except (ValueError, TrialsFailed) as error:
-        # The library's hint names its keyword and the option; here only the option exists.
-        error.args = (str(error).replace(RESUME_HINT, "--resume"),)
-        raise
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     if "monte_carlo" in results:
         stats = results["monte_carlo"]["statistics"]

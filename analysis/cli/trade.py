@@ -12,7 +12,7 @@ from tiwfs.analysis.cli.options import (
     output_folder,
     wavelength_limits_option,
 )
-from tiwfs.analysis.cli.runner_options import add_runner_options, runner_options
+from tiwfs.analysis.cli.runner_options import add_runner_options, runner_errors, runner_options
 
 
 def register(commands) -> None:
@@ -48,7 +48,9 @@ def run(args: argparse.Namespace) -> int:
     for design in args.designs:
         check_kind(design, "layout design")
     settings = Settings(n=args.n, pupil_samples=args.pupil_samples)
-    paths, rows = run_trade(args.designs, args.out, settings, limits(args), **runner_options(args))
+    with runner_errors():
+        paths, rows = run_trade(args.designs, args.out, settings, limits(args),
+                                **runner_options(args))  # fmt: skip
     print(format_trade(rows, args.designs))
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
     return 0

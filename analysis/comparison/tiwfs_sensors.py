@@ -84,6 +84,45 @@ def _main_opd(case: ComparisonCase, pixel: float):
     return opd
 
 
+#: The noiseless frames of the last case simulated in this process, by wavelength and steps:
+#: a case's frames are the same at every photon budget and for every row that reads them
+#: (plain, deconvolved, the two-wavelength row's lambda_1), so each is drawn once per case.
+_NOISELESS: dict = {}
+
+
+def noiseless_frames(
+    case: ComparisonCase, wavelength: float, steps: tuple[float, ...] | None
+) -> tuple[list[Frame], tuple[float, float]]:
+    """The forward model's noiseless frames of ``case`` at ``wavelength`` (one per step).
+
+    Returns
+    -------
+    frames : list of Frame
+        Noiseless images (any normalisation), computed once per case, wavelength and steps.
+    areas : tuple of float
+        The transmitted areas (m^2, ``sum amplitude^2`` times the pixel area) of the main
+        pupil and of the reference hole.
+    """
+    case_key = (case.name, case.grid.n, case.grid.pixel, case.phase.tobytes())
+    if _NOISELESS.get("case") != case_key:
+        _NOISELESS.clear()  # one case at a time: a phase-shifting case holds 4 frames of 1024^2
+        _NOISELESS["case"] = case_key
+    key = (float(wavelength), steps)
+    if key not in _NOISELESS:
+        sampling = case_sampling(case, wavelength)
+        geometry = Geometry(case.radius, reference_diameter(case) / 2, BASELINE)
+        pixel = sampling.pupil_pixel
+        pupil = two_arm_pupil(
+            ARRAY_SIZE, pixel, geometry, main_opd=_main_opd(case, pixel),
+            main_aperture=case.aperture,
+        )  # fmt: skip
+        areas = tuple(
+            float(np.sum(arm.amplitude**2)) * pixel**2 for arm in (pupil.main, pupil.reference)
+        )
+        _NOISELESS[key] = (ForwardModel(sampling).frames(pupil, steps), areas)
+    return _NOISELESS[key]
+
+
 def simulate_frames(
     case: ComparisonCase,
     wavelength: float,
@@ -100,16 +139,9 @@ def simulate_frames(
     received : float
         Photons all these frames received, the reference hole's included.
     """
-    sampling = case_sampling(case, wavelength)
-    geometry = Geometry(case.radius, reference_diameter(case) / 2, BASELINE)
-    pixel = sampling.pupil_pixel
-    pupil = two_arm_pupil(
-        ARRAY_SIZE, pixel, geometry, main_opd=_main_opd(case, pixel), main_aperture=case.aperture
-    )
-    areas = [float(np.sum(arm.amplitude**2)) * pixel**2 for arm in (pupil.main, pupil.reference)]
+    noiseless, areas = noiseless_frames(case, wavelength, steps)
     # The budget is the main pupil's light; the reference receives the same density on top.
     received = photons / areas[0] * sum(areas)
-    noiseless = ForwardModel(sampling).frames(pupil, steps)
     share = received / len(noiseless)
     frames = [
         replace(frame, data=read_out(frame.data, share, rng).astype(np.float32))

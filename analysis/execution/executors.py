@@ -17,6 +17,11 @@ loop is left by an exception (they run again on resume).
 ``accepting``
     False once the executor can take no more trials (a local worker died).
 
+Every trial runs with one BLAS thread (:func:`use_one_blas_thread`), whichever executor runs it:
+the local pool's processes already fill the cores, a threaded BLAS on a trial's small
+products runs several times slower on a busy machine, and the same setting everywhere keeps
+a study's numbers identical on every executor.
+
 dask and distributed are imported only when a scheduler address is given.
 """
 
@@ -45,6 +50,7 @@ __all__ = [
     "TrialFunction",
     "execute_trial",
     "executor_kind",
+    "use_one_blas_thread",
     "open_executor",
     "submit_windowed",
     "usable_cores",
@@ -62,8 +68,30 @@ def execute_trial(
     its text travels back.
     """
     start = time.perf_counter()
+    use_one_blas_thread()
     result = function(index, trial_generator(seed, index), context)
     return encode_result(result), time.perf_counter() - start
+
+
+_BLAS_LIMIT: list = []  # this process's one-thread BLAS limit, once set
+
+
+def use_one_blas_thread() -> None:
+    """From now on, run this process's BLAS (numpy's and scipy's OpenBLAS or MKL) on one thread.
+
+    Why: two worker processes on two cores, each with a two-thread BLAS, spend their time
+    waking threads for small products; measured on the shared 2-core machine, one phase-
+    diversity retrieval of ``tiwfs compare`` (L-BFGS over 13 000 pixels, ~6 000 dot products)
+    took 19 s with two BLAS threads and 6 s with one, to the same iterate.  The limit is kept
+    for the rest of the process (not restored after the study): with OpenBLAS 0.3.31 a limit
+    restored by one thread is not taken again from another (measured), so that threads of one
+    process running trials (a threaded dask worker) would not all get one BLAS thread.
+    """
+    if not _BLAS_LIMIT:
+        import scipy.linalg  # noqa: F401  (loads scipy's BLAS, so that it is limited too)
+        from threadpoolctl import threadpool_limits
+
+        _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
 def usable_cores() -> int:

@@ -37,6 +37,8 @@ from __future__ import annotations
 import socket
 import time
 import urllib.parse
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -54,9 +56,9 @@ from tiwfs.analysis.execution.results import (
     TrialsFailed,
     index_ranges,
 )
-from tiwfs.analysis.execution.store import TrialStore
+from tiwfs.analysis.execution.store import TrialStore, study_key
 
-__all__ = ["check_executor", "check_store", "run_trials"]
+__all__ = ["RunnerMap", "check_executor", "check_store", "run_trials", "serial_map"]
 
 
 def run_trials(
@@ -226,3 +228,51 @@ def check_store(store: TrialStore, count: int, seed: int, resume: bool) -> set[i
         )
     store.record_seed(seed)
     return done
+
+
+class RunnerMap:
+    """``map(function, items)`` on the study runner: item ``i`` is trial ``i``, stored.
+
+    For studies made of independent evaluations (the points of a sweep): each call runs
+    ``function(item)`` for every item through :func:`run_trials` (so on the executor, resumable,
+    with the same results in any order: nothing is drawn at random here) and returns the
+    values in item order.  Call ``n`` (from 1) of the map keeps its trials in
+    ``FOLDER/NAME-n.sqlite``, keyed by the function and the items' reprs.
+
+    Parameters
+    ----------
+    folder : str or Path
+        Where the stores go (created if absent).
+    name : str
+        The stores' file-name stem (e.g. the sweep's name).
+    **runner
+        To :func:`run_trials`: ``resume``, ``scheduler``, ``workers``, ``progress``.
+    """
+
+    def __init__(self, folder: str | Path, name: str, **runner: Any):
+        self.folder, self.name, self.runner, self.calls = Path(folder), name, runner, 0
+
+    def __call__(self, function: Callable[[Any], Any], items: Sequence[Any]) -> list:
+        """``[function(item) for item in items]``, each a trial; values JSON-able (NaN and
+        infinity come back as None, as from every trial store)."""
+        items = list(items)
+        self.calls += 1
+        key = study_key(function=f"{function.__module__}.{function.__qualname__}",
+                        items=[repr(item) for item in items])  # fmt: skip
+        path = self.folder / f"{self.name}-{self.calls}.sqlite"
+        with TrialStore(path, key) as store:
+            results = run_trials(_mapped, len(items), store, context=(function, items),
+                                 **self.runner)  # fmt: skip
+        return [result["value"] for result in results]
+
+
+def _mapped(index: int, rng: np.random.Generator, context: tuple) -> dict:
+    """Item ``index`` of a :class:`RunnerMap` call; ``rng`` goes unused (the item says all)."""
+    function, items = context
+    return {"value": function(items[index])}
+
+
+def serial_map(function: Callable[[Any], Any], items: Sequence[Any]) -> list:
+    """``[function(item) for item in items]`` in this process, unstored: a
+    :class:`RunnerMap` stand-in for code run outside a study."""
+    return [function(item) for item in items]

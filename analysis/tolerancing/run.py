@@ -2,10 +2,10 @@
 
 Sensitivity and inverse sensitivity run in this process; the Monte Carlo trials go through
 :mod:`tiwfs.analysis.execution.runner` (each persisted as it completes in
-``DIR/trials.sqlite``, resumable, local processes or a dask cluster); the sweeps of
-:mod:`tiwfs.analysis.tolerancing.sweeps` run here.  The report
-(:mod:`tiwfs.analysis.reporting.report`) holds every table and figure, the study and design
-files echoed, the software versions and the seed.
+``DIR/trials.sqlite``, resumable, local processes or a dask cluster), and so do the points
+of the sweeps of :mod:`tiwfs.analysis.tolerancing.sweeps` (``DIR/sweeps/NAME-n.sqlite``).
+The report (:mod:`tiwfs.analysis.reporting.report`) holds every table and figure, the study
+and design files echoed, the software versions and the seed.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from tiwfs.analysis.execution.runner import check_executor, check_store, run_trials
+from tiwfs.analysis.execution.runner import RunnerMap, check_executor, check_store, run_trials
 from tiwfs.analysis.execution.store import TrialStore, lock_folder, study_key
 from tiwfs.analysis.reporting import report
 from tiwfs.analysis.reporting.canvas import agg_figure
@@ -34,6 +34,8 @@ from tiwfs.analysis.tolerancing.study import StudyFile
 from tiwfs.analysis.tolerancing.sweeps import SWEEPS
 
 NM = 1e9
+#: The folder (under the study's output folder) of the sweeps' trial stores.
+SWEEP_FOLDER = "sweeps"
 
 
 def _design_section(study_file: StudyFile) -> report.Section:
@@ -193,7 +195,7 @@ def run_study(
     """
     study = study_file.study
     with lock_folder(out) as out, _trial_store(study_file, out, runner) as store:
-        results, sections = _analyses(study_file, store, runner)
+        results, sections = _analyses(study_file, out, store, runner)
         summary = (
             f"Tolerance study {study_file.name!r} of a {study.layout.KIND} layout. The "
             f"criterion is the wavefront sensor's own retrieval error ({study.criterion}), in "
@@ -236,9 +238,10 @@ def _trial_store(
 
 
 def _analyses(
-    study_file: StudyFile, store: TrialStore | None, runner: dict[str, Any]
+    study_file: StudyFile, out: Path, store: TrialStore | None, runner: dict[str, Any]
 ) -> tuple[dict[str, Any], list[report.Section]]:
-    """The results and report sections of every analysis of the study, in its order."""
+    """The results and report sections of every analysis of the study, in its order; each
+    sweep's points run on the study runner, stored under ``out/sweeps/``."""
     study = study_file.study
     sections = [_design_section(study_file)]
     results: dict[str, Any] = {"name": study_file.name, "criterion": study.criterion}
@@ -261,7 +264,8 @@ def _analyses(
         sections.append(_monte_carlo_section(stats, study.criterion, level))
     for name in study_file.analyses:
         if name in SWEEPS:
-            sweep = SWEEPS[name](study.layout, study.settings)
+            points = RunnerMap(out / SWEEP_FOLDER, name, **runner)
+            sweep = SWEEPS[name](study.layout, study.settings, points=points)
             results.setdefault("sweeps", {})[name] = {
                 "x": sweep.x, "curves": sweep.curves, "expected": sweep.expected,
                 "finding": sweep.finding,

@@ -5,19 +5,29 @@ Every sweep evaluates the study's layout with
 retrieved from the frame alone) over one parameter and returns a :class:`Sweep`: the x
 values, the measured curves (SI), an analytic expectation where physics gives one, and a
 matplotlib figure.  ``SWEEPS`` maps the study-file names to the functions.
+
+The points of a sweep are independent evaluations, handed to ``points``, a map over them:
+:func:`~tiwfs.analysis.execution.runner.serial_map` by default (in this process), or a
+:class:`~tiwfs.analysis.execution.runner.RunnerMap` (``tiwfs tolerance`` passes one), which runs
+each point as a trial of the study runner (local processes, a dask cluster, resumable).  The
+point functions are module-level, so that the items ``(layout, settings, ...)`` travel to the
+workers; nothing is drawn at random but the seeded noise frames, so the numbers are the same on
+any executor.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 from scipy.special import j1
 
+from tiwfs.analysis.execution.runner import serial_map
 from tiwfs.analysis.reporting.canvas import agg_figure
 from tiwfs.analysis.tolerancing.criterion import Evaluator, Settings
 from tiwfs.configurations.layout import Layout
@@ -99,6 +109,32 @@ wavefront would hide some errors (a real central term overlapping the lobe does 
 zero phase)."""
 
 
+#: A map over a sweep's points: ``points(function, items) -> [function(item), ...]``.
+PointMap = Callable[[Callable[[Any], Any], Sequence[Any]], list]
+
+
+def _error(item: tuple) -> float:
+    """The retrieval error (m RMS) of ``(layout, settings)``, or of ``(layout, settings,
+    seed)`` with the noise frames drawn from ``numpy.random.default_rng(seed)``."""
+    layout, settings, *seed = item
+    rng = np.random.default_rng(seed[0]) if seed else None
+    return Evaluator(layout, settings).evaluate(layout, rng)["rms"]
+
+
+def _overlapping_error(item: tuple) -> float:
+    """:func:`_error` of a baseline below ``3R + r``, whose overlap is on purpose: the finding
+    says so once, instead of the layout's and the geometry's warnings at every point."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", r"baseline .*3R \+ r")
+        return _error(item)
+
+
+def _visibility_of(item: tuple) -> float:
+    """The fringe visibility of ``(layout, settings)``."""
+    layout, settings = item
+    return Evaluator(layout, settings).evaluate(layout)["visibility"]
+
+
 def probed(settings: Settings, wavelength: float) -> Settings:
     """The settings with the probe aberration when they measure none."""
     if settings.reference_aberration:
@@ -106,27 +142,28 @@ def probed(settings: Settings, wavelength: float) -> Settings:
     return replace(settings, reference_aberration={j: c * wavelength for j, c in PROBE.items()})
 
 
-def baseline_sweep(layout: Layout, settings: Settings, ratios=None) -> Sweep:
+def baseline_sweep(
+    layout: Layout, settings: Settings, ratios=None, *, points: PointMap = serial_map
+) -> Sweep:
     """Retrieval error against ``B / R``; eq. 14 asks for ``B > 3R + r``."""
     geometry = layout.arms.geometry
     big_r, small_r = geometry.pupil_radius, geometry.reference_radius
     ratios = np.linspace(2.6, 4.6, 9) if ratios is None else np.asarray(ratios)
     loose = replace(probed(settings, layout.arms.wavelength), allow_overlap=True)
-    errors = []
+    moved = []
     with warnings.catch_warnings():
-        # The points below 3R + r overlap the lobes on purpose: the finding says so once,
-        # instead of the layout's and the geometry's warnings at every point.
+        # The points below 3R + r overlap the lobes on purpose (see _overlapping_error).
         warnings.filterwarnings("ignore", r"baseline .*3R \+ r")
         for ratio in ratios:
-            moved = replace(
+            moved.append(replace(
                 layout,
                 baseline=float(ratio * big_r),
                 perturbation={},
                 balance=None,
                 allow_overlap=True,
                 **_reset(layout),
-            )
-            errors.append(Evaluator(moved, loose).evaluate(moved)["rms"])
+            ))  # fmt: skip
+    errors = points(_overlapping_error, [(design, loose) for design in moved])
     threshold = (3 * big_r + small_r) / big_r
     sweep = Sweep(
         "baseline",
@@ -154,7 +191,9 @@ def _reset(layout: Layout) -> dict:
     return {"pointing": None, "m2_section": None} if hasattr(layout, "pointing") else {}
 
 
-def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) -> Sweep:
+def reference_quality_sweep(
+    layout: Layout, settings: Settings, ptv_waves=None, *, points: PointMap = serial_map
+) -> Sweep:
     """Retrieval error against reference-arm tilt and defocus up to lambda / 2 PTV.
 
     The paper (section 4) states that lambda / 4 PTV of either costs half the method's
@@ -169,16 +208,16 @@ def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) 
     # A reference tilt passes into the measured map as a tilt; judged with tilt removed too.
     cases = [("tilt", False), ("tilt", True), ("defocus", False)]
 
-    def error(label: str, untilted: bool, ptv: float) -> float:
-        """The retrieval error (m RMS) with ``ptv`` waves PTV of ``label`` on the reference."""
+    def point(label: str, untilted: bool, ptv: float) -> tuple[Layout, Settings]:
+        """The layout and settings with ``ptv`` waves PTV of ``label`` on the reference."""
         noll, scale = per_ptv[label]
         terms = {noll: ptv * wavelength * scale} if ptv else {}
-        judged = replace(settings, reference_arm_aberration=terms, remove_tilt=untilted)
-        return Evaluator(layout, judged).evaluate(layout)["rms"]
+        return layout, replace(settings, reference_arm_aberration=terms, remove_tilt=untilted)
 
-    for label, untilted in cases:
+    errors = points(_error, [point(*case, ptv) for case in cases for ptv in ptv_waves])
+    for n, (label, untilted) in enumerate(cases):
         name = f"error, reference {label}{', tilt removed' if untilted else ''} [nm RMS]"
-        curves[name] = _nm([error(label, untilted, ptv) for ptv in ptv_waves])
+        curves[name] = _nm(errors[n * len(ptv_waves) : (n + 1) * len(ptv_waves)])
     sweep = Sweep(
         "reference_quality",
         "Reference-arm tilt and defocus",
@@ -195,14 +234,15 @@ def reference_quality_sweep(layout: Layout, settings: Settings, ptv_waves=None) 
     )
     # A reference tilt can lower the error (its sign matters): said, with the same tilt of
     # the opposite sign measured, rather than left as an unexplained dip below nominal.
-    dips, opposites = [], []
+    dips, opposite = [], []
     for (label, untilted), (name, values) in zip(cases, curves.items(), strict=True):
         lowest = int(np.argmin(values))
         if label == "tilt" and values[lowest] < values[0]:
             term = f"lambda/{1 / ptv_waves[lowest]:.3g} PTV of {_reference_term(name)}"
             dips.append(f"{values[lowest]:.3g} against {values[0]:.3g} nm at {term}")
-            opposites.append(f"{error(label, untilted, -ptv_waves[lowest]) * 1e9:.3g} nm")
+            opposite.append(point(label, untilted, -ptv_waves[lowest]))
     if dips:
+        opposites = [f"{value * 1e9:.3g} nm" for value in points(_error, opposite)]
         sweep.finding += (
             " A small reference tilt lowers the error below its untilted level ("
             + "; ".join(dips)
@@ -221,7 +261,30 @@ def _visibility(layout: Layout, settings: Settings, delay: float) -> float:
     return Evaluator(layout, settings).evaluate(layout.perturbed(delay_error=delay))["visibility"]
 
 
-def delay_sweep(layout: Layout, settings: Settings, fractions=None, drop: float = 0.9) -> Sweep:
+def _delay_tolerance(item: tuple) -> float:
+    """The OPD (m) at which ``(layout, settings)``'s visibility falls to ``drop`` of its
+    zero-OPD value, searched below ``0.8 coherence``: item ``(layout, settings, coherence,
+    drop)``."""
+    layout, band, coherence, drop = item
+    # Relative to the same band at zero OPD: the band's own radial smearing of the lobe
+    # is not the delay line's doing.
+    zero = _visibility(layout, band, 0.0)
+    return brentq(
+        lambda d: _visibility(layout, band, d) - drop * zero,
+        0.0,
+        0.8 * coherence,
+        xtol=coherence * 1e-4,
+    )
+
+
+def delay_sweep(
+    layout: Layout,
+    settings: Settings,
+    fractions=None,
+    drop: float = 0.9,
+    *,
+    points: PointMap = serial_map,
+) -> Sweep:
     """Delay-line tolerance against bandwidth: the OPD at which visibility falls by ``drop``.
 
     A top-hat band of width ``dl`` gives fringes whose visibility at an OPD ``d`` is
@@ -232,22 +295,14 @@ def delay_sweep(layout: Layout, settings: Settings, fractions=None, drop: float 
         raise ValueError(f"the {layout.KIND} layout has no delay line (delay_error)")
     wavelength = layout.arms.wavelength
     fractions = np.array([0.01, 0.02, 0.04]) if fractions is None else np.asarray(fractions)
-    measured, expected = [], []
     x_sinc = brentq(lambda x: np.sinc(x) - drop, 1e-6, 1.0)
-    for fraction in fractions:
-        band = replace(settings, bandwidth=float(fraction * wavelength), spectral_samples=15)
-        coherence = wavelength / fraction  # lambda^2 / dl
-        # Relative to the same band at zero OPD: the band's own radial smearing of the lobe
-        # is not the delay line's doing.
-        zero = _visibility(layout, band, 0.0)
-        tolerance = brentq(
-            lambda d, b=band, z=zero: _visibility(layout, b, d) - drop * z,
-            0.0,
-            0.8 * coherence,
-            xtol=coherence * 1e-4,
-        )
-        measured.append(tolerance)
-        expected.append(x_sinc * coherence)
+    bands = [replace(settings, bandwidth=float(f * wavelength), spectral_samples=15)
+             for f in fractions]  # fmt: skip
+    coherences = [wavelength / fraction for fraction in fractions]  # lambda^2 / dl
+    items = [(layout, band, coherence, drop)
+             for band, coherence in zip(bands, coherences, strict=True)]  # fmt: skip
+    measured = points(_delay_tolerance, items)
+    expected = [x_sinc * coherence for coherence in coherences]
     sweep = Sweep(
         "delay_line",
         f"Delay-line tolerance (visibility {drop})",
@@ -264,15 +319,16 @@ def delay_sweep(layout: Layout, settings: Settings, fractions=None, drop: float 
     return _plot(sweep, "OPD tolerance [m]", log_x=True, log_y=True)
 
 
-def bandwidth_sweep(layout: Layout, settings: Settings, fractions=None) -> Sweep:
+def bandwidth_sweep(
+    layout: Layout, settings: Settings, fractions=None, *, points: PointMap = serial_map
+) -> Sweep:
     """Retrieval error against the full spectral bandwidth (top hat, balanced arms)."""
     wavelength = layout.arms.wavelength
     fractions = np.array([0.0, 0.01, 0.02, 0.05, 0.1]) if fractions is None else fractions
     settings = probed(settings, wavelength)
-    errors = []
-    for fraction in fractions:
-        band = replace(settings, bandwidth=float(fraction * wavelength), spectral_samples=9)
-        errors.append(Evaluator(layout, band).evaluate(layout)["rms"])
+    bands = [replace(settings, bandwidth=float(f * wavelength), spectral_samples=9)
+             for f in fractions]  # fmt: skip
+    errors = points(_error, [(layout, band) for band in bands])
     sweep = Sweep(
         "bandwidth",
         "Retrieval error against bandwidth",
@@ -283,15 +339,16 @@ def bandwidth_sweep(layout: Layout, settings: Settings, fractions=None) -> Sweep
     return _plot(sweep, ERROR)
 
 
-def source_size_sweep(layout: Layout, settings: Settings, x_values=None) -> Sweep:
+def source_size_sweep(
+    layout: Layout, settings: Settings, x_values=None, *, points: PointMap = serial_map
+) -> Sweep:
     """Visibility against source diameter, against ``|2 J1(x) / x|`` with ``x = pi theta B / l``."""
     arms = layout.arms
     scale = math.pi * arms.geometry.baseline / arms.wavelength
     x_values = np.linspace(0.25, 3.5, 7) if x_values is None else np.asarray(x_values)
-    measured = []
-    for x in x_values:
-        disk = replace(settings, source_diameter=float(x / scale), source_samples=6)
-        measured.append(Evaluator(layout, disk).evaluate(layout)["visibility"])
+    disks = [replace(settings, source_diameter=float(x / scale), source_samples=6)
+             for x in x_values]  # fmt: skip
+    measured = points(_visibility_of, [(layout, disk) for disk in disks])
     expected = [abs(2 * j1(x) / x) for x in x_values]
     worst = max(abs(m - e) for m, e in zip(measured, expected, strict=True))
     sweep = Sweep(
@@ -306,16 +363,20 @@ def source_size_sweep(layout: Layout, settings: Settings, x_values=None) -> Swee
     return _plot(sweep, "visibility")
 
 
-def noise_sweep(layout: Layout, settings: Settings, photons=None, seed: int = 0) -> Sweep:
+def noise_sweep(
+    layout: Layout,
+    settings: Settings,
+    photons=None,
+    seed: int = 0,
+    *,
+    points: PointMap = serial_map,
+) -> Sweep:
     """Retrieval error against photons per frame (photon noise and the read noise set)."""
     wavelength = layout.arms.wavelength
     photons = np.logspace(6, 9, 4) if photons is None else np.asarray(photons)
     settings = probed(settings, wavelength)
-    errors = []
-    for count in photons:
-        noisy = replace(settings, photons=float(count))
-        errors.append(Evaluator(layout, noisy).evaluate(layout, np.random.default_rng(seed))["rms"])
-    noiseless = Evaluator(layout, settings).evaluate(layout)["rms"]
+    noisy = [(layout, replace(settings, photons=float(count)), seed) for count in photons]
+    *errors, noiseless = points(_error, [*noisy, (layout, settings)])
     sweep = Sweep(
         "photon_noise",
         "Retrieval error against photon count",
@@ -329,7 +390,9 @@ def noise_sweep(layout: Layout, settings: Settings, photons=None, seed: int = 0)
     return _plot(sweep, ERROR, log_x=True, log_y=True)
 
 
-def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
+def sampling_sweep(
+    layout: Layout, settings: Settings, samples=None, *, points: PointMap = serial_map
+) -> Sweep:
     """Retrieval error against pupil sampling (pupil pixels across 2R, i.e. detector pitch)."""
     wavelength = layout.arms.wavelength
     if samples is None:
@@ -339,10 +402,7 @@ def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
         samples = np.floor(finest * np.array([0.4, 0.6, 0.8, 0.98]))
     samples = np.asarray(samples)
     settings = probed(settings, wavelength)
-    errors = [
-        Evaluator(layout, replace(settings, pupil_samples=float(s))).evaluate(layout)["rms"]
-        for s in samples
-    ]
+    errors = points(_error, [(layout, replace(settings, pupil_samples=float(s))) for s in samples])
     sweep = Sweep(
         "sampling",
         "Retrieval error against pupil sampling",
@@ -353,7 +413,7 @@ def sampling_sweep(layout: Layout, settings: Settings, samples=None) -> Sweep:
     return _plot(sweep, ERROR)
 
 
-SWEEPS: dict[str, Callable[[Layout, Settings], Sweep]] = {
+SWEEPS: dict[str, Callable[..., Sweep]] = {
     "baseline": baseline_sweep,
     "reference_quality": reference_quality_sweep,
     "delay_line": delay_sweep,

@@ -127,3 +127,49 @@ def test_every_row_records_the_method_that_made_its_map_and_the_fallbacks_are_co
     assert set(results["fallbacks"]) == {r["sensor"] for r in rows}
     table = (quick / "tables").glob("*.csv")
     assert any("fallbacks" in path.read_text() for path in table)
+
+
+def _without_timings(measurements):
+    """The rows of a run, less the wall-clock seconds (which no two runs share)."""
+    return [{k: v for k, v in m.row().items() if k != "seconds"} for m in measurements]
+
+
+def test_a_comparison_on_a_local_dask_cluster_equals_the_serial_run(tmp_path):
+    """Each measurement is one trial of the study runner: on a dask cluster (two worker threads
+    behind a real tcp:// scheduler) the rows are, to the last bit, those measured by calling
+    each sensor with its (seed, case, budget, sensor) generator (and one BLAS thread, as the
+    runner runs every trial), in the run's order; a rerun
+    with resume reads them back, and without it the folder is refused."""
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    from tiwfs.analysis.comparison.harness import run_comparison
+    from tiwfs.analysis.comparison.shack_hartmann_sensor import ShackHartmannSensor
+    from tiwfs.analysis.comparison.tiwfs_sensors import TiwfsSensor
+    from tiwfs.analysis.execution.executors import use_one_blas_thread
+
+    sensors = [TiwfsSensor("tiwfs plain"), ShackHartmannSensor()]
+    cases, photons, seed = ["defocus-2.0", "table1-case1"], [1e6, 1e8], 7
+    built, serial = run_comparison(cases, photons, sensors, seed, tmp_path / "serial",
+                                   scheduler="serial", progress=False)  # fmt: skip
+    # The defocus ramp runs at the largest budget only: 2 + 4 measurements.
+    order = [(m.case, m.photons, m.sensor) for m in serial]
+    assert order == [(c, p, s.name) for c, p in [(cases[0], 1e8), (cases[1], 1e6),
+                                                   (cases[1], 1e8)] for s in sensors]  # fmt: skip
+    for m in serial:  # each row is what its sensor measures with its own generator
+        k, j, i = cases.index(m.case), photons.index(m.photons), m.rank
+        use_one_blas_thread()  # as for every trial (the serial run has set it already)
+        direct = sensors[i].measure(built[k], m.photons, np.random.default_rng([seed, k, j, i]))
+        assert m.scores == score(built[k], direct.phase)
+        assert m.result.photons == direct.photons and m.result.notes == direct.notes
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.WARNING) as cluster:  # fmt: skip
+        _, remote = run_comparison(cases, photons, sensors, seed, tmp_path / "dask",
+                                   scheduler=cluster.scheduler_address, progress=False)  # fmt: skip
+    assert _without_timings(remote) == _without_timings(serial)
+    _, again = run_comparison(cases, photons, sensors, seed, tmp_path / "serial",
+                              scheduler="serial", resume=True, progress=False)  # fmt: skip
+    assert [m.row() for m in again] == [m.row() for m in serial]
+    with pytest.raises(ValueError, match="already holds 6 trials"):
+        run_comparison(cases, photons, sensors, seed, tmp_path / "serial", scheduler="serial")

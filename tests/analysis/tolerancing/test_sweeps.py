@@ -87,3 +87,36 @@ def test_a_reference_tilt_that_lowers_the_error_is_explained_with_its_opposite(l
     assert f"({tilt[1]:.3g} against {tilt[0]:.3g} nm at lambda/8 PTV of tilt;" in sweep.finding
     opposite = re.search(r"opposite sign raises it \(([\d.]+) nm", sweep.finding).group(1)
     assert float(opposite) > tilt[0]
+
+
+def test_sweeps_on_a_local_dask_cluster_equal_the_serial_runner(layout, tmp_path):
+    """Each point of a sweep is one trial of the study runner: on a dask cluster (two worker
+    threads behind a real tcp:// scheduler) the curves, the seeded noise included, are those
+    of the serial runner to the last bit; a rerun with resume reads the stored points back."""
+    import logging
+
+    distributed = pytest.importorskip("distributed")
+    from tiwfs.analysis.execution.runner import RunnerMap
+
+    def both(points):
+        visibility = source_size_sweep(layout, SMALL, x_values=[0.5, 2.0], points=points)
+        noise = noise_sweep(layout, SMALL, photons=[1e7, 1e9], seed=3, points=points)
+        return visibility.curves, noise.curves
+
+    serial = both(RunnerMap(tmp_path / "serial", "sweep", scheduler="serial", progress=False))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  protocol="tcp://", host="127.0.0.1", dashboard_address=None,
+                                  silence_logs=logging.WARNING) as cluster:  # fmt: skip
+        address = cluster.scheduler_address
+        remote = both(RunnerMap(tmp_path / "dask", "sweep", scheduler=address, progress=False))
+    assert remote == serial
+    assert sorted(path.name for path in (tmp_path / "serial").glob("*.sqlite")) == [
+        "sweep-1.sqlite", "sweep-2.sqlite"
+    ]  # fmt: skip
+    # The error at 1e7 photons exceeds the noiseless one: the noise was drawn on the workers.
+    assert serial[1]["error RMS [nm]"][0] > serial[1]["noiseless [nm]"][0]
+    again = both(RunnerMap(tmp_path / "serial", "sweep", scheduler="serial", resume=True,
+                           progress=False))  # fmt: skip
+    assert again == serial
+    with pytest.raises(ValueError, match="already holds 2 trials"):
+        both(RunnerMap(tmp_path / "serial", "sweep", scheduler="serial", progress=False))
