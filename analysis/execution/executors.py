@@ -33,6 +33,7 @@ import os
 import pickle
 import select
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -260,10 +261,21 @@ def _pool_trial(index: int) -> tuple[str, float]:
     return execute_trial(function, index, seed, context)
 
 
-def _pool_context() -> multiprocessing.context.BaseContext:
+def _pool_context(function: TrialFunction) -> multiprocessing.context.BaseContext:
+    """The start method of the pool's workers: a forkserver that has imported the tiwfs
+    modules this process has (those the trial function and its context need among them), so
+    that each worker starts as a fork of it rather than importing numpy, scipy and tiwfs anew
+    (measured under load on the shared 2 cores: 0.3 s against 6 to 12 s per pool of two
+    workers).  The forkserver is started, and its imports chosen, by the first pool of this
+    process; later pools' workers import what it lacks."""
     # Not fork: the parent may have threads (a dask client, a GUI), which fork can deadlock.
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if "forkserver" not in methods:
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    loaded = [name for name in list(sys.modules) if name.split(".")[0] == "tiwfs"]
+    context.set_forkserver_preload(sorted({*loaded, __name__, function.__module__}))
+    return context
 
 
 class ProcessExecutor(_FutureExecutor):
@@ -285,7 +297,7 @@ class ProcessExecutor(_FutureExecutor):
             ) from error
         self._pool = concurrent.futures.ProcessPoolExecutor(
             workers,
-            mp_context=_pool_context(),
+            mp_context=_pool_context(function),
             initializer=_init_worker,
             initargs=(payload, os.getpid()),
         )
