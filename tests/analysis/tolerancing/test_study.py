@@ -133,6 +133,9 @@ def test_tolerance_command_writes_the_report_and_resumes(tmp_path, capsys):
     assert "nan" not in printed
     again = json.loads((out / "results.json").read_text())
     assert again["results"]["monte_carlo"]["trials"] == trials
+    # The sweep's points are trials of the runner too: stored, the same after the resume.
+    assert (out / "sweeps" / "source_size-1.sqlite").exists()
+    assert again["results"]["sweeps"] == results["results"]["sweeps"]
     statistics = again["results"]["monte_carlo"]["statistics"]
     assert (statistics["trials_run"], statistics["trials_resumed"]) == (0, 6)
     assert statistics["trials_per_second"] is None
