@@ -17,6 +17,11 @@ loop is left by an exception (they run again on resume).
 ``accepting``
     False once the executor can take no more trials (a local worker died).
 
+Every trial runs with one BLAS thread (:func:`use_one_blas_thread`), whichever executor runs it:
+the local pool's processes already fill the cores, a threaded BLAS on a trial's small
+products runs several times slower on a busy machine, and the same setting everywhere keeps
+a study's numbers identical on every executor.
+
 dask and distributed are imported only when a scheduler address is given.
 """
 
@@ -28,6 +33,7 @@ import os
 import pickle
 import select
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -45,6 +51,7 @@ __all__ = [
     "TrialFunction",
     "execute_trial",
     "executor_kind",
+    "use_one_blas_thread",
     "open_executor",
     "submit_windowed",
     "usable_cores",
@@ -62,8 +69,30 @@ def execute_trial(
     its text travels back.
     """
     start = time.perf_counter()
+    use_one_blas_thread()
     result = function(index, trial_generator(seed, index), context)
     return encode_result(result), time.perf_counter() - start
+
+
+_BLAS_LIMIT: list = []  # this process's one-thread BLAS limit, once set
+
+
+def use_one_blas_thread() -> None:
+    """From now on, run this process's BLAS (numpy's and scipy's OpenBLAS or MKL) on one thread.
+
+    Why: two worker processes on two cores, each with a two-thread BLAS, spend their time
+    waking threads for small products; measured on the shared 2-core machine, one phase-
+    diversity retrieval of ``tiwfs compare`` (L-BFGS over 13 000 pixels, ~6 000 dot products)
+    took 19 s with two BLAS threads and 6 s with one, to the same iterate.  The limit is kept
+    for the rest of the process (not restored after the study): with OpenBLAS 0.3.31 a limit
+    restored by one thread is not taken again from another (measured), so that threads of one
+    process running trials (a threaded dask worker) would not all get one BLAS thread.
+    """
+    if not _BLAS_LIMIT:
+        import scipy.linalg  # noqa: F401  (loads scipy's BLAS, so that it is limited too)
+        from threadpoolctl import threadpool_limits
+
+        _BLAS_LIMIT.append(threadpool_limits(limits=1, user_api="blas"))
 
 
 def usable_cores() -> int:
@@ -232,10 +261,21 @@ def _pool_trial(index: int) -> tuple[str, float]:
     return execute_trial(function, index, seed, context)
 
 
-def _pool_context() -> multiprocessing.context.BaseContext:
+def _pool_context(function: TrialFunction) -> multiprocessing.context.BaseContext:
+    """The start method of the pool's workers: a forkserver that has imported the tiwfs
+    modules this process has (those the trial function and its context need among them), so
+    that each worker starts as a fork of it rather than importing numpy, scipy and tiwfs anew
+    (measured under load on the shared 2 cores: 0.3 s against 6 to 12 s per pool of two
+    workers).  The forkserver is started, and its imports chosen, by the first pool of this
+    process; later pools' workers import what it lacks."""
     # Not fork: the parent may have threads (a dask client, a GUI), which fork can deadlock.
     methods = multiprocessing.get_all_start_methods()
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if "forkserver" not in methods:
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    loaded = [name for name in list(sys.modules) if name.split(".")[0] == "tiwfs"]
+    context.set_forkserver_preload(sorted({*loaded, __name__, function.__module__}))
+    return context
 
 
 class ProcessExecutor(_FutureExecutor):
@@ -257,7 +297,7 @@ class ProcessExecutor(_FutureExecutor):
             ) from error
         self._pool = concurrent.futures.ProcessPoolExecutor(
             workers,
-            mp_context=_pool_context(),
+            mp_context=_pool_context(function),
             initializer=_init_worker,
             initargs=(payload, os.getpid()),
         )
