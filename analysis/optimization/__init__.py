@@ -1,4 +1,4 @@
-"""Design optimisation: casadi ``Opti`` + IPOPT over a design's variables, exact derivatives
+"""Design optimisation: casadi's IPOPT over a design's variables, exact derivatives
 through the traced rays (``tiwfs optimize``), by study kind.
 
 :mod:`~tiwfs.analysis.optimization.solver` holds what every kind shares (the problem and its

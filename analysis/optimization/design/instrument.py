@@ -17,7 +17,9 @@ delay line zeroing the phase at the filter's centre ``lambda_c`` the fringe visi
 against the phase-balanced setting for the shipped lens: over the whole 600-700 nm band the
 white-light fringes lie far beyond the delay line's 100 um stroke).
 
-:func:`constrain_instrument` adds these as constraints of a study's problem;
+:func:`constrain_instrument` adds these as constraints of a reference-lens study's problem,
+:func:`two_arm_rows` those of a degree-of-freedom study (where the variables move the arms
+themselves: the OPD between them traced through both, the reference arm's glass dispersing it);
 :func:`layout_checks` re-checks a written design with the layout code itself, at every
 wavelength of the study: the delay line's reach (the code of ``tiwfs layout``), the lobe
 separation ``B > 3R + r`` and the filter visibility from the layout's own traced OPD.
@@ -31,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from tiwfs.analysis.optimization.solver.models import ArmModel
+from tiwfs.analysis.optimization.solver.models import ArmModel, TwoArmModel
 from tiwfs.analysis.optimization.solver.problem import DesignProblem
 from tiwfs.optics.io.toml_input import Section
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
@@ -165,6 +167,54 @@ def instrument_functions(model: ArmModel, *args: Any) -> dict:
 
     names = instrument_rows(model, model.initial, *args, NUMPY)
     return {name: lambda p, name=name: float(rows(p)[name][0]) for name in names}
+
+
+def two_arm_rows(
+    arms: TwoArmModel,
+    p: Any,
+    spec: InstrumentSpec,
+    wavelengths: Sequence[float],
+    ns: ArrayNamespace,
+) -> dict[str, tuple[Any, str, float]]:
+    """A degree-of-freedom study's instrument constraints (as :func:`instrument_rows`): at each
+    of ``wavelengths`` the delay-line setting that zeroes the OPD between the arms
+    (``current - OPD``) over ``(1 - margin)`` of its half stroke, squared, at most 1, and the
+    filter's visibility where the study asks for one.
+
+    With casadi (``ns`` symbolic) the OPD at ``lambda`` is the two arms traced at the design
+    wavelength (:meth:`TwoArmModel.opd_between_arms`) plus the reference arm's glass
+    dispersion against it (:func:`band_opd`; 0 through mirrors); with numbers it is the layout
+    code's own, ``layout.at_wavelength(lambda).arms.opd_between_arms`` at ``p``.
+
+    Raises
+    ------
+    ValueError
+        If the variables move an arm in a way the two-arm model cannot bind.
+    """
+    layout = arms.layout
+    _, current, stroke, _ = layout.actuator()
+    reach = (1 - spec.stroke_margin) * stroke / 2
+    if ns is NUMPY:
+        moved = arms.layout_at(p)
+
+        def opd(wavelength: float) -> Any:
+            return moved.at_wavelength(float(wavelength)).arms.opd_between_arms
+    else:
+        traced, reference = arms.opd_between_arms(p), arms.reference_of(p)
+
+        def opd(wavelength: float) -> Any:
+            return traced + band_opd(reference, float(wavelength), layout.wavelength)
+
+    rows = {}
+    for wavelength in wavelengths:
+        rows[f"delay_reach_{wavelength * 1e9:.0f}nm"] = (
+            (current - opd(wavelength)) ** 2 / reach**2, "<=", 1.0)  # fmt: skip
+    if spec.visibility > 0:
+        for wavelength in wavelengths:
+            band = filter_samples(wavelength, spec)
+            seen = filter_visibility([opd(w) for w in band], band, ns)
+            rows[f"fringe_visibility_{wavelength * 1e9:.0f}nm"] = (seen, ">=", spec.visibility)
+    return rows
 
 
 def layout_checks(layout, wavelengths: Sequence[float], spec: InstrumentSpec | None) -> dict:

@@ -2,18 +2,25 @@
 ``"reference"``).
 
 :func:`run_layout_study` binds the study's degrees of freedom to the arm
-(:func:`~tiwfs.analysis.optimization.solver.models.layout_arm`, over the study's wavelengths and
-field points), builds the same problem as the reference-lens studies
+(:func:`~tiwfs.analysis.optimization.solver.models.layout_arm`, over the study's wavelengths
+and field points), builds the same problem as the reference-lens studies with the
+instrument's constraints (the delay line's reach at every study wavelength, the fringe
+visibility where the study's ``[instrument]`` asks:
+:func:`~tiwfs.analysis.optimization.design.instrument.two_arm_rows`), solves it
 (:func:`~tiwfs.analysis.optimization.design.solve.solve_model`: IPOPT, the numpy re-trace
-of the optimum, the optional scipy run), and writes ``design.toml``
-(the design with the optimum as its ``[perturbation]``: ``tiwfs layout``, ``simulate``,
-``tolerance`` and ``trade`` read it as is) and ``report.html`` (before/after OPD maps).
+of the optimum, the optional scipy run), writes ``design.toml`` (the design with the optimum
+as its ``[perturbation]``: ``tiwfs layout``, ``simulate``, ``tolerance`` and ``trade`` read it
+as is) and ``report.html`` (before/after OPD maps), and re-checks the written design with the
+layout code at every study wavelength (a failed check is a VIOLATED constraint: the command
+exits 1).
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
+from tiwfs.analysis.optimization.design.instrument import layout_checks, two_arm_rows
 from tiwfs.analysis.optimization.design.report import write_maps_report
 from tiwfs.analysis.optimization.design.solve import (
     Progress,
@@ -73,13 +80,23 @@ def run_layout_study(
         )
     model = layout_model(spec, layout)
     focal = float(first_order(layout.arms.main, layout.wavelength).efl)
-    outcome, initial, final = solve_model(spec, model, focal, compare=compare, progress=progress)
+    instrument = spec.instrument
+
+    def rows(p, ns) -> dict:
+        return two_arm_rows(model.two_arms, p, instrument, spec.wavelengths, ns)
+
+    outcome, initial, final = solve_model(
+        spec, model, focal, compare=compare, progress=progress, rows=rows
+    )
     out.mkdir(parents=True, exist_ok=True)
     values = {v.name: float(x) for v, x in zip(spec.variables, final, strict=True)}
     write_text_atomically(
         out / "design.toml",
         spec.design_text.rstrip("\n") + "\n" + perturbation_text(layout, values),
     )
+    # The written design re-checked by the layout code (tiwfs layout) at every wavelength.
+    checks = layout_checks(load_design(out / "design.toml"), spec.wavelengths, instrument)
+    outcome = replace(outcome, constraints={**outcome.constraints, **checks})
     write_maps_report(
         out, spec, outcome, model, [initial, final],
         title="Layout design optimisation",

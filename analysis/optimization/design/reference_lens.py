@@ -176,7 +176,7 @@ def _compare(
     over every pair."""
     results = {}
     for label, _, model, _ in runs:
-        # A fresh problem on the same model: IPOPT's Opti instance is not reused.
+        # A fresh problem on the same model: each solver builds its own program.
         numeric = numeric_functions(spec, model)
         if spec.instrument is not None:
             numeric |= instrument_functions(model, *instrument_arguments(spec, layout))

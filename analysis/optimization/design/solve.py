@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -22,9 +23,13 @@ from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 from tiwfs.analysis.optimization.solver.quantities import NotAnExpression
 from tiwfs.optics.io.toml_input import InputError
+from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace, casadi_namespace
 from tiwfs.optics.raytrace.wavefront import reference_sphere
 
 Progress = Callable[[int, float, float], None]
+#: ``(p, namespace) -> {name: (value, kind, bound)}``: extra constraint rows of a study (the
+#: instrument's), as casadi expressions of ``p`` or as numbers.
+Rows = Callable[[Any, ArrayNamespace], dict[str, tuple[Any, str, float]]]
 
 
 def refuse_failing_chief_rays(study: DesignStudy, model: ArmModel) -> None:
@@ -120,14 +125,26 @@ def numeric_functions(
     return functions | {"objective": lambda p: study.objective.value(model, p)}
 
 
-def layout_problem(spec: DesignStudy, model: ArmModel, focal: float | None) -> DesignProblem:
-    """The study's problem on ``model``; a quantity that can't be an expression of the
-    variables (a degree of freedom moving the other arm non-affinely, ``C_A`` through the
-    fibre coupling) is an :class:`InputError` naming it."""
+def layout_problem(
+    spec: DesignStudy, model: ArmModel, focal: float | None, rows: Rows | None = None
+) -> DesignProblem:
+    """The study's problem on ``model``, with ``rows`` (casadi) as constraints where given; a
+    quantity that can't be an expression of the variables (a degree of freedom moving the
+    other arm non-affinely, ``C_A`` through the fibre coupling) is an :class:`InputError`
+    naming it."""
     try:
-        return problem_on(spec, model, focal)
-    except NotAnExpression as error:
+        problem = problem_on(spec, model, focal)
+        for name, (expression, kind, bound) in (rows or _no_rows)(
+            problem.p, casadi_namespace()
+        ).items():
+            problem.constrain(name, expression, kind, bound)
+    except (NotAnExpression, ValueError) as error:
         raise InputError(f"{spec.source}: [variables]: {error}") from None
+    return problem
+
+
+def _no_rows(p: Any, ns: ArrayNamespace) -> dict:
+    return {}
 
 
 def solve_model(
@@ -137,9 +154,11 @@ def solve_model(
     *,
     compare: str | None = None,
     progress: Progress | None = None,
+    rows: Rows | None = None,
 ) -> tuple[OptimizationOutcome, np.ndarray, np.ndarray]:
-    """Solve the study's problem on one arm with IPOPT, re-trace the optimum with the numpy
-    engine and, with ``compare="scipy"``, solve it again with scipy.
+    """Solve the study's problem on one arm with IPOPT (``rows``: extra constraints, the
+    instrument's), re-trace the optimum with the numpy engine and, with
+    ``compare="scipy"``, solve it again with scipy.
 
     Returns
     -------
@@ -148,7 +167,7 @@ def solve_model(
     initial, final : ndarray
         The start and the optimum (SI, the variables' order).
     """
-    outcome = solve_ipopt(spec, layout_problem(spec, model, focal), progress)
+    outcome = solve_ipopt(spec, layout_problem(spec, model, focal, rows), progress)
     extra = {
         "arm": spec.arm,
         "fields_rad": [list(f) for f in spec.fields],
@@ -156,9 +175,13 @@ def solve_model(
     }
     scipy = None
     if compare == "scipy":
-        # A fresh problem: IPOPT's Opti instance is not reused.
-        scipy = layout_problem(spec, model, focal).solve_scipy(
-            max_iterations=spec.max_iterations, numeric=numeric_functions(spec, model)
+        numeric = numeric_functions(spec, model)
+        if rows is not None:
+            names = rows(model.initial, NUMPY)
+            numeric |= {n: lambda p, n=n: float(rows(p, NUMPY)[n][0]) for n in names}
+        # A fresh problem: each solver builds its own program.
+        scipy = layout_problem(spec, model, focal, rows).solve_scipy(
+            max_iterations=spec.max_iterations, numeric=numeric
         )
         scipy["speed_ratio"] = scipy["seconds"] / outcome.seconds
     outcome = replace(outcome, scipy=scipy, extra={**outcome.extra, **extra})

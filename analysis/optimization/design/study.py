@@ -144,11 +144,17 @@ class DesignStudy:
 
 def _instrument(top: Section, arm: str) -> InstrumentSpec | None:
     """The ``[instrument]`` table: the delay line's reach and the fringe visibility over the
-    band, constraints of a reference-lens study (the lens' glass is what disperses)."""
+    band.  A degree-of-freedom study without one still keeps the delay line's reach (the
+    defaults: 90 % of its half stroke); a prescription has no second arm and no delay line."""
     section = top.subtable("instrument")
-    if section.values and arm != "reference_lens":
-        raise top.error("instrument", "the instrument constraints are for arm = 'reference_lens'")
-    return read_instrument(section)
+    if section.values and arm == PRESCRIPTION:
+        raise top.error(
+            "instrument",
+            "a prescription study has one system (no second arm, no delay line): the "
+            "instrument constraints are for a layout's arms or its reference lens",
+        )
+    spec = read_instrument(section)
+    return InstrumentSpec() if spec is None and arm in LAYOUT_ARMS else spec
 
 
 def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:

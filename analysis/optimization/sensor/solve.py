@@ -4,7 +4,7 @@ The fitted laws of :mod:`tiwfs.analysis.optimization.sensor.laws` give the total
 smooth function of ``rho = r / R``, ``b = B / R`` and ``f = Delta lambda / lambda``;
 :func:`problem` states its minimisation over the variables' bounds and
 ``B >= (3R + r)(1 + margin)``, the plain method's lobe separation (eq. 14), as a
-:class:`~tiwfs.analysis.optimization.solver.problem.DesignProblem` (casadi ``Opti`` and IPOPT, exact
+:class:`~tiwfs.analysis.optimization.solver.problem.DesignProblem` (casadi's IPOPT, exact
 derivatives of the laws).  :func:`verify` then asks the Fourier engine itself, at the optimum and
 at ``1 +- step`` times each variable, with the star's photon noise (seeded), the band and the
 residual delay.

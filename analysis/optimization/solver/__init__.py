@@ -4,7 +4,8 @@
 layout's degrees of freedom or a prescription's fields);
 :mod:`~tiwfs.analysis.optimization.solver.quantities` are what objectives and constraints use;
 :mod:`~tiwfs.analysis.optimization.solver.problem` holds a problem (variables with bounds, an
-objective, constraints) and solves it with IPOPT (or scipy, for comparison);
+objective, constraints) and solves it with IPOPT (or scipy, for comparison), both on the
+scaled program of :mod:`~tiwfs.analysis.optimization.solver.nlp`;
 :mod:`~tiwfs.analysis.optimization.solver.outcome` is what every solve returns
 (``results.json``); :mod:`~tiwfs.analysis.optimization.solver.report` writes every kind's
 ``report.html``; :mod:`~tiwfs.analysis.optimization.solver.study_file` reads a study file's
@@ -12,4 +13,13 @@ top level and :mod:`~tiwfs.analysis.optimization.solver.perturbation` writes an 
 state as a design's ``[perturbation]``.  Nothing here imports a study kind.
 """
 
-__all__ = ["models", "outcome", "perturbation", "problem", "quantities", "report", "study_file"]
+__all__ = [
+    "models",
+    "nlp",
+    "outcome",
+    "perturbation",
+    "problem",
+    "quantities",
+    "report",
+    "study_file",
+]

@@ -1,9 +1,10 @@
 """A design problem: named variables with bounds, an objective and constraints, solved by IPOPT.
 
-The variables enter casadi ``Opti`` scaled, ``p = initial + half_range z`` with ``z`` in
-``[-1, 1]``-sized boxes, so that a radius in metres and a thickness in millimetres weigh the
-same to the solver; the objective is divided by its initial value and each constraint by its
-bound (1 for a zero bound), so that IPOPT's tolerances are relative.  Derivatives are exact
+The variables are scaled, ``p = initial + half_range z`` with ``z`` in ``[-1, 1]``-sized
+boxes, and the solvers move ``y = z / D``, ``D`` equalising the residuals' sensitivity to each
+(:mod:`~tiwfs.analysis.optimization.solver.nlp`); the objective is divided by its initial
+value and each constraint by its bound (1 for a zero bound), so that IPOPT's tolerances are
+relative.  Derivatives are exact
 (casadi's automatic differentiation through the symbolic ray grids,
 :mod:`tiwfs.optics.raytrace.symbolic`).
 
@@ -15,8 +16,9 @@ Example::
     problem.constrain("efl", efl(p), "==", 5.0)
     outcome = problem.solve()             # an OptimizationOutcome
 
-:meth:`DesignProblem.solve_scipy` solves the same scaled problem with scipy.optimize
-(finite-difference gradients), for the comparison ``tiwfs optimize --compare scipy`` reports.
+:meth:`DesignProblem.solve_scipy` solves the same scaled program with scipy.optimize (finite
+differences, or the exact derivatives IPOPT has), for ``tiwfs optimize --compare scipy`` and
+``benchmarks/bench_optimize.py``.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from tiwfs.analysis.optimization.solver.nlp import ScaledNlp, sensitivity_scale
 from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 
 #: IPOPT's return statuses in words; anything else is passed on as IPOPT spells it.
@@ -44,11 +47,6 @@ STATUS = {
 }
 
 KINDS = ("==", "<=", ">=")
-
-
-def _scalar(function: Callable[[np.ndarray], np.ndarray]) -> Callable[[np.ndarray], float]:
-    """A compiled function's first output entry as a float."""
-    return lambda p: float(function(p).ravel()[0])
 
 
 @dataclass(frozen=True)
@@ -120,9 +118,8 @@ class DesignProblem:
         if len(set(names)) != len(names):
             raise ValueError(f"variable names repeat: {names}")
         self.variables = tuple(variables)
-        self.opti = casadi.Opti()
         count = len(variables)
-        self.z = self.opti.variable(count)
+        self.z = casadi.MX.sym("z", count)
         initial = np.array([v.initial for v in variables])
         self._half = np.array([(v.upper - v.lower) / 2 for v in variables])
         self._initial = initial
@@ -130,8 +127,8 @@ class DesignProblem:
         lower = np.array([v.lower - v.initial for v in variables]) / self._half
         upper = np.array([v.upper - v.initial for v in variables]) / self._half
         self._box = (lower, upper)
-        self.opti.subject_to(self.opti.bounded(lower, self.z, upper))
-        self.opti.set_initial(self.z, np.zeros(count))
+        #: IPOPT's statistics of the last :meth:`solve` (evaluation counts and times).
+        self.stats: dict[str, Any] = {}
         self.objective: Any = None
         self.residuals: Any = None
         self.residual_jacobian: Any = None
@@ -196,6 +193,52 @@ class DesignProblem:
         rows = [(c.expression - c.bound) / c.scale for c in self.constraints]
         return f0, scale, rows
 
+    def _nlp(self) -> tuple[ScaledNlp, float, float, float]:
+        """The program the solvers see (:class:`ScaledNlp`), the objective's start value and
+        scale, and the violation of the rows no variable moves (checked, not solved)."""
+        import casadi
+
+        f0, scale, rows = self._scaled()
+        moving, fixed = [], 0.0
+        for c, row in zip(self.constraints, rows, strict=True):
+            if casadi.depends_on(casadi.MX(row), self.z):
+                moving.append((c, row))
+            else:  # C_A from mirror counts: IPOPT takes no constant rows
+                fixed = max(fixed, self._violation(lambda e: self.function(e)(self._initial), [c]))
+        jacobian = None
+        if self.residuals is None:
+            objective = self.objective * scale
+        else:
+            objective = casadi.sumsqr(self.residuals) / self.residuals.shape[0] * scale**2
+            if self.residual_jacobian is None:
+                jacobian = casadi.jacobian(self.residuals, self.z)
+            else:  # d r / dz = d r / dp  diag(half range)
+                jacobian = casadi.mtimes(self.residual_jacobian, casadi.diag(casadi.DM(self._half)))
+        count = len(self.variables)
+        start = None
+        if jacobian is not None:
+            start = np.array(casadi.Function("j", [self.z], [jacobian])(np.zeros(count)))
+        diagonal = sensitivity_scale(start, count)
+        y = casadi.MX.sym("y", count)
+        expressions = [objective, casadi.vertcat(*[row for _, row in moving])]
+        if jacobian is not None:
+            expressions.append(jacobian)
+        z_of_y = casadi.DM(diagonal) * y
+        substituted = casadi.substitute(expressions, [self.z], [z_of_y])
+        nlp = ScaledNlp(
+            y=y,
+            scale=diagonal,
+            f=substituted[0],
+            g=substituted[1],
+            constraints=tuple(c for c, _ in moving),
+            lower_y=self._box[0] / diagonal,
+            upper_y=self._box[1] / diagonal,
+            jacobian_y=None
+            if jacobian is None
+            else casadi.mtimes(substituted[2], casadi.diag(casadi.DM(diagonal))),
+        )
+        return nlp, f0, scale, fixed
+
     def solve(
         self,
         *,
@@ -206,30 +249,17 @@ class DesignProblem:
     ) -> OptimizationOutcome:
         """Solve with IPOPT; a failure is reported in ``solver_status`` (the last iterate kept).
 
-        ``progress(iteration, objective, violation)`` is called at each iteration.
+        ``progress(iteration, objective, violation)`` is called at each iteration, from the
+        values IPOPT has (nothing is evaluated again for it).  IPOPT's evaluation counts and
+        times are left in :attr:`stats`.
         """
-        import casadi
-
         if self.objective is None:
             raise ValueError("the problem has no objective: call minimize() first")
         started = time.perf_counter()
-        f0, scale, rows = self._scaled()
-        opti = self.opti
+        nlp, f0, scale, fixed = self._nlp()
         plugin: dict[str, Any] = {"print_time": False}
-        if self.residuals is None:
-            opti.minimize(self.objective * scale)
-        else:
-            opti.minimize(casadi.sumsqr(self.residuals) / self.residuals.shape[0] * scale**2)
-        for c, row in zip(self.constraints, rows, strict=True):
-            if not casadi.depends_on(casadi.MX(row), self.z):
-                # A quantity no variable moves (C_A from mirror counts) is checked in the
-                # outcome, not solved: IPOPT takes no constant rows.
-                continue
-            opti.subject_to(
-                row == 0 if c.kind == "==" else row <= 0 if c.kind == "<=" else row >= 0
-            )
         if self.residuals is not None:
-            plugin["hess_lag"] = self._gauss_newton(scale**2 / self.residuals.shape[0])
+            plugin["hess_lag"] = nlp.gauss_newton(scale**2 / self.residuals.shape[0])
         settings = {
             "print_level": 0,
             "sb": "yes",
@@ -237,25 +267,33 @@ class DesignProblem:
             "tol": tolerance,
             "acceptable_tol": 1e-9,
             "mu_strategy": "adaptive",
+            # Try the watchdog after one shortened step: without it IPOPT crept along a
+            # curved constraint for 17 iterations of 1/512 steps on the achromat.
+            "watchdog_shortened_iter_trigger": 1,
             **(options or {}),
         }
         plugin.update(self.plugin_options)
-        opti.solver("ipopt", plugin, settings)
+        on_iterate = None
         if progress is not None:
-            opti.callback(
-                lambda i: progress(
-                    int(i),
-                    float(opti.debug.value(self.objective)),
-                    self._violation(opti.debug.value),
-                )
-            )
-        try:
-            solution = opti.solve()
-            value, stats = solution.value, solution.stats()
-        except RuntimeError:  # IPOPT failed: the last iterate and its status are still there
-            value, stats = opti.debug.value, opti.debug.stats()
+            count = iter(range(10**9))
+
+            def on_iterate(f: float, rows: np.ndarray) -> None:
+                violation = max(nlp.violation(rows), fixed)
+                progress(next(count), self._unscaled(f, scale), violation)
+
+        solver, _callback = nlp.ipopt(plugin, settings, on_iterate)
+        lower_g, upper_g = nlp.row_bounds
+        result = solver(
+            x0=np.zeros(len(self.variables)),
+            lbx=nlp.lower_y,
+            ubx=nlp.upper_y,
+            lbg=lower_g,
+            ubg=upper_g,
+        )
+        stats = solver.stats()
+        self.stats = stats
         seconds = time.perf_counter() - started
-        final = np.array(value(self.p), dtype=float).ravel()
+        final = self._at(nlp, np.array(result["x"], dtype=float).ravel())
         history = stats.get("iterations", {})
         return self._outcome(
             f0,
@@ -269,50 +307,24 @@ class DesignProblem:
             },
         )
 
+    def _at(self, nlp: ScaledNlp, y: np.ndarray) -> np.ndarray:
+        """The SI variable values at the solvers' ``y``, clipped to the bounds."""
+        z = np.clip(nlp.scale * np.asarray(y, dtype=float), *self._box)
+        return self._initial + self._half * z
+
     def _unscaled(self, value: float, scale: float) -> float:
         """The objective from IPOPT's scaled one (a mean square, for :meth:`minimize_rms`)."""
         return math.sqrt(max(value, 0.0)) / scale if self.residuals is not None else value / scale
 
-    def _gauss_newton(self, weight: float):
-        """IPOPT's ``hess_lag``: ``2 weight J^T J`` for the objective, exact for constraints."""
-        import casadi
-
-        opti = self.opti
-        sigma = casadi.MX.sym("sigma")
-        lam = casadi.MX.sym("lam", opti.g.shape[0])
-        if self.residual_jacobian is None:
-            jacobian = casadi.jacobian(self.residuals, opti.x)
-        else:  # d r / dz = d r / dp  diag(half range)
-            jacobian = casadi.mtimes(self.residual_jacobian, casadi.diag(casadi.DM(self._half)))
-        hessian = sigma * 2 * weight * casadi.mtimes(jacobian.T, jacobian)
-        hessian += casadi.hessian(casadi.dot(lam, opti.g), opti.x)[0]
-        return casadi.Function("hess_lag", [opti.x, opti.p, sigma, lam], [casadi.triu(hessian)])
-
-    def _violation(self, value: Callable[[Any], Any]) -> float:
-        """Largest relative constraint violation at an iterate."""
+    def _violation(self, value: Callable[[Any], Any], constraints=None) -> float:
+        """Largest relative violation at an iterate of ``constraints`` (default: all)."""
         worst = 0.0
-        for c in self.constraints:
-            excess = (float(value(c.expression)) - c.bound) / c.scale
+        for c in self.constraints if constraints is None else constraints:
+            excess = (float(np.ravel(value(c.expression))[0]) - c.bound) / c.scale
             worst = max(
                 worst, abs(excess) if c.kind == "==" else excess if c.kind == "<=" else -excess
             )
         return worst
-
-    def _gradients(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-        """The objective's and each constraint's gradient in the scaled variables ``z``
-        (compiled casadi functions of ``z``), by name (``"objective"`` for the objective)."""
-        import casadi
-
-        expressions = {c.name: c.expression for c in self.constraints}
-        expressions["objective"] = self.objective
-        compiled = {
-            name: casadi.Function(f"d_{k}", [self.z], [casadi.gradient(casadi.MX(e), self.z)])
-            for k, (name, e) in enumerate(expressions.items())
-        }
-        return {
-            name: (lambda z, f=f: np.asarray(f(z), dtype=float).ravel())
-            for name, f in compiled.items()
-        }
 
     def _outcome(self, f0, final, iterations, seconds, status, history) -> OptimizationOutcome:
         """The outcome at ``final`` (SI variable values)."""
@@ -358,8 +370,9 @@ class DesignProblem:
         exact: bool = False,
         trace: list | None = None,
     ) -> dict[str, Any]:
-        """The same scaled problem by scipy.optimize, with finite-difference gradients or
-        (``exact``) the exact gradients of the casadi expressions.
+        """The same scaled program IPOPT solves (:class:`ScaledNlp`: the same variables,
+        objective and constraint rows) by scipy.optimize, with finite-difference gradients or
+        (``exact``) the exact derivatives IPOPT has.
 
         Parameters
         ----------
@@ -368,11 +381,12 @@ class DesignProblem:
             values: how scipy evaluates them (the numpy engine, say).  Default: the compiled
             casadi functions, values only.  Not with ``exact``.
         exact : bool
-            Give scipy the objective's and the constraints' exact gradients (casadi's reverse
-            mode, compiled once): the same derivatives IPOPT has.
+            Give scipy the objective's gradient and the constraints' Jacobian (casadi's, the
+            functions IPOPT calls).
         trace : list, optional
             Appended with ``(seconds, SI variable values)`` at each iterate (scipy's
-            ``callback``; seconds since the solve started), for time-to-objective studies.
+            ``callback``; seconds since the solve started, set-up included), for
+            time-to-objective studies.
 
         Returns
         -------
@@ -384,45 +398,54 @@ class DesignProblem:
 
         if exact and numeric is not None:
             raise ValueError("exact gradients are the casadi expressions': give no numeric")
-        f0, scale, _ = self._scaled()
-        numeric = numeric or {
-            c.name: _scalar(self.function(c.expression)) for c in self.constraints
-        } | {"objective": _scalar(self.function(self.objective))}
-        gradients = self._gradients() if exact else {}
         started = time.perf_counter()
-        lower, upper = self._box
+        nlp, f0, scale, _ = self._nlp()
+        compiled = nlp.functions()
+        lower_g, upper_g = nlp.row_bounds
+        if numeric is None:
 
-        def at(z: np.ndarray) -> np.ndarray:
-            return self._initial + self._half * z
+            def objective(y: np.ndarray) -> float:
+                return float(compiled["f"](y).ravel()[0])
 
-        nonlinear = []
-        for c in self.constraints:
-            low, high = {"==": (0.0, 0.0), "<=": (-np.inf, 0.0), ">=": (0.0, np.inf)}[c.kind]
-            jacobian = (lambda z, g=gradients[c.name], c=c: g(z) / c.scale) if exact else "2-point"
-            nonlinear.append(
+            def rows(y: np.ndarray) -> np.ndarray:
+                return compiled["g"](y).ravel()
+        else:
+            power = 1 if self.residuals is None else 2  # the mean square, as IPOPT's
+
+            def objective(y: np.ndarray) -> float:
+                return (numeric["objective"](self._at(nlp, y)) * scale) ** power
+
+            def rows(y: np.ndarray) -> np.ndarray:
+                p = self._at(nlp, y)
+                return np.array([(numeric[c.name](p) - c.bound) / c.scale for c in nlp.constraints])
+
+        constraints = []
+        equal = np.array([c.kind == "==" for c in nlp.constraints], dtype=bool)
+        for part in (equal, ~equal):  # SLSQP takes equalities and inequalities apart
+            if not part.any():
+                continue
+            jacobian = (lambda y, k=part: compiled["jac_g"](y)[k]) if exact else "2-point"
+            constraints.append(
                 NonlinearConstraint(
-                    lambda z, c=c: (numeric[c.name](at(z)) - c.bound) / c.scale,
-                    low,
-                    high,
-                    jac=jacobian,
+                    lambda y, k=part: rows(y)[k], lower_g[part], upper_g[part], jac=jacobian
                 )
             )
         result = minimize(
-            lambda z: numeric["objective"](at(z)) * scale,
+            objective,
             np.zeros(len(self.variables)),
-            jac=(lambda z: gradients["objective"](z) * scale) if exact else None,
+            jac=(lambda y: compiled["grad_f"](y).ravel()) if exact else None,
             method=method,
-            bounds=Bounds(lower, upper),
-            constraints=nonlinear,
+            bounds=Bounds(nlp.lower_y, nlp.upper_y),
+            constraints=constraints,
             callback=None
             if trace is None
-            else lambda z: trace.append((time.perf_counter() - started, at(np.asarray(z)))),
+            else lambda y: trace.append((time.perf_counter() - started, self._at(nlp, y))),
             options={"maxiter": max_iterations, "ftol": 1e-14}
             if method == "SLSQP"
             else {"maxiter": max_iterations},
         )
         seconds = time.perf_counter() - started
-        final = self._initial + self._half * np.clip(result.x, lower, upper)
+        final = self._at(nlp, result.x)
         outcome = self._outcome(f0, final, int(result.nit), seconds, str(result.message), {})
         return {
             "method": method,

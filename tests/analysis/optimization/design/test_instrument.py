@@ -138,10 +138,15 @@ def test_the_shipped_study_leaves_every_layout_check_holding(tmp_path, capsys):
 
 
 def test_a_design_the_delay_line_cannot_zero_fails_and_says_where(tmp_path, capsys):
-    """The study without its instrument table and with the glass fixed (the issue's
-    measured case): the written design's delay line cannot zero the OPD at 700 nm; the
-    command names that check and exits 1."""
-    text = STUDY.read_text().replace("../../configurations", str(ROOT / "configurations"))
+    """The study without its instrument table and with the glass fixed, on the design with a
+    delay line of 30 um stroke: the optimum's inter-arm OPD runs over the band by more than
+    +-15 um (the glass the lens adds disperses), so the written design's delay line cannot
+    zero it at the band's ends; the command names those checks and exits 1."""
+    design = (ROOT / "configurations/examples/intermediate_0p5m.toml").read_text()
+    assert 'stroke = "100 um"' in design
+    (tmp_path / "short_stroke.toml").write_text(design.replace('"100 um"', '"30 um"'))
+    text = STUDY.read_text().replace("../../configurations/examples/intermediate_0p5m.toml",
+                                     str(tmp_path / "short_stroke.toml"))  # fmt: skip
     text = text.replace('"lens.1.thickness" = ["4 mm", "12 mm"]\n', "")
     text = text.replace('"lens.3.thickness" = ["2 mm", "12 mm"]\n', "")
     text = text[: text.index("[instrument]")] + text[text.index("[solver]") :]
@@ -152,6 +157,9 @@ def test_a_design_the_delay_line_cannot_zero_fails_and_says_where(tmp_path, caps
     assert "layout_delay_in_range_700nm" in printed and "VIOLATED" in printed
     violated = [line for line in printed.splitlines() if "VIOLATED" in line]
     assert all("layout_delay_in_range" in line for line in violated), violated
+    # tiwfs layout, the command a user runs next, prints the same wavelength OUT OF RANGE.
+    assert main(["layout", str(tmp_path / "out/design.toml"), "--at-wavelength", "700nm"]) == 0
+    assert "OUT OF RANGE" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -157,3 +157,41 @@ def test_the_report_maps_remove_what_the_objective_removes():
     np.testing.assert_allclose(without_modes(pupil, (1, 4))[mask], 5e-8 * coma[mask], atol=1e-12)
     assert field_labels([(0.0, 0.0), (ARCSEC * 60, 0.0)]) == ['(0", 0")', '(60", 0")']
     assert field_labels([(0.0, 0.0), (math.radians(1.0), 0.0)])[0] == "(0.00 deg, 0.00 deg)"
+
+
+def test_a_layout_study_keeps_the_delay_line_within_its_reach(tmp_path, capsys):
+    """Minimising the main arm's focus term pushes M2's despace to a bound (200 um) where the
+    OPD between the arms (about 0.29 of the despace, both arms traced) is beyond the delay
+    line: the layout study's default instrument constraint (90 % of the 50 um half stroke)
+    stops it where the delay line needs exactly 45 um, and the layout code, re-checking the
+    written design as ``tiwfs layout`` does, finds it in range."""
+    head = STUDY[: STUDY.index("[variables]")].splitlines(keepends=True)
+    text = "".join(line for line in head if not line.startswith(("fields", "          [")))
+    text += (
+        '[variables]\nm2_despace = ["-200 um", "200 um"]\n\n'
+        '[objective]\nquantity = "zernike"\nterm = 4\n\n[solver]\nmax_iterations = 100\n'
+    )
+    results = run(tmp_path, text)
+    despace = results["variables"]["m2_despace"]["final"]
+    assert 100e-6 < abs(despace) < 199e-6  # stopped short of the bound by the constraint
+    written = load_design(tmp_path / "out" / "design.toml")
+    zeroing = written.zeroing_setting()
+    assert zeroing["in_range"]
+    assert abs(zeroing["setting"]) == pytest.approx(0.9 * 50e-6, rel=1e-4)  # active
+    unconstrained = load_design(DESIGN).perturbed(m2_despace=math.copysign(200e-6, despace))
+    assert not unconstrained.zeroing_setting()["in_range"]
+    constraints = results["constraints"]
+    assert constraints["delay_reach_633nm"]["value"] == pytest.approx(1.0, abs=1e-5)
+    assert constraints["layout_delay_in_range_633nm"]["satisfied"]
+    capsys.readouterr()
+    assert main(["layout", str(tmp_path / "out" / "design.toml")]) == 0
+    assert "OUT OF RANGE" not in capsys.readouterr().out
+
+
+def test_a_prescription_study_refuses_an_instrument_table(tmp_path, capsys):
+    singlet = ROOT / "analysis/examples/optimize_singlet.toml"
+    text = singlet.read_text() + "\n[instrument]\nvisibility = 0.5\n"
+    path = tmp_path / "study.toml"
+    path.write_text(text.replace("../../", str(ROOT) + "/"))
+    assert main(["optimize", str(path), "--out", str(tmp_path / "out")]) != 0
+    assert "no second arm, no delay line" in capsys.readouterr().err

@@ -86,17 +86,16 @@ def test_slsqp_with_the_exact_gradients_reaches_the_analytic_optimum_too():
     n = float(glass("N-BK7").index(wavelength))
     assert result["variables"]["c1"]["final"] == pytest.approx(1 / ((n - 1) * 0.12), rel=1e-6)
     assert len(trace) == result["iterations"] and trace[-1][0] <= result["seconds"]
-    gradients = problem._gradients()
-    z = np.array([0.1, -0.2])
-    for name in ("objective", "efl"):
-        value = problem.function(problem.objective if name == "objective" else
-                                 problem.constraints[0].expression)  # fmt: skip
+    # The derivatives scipy is given equal central differences of the program's values.
+    nlp = problem._nlp()[0]
+    functions = nlp.functions()
+    y = np.array([0.1, -0.2])
+    for value, derivative in (("f", "grad_f"), ("g", "jac_g")):
+        exact = functions[derivative](y).ravel()
         for k in range(2):
             h = np.zeros(2)
             h[k] = 1e-6
-            plus = value(problem._initial + problem._half * (z + h))
-            minus = value(problem._initial + problem._half * (z - h))
-            numeric = (plus - minus).ravel()[0] / 2e-6
-            assert gradients[name](z)[k] == pytest.approx(numeric, rel=1e-5, abs=1e-12)
+            numeric = (functions[value](y + h) - functions[value](y - h)).ravel()[0] / 2e-6
+            assert exact[k] == pytest.approx(numeric, rel=1e-5, abs=1e-12)
     with pytest.raises(ValueError, match="give no numeric"):
         problem.solve_scipy(exact=True, numeric={"objective": lambda p: 0.0})

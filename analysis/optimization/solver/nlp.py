@@ -1,0 +1,148 @@
+"""The scaled nonlinear program both solvers of a :class:`DesignProblem` see.
+
+A design problem's variables are ``z`` (``p = initial + half_range z``); the solvers work in
+``y`` with ``z = D y``, ``D`` chosen so that every variable moves the residuals alike at the
+start (:func:`sensitivity_scale`): a lens's curvatures move its wavefront a thousand times
+more per unit of their range than its centre thicknesses do, and IPOPT on the range-scaled
+problem spent 47-81 iterations (a third of them in line searches of nine backtracks) where
+the sensitivity-scaled one needs 14-21.  :class:`ScaledNlp` holds ``y``, the objective, the
+constraint rows and their bounds, once, for IPOPT (:meth:`ScaledNlp.ipopt`) and for scipy's
+SLSQP (:meth:`ScaledNlp.functions`): the same program, the same exact derivatives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Each constraint kind's row bounds (rows are ``(expression - bound) / scale``).
+ROW_BOUNDS = {"==": (0.0, 0.0), "<=": (-np.inf, 0.0), ">=": (0.0, np.inf)}
+
+
+def sensitivity_scale(jacobian: np.ndarray | None, count: int) -> np.ndarray:
+    """``D``: the median column norm of ``jacobian`` (residuals by ``z``) over each column's
+    norm, so that ``y = z / D`` moves the residuals alike in every direction; ones without a
+    Jacobian, and for a column that moves nothing (a variable only constraints see)."""
+    if jacobian is None:
+        return np.ones(count)
+    norms = np.linalg.norm(np.asarray(jacobian, dtype=float), axis=0)
+    moving = np.isfinite(norms) & (norms > 0)
+    if not moving.any():
+        return np.ones(count)
+    scale = np.ones(count)
+    scale[moving] = np.median(norms[moving]) / norms[moving]
+    return scale
+
+
+@dataclass
+class ScaledNlp:
+    """``min f(y)`` subject to ``lower_g <= g(y) <= upper_g`` and ``lower_y <= y <= upper_y``.
+
+    ``f`` is the objective over its start value (the mean square over the start's, for a
+    least-squares objective), ``g`` the constraint rows any variable moves, each over its
+    bound; ``constraints`` the problem's constraints those rows are, in order.
+    """
+
+    y: Any
+    scale: np.ndarray
+    f: Any
+    g: Any
+    constraints: tuple
+    lower_y: np.ndarray
+    upper_y: np.ndarray
+    jacobian_y: Any = None  # residuals by y, for the Gauss-Newton Hessian
+
+    @property
+    def row_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower_g, upper_g)`` of the rows, by kind."""
+        bounds = np.array([ROW_BOUNDS[c.kind] for c in self.constraints]).reshape(-1, 2)
+        return bounds[:, 0], bounds[:, 1]
+
+    def violation(self, rows: np.ndarray) -> float:
+        """The largest relative violation of the rows ``g(y)``."""
+        lower, upper = self.row_bounds
+        rows = np.asarray(rows, dtype=float).ravel()
+        excess = np.maximum(rows - upper, lower - rows)
+        return float(max(excess.max(initial=0.0), 0.0))
+
+    def gauss_newton(self, weight: float):
+        """IPOPT's ``hess_lag``: ``2 weight J^T J`` for the objective, exact for the rows."""
+        import casadi
+
+        sigma = casadi.MX.sym("sigma")
+        lam = casadi.MX.sym("lam", self.g.shape[0])
+        jacobian = self.jacobian_y
+        hessian = sigma * 2 * weight * casadi.mtimes(jacobian.T, jacobian)
+        if self.g.shape[0]:
+            hessian += casadi.hessian(casadi.dot(lam, self.g), self.y)[0]
+        p = casadi.MX.sym("p", 0, 1)
+        return casadi.Function("hess_lag", [self.y, p, sigma, lam], [casadi.triu(hessian)])
+
+    def ipopt(self, plugin: dict, settings: dict, on_iterate: Callable | None):
+        """casadi's IPOPT on the program; ``on_iterate(f, g)`` at every iteration."""
+        import casadi
+
+        options = dict(plugin)
+        if on_iterate is not None:
+            options["iteration_callback"] = _Iterations(
+                self.y.shape[0], self.g.shape[0], on_iterate
+            )
+        options["ipopt"] = settings
+        solver = casadi.nlpsol("design", "ipopt", {"x": self.y, "f": self.f, "g": self.g}, options)
+        # The callback object must outlive the solve: casadi keeps a raw pointer.
+        return solver, options.get("iteration_callback")
+
+    def functions(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+        """``f``, ``g``, ``grad_f`` and ``jac_g`` of ``y`` as numpy functions (scipy's)."""
+        import casadi
+
+        expressions = {
+            "f": self.f,
+            "g": self.g,
+            "grad_f": casadi.gradient(self.f, self.y),
+            "jac_g": casadi.jacobian(self.g, self.y),
+        }
+        compiled = {k: casadi.Function(k, [self.y], [e]) for k, e in expressions.items()}
+        return {k: (lambda y, f=f: np.asarray(f(y), dtype=float)) for k, f in compiled.items()}
+
+
+def _iterations_class():
+    """:class:`casadi.Callback` subclass for IPOPT's per-iteration call (defined lazily: casadi
+    is imported only where a problem is solved)."""
+    import casadi
+
+    class Iterations(casadi.Callback):
+        def __init__(self, nx: int, ng: int, on_iterate: Callable) -> None:
+            casadi.Callback.__init__(self)
+            self.nx, self.ng, self.on_iterate = nx, ng, on_iterate
+            self.construct("iterations", {})
+
+        def get_n_in(self) -> int:
+            return casadi.nlpsol_n_out()
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_name_in(self, i: int) -> str:
+            return casadi.nlpsol_out(i)
+
+        def get_name_out(self, i: int) -> str:
+            return "ret"
+
+        def get_sparsity_in(self, i: int):
+            name = casadi.nlpsol_out(i)
+            sizes = {"f": 1, "x": self.nx, "lam_x": self.nx, "g": self.ng, "lam_g": self.ng}
+            return casadi.Sparsity.dense(sizes[name], 1) if name in sizes else casadi.Sparsity(0, 0)
+
+        def eval(self, arg):
+            self.on_iterate(float(arg[1]), np.asarray(arg[2], dtype=float).ravel())
+            return [0]
+
+    return Iterations
+
+
+def _Iterations(nx: int, ng: int, on_iterate: Callable):  # noqa: N802 (a class, made lazily)
+    return _iterations_class()(nx, ng, on_iterate)
