@@ -19,7 +19,7 @@ dispersion is studied with :meth:`tiwfs.configurations.layout.Layout.at_waveleng
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -218,6 +218,10 @@ class Evaluator:
 
         ``broadband=False`` makes the noiseless monochromatic point-source frame(s) instead.
         """
+        return self._detected(*self._noiseless(layout, maps, broadband), rng)
+
+    def _noiseless(self, layout: Layout, maps, broadband: bool) -> tuple:
+        """The forward model used and its noiseless image per phase step."""
         main, reference, valid = maps
         amplitude = (
             self.main_amplitude + layout.arms.amplitude_ratio * self.reference_amplitude
@@ -226,8 +230,12 @@ class Evaluator:
             self.grid, self.region, amplitude, main + reference, self.reference_pixels
         )
         model = self.model if broadband else self.nominal_model
-        steps = self.settings.phase_steps if self.stepped else None
-        images = model.images(pupil, steps, rng=rng)
+        steps = self.settings.phase_steps if self.stepped else (0.0,)
+        return model, [model.intensity(pupil, step) for step in steps]
+
+    def _detected(self, model, images: list, rng: np.random.Generator | None) -> np.ndarray:
+        """The noiseless ``images`` read out by ``model`` (noise from ``rng``), in electrons."""
+        images = model.read_out(images, rng=rng)
         if model.detector is not None:
             images = [self.detector.to_electrons(image).astype(np.float32) for image in images]
         return np.stack(images) if self.stepped else images[0]
@@ -245,11 +253,24 @@ class Evaluator:
             ``method``, the method that made the map, and ``fell_back``, whether a
             deconvolving method's guard returned the plain map instead.
         """
-        if self.detector is not None and rng is None:
+        return self.evaluate_draws(layout, [rng])[0]
+
+    def evaluate_draws(
+        self, layout: Layout, rngs: Sequence[np.random.Generator | None]
+    ) -> list[dict]:
+        """:meth:`evaluate` of one layout for each of ``rngs``: the maps and the noiseless
+        image are computed once and read out with each draw's noise (the same numbers as
+        :meth:`evaluate` draw by draw, for a fraction of the cost: the draws differ only in
+        the detector's noise)."""
+        if self.detector is not None and any(rng is None for rng in rngs):
             raise ValueError("a noisy evaluation needs a numpy Generator (rng)")
         maps = self.maps(layout)
+        noiseless = self._noiseless(layout, maps, broadband=True)
+        return [self._scored(maps, self._detected(*noiseless, rng)) for rng in rngs]
+
+    def _scored(self, maps, frame: np.ndarray) -> dict:
+        """:meth:`evaluate`'s figures of the frame retrieved against the layout's ``maps``."""
         main, _, valid = maps
-        frame = self._frames(layout, maps, rng)
         # One spectrum serves the retrieval and the visibility (the lobe's strength).
         spectrum, total = self.retriever.spectrum(frame)
         lobe = self.retriever.lobe_from_spectrum(spectrum, total)

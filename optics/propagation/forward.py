@@ -158,9 +158,17 @@ class ForwardModel:
 
         ``rng`` (a Generator, or an int seed for the whole set) is needed with a detector.
         """
-        rng = self._generator(rng)
         steps = (0.0,) if phase_steps is None else phase_steps
-        return [self._read_out(self.intensity(pupil, step), rng)[0] for step in steps]
+        return self.read_out([self.intensity(pupil, step) for step in steps], rng)
+
+    def read_out(
+        self, images: Sequence[np.ndarray], rng: np.random.Generator | int | None = None
+    ) -> list[np.ndarray]:
+        """The float32 frames of noiseless ``images`` (:meth:`intensity`, one per phase step),
+        read out in order if detected: what :meth:`images` returns for them, so that one
+        noiseless image can serve several noise draws."""
+        rng = self._generator(rng)
+        return [self._read_out(image, rng)[0] for image in images]
 
     def frames(
         self,

@@ -119,6 +119,9 @@ class Conditions:
     star: Star
     delay: float = 0.0
     spectral_samples: int = 9
+    #: Layouts built by :meth:`layout_at`, by ``(rho, b, allow_overlap)``: each traces its
+    #: arms and solves its reference pointing once, however many sweeps visit the point.
+    built: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def radius(self) -> float:
@@ -132,16 +135,21 @@ class Conditions:
 
     def layout_at(self, point: Point, allow_overlap: bool = False) -> Layout:
         """The nominal layout with ``r = rho R`` and ``B = b R`` (solved fields reset)."""
-        reset = {"pointing": None, "m2_section": None} if hasattr(self.layout, "pointing") else {}
-        return replace(
-            self.layout,
-            reference_radius=point.rho * self.radius,
-            baseline=point.b * self.radius,
-            perturbation={},
-            balance=None,
-            allow_overlap=allow_overlap,
-            **reset,
-        )
+        key = (point.rho, point.b, allow_overlap)
+        if key not in self.built:
+            reset = (
+                {"pointing": None, "m2_section": None} if hasattr(self.layout, "pointing") else {}
+            )
+            self.built[key] = replace(
+                self.layout,
+                reference_radius=point.rho * self.radius,
+                baseline=point.b * self.radius,
+                perturbation={},
+                balance=None,
+                allow_overlap=allow_overlap,
+                **reset,
+            )
+        return self.built[key]
 
     def photons(self, rho, f):
         """Photons detected per frame at ``rho``, ``f`` (both arms collect,
@@ -179,7 +187,8 @@ class Conditions:
             evaluator = Evaluator(layout, settings)
             delay = self.delay if delay is None else delay
             observed = layout.perturbed(delay_error=delay) if delayed else layout
-            runs = [evaluator.evaluate(observed, trial_generator(s, 0)) for s in seeds or [0]]
+            # The seeds draw the detector's noise alone: one noiseless image serves them all.
+            runs = evaluator.evaluate_draws(observed, [trial_generator(s, 0) for s in seeds or [0]])
         return {
             "rms": float(np.sqrt(np.mean([run["rms"] ** 2 for run in runs]))),
             "visibility": float(np.mean([run["visibility"] for run in runs])),
@@ -400,7 +409,7 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
     (log_beta, q), band_residual = _log_fit(
         np.column_stack([np.ones(keep.sum()), np.log(smear[keep])]), np.sqrt(excess[keep])
     )
-    eta, delay_residual = _fit_delay(conditions, band_points, base, excess)
+    eta, delay_residual = fit_delay(conditions, band_points, base, excess)
     lost = 1 - np.array([m["visibility"] for m in band])
     nu = float(np.sum(lost * smear**2) / np.sum(smear**4))
     visibility_residual = float(np.sqrt(np.mean((1 - nu * smear**2 - (1 - lost)) ** 2)))
@@ -423,7 +432,7 @@ def fit_laws(conditions: Conditions, sweep: Sweep = Sweep(), seed: int = 0) -> S
     )  # fmt: skip
 
 
-def _fit_delay(conditions, points, base, excess) -> tuple[float, float]:
+def fit_delay(conditions, points, base, excess) -> tuple[float, float]:
     """``eta`` of the delay's signed share of the band's error, from the band sweep run again
     at ``+d`` and ``-d`` (noiseless): its sign is the sign that raises the error more (the
     amplitudes above the monochromatic error, ``A_+-``, compared by least squares), its size

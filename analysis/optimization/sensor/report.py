@@ -136,7 +136,11 @@ def _tables(laws, outcome, rows, point, conditions) -> list[Table]:
          for d in outcome.extra.get("delay_check", [])],
         units=["um", "nm", "nm"], formats=[".3g", ".3f", ".3f"],
         note="The same frames' photons and seeds at +d, 0 and -d: the model's signed delay term "
-        "(eta d f / lambda in the bandwidth law) against the Fourier engine.",
+        "(eta d f / lambda in the bandwidth law) against the Fourier engine. eta refitted "
+        "by the engine (noiseless) at the optimum, re-solving until its sign stays: "
+        + "; ".join(f"eta = {r['eta'] * 1e9:.4g} nm at r/R {r['rho']:.4f}, B/R {r['b']:.4f}, "
+                    f"dl/l {r['f']:.4f}" for r in outcome.extra.get("delay_refits", []))
+        + ".",
     )  # fmt: skip
     return [law_table, budget_table, check, delays]
 

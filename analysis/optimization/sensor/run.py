@@ -14,8 +14,8 @@ from tiwfs.analysis.optimization.sensor.solve import (
     breakdown,
     delay_check,
     design_text,
-    optimum_point,
     problem,
+    solve_with_delay_refit,
     verify,
 )
 from tiwfs.analysis.optimization.sensor.study import load_sensor_study
@@ -37,14 +37,17 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     if say:
         say(f"fitting the error laws to Fourier-engine sweeps ({parsed.name})")
     laws = fit_laws(conditions, parsed.sweep, parsed.seed)
-    design = problem(laws, conditions, parsed.bounds)
     # tiwfs optimize passes its per-iteration printer; True asks for this module's own.
     iteration = progress if callable(progress) else (
         (lambda i, f, v: say(f"iteration {i:3d}: total {f * 1e9:.4f} nm, violation {v:.2e}"))
         if say else None)  # fmt: skip
-    outcome = design.solve(max_iterations=parsed.max_iterations, progress=iteration)
+    if say and conditions.delay:
+        say("solving, the delay's share refitted by the Fourier engine at the optimum")
+    laws, outcome, point = solve_with_delay_refit(
+        laws, conditions, parsed.bounds, parsed.max_iterations, iteration
+    )
+    design = problem(laws, conditions, parsed.bounds)
     scipy = design.solve_scipy(max_iterations=parsed.max_iterations) if compare else None
-    point = optimum_point(outcome, conditions)
     if say:
         say(f"checking with the Fourier engine at the optimum and +-{parsed.step:.0%}")
     seeds = [parsed.seed * 1000 + 500 + k for k in range(parsed.verify_seeds)]

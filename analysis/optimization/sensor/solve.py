@@ -35,6 +35,7 @@ from tiwfs.analysis.optimization.sensor.laws import (
     Conditions,
     Point,
     SensorLaws,
+    fit_delay,
 )
 from tiwfs.analysis.optimization.solver.problem import DesignProblem, Variable
 
@@ -80,6 +81,54 @@ def problem(laws: SensorLaws, conditions: Conditions, bounds: Bounds, start: Poi
     # In units of R: the constraint's bound is 0, so its tolerance is absolute in R.
     design.constrain("lobe_separation", b - (3 + rho) * (1 + bounds.margin), ">=", 0.0)
     return design
+
+
+def refit_delay_at(conditions: Conditions, laws: SensorLaws, point: Point) -> SensorLaws:
+    """The laws with the delay's signed share ``eta`` refitted at ``point`` (the optimum).
+
+    The sweep fits ``eta`` away from the optimum (``r / R`` = 0.1, ``B / R`` of 3.4 and 4.5),
+    and the sign that costs more is not the same everywhere: at the shipped study's optimum
+    the engine finds ``+d`` worse where the sweep's fit says ``-d``.  Here the Fourier engine
+    (noiseless) runs at ``point`` monochromatically, broadband, and broadband at ``+d`` and
+    ``-d``, and :func:`~tiwfs.analysis.optimization.sensor.laws.fit_delay` takes the sign and
+    the size there; the fit's residual at both signs is ``residuals["delay_at_optimum"]``.
+    """
+    if not conditions.delay:
+        return laws
+    base = {(point.rho, point.b): conditions.measure(replace(point, f=0.0), None, False)["rms"]}
+    broadband = conditions.measure(point, None, False)["rms"]
+    excess = np.array([broadband**2 - base[(point.rho, point.b)] ** 2])
+    eta, residual = fit_delay(conditions, [point], base, excess)
+    return replace(laws, eta=eta, residuals={**laws.residuals, "delay_at_optimum": residual})
+
+
+def solve_with_delay_refit(laws, conditions, bounds, max_iterations, progress, rounds: int = 3):
+    """Solve, refit the delay's share at the optimum (:func:`refit_delay_at`) and solve again
+    from there until the worse sign stays (at most ``rounds`` refits).
+
+    Returns
+    -------
+    laws, outcome, point
+        The laws the last solve used, its outcome and optimum; ``outcome.extra["delay_refits"]``
+        lists each refit's point and ``eta``.
+    """
+    outcome = problem(laws, conditions, bounds).solve(
+        max_iterations=max_iterations, progress=progress
+    )
+    point, refits = optimum_point(outcome, conditions), []
+    for _ in range(rounds if conditions.delay else 0):
+        refitted = refit_delay_at(conditions, laws, point)
+        refits.append({"rho": point.rho, "b": point.b, "f": point.f, "eta": refitted.eta})
+        same = math.copysign(1, refitted.eta) == math.copysign(1, laws.eta)
+        if same and abs(refitted.eta - laws.eta) <= 0.01 * abs(laws.eta):
+            break  # the solve's laws hold at its optimum: their sign, their size to 1 %
+        laws = refitted
+        outcome = problem(laws, conditions, bounds, start=point).solve(
+            max_iterations=max_iterations, progress=progress
+        )
+        point = optimum_point(outcome, conditions)
+    outcome = replace(outcome, extra={**outcome.extra, "delay_refits": refits})
+    return laws, outcome, point
 
 
 def optimum_point(outcome, conditions: Conditions) -> Point:

@@ -67,6 +67,22 @@ def test_photon_noise_needs_a_generator_and_is_reproducible(layout):
     assert one["rms"] > Evaluator(layout, SMALL).evaluate(layout)["rms"]
 
 
+def test_several_noise_draws_of_one_layout_equal_separate_evaluations(layout):
+    """evaluate_draws computes the noiseless image once for every draw: each draw's figures
+    equal a fresh evaluator's for that draw alone, in any order, and the draws differ."""
+    settings = replace(SMALL, photons=1e6)
+    draws = Evaluator(layout, settings).evaluate_draws(
+        layout, [np.random.default_rng(seed) for seed in (6, 5)]
+    )
+    alone = {
+        s: Evaluator(layout, settings).evaluate(layout, np.random.default_rng(s)) for s in (5, 6)
+    }
+    assert draws == [alone[6], alone[5]]
+    assert draws[0]["rms"] != draws[1]["rms"]
+    with pytest.raises(ValueError, match="needs a numpy Generator"):
+        Evaluator(layout, settings).evaluate_draws(layout, [np.random.default_rng(1), None])
+
+
 @pytest.mark.parametrize(
     ("changes", "message"),
     [({"method": "magic"}, "method must be"), ({"photons": -1.0}, "photons must be > 0"),

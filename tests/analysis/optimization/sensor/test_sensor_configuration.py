@@ -208,6 +208,13 @@ def test_example_study_meets_the_issue_acceptance(tmp_path):
     assert [d["delay"] for d in delays] == [1e-6, 0.0, -1e-6]
     for row in delays:  # near the optimum the delay moves the error by a few per cent only
         assert row["modelled"] == pytest.approx(row["measured"], rel=0.15), row
+    # The model's worse sign is the engine's, at the optimum (eta refitted there).
+    plus, _, minus = delays
+    assert (plus["measured"] > minus["measured"]) == (plus["modelled"] > minus["modelled"])
+    refits = outcome.extra["delay_refits"]
+    assert refits and math.copysign(1, refits[-1]["eta"]) == math.copysign(
+        1, outcome.extra["laws"]["delay"]["eta"]
+    )
 
 
 def test_the_delay_model_knows_its_sign(laws, study):
