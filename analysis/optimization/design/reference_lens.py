@@ -26,6 +26,7 @@ from tiwfs.analysis.optimization.design.instrument import (
     layout_checks,
 )
 from tiwfs.analysis.optimization.design.report import lens_sections, lens_summary
+from tiwfs.analysis.optimization.design.retrieval import engine_response
 from tiwfs.analysis.optimization.design.solve import (
     Progress,
     numeric_functions,
@@ -130,10 +131,10 @@ def run_reference_lens_study(
     if not isinstance(layout, IntermediateLayout):
         raise InputError(f"{spec.source}: arm reference_lens needs an intermediate layout design")
     focal = first_order(layout.arms.main, layout.wavelength).efl
-    runs = []
-    for label, surfaces in candidates(spec, layout, focal):
-        model, problem = build(spec, layout, surfaces, focal)
-        runs.append((label, surfaces, model, solve_ipopt(spec, problem, progress)))
+    if spec.objective.name == "retrieval_error":
+        spec, runs = _retrieval_rounds(spec, layout, focal, progress, out)
+    else:
+        runs = _solve_pairs(spec, layout, focal, progress)
     feasible = [run for run in runs if run[3].solved] or runs
     label, surfaces, model, outcome = min(feasible, key=lambda run: run[3].objective_final)
     final = variable_values(outcome)
@@ -143,6 +144,9 @@ def run_reference_lens_study(
                          "history": r[3].extra.get("history", {})} for r in runs},
         **retrace(spec, model, outcome),
     }  # fmt: skip
+    if spec.objective.name == "retrieval_error":  # what the objective weighed the modes by
+        response = np.asarray(spec.objective.response).tolist()
+        extra["retrieval_response"] = {"modes": list(spec.objective.modes), "G": response}
     outcome = replace(outcome, seconds=sum(run[3].seconds for run in runs))
     scipy = _compare(spec, focal, runs, outcome, layout) if compare == "scipy" else None
     out.mkdir(parents=True, exist_ok=True)
@@ -166,6 +170,36 @@ def run_reference_lens_study(
         spec.text, spec.source, spec.seed,
     )  # fmt: skip
     return outcome
+
+
+def _solve_pairs(spec: DesignStudy, layout, focal: float, progress: Progress | None) -> list:
+    """IPOPT on every glass pair's start: ``(label, surfaces, model, outcome)`` each."""
+    runs = []
+    for label, surfaces in candidates(spec, layout, focal):
+        model, problem = build(spec, layout, surfaces, focal)
+        runs.append((label, surfaces, model, solve_ipopt(spec, problem, progress)))
+    return runs
+
+
+def _retrieval_rounds(spec: DesignStudy, layout, focal: float, progress, out: Path) -> tuple:
+    """The ``retrieval_error`` study: ``G`` measured by the Fourier engine at the band's
+    centre on the design as given, every pair solved, ``G`` measured again on the best
+    optimum's design (the engine is linear in a small reference phase only: the shipped
+    lens' 50 nm of WFE at 650 nm doubles the defocus weight) and every pair solved again.
+    Returns the study with the last ``G`` and the last round's runs (``out/design.toml``
+    holds the first round's design meanwhile)."""
+    centre = spec.wavelengths[len(spec.wavelengths) // 2]
+    current = layout
+    for _ in range(2):
+        response = engine_response(current.at_wavelength(centre))
+        spec = replace(spec, objective=replace(spec.objective, response=response))
+        runs = _solve_pairs(spec, layout, focal, progress)
+        best = min([r for r in runs if r[3].solved] or runs, key=lambda r: r[3].objective_final)
+        lens = _final_surfaces(best[2], variable_values(best[3]))
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "design.toml").write_text(achromat.design_text(spec.design_text, lens), "utf-8")
+        current = load_design(out / "design.toml")
+    return spec, runs
 
 
 def _compare(

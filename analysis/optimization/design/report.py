@@ -111,10 +111,16 @@ def lens_summary(spec: DesignStudy, outcome: OptimizationOutcome) -> str:
     WFE at the start and the optimum, and the dispersion left between the arms."""
     band = f"{spec.wavelengths[0] * 1e9:.0f}-{spec.wavelengths[-1] * 1e9:.0f} nm"
     after = outcome.extra["dispersion_after"]
+    what = (
+        "the sensor's retrieval error through it (the Fourier engine's response to its Noll modes)"
+        if spec.objective.name == "retrieval_error"
+        else "its polychromatic RMS WFE"
+    )
     return (
-        f"The intermediate layout's reference lens was re-optimised for its polychromatic RMS "
-        f"WFE over {band} ({len(spec.wavelengths)} wavelengths), glass pair "
-        f"{outcome.extra['glass_pair']}. RMS WFE: {outcome.objective_initial * 1e9:.2f} nm at "
+        f"The intermediate layout's reference lens was re-optimised for {what} over {band} "
+        f"({len(spec.wavelengths)} wavelengths), glass pair "
+        f"{outcome.extra['glass_pair']}. {spec.objective.name}: "
+        f"{outcome.objective_initial * 1e9:.2f} nm at "
         f"the start, {outcome.objective_final * 1e9:.3f} nm at the optimum. The OPD between "
         f"the arms still varies by {after['opd_ptv'] * 1e6:.1f} um across the band (glass "
         f"dispersion): with the delay line zeroing the phase at the centre the fringe "

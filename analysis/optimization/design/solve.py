@@ -78,6 +78,8 @@ def problem_on(study: DesignStudy, model: ArmModel, focal_length: float | None) 
             "m",
             jacobian=model.residual_jacobian(p, study.objective.removed),
         )
+    elif study.objective.name == "retrieval_error":  # least squares too: C a
+        problem.minimize_rms(study.objective.residuals(model, p), "retrieval_error", "m")
     else:
         problem.minimize(
             study.objective.expression(model, p), study.objective.name, study.objective.unit

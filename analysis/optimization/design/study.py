@@ -57,6 +57,7 @@ from typing import Any
 import astropy.units as u
 
 from tiwfs.analysis.optimization.design.instrument import InstrumentSpec, read_instrument
+from tiwfs.analysis.optimization.design.retrieval import RetrievalError
 from tiwfs.analysis.optimization.solver.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
 from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument, read_text
 from tiwfs.optics.raytrace.symbolic import FIELDS
@@ -386,7 +387,15 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
         wavelengths = _wavelengths(top, (632.8e-9,))
         centre = wavelengths[len(wavelengths) // 2]
     objective = top.subtable("objective", required=True)
-    quantity = _quantity(objective, centre, layout)
+    if objective.raw("quantity", None) == "retrieval_error":
+        if arm != "reference_lens":
+            raise objective.error(
+                "quantity", "retrieval_error is the sensor's error through the reference lens: "
+                "a study with arm = 'reference_lens'"
+            )  # fmt: skip
+        quantity: Any = RetrievalError(response=None)  # the engine measures G at the run
+    else:
+        quantity = _quantity(objective, centre, layout)
     objective.reject_unknown()
     section = top.subtable("variables", required=True)
     variables = _variables(section, arm, registry)
