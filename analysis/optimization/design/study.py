@@ -57,6 +57,7 @@ from typing import Any
 import astropy.units as u
 
 from tiwfs.analysis.optimization.design.instrument import InstrumentSpec, read_instrument
+from tiwfs.analysis.optimization.design.retrieval import RetrievalError
 from tiwfs.analysis.optimization.solver.quantities import REMOVABLE, TWO_ARM, UNITS, Quantity
 from tiwfs.optics.io.toml_input import InputError, Section, TomlDocument, read_text
 from tiwfs.optics.raytrace.symbolic import FIELDS
@@ -144,11 +145,17 @@ class DesignStudy:
 
 def _instrument(top: Section, arm: str) -> InstrumentSpec | None:
     """The ``[instrument]`` table: the delay line's reach and the fringe visibility over the
-    band, constraints of a reference-lens study (the lens' glass is what disperses)."""
+    band.  A degree-of-freedom study without one still keeps the delay line's reach (the
+    defaults: 90 % of its half stroke); a prescription has no second arm and no delay line."""
     section = top.subtable("instrument")
-    if section.values and arm != "reference_lens":
-        raise top.error("instrument", "the instrument constraints are for arm = 'reference_lens'")
-    return read_instrument(section)
+    if section.values and arm == PRESCRIPTION:
+        raise top.error(
+            "instrument",
+            "a prescription study has one system (no second arm, no delay line): the "
+            "instrument constraints are for a layout's arms or its reference lens",
+        )
+    spec = read_instrument(section)
+    return InstrumentSpec() if spec is None and arm in LAYOUT_ARMS else spec
 
 
 def _quantity(section: Section, wavelength: float, layout: Any) -> Quantity:
@@ -380,7 +387,15 @@ def parse_design_study(document: TomlDocument, path: Path) -> DesignStudy:
         wavelengths = _wavelengths(top, (632.8e-9,))
         centre = wavelengths[len(wavelengths) // 2]
     objective = top.subtable("objective", required=True)
-    quantity = _quantity(objective, centre, layout)
+    if objective.raw("quantity", None) == "retrieval_error":
+        if arm != "reference_lens":
+            raise objective.error(
+                "quantity", "retrieval_error is the sensor's error through the reference lens: "
+                "a study with arm = 'reference_lens'"
+            )  # fmt: skip
+        quantity: Any = RetrievalError(response=None)  # the engine measures G at the run
+    else:
+        quantity = _quantity(objective, centre, layout)
     objective.reject_unknown()
     section = top.subtable("variables", required=True)
     variables = _variables(section, arm, registry)
