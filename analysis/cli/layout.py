@@ -21,7 +21,10 @@ from tiwfs.analysis.cli.options import (
 def register(commands) -> None:
     """Add the command's parser to ``commands`` (an argparse sub-parsers action)."""
     layout = commands.add_parser(
-        "layout", help="a layout design: first-order data, C_A, arm WFEs, OPD between arms"
+        "layout",
+        help="a layout design: first-order data, C_A, arm WFEs, OPD between arms",
+        description="Exit status 1 where the path actuator cannot zero the OPD between arms "
+        "(the summary marks it OUT OF RANGE), 2 on bad input.",
     )
     layout.add_argument("design", help="layout design TOML")
     layout.add_argument("--json", action="store_true", help="the summary as JSON (SI units)")
@@ -79,7 +82,26 @@ def run(args: argparse.Namespace) -> int:
         print("\n\n".join(format_layout_summary(summary) for summary in summaries))
     for path in written:
         print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
-    return 0
+    return _delay_line_check(summaries)
+
+
+def _delay_line_check(summaries: list[dict]) -> int:
+    """1 (and the wavelengths named on stderr) where the path actuator cannot zero the OPD
+    between arms, 0 where it can at every wavelength shown: the exit status says what the
+    OUT OF RANGE mark says, so that a script or CI job running ``tiwfs layout`` sees it."""
+    failed = [s for s in summaries if not s["zeroing_setting"]["in_range"]]
+    if not failed:
+        return 0
+    where = ", ".join(
+        f"{s['wavelength'] * 1e9:.2f} nm ({s['zeroing_setting']['residual']:.2g} m left)"
+        for s in failed
+    )
+    name = failed[0]["zeroing_setting"]["name"]
+    print(
+        f"tiwfs layout: {name} cannot zero the OPD between arms within its stroke at {where}",
+        file=sys.stderr,
+    )
+    return 1
 
 
 def export_arms(arms, folder: Path) -> list[Path]:

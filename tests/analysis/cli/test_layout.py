@@ -108,3 +108,19 @@ def test_layout_at_wavelength_sees_the_built_lens_off_its_design_wavelength(caps
 def test_layout_at_wavelength_outside_the_range_names_the_option(capsys):
     message = rejected_by_argparse(capsys, ["layout", INTERMEDIATE, "--at-wavelength", "600"])
     assert "--at-wavelength" in message and "--wavelength-limits" in message
+
+
+def test_a_delay_line_out_of_range_exits_1_naming_the_wavelength(capsys):
+    # The intermediate layout's reference lens is chromatic: at 450 nm its arm's path
+    # differs from the design wavelength's by more than the 100 um stroke can take up.
+    assert main(["layout", "configurations/examples/intermediate_0p5m.toml"]) == 0
+    capsys.readouterr()
+    status = main(
+        ["layout", "configurations/examples/intermediate_0p5m.toml", "--at-wavelength", "450nm",
+         "650nm", "900nm"]
+    )  # fmt: skip
+    captured = capsys.readouterr()
+    assert status == 1
+    assert captured.out.count("OUT OF RANGE") == 2
+    assert "cannot zero the OPD between arms within its stroke at 450.00 nm" in captured.err
+    assert "900.00 nm" in captured.err and "650.00 nm" not in captured.err
