@@ -89,10 +89,38 @@ class HcipySetup:
         return zernike_sum(self.terms, x / self.radius, y / self.radius) * self.wavelength
 
 
+def scaled_setup(
+    radius: float,
+    ref_radius: float,
+    baseline: float,
+    wavelength: float,
+    margin: float,
+    n: int = 512,
+    **other,
+) -> HcipySetup:
+    """A setup of another geometry whose detector's field of view is ``margin`` times the
+    OTF's diameter ``2 (B + R + r)`` (the pupil pixel ``2 (B + R + r) margin / n``): a margin
+    near 1 samples the PSF coarsely and cuts its wings close in; ``other``: further fields."""
+    pupil_pixel = 2 * (baseline + radius + ref_radius) * margin / n
+    pitch = wavelength * HcipySetup.focal_length / (n * pupil_pixel)
+    return HcipySetup(
+        n=n,
+        radius=radius,
+        ref_radius=ref_radius,
+        baseline=baseline,
+        wavelength=wavelength,
+        pitch=pitch,
+        **other,
+    )
+
+
 def zernike_sum(terms: dict, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Sum of Noll-normalised Zernike terms (Noll index: coefficient, RMS) at unit-disk
     coordinates ``(u, v)``, by HCIPy's own Zernike functions (not the library's)."""
     u, v = np.broadcast_arrays(np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+    # HCIPy's radial recursion divides by rho^2 (nan at the centre for Noll 11, 16, ...):
+    # the polynomials are continuous, so the centre is read a hair beside it.
+    u = np.where((u == 0) & (v == 0), 1e-9, u)
     points = hcipy.CartesianGrid(hcipy.UnstructuredCoords([u.ravel(), v.ravel()]))
     total = sum(value * np.asarray(hcipy.zernike_noll(j, 2, points)) for j, value in terms.items())
     return np.reshape(total, u.shape)
