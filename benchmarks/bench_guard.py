@@ -1,6 +1,6 @@
 """The deconvolution's acceptance guard against the truth on noisy grey-edge frames (a script).
 
-    python benchmarks/bench_guard.py [--seed 1] [--regularization auto|discrepancy] [--cost]
+    python benchmarks/bench_guard.py [--seed 1] [--regularization auto|wiener|discrepancy] [--cost]
 
 Frames: ``tiwfs simulate --oversample 8`` (default geometry: lambda = 632.8 nm, D = 0.5 m,
 d = 0.05 m, B = 1 m, 129 pupil pixels on 1024; the full detector, with read noise and pixel
@@ -174,7 +174,9 @@ def print_cost(repeats: int = 15) -> None:
 def main_script(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--regularization", default="auto", choices=("auto", "discrepancy"))
+    parser.add_argument(
+        "--regularization", default="auto", choices=("auto", "wiener", "discrepancy")
+    )
     parser.add_argument("--cost", action="store_true", help="time the guard on Table 1")
     args = parser.parse_args(argv)
     if args.cost:

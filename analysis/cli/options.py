@@ -20,7 +20,7 @@ METHOD_NAMES = ("plain", "deconvolve", "phase-shift", "phase-shift-deconvolve")
 
 #: The deconvolution's rules for its weight
 #: (:data:`tiwfs.optics.retrieval.options.REGULARIZATION_RULES`), named here for the same reason.
-REGULARIZATION_RULES = ("auto", "discrepancy")
+REGULARIZATION_RULES = ("auto", "wiener", "discrepancy")
 
 #: The help text of every ``--unwrap`` option.
 UNWRAP_HELP = (
@@ -181,6 +181,11 @@ def regularization(text: str) -> str | float:
         rules = ", ".join(repr(rule) for rule in REGULARIZATION_RULES)
         raise argparse.ArgumentTypeError(f"expected {rules} or a number >= 0, got {text!r}")
     return value
+
+
+def apodization(text: str) -> str | float:
+    """The argument type of ``--apodization``: ``auto`` or a Tukey fraction in [0, 1]."""
+    return text if text == "auto" else number(0.0, 1.0)(text)
 
 
 def agf_file(text: str) -> str:

@@ -10,10 +10,10 @@ from tiwfs.analysis.cli.options import (
     METHOD_NAMES,
     UNWRAP_CHOICES,
     UNWRAP_HELP,
+    apodization,
     bounded_length,
     geometry_options,
     limits,
-    number,
     output_file,
     refuse_overwriting_input,
     regularization,
@@ -50,17 +50,19 @@ def register(commands) -> None:
         "--regularization",
         type=regularization,
         default="auto",
-        help="deconvolving methods' Tikhonov weight: auto, the frame's Wiener ratio (noise / "
+        help="deconvolving methods' Tikhonov weight: wiener, the frame's Wiener ratio (noise / "
         "signal power); discrepancy, Morozov's rule (data residual = the frame's noise energy, "
-        "a few solves; better on smooth wavefronts at high flux, docs/methods.md 2.3); or a "
-        "fixed number >= 0",
+        "a few solves; better on smooth wavefronts at high flux, docs/methods.md 2.3); auto, "
+        "on a noisy frame whichever of the two the guard estimates better; or a fixed "
+        "number >= 0",
     )
     retrieve.add_argument(
         "--apodization",
-        type=number(0.0, 1.0),
-        default=0.0,
+        type=apodization,
+        default="auto",
         help="Tukey taper fraction in [0, 1] for a detector that truncates the PSF wings "
-        "(0.5 halved their error in the tests; 0: none)",
+        "(0.5 halved their error in the tests; 0: none); auto: 0.5 where a deconvolution's "
+        "first frame shows the truncation's leak above its noise, else none",
     )
     retrieve.add_argument(
         "--calibration-frame",

@@ -13,7 +13,8 @@ comes from its data misfit: the part of the solution's data residual beyond the 
 bootstrap lobe leaves (the noise floor of this fit), about :attr:`~AcceptanceGuard.misfit_gain`
 waves per unit.  The deconvolved map is kept when its estimated error is no larger than the
 plain map's over the support and, up to :attr:`~AcceptanceGuard.inner_tolerance`, inside
-``R - r``, where the plain map has no rim error.  The host class provides ``model``, ``mask``,
+``R - r``, where the plain map has no rim error, and its model's predicted error is within
+the host's ``fit_trust``.  The host class provides ``model``, ``mask``,
 ``inner``, ``grid``, ``solve``, ``predict``, ``relative_residual``, ``_plain`` and the ``last_*``
 measures of its last solution (``last_solution``: the lobe it solved and its field).
 """
@@ -21,7 +22,7 @@ measures of its last solution (``last_solution``: the lobe it solved and its fie
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,6 +56,9 @@ class Acceptance:
         ``R - r`` of the deconvolved map (bootstrap and misfit) and of the plain map.
     inner_tolerance : float
         Waves by which the deconvolved map may exceed the plain map's error inside ``R - r``.
+    rule : str
+        The regularisation rule that set ``tau`` (``"wiener"``, ``"discrepancy"`` or
+        ``"fixed"``; ``regularization="auto"`` records its choice).
     """
 
     kept: bool
@@ -67,6 +71,7 @@ class Acceptance:
     deconvolved_error: tuple[float, float]
     plain_error: tuple[float, float]
     inner_tolerance: float
+    rule: str = "wiener"
 
     @property
     def outcome(self) -> str:
@@ -86,6 +91,7 @@ class Acceptance:
             "deconvolved_error_waves": list(self.deconvolved_error),
             "plain_error_waves": list(self.plain_error),
             "inner_tolerance_waves": self.inner_tolerance,
+            "regularization_rule": self.rule,
         }
 
 
@@ -122,6 +128,14 @@ class AcceptanceGuard:
         lobe source's ``noise_lobe``), ``None`` for a frame without lags of noise alone,
         taken as noiseless like its Wiener weight.
         """
+        cached, self.cached_verdict = getattr(self, "cached_verdict", None), None
+        if cached is not None:  # regularization="auto" judged this solution (better_rule)
+            return replace(
+                cached,
+                data_residual=self.last_residual,
+                plain_residual=self.last_plain_residual,
+                rule=self.rule_used(),
+            )
         lobe, field = self.last_solution
         model, tau = self.model, self.last_regularization
         (oy, ox), (ny, nx) = model.origin, model.size
@@ -159,9 +173,14 @@ class AcceptanceGuard:
                 difference, deconvolved, covariance, blur, plain_noise, strict=True
             )
         )
+        # A misfit that predicts more than the self-calibration trusts (``fit_trust``) says
+        # the model does not describe the frame: then its error estimate, and plain's, which
+        # the maps' difference gives through it, are not to be trusted either (a 10 % band
+        # frame: estimated 0.071 against plain's 0.117, true 0.14 against plain's 0.025).
         kept = (
             deconvolved[0] <= plain_error[0]
             and deconvolved[1] <= plain_error[1] + self.inner_tolerance
+            and model_error <= self.fit_trust
         )
         return Acceptance(
             kept,
@@ -174,7 +193,14 @@ class AcceptanceGuard:
             deconvolved,
             plain_error,
             self.inner_tolerance,
+            self.rule_used(),
         )
+
+    def rule_used(self) -> str:
+        """The rule that set the last solution's ``tau`` (:attr:`Acceptance.rule`)."""
+        if self.regularization == "auto":
+            return getattr(self, "last_rule", "wiener")
+        return self.regularization if isinstance(self.regularization, str) else "fixed"
 
     def _model_lobe(self, field: np.ndarray, lobe: np.ndarray) -> np.ndarray:
         """The model lobe ``A U`` of a field on the current model's box, on the grid of

@@ -339,8 +339,9 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         return grid
 
     def field(self, lobe: np.ndarray, powers: tuple[float, float] | None) -> np.ndarray:
-        """The pupil field of one lobe, the Wiener weight (``regularization="auto"``) or the
-        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) set by its
+        """The pupil field of one lobe, the Wiener weight (``regularization="wiener"``), the
+        discrepancy rule's ``tau`` (``"discrepancy"``, :meth:`discrepancy_search`) or the
+        better of the two by the guard's estimate (``"auto"``, :meth:`better_rule`) set by its
         ``powers``: the lobe's and the noise's mean power per lag sample
         (:func:`~tiwfs.optics.retrieval.lobe_sources.lobe_powers`, which the retriever's fringe
         check measures), ``None`` for a source without lags of noise alone (taken as noiseless).
@@ -357,8 +358,9 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         model's iterations (the trials not included).
         """
         lobe_power, noise_power = powers or (1.0, 0.0)
+        self.cached_verdict = None  # better_rule's verdict is for this lobe's solution only
         self.last_noise_residual = math.sqrt(noise_power / lobe_power)
-        if self.regularization == "auto":
+        if self.regularization in ("auto", "wiener"):
             tau = self.wiener_weight(lobe_power, noise_power)
         elif self.regularization == "discrepancy":
             # The search starts from the Wiener weight, the same frame's best guess.
@@ -376,6 +378,8 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         self.last_solves, self.last_discrepancy = 1, math.nan
         if self.regularization == "discrepancy":
             field, tau = self.discrepancy_search(lobe, field, tau, noise_power, error)
+        elif self.regularization == "auto":
+            field, tau = self.better_rule(lobe, field, tau, noise_power, error)
         self.last_regularization = tau
         model = self.model
         plain = self._plain(lobe, model)

@@ -42,7 +42,7 @@ from scipy.special import j1
 
 from tiwfs.optics.pupil.apertures import Aperture, CircularPupil
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
-from tiwfs.optics.retrieval.lobe_sources import LobeGrid
+from tiwfs.optics.retrieval.lobe_sources import FrameLobe, LobeGrid
 
 #: The candidate samplings of the reference (and of the support's edge pixels) that
 #: ``oversample="auto"`` chooses from per frame: pixel centres (the hard edges a simulator
@@ -257,3 +257,47 @@ def band_limited_kernel(
     # Real but for the unpaired Nyquist row and column, whose imaginary part is dropped.
     samples = np.fft.ifft2(spectrum * ramp).real
     return samples[np.ix_((ky - ny) % size, (kx - nx) % size)]
+
+
+#: The Tukey fraction ``apodization="auto"`` tapers a frame by where its truncation leaks
+#: into the lobe: on HCIPy's and POPPY's frames of 7 geometries it halved the noiseless
+#: deconvolution's error where the leak was largest (0.0028 to 0.0011-0.0015 waves,
+#: benchmarks/bench_geometry_study.py) and kept the others within 0.0002 of their untapered
+#: errors.
+AUTO_TAPER = 0.5
+#: Standard deviations of the noise-only power (a mean of ``N`` exponential powers scatters
+#: by ``1 / sqrt(N)``) by which the box's power outside the cut must exceed it to count as
+#: leakage, and the leak (relative to the lobe's amplitude) below which it is single
+#: precision's rounding (10x the 1e-6 of a noiseless frame's lobe).
+LEAK_SIGMAS = 5.0
+LEAK_FLOOR = 1e-5
+
+
+def truncation_leakage(spectrum: np.ndarray, source, noise_rows: np.ndarray) -> float:
+    """The central term's leak into the lobe of a frame whose detector cuts the PSF wings,
+    as an RMS amplitude relative to the lobe's (0 where the noise explains it).
+
+    A frame's DFT is the OTF convolved with the transform of the detector's window: where
+    the PSF is not periodic over the frame (another simulator's matrix transform, a real
+    detector) the central term, ``(R / r)^2`` times the lobe, leaks into the lags around
+    it.  The lobe's box of lags (``source.gather``) holds, outside the cut and 3 pixels
+    beyond, no OTF at all: its power is that leak plus the noise, whose power the rows of
+    noise alone measure (``noise_rows``); the excess is the leak.  ``source`` is a
+    :class:`~tiwfs.optics.retrieval.lobe_sources.FrameLobe` and ``spectrum`` its
+    :meth:`~tiwfs.optics.retrieval.lobe_sources.FrameLobe.spectrum` of the frame.
+    """
+    if not isinstance(source, FrameLobe) or noise_rows.size == 0:
+        return 0.0  # phase-stepped sets cancel the central term; no rows of noise alone
+    grid = source.grid
+    pixel = grid.sampling.pupil_pixel
+    outside = np.hypot(grid.x[None, :], grid.y[:, None]) > grid.geometry.lobe_radius + 3 * pixel
+    box = spectrum.ravel()[source.gather]
+    if not outside.any():
+        return 0.0
+    lobe_power = float(np.mean(np.abs(box[grid.cut]) ** 2))
+    corner_power = float(np.mean(np.abs(box[outside]) ** 2))
+    noise = spectrum[noise_rows]
+    noise_power = float(np.mean(noise.real**2 + noise.imag**2))
+    excess = corner_power - noise_power * (1 + LEAK_SIGMAS / math.sqrt(outside.sum()))
+    leak = math.sqrt(max(corner_power - noise_power, 0.0) / lobe_power)
+    return leak if excess > 0 and leak > LEAK_FLOOR else 0.0

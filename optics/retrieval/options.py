@@ -17,7 +17,7 @@ from tiwfs.optics.retrieval.phase_shift import MAX_CONDITION
 from tiwfs.optics.retrieval.unwrap_methods import UNWRAP_METHODS
 
 #: The deconvolution's rules for choosing ``tau`` from the frame (docs/methods.md §2.3).
-REGULARIZATION_RULES = ("auto", "discrepancy")
+REGULARIZATION_RULES = ("auto", "wiener", "discrepancy")
 
 
 @dataclass(frozen=True)
@@ -33,11 +33,14 @@ class RetrievalOptions:
     unwrap : str
         ``"auto"`` (quality-guided unwrapping when the wrapped map has jumps), ``"quality"``,
         ``"least-squares"`` or ``"none"``.
-    apodization : float
+    apodization : float or "auto"
         Tukey taper of the frame, the fraction of each axis that is tapered (0: none, 1: a Hann
         window).  A detector that truncates the PSF wings spreads the large central OTF term
         into the lobe by the truncation's sinc; a taper trades that leakage for a slight blur
-        of the lobe.
+        of the lobe.  ``"auto"`` (default): none, except that a single-frame deconvolution
+        whose first frame shows that leakage above its noise (lags of the lobe's box outside
+        its cut, :func:`~tiwfs.optics.retrieval.instrument_model.truncation_leakage`) tapers
+        by :data:`~tiwfs.optics.retrieval.instrument_model.AUTO_TAPER` from then on.
     workers : int
         Threads for ``scipy.fft`` (-1: all cores).
     allow_overlap : bool
@@ -65,11 +68,15 @@ class RetrievalOptions:
         Deconvolution, ``"exact"`` and ``"band"`` models only: pixels around the support
         where the main field stays free (a finite detector band-limits the pupil, whose
         field then rings past its edge).
-    regularization : float, "auto" or "discrepancy"
+    regularization : float, "auto", "wiener" or "discrepancy"
         Deconvolution: Tikhonov weight ``tau``; the unit-sum kernel has gain 1 at zero
-        frequency.  ``"auto"`` sets it per frame to the Wiener ratio ``tau = noise power /
+        frequency.  ``"wiener"`` sets it per frame to the Wiener ratio ``tau = noise power /
         signal power`` of the lobe, the noise power measured on OTF lags that hold no signal
         (the lobe's columns away from its rows); a noiseless frame gets ``tau ~ 0``.
+        ``"auto"`` (default): on a noisy frame, the Wiener solution or the discrepancy
+        rule's, whichever the guard estimates the smaller error for
+        (:meth:`~tiwfs.optics.retrieval.regularization.RegularizationRules.better_rule`),
+        else the Wiener weight.
         ``"discrepancy"`` (Morozov) solves for the ``tau`` whose data residual on the cut
         equals the noise energy that same noise power predicts (a few PCG solves;
         :meth:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver.discrepancy_search`,
@@ -122,7 +129,7 @@ class RetrievalOptions:
 
     support: Aperture | None = None
     unwrap: str = "auto"
-    apodization: float = 0.0
+    apodization: float | str = "auto"
     workers: int = -1
     allow_overlap: bool = False
     reference: Aperture | None = None
@@ -141,13 +148,18 @@ class RetrievalOptions:
     def __post_init__(self) -> None:
         if self.unwrap not in UNWRAP_METHODS:
             raise ValueError(f"unwrap must be one of {UNWRAP_METHODS}, got {self.unwrap!r}")
-        if not 0 <= self.apodization <= 1:
-            raise ValueError(f"apodization must lie in [0, 1], got {self.apodization!r}")
+        if self.apodization != "auto" and not (
+            isinstance(self.apodization, int | float) and 0 <= self.apodization <= 1
+        ):
+            raise ValueError(
+                f"apodization must be 'auto' or lie in [0, 1], got {self.apodization!r}"
+            )
         if self.regularization not in REGULARIZATION_RULES and not (
             isinstance(self.regularization, int | float) and 0 <= self.regularization < math.inf
         ):
             raise ValueError(
-                "regularization must be 'auto', 'discrepancy' or a finite number >= 0, got "
+                "regularization must be 'auto', 'wiener', 'discrepancy' or a finite number >= 0, "
+                "got "
                 f"{self.regularization!r}"
             )
         if not 0 < self.tolerance < 1:

@@ -2,11 +2,13 @@
 
 :class:`RegularizationRules` is the part of
 :class:`~tiwfs.optics.retrieval.deconvolution.DeconvolutionSolver` that chooses the Tikhonov
-weight ``tau`` from the frame (``regularization="auto"``: the Wiener ratio of the noise power
-to the signal power; ``"discrepancy"``: the ``tau`` whose data residual on the cut equals the
-noise energy, found by a few warm-started solves; docs/methods.md §2.3).  The host class
-provides ``model``, ``solve``, ``normal_rhs``, ``_lobe_error`` and ``_relative``, and the
-``last_*`` attributes the search sets.
+weight ``tau`` from the frame (``regularization="wiener"``: the Wiener ratio of the noise
+power to the signal power; ``"discrepancy"``: the ``tau`` whose data residual on the cut
+equals the noise energy, found by a few warm-started solves; ``"auto"``: on a noisy frame,
+whichever of the two the acceptance guard's bootstrap estimates the smaller error for,
+:meth:`RegularizationRules.better_rule`; docs/methods.md §2.3).  The host class provides
+``model``, ``solve``, ``normal_rhs``, ``_lobe_error``, ``_relative`` and the guard's
+``judge`` and ``noise_sample``, and the ``last_*`` attributes the search sets.
 """
 
 from __future__ import annotations
@@ -42,11 +44,57 @@ class RegularizationRules:
     #: single trial at the floor).
     discrepancy_step = 2.0
 
+    #: ``regularization="auto"`` takes the discrepancy rule's solution where the guard's
+    #: estimate of its error is below this fraction of the Wiener solution's.  The bootstrap
+    #: misses most of the discrepancy rule's regularisation bias (it re-solves the already
+    #: smooth solution): on 14 HCIPy and POPPY frames at 1e9 photons it estimated 0.0010 to
+    #: 0.0016 waves for true errors of 0.0015 to 0.0036, the Wiener solution's within 40 %.
+    #: Measured ratios: 0.07 to 0.63 where the discrepancy rule was truly better (0.0015 to
+    #: 0.0027 against 0.0026 to 0.0053), 0.88 to 1.07 where the Wiener one was (0.0025 to
+    #: 0.0030 against 0.0030 to 0.0036; benchmarks/bench_geometry_study.py): fitted on them.
+    rule_margin = 0.75
+
     @staticmethod
     def wiener_weight(lobe_power: float, noise_power: float) -> float:
         """``tau = noise power / signal power`` of one lobe (per lag sample), the signal being
         the lobe's power less the noise's."""
         return noise_power / max(lobe_power - noise_power, noise_power)
+
+    def better_rule(
+        self, lobe: np.ndarray, field: np.ndarray, tau: float, noise_power: float, error
+    ) -> tuple[np.ndarray, float]:
+        """``regularization="auto"`` on a noisy frame: the Wiener solution ``field`` (weight
+        ``tau``, residual ``error``) or the discrepancy rule's, searched from it, where the
+        guard's bootstrap (:meth:`judge`, on this frame's ``noise_sample``) estimates its
+        error over the support below :attr:`rule_margin` times the Wiener solution's.
+
+        Neither rule wins everywhere (docs/methods.md §2.3): the Wiener weight
+        under-regularises smooth wavefronts and faint references (HCIPy's R 0.4 m, r 30 mm
+        frame at 1e9 photons: 0.0033 waves against 0.0023; grey-edge frames from 1e7 to 1e9:
+        worse than plain), the discrepancy rule over-damps fine structure (Table 1 case 4 at
+        1e9: 0.0098 against 0.0044).  The chosen verdict is kept for the retriever's
+        :meth:`judge` (no third bootstrap); :attr:`last_rule` names the rule.  A noiseless
+        frame (or one without a noise sample) keeps the Wiener solution: both rules then sit
+        at the rounding floor."""
+        noise = self.noise_sample
+        self.last_rule = "wiener"
+        if noise is None or self.last_noise_residual <= self.rounding_noise:
+            return field, tau
+        wiener_residual, iterations = self.last_residual, self.last_iterations
+        self.last_solution, self.last_regularization = (lobe, field), tau
+        wiener = self.judge(noise)
+        low, high = self.tau_range
+        start = min(max(tau, low), high)
+        searched, searched_tau = self.discrepancy_search(lobe, field, start, noise_power, error)
+        self.last_solution, self.last_regularization = (lobe, searched), searched_tau
+        discrepancy = self.judge(noise)
+        if discrepancy.deconvolved_error[0] < self.rule_margin * wiener.deconvolved_error[0]:
+            self.last_rule, self.cached_verdict = "discrepancy", discrepancy
+            return searched, searched_tau
+        # The Wiener solution stands: its residual, the search's iterations still counted.
+        self.last_residual, self.cached_verdict = wiener_residual, wiener
+        self.last_iterations = max(self.last_iterations, iterations)
+        return field, tau
 
     def cut_residual_energy(self, lobe: np.ndarray, field: np.ndarray) -> tuple[float, int]:
         """``||P_W (A U - L)||^2`` of a field in the current model, and the number of data

@@ -33,6 +33,7 @@ from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.acceptance import Acceptance
 from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
+from tiwfs.optics.retrieval.instrument_model import AUTO_TAPER, truncation_leakage
 from tiwfs.optics.retrieval.kernel_report import FOLLOW_SHIFT_PIXELS, KernelFit
 from tiwfs.optics.retrieval.lobe_sources import (
     FrameLobe,
@@ -111,6 +112,8 @@ class Retrieval:
         retriever's first frame (centre, radius, edge; :mod:`~tiwfs.optics.retrieval.kernel_fit`)
         and used for this map; ``None`` where none was fitted (a plain method, a pixel-centre
         model, or ``self_calibration=False``).
+    apodization : float
+        The Tukey fraction the frame was tapered by (``apodization="auto"``'s choice).
     """
 
     wfe: np.ndarray
@@ -128,6 +131,7 @@ class Retrieval:
     requested_method: str | None = None
     acceptance: Acceptance | None = None
     calibration: KernelFit | None = None
+    apodization: float = 0.0
 
     @property
     def pixel(self) -> float:
@@ -265,9 +269,9 @@ class Retriever:
         self.steps = steps
         source_type.check_geometry(geometry, sampling, options.allow_overlap)
         check_pupil_samples(geometry, sampling)
-        grid = LobeGrid(
-            geometry, sampling, optical_axis, solver_type.cut_margin, options.apodization
-        )
+        # "auto" tapers nothing until a frame leaks (retrieve).
+        self.apodization = 0.0 if options.apodization == "auto" else float(options.apodization)
+        grid = LobeGrid(geometry, sampling, optical_axis, solver_type.cut_margin, self.apodization)
         if stepped:
             self.source = PhaseSteppedLobe(
                 grid, steps, options.normalise_flux, options.max_condition, options.workers
@@ -351,8 +355,16 @@ class Retriever:
         cut is centred on the baseline) and warns (:class:`HeaderGeometryWarning`) where the
         fitted baseline or reference radius differs from the header's; it raises
         ``ValueError`` naming the card where a fit that explains the frame ends on its bounds,
-        and warns, naming it, where one that does not (not kept) does."""
+        and warns, naming it, where one that does not (not kept) does.  With
+        ``apodization="auto"`` a deconvolving retriever whose first frame leaks its central
+        term into the lobe (:func:`~tiwfs.optics.retrieval.instrument_model.truncation_leakage`)
+        is rebuilt with the taper :data:`~tiwfs.optics.retrieval.instrument_model.AUTO_TAPER`."""
         spectrum, total = self.source.spectrum(frames)
+        if self.options.apodization == "auto" and self.fallback and not self.leak_judged:
+            self.leak_judged = True  # the first frame decides, as for the model's choice
+            if truncation_leakage(spectrum, self.source, self.fringe_check.rows) > 0:
+                self._rebuild(self.geometry, replace(self.options, apodization=AUTO_TAPER))
+                return self.retrieve(frames)
         result = self.retrieve_lobe(spectrum, total, self.source.lobe(spectrum, total))
         fit = result.calibration
         untrusted = getattr(self.solver, "untrusted_calibration", None)
@@ -378,6 +390,20 @@ class Retriever:
 
     #: Whether this retriever was rebuilt at a fitted baseline (:meth:`retrieve`).
     followed = False
+    #: Whether ``apodization="auto"`` has judged a frame (the first one decides).
+    leak_judged = False
+
+    def _rebuild(self, geometry: Geometry, options: RetrievalOptions) -> None:
+        """Rebuild in place on another geometry or options (the same method and axis)."""
+        rebuilt = Retriever(
+            geometry,
+            self.sampling,
+            self.method,
+            steps=self.steps,
+            optical_axis=self.optical_axis,
+            options=options,
+        )
+        self.__dict__.update(rebuilt.__dict__)
 
     def _follow(self, fit: KernelFit) -> None:
         """Rebuild on the fitted baseline and reference radius, keeping the header's for the
@@ -389,15 +415,7 @@ class Retriever:
             baseline_angle=fit.baseline_angle,
             reference_radius=fit.radius,
         )
-        rebuilt = Retriever(
-            geometry,
-            self.sampling,
-            self.method,
-            steps=self.steps,
-            optical_axis=self.optical_axis,
-            options=self.options,
-        )
-        self.__dict__.update(rebuilt.__dict__)
+        self._rebuild(geometry, self.options)
         self.followed = True
         self.solver.header_reference = (header.baseline_vector, header.reference_radius)
 
@@ -444,7 +462,7 @@ class Retriever:
 
     def _finish(self, field: np.ndarray, solver, method: str) -> Retrieval:
         """The retrieval of a complex map on ``solver``'s grid, made by ``method``."""
-        return field_to_retrieval(
+        retrieval = field_to_retrieval(
             field,
             solver.mask,
             solver.x,
@@ -453,6 +471,7 @@ class Retriever:
             method,
             self.options.unwrap,
         )
+        return replace(retrieval, apodization=self.apodization)
 
 
 def _with_support(frame: Frame, keywords: dict) -> dict:

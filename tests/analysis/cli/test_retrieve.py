@@ -21,11 +21,13 @@ def test_the_method_choices_are_the_retrieval_methods():
     assert options.REGULARIZATION_RULES == REGULARIZATION_RULES
 
 
-@pytest.mark.parametrize("value", ["wiener", "-1", "nan", "inf"])
+@pytest.mark.parametrize("value", ["tikhonov", "-1", "nan", "inf"])
 def test_a_bad_regularization_is_one_line_naming_the_accepted_values(tmp_path, capsys, value):
     argv = ["retrieve", str(tmp_path / "f.fits"), "--regularization", value]
     err = rejected_by_argparse(capsys, argv)
-    expected = "argument --regularization: expected 'auto', 'discrepancy' or a number >= 0, got"
+    expected = (
+        "argument --regularization: expected 'auto', 'wiener', 'discrepancy' or a number >= 0, got"
+    )
     assert err.startswith(f"tiwfs retrieve: error: {expected} {value!r}\n")
 
 

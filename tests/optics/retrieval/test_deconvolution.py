@@ -193,7 +193,11 @@ def test_a_detector_that_truncates_the_psf_is_helped_by_apodization():
         return retriever.solver.last_residual, result
 
     plain = _rms_error(Retriever(geometry, sampling).retrieve(frame), _aberration)
-    (bare, _), (tapered, guarded) = solve(), solve(apodization=0.5)
+    (bare, _), (tapered, guarded) = solve(apodization=0.0), solve(apodization=0.5)
+    # The default, apodization="auto", sees the central term leak into the lobe's box and
+    # tapers as the explicit 0.5 does.
+    auto, automatic = solve()
+    assert automatic.apodization == guarded.apodization == 0.5 and auto == tapered
     # The taper makes the model fit the data better (relative residual 3.4e-3 against 3.7e-3;
     # map errors 0.016 and 0.020 waves over the pupil, plain 0.036).  Neither map is kept: the
     # bare one is worse than plain inside R - r (0.021 against 0.015 waves), and the guard,
@@ -209,10 +213,10 @@ def test_apodization_outside_zero_one_raises():
         Retriever(geometry, sampling, apodization=1.5)
 
 
-def test_auto_regularization_follows_the_noise_of_the_frame():
+def test_wiener_regularization_follows_the_noise_of_the_frame():
     geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
     sampling, frame = _frame(geometry)
-    solver = Retriever(geometry, sampling, "deconvolve")
+    solver = Retriever(geometry, sampling, "deconvolve", regularization="wiener")
     solver.retrieve(frame)
     clean = solver.solver.last_regularization
     rng = np.random.default_rng(3)

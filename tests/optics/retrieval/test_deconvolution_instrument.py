@@ -98,11 +98,15 @@ def test_a_tapered_finite_detector_frame_is_retrieved_better(frames):
     # band-limited model, which the frame chooses, needs it less (0.0012 against 0.0013).
     frame, axis = frames["finite"]
     exact = {"oversample": "exact", "self_calibration": False}
-    bare = errors(retrieve(frame, axis=axis, **exact)[1])[0]
+    bare = errors(retrieve(frame, axis=axis, apodization=0.0, **exact)[1])[0]
     tapered = errors(retrieve(frame, axis=axis, apodization=0.5, **exact)[1])[0]
     assert tapered < 0.8 * bare
-    band = errors(retrieve(frame, axis=axis)[1])[0]
-    assert errors(retrieve(frame, axis=axis, apodization=0.5)[1])[0] < band < 0.5 * bare
+    band = errors(retrieve(frame, axis=axis, apodization=0.0)[1])[0]
+    band_tapered = errors(retrieve(frame, axis=axis, apodization=0.5)[1])[0]
+    assert band_tapered < band < 0.5 * bare
+    # The default (apodization="auto") sees this detector's truncation and tapers.
+    _, automatic = retrieve(frame, axis=axis)
+    assert automatic.apodization == 0.5 and errors(automatic)[0] == band_tapered
 
 
 def test_binary_frames_keep_the_pixel_centre_model_with_and_without_a_taper():

@@ -92,11 +92,53 @@ def test_a_ten_percent_band_is_beyond_both_methods():
     # 5 wavelengths across 10 %: each one's lobe sits at B / (lambda F / n p), so the lobe is
     # smeared radially by +-5 % of B (+-10 pupil pixels) and the pupil scaled by +-5 %: no
     # monochromatic model fits.  Measured: plain 0.025 / 0.014 waves; the deconvolution's
-    # kernel fit is not trusted and its guard returns the plain map, with a warning.
+    # kernel fit is not trusted and its guard returns the plain map, with a warning: its
+    # misfit predicts 0.071 waves, beyond what the fit trusts (the map: 0.14 waves).  The
+    # plain map returned is that of the frame tapered by apodization="auto" (0.5: the band
+    # smears the central term's leak too), 4e-5 from the untapered one.
     setup = replace(SETUP, band=0.1)
     frame = hcipy_frames.frame(setup)
     plain = hcipy_frames.errors(retriever(setup, "plain").retrieve(frame), setup)
     with pytest.warns(UserWarning, match="not kept"):
         result = retriever(setup, "deconvolve").retrieve(frame)
-    assert result.fell_back and hcipy_frames.errors(result, setup) == pytest.approx(plain)
+    assert result.fell_back and result.apodization == 0.5
+    assert hcipy_frames.errors(result, setup) == pytest.approx(plain, rel=1e-3)
     assert plain[0] > 1 / 50
+
+
+# Two unseen geometries of benchmarks/bench_geometry_study.py: a faint reference (R 0.4 m,
+# r 30 mm, B 1.4 m, 0.65 um) and a detector that cuts the PSF wings close in (R 0.45 m,
+# r 28 mm, B 1.5 m, 0.9 um, field of view 1.08 times the OTF's diameter).
+FAINT = hcipy_frames.scaled_setup(0.40, 0.030, 1.40, 0.65e-6, 1.10)
+CUT_WINGS = hcipy_frames.scaled_setup(0.45, 0.028, 1.50, 0.9e-6, 1.08, terms={6: 0.08, 10: 0.04})
+
+
+def test_a_faint_reference_at_1e9_photons_meets_the_acceptance_by_the_rule_it_chooses():
+    # Measured (seed 7): the Wiener weight 0.0033 / 0.0033 waves, the default's choice (the
+    # discrepancy rule's solution) 0.0023 / 0.0017; plain 0.0066 / 0.0021.
+    setup = replace(FAINT, photons=1e9, seed=7)
+    (full, inner), result = errors(setup, "deconvolve")
+    assert not result.fell_back and result.acceptance.rule == "discrepancy"
+    assert full <= 1 / 300 and inner <= 0.003
+    frame = hcipy_frames.frame(setup)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        wiener = retriever(setup, "deconvolve", regularization="wiener").retrieve(frame)
+    assert wiener.acceptance.rule == "wiener"
+    assert hcipy_frames.errors(wiener, setup)[1] > 1.3 * inner
+
+
+def test_a_detector_that_cuts_the_wings_is_tapered_by_default():
+    # The central term leaks into the lobe (3e-4 of its amplitude outside the cut) and the
+    # untapered deconvolution carries it into 0.0028 / 0.0028 waves; apodization="auto" sees
+    # the leak and tapers: 0.0011 / 0.0006.  (Plain is 0.0021 / 0.0001 here: astigmatism and
+    # trefoil are harmonic, which the disk's average leaves unblurred inside R - r.)
+    (full, inner), result = errors(CUT_WINGS, "deconvolve")
+    assert not result.fell_back and result.apodization == 0.5
+    assert full <= 1 / 300 and inner <= 0.003
+    frame = hcipy_frames.frame(CUT_WINGS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        untapered = retriever(CUT_WINGS, "deconvolve", apodization=0.0).retrieve(frame)
+    assert untapered.apodization == 0.0
+    assert hcipy_frames.errors(untapered, CUT_WINGS)[0] > 2 * full

@@ -85,7 +85,8 @@ def test_the_weight_grows_with_the_noise(clean):
     assert taus[1] > 5 * taus[0]
     # The Wiener weight is smaller on the same frame: Morozov demands the whole noise energy
     # of the residual, while the correlated photon noise (docs/noise.md §1.3) is mostly fitted.
-    wiener = Retriever(GEOMETRY, SAMPLING, "deconvolve").retrieve(poisson(clean, 1e9))
+    wiener = Retriever(GEOMETRY, SAMPLING, "deconvolve", regularization="wiener")
+    wiener = wiener.retrieve(poisson(clean, 1e9))
     assert wiener.regularization < taus[0]
 
 
