@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from tiwfs.optics.propagation.imaging import psf
+from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.apertures import CircularPupil, HexSegmentedPupil
-from tiwfs.optics.retrieval.instrument_model import band_limited_kernel
+from tiwfs.optics.pupil.sampling import Geometry, Sampling
+from tiwfs.optics.pupil.zernike import synthesize
+from tiwfs.optics.retrieval.instrument_model import (
+    LEAK_FLOOR,
+    band_limited_kernel,
+    truncation_leakage,
+)
+from tiwfs.optics.retrieval.retriever import Retriever
 
 PIXEL = 1.0
 
@@ -63,3 +72,34 @@ def test_the_edge_variance_is_a_gaussian_blur_of_the_kernel():
 def test_a_non_disk_reference_is_refused():
     with pytest.raises(ValueError, match="CircularPupil"):
         band_limited_kernel(HexSegmentedPupil(1, 1.0), np.arange(3), np.arange(3), PIXEL)
+
+
+def _leak(frame, geometry, sampling):
+    retriever = Retriever(geometry, sampling, "deconvolve")
+    spectrum, _ = retriever.spectrum(frame)
+    return truncation_leakage(spectrum, retriever.source, retriever.fringe_check.rows), retriever
+
+
+def test_a_periodic_frame_leaks_nothing_and_a_truncated_one_does():
+    # Our simulator's frames are periodic over the detector (its FFT wraps the PSF wings):
+    # no leak, noiseless or at 1e8 photons, so apodization="auto" leaves them untapered.
+    # The central quarter of a twice-wider frame cuts the wings: its central term leaks
+    # (measured 2.3e-4 of the lobe's amplitude, 23 times the rounding floor).
+    geometry = Geometry(0.2, 0.04, 0.7)
+    sampling = Sampling.from_pupil_pixel(256, 633e-9, 5.0, 0.01)
+
+    def opd(x, y):
+        return synthesize({4: 0.1 * 633e-9, 7: 0.05 * 633e-9}, x, y, 0.2)
+
+    frame = psf(two_arm_pupil(256, 0.01, geometry, main_opd=opd, oversample=4), sampling)
+    frame = frame.astype(np.float64)
+    noisy = np.random.default_rng(2).poisson(frame / frame.sum() * 1e8).astype(np.float64)
+    for image in (frame, noisy):
+        leak, retriever = _leak(image, geometry, sampling)
+        assert leak == 0.0
+        assert retriever.retrieve(image).apodization == 0.0
+    wide = Sampling.from_pupil_pixel(512, 633e-9, 5.0, 0.005)
+    full = psf(two_arm_pupil(512, 0.005, geometry, main_opd=opd), wide).astype(np.float64)
+    cut = full[128:384, 128:384]
+    leak, retriever = _leak(cut, geometry, sampling)
+    assert leak > 10 * LEAK_FLOOR
