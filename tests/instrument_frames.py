@@ -148,7 +148,7 @@ def full_and_inner(result, opd, radius: float, ref_radius: float, wavelength: fl
     the pupil, so that whole-wave unwrapping choices do not count."""
     x, y = np.meshgrid(result.x, result.y)
     rho = np.hypot(x, y)
-    inside = rho <= radius
+    inside = rho < radius * (1 - 1e-9)  # a pixel centred on the rim is out (docs/conventions.md)
     wfe = np.nan_to_num(result.wfe)
     diff = np.angle(np.exp(2j * np.pi * (wfe - opd(x, y)) / wavelength)) / (2 * np.pi)
     diff -= diff[inside].mean()

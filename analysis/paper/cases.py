@@ -93,8 +93,9 @@ class PaperCase:
         """Radius reached by the pupil's pixel centres: ``P`` samples across span ``(P - 1)/2``.
 
         With this reading of "pupil sampling 129 x 129" the one-wave defocus of case 1 has
-        the paper's reference PTV and RMS (0.985 and 0.284 waves against 0.983 and 0.283),
-        whereas a mask of radius ``P/2`` pixels gives 1.000 and 0.289.
+        the paper's reference PTV and RMS (0.984 and 0.284 waves against 0.983 and 0.283),
+        whereas a mask of radius ``P/2`` pixels gives 1.000 and 0.289.  The centres on the rim
+        itself are outside the mask (docs/conventions.md).
         """
         return (self.pupil_samples - 1) / 2 * self.pupil_pixel
 
@@ -164,8 +165,16 @@ def build_input(case: PaperCase) -> CaseInput:
         def mix(angle: float) -> np.ndarray:
             return math.cos(angle) * astigmatism + math.sin(angle) * coma
 
-        # PTV/RMS runs from 2 sqrt(6) (astigmatism) to 2 sqrt(8) (coma): solve for Table 1's.
-        angle = brentq(lambda a: np.divide(*_ptv_rms(mix(a), mask)) - target_ratio, 0, math.pi / 2)
+        # PTV/RMS runs from about 2 sqrt(6) (astigmatism) to 2 sqrt(8) (coma), not monotonically:
+        # Table 1's ratio is reached at several angles. Take the mix nearest astigmatism, the
+        # first crossing from angle 0 (on a 1-degree scan), so the choice does not hang on
+        # which root a solver happens to land on.
+        def excess(angle: float) -> float:
+            return np.divide(*_ptv_rms(mix(angle), mask)) - target_ratio
+
+        scan = np.deg2rad(np.arange(91.0))
+        first = next(k for k, a in enumerate(scan) if excess(a) >= 0)
+        angle = brentq(excess, scan[first - 1], scan[first])
         shape = mix(angle)
         note = (
             f"not published: Z6 astigmatism {math.cos(angle):.3f} + Z8 coma {math.sin(angle):.3f}"

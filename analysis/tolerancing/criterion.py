@@ -34,7 +34,7 @@ from tiwfs.optics.propagation.source import UniformDisk
 from tiwfs.optics.propagation.spectrum import Spectrum
 from tiwfs.optics.propagation.two_arm import CroppedPupil
 from tiwfs.optics.pupil import zernike
-from tiwfs.optics.pupil.apertures import transmission
+from tiwfs.optics.pupil.apertures import circle, transmission
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.pupil.sampling import Sampling
 from tiwfs.optics.raytrace.paraxial import first_order
@@ -153,7 +153,8 @@ class Evaluator:
         x, y = self.grid.coordinates()
         bx, by = geometry.baseline_vector
         main_amplitude = transmission(arms.main_support, x, y, pixel)
-        reference_disk = (x - bx) ** 2 + (y - by) ** 2 <= geometry.reference_radius**2
+        # The retriever's rule for a rim-centred pixel (out), so the two disks agree.
+        reference_disk = circle(x - bx, y - by, geometry.reference_radius)
         reference_amplitude = reference_disk.astype(float)
         if arms.reference_profile is not None:
             reference_amplitude = reference_amplitude * arms.reference_profile(x - bx, y - by)

@@ -31,7 +31,7 @@ class Aperture(Protocol):
         ...  # pragma: no cover - protocol
 
 
-#: Relative distance within which a point on an edge counts as inside.  Pixel centres often
+#: Relative distance within which a point counts as lying on an edge.  Pixel centres often
 #: lie exactly on an edge (a radius of a whole number of pixels), and the same pupil pixel
 #: computed two ways (set, or as lambda F / (n p)) differs by rounding: without the margin
 #: such pixels flip between the simulated frame and the retriever's support (measured: 12
@@ -40,9 +40,14 @@ EDGE_TOLERANCE = 1e-12
 
 
 def circle(x: np.ndarray, y: np.ndarray, radius: float, center=(0.0, 0.0)) -> np.ndarray:
-    """True inside the disk of ``radius`` metres centred on ``center = (x0, y0)``."""
+    """True strictly inside the disk of ``radius`` metres centred on ``center = (x0, y0)``.
+
+    A point on the rim (to :data:`EDGE_TOLERANCE`) is outside: a pixel centred on a circle has
+    less than half its area inside it, so it leaves a pupil and stays clear of an obscuration.
+    Counting it in would leave a lone pixel at each cardinal point of a whole-pixel radius.
+    """
     require_positive(radius=radius)
-    return (x - center[0]) ** 2 + (y - center[1]) ** 2 <= radius**2 * (1 + 2 * EDGE_TOLERANCE)
+    return (x - center[0]) ** 2 + (y - center[1]) ** 2 < radius**2 * (1 - 2 * EDGE_TOLERANCE)
 
 
 def spider_clear(

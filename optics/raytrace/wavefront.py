@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tiwfs.optics.pupil import zernike
+from tiwfs.optics.pupil.apertures import circle
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
@@ -301,7 +302,7 @@ def pupil_map(
     if not delta > 0:
         raise ValueError(f"pupil_pixel must be > 0 m, got {pupil_pixel}")
     x, y = PupilGrid(n, delta).coordinates()
-    inside = x**2 + y**2 <= radius**2
+    inside = circle(x, y, radius)  # a ray centred on the rim is out (docs/conventions.md)
     values = np.zeros((n, n))
     mask = np.zeros((n, n), dtype=bool)
     traced, valid, rays = _opd_and_rays(

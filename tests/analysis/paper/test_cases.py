@@ -115,7 +115,7 @@ ACCEPTANCE = [
         id="case2-ptv",
         marks=pytest.mark.xfail(
             strict=True,
-            reason="known deviation: difference PTV 0.173 waves vs the paper's 0.123 (+41 %); "
+            reason="known deviation: difference PTV 0.185 waves vs the paper's 0.123 (+50 %); "
             "case 2's coma/astigmatism mix is not published",
         ),
     ),
@@ -182,6 +182,36 @@ def test_unpublished_inputs_on_the_full_pupil_grid(results, number):
     assert values.std() == pytest.approx(TABLE_1[number]["reference_rms"], rel=0.02)
     assert np.all(result.input.wfe[~mask] == 0)
     assert "not published" in result.input.note
+
+
+def test_case2_mix_is_the_one_nearest_astigmatism(results):
+    """Table 1's PTV/RMS is reached at several astigmatism/coma mixes: the input takes the
+    first from pure astigmatism, whatever root a solver would land on (the ratio hangs on a
+    few rim pixels, so which root a bracket finds is an accident)."""
+    result = results[2]
+    match = re.search(r"Z6 astigmatism ([\d.]+) \+ Z8 coma ([\d.]+)", result.input.note)
+    astigmatism_weight, coma_weight = float(match[1]), float(match[2])
+    assert astigmatism_weight > coma_weight
+    n, pixel = paper.ARRAY_SIZE, result.case.pupil_pixel
+    coords = (np.arange(n) - n // 2) * pixel
+    x, y = coords[None, :], coords[:, None]
+    mask = result.input.aperture.inside(x, y)
+    # Noll's unit-RMS Z6 and Z8 over the radius R, written out here.
+    rho, theta = np.hypot(x, y)[mask] / 0.25, np.arctan2(y, x)[mask]
+    z6 = math.sqrt(6) * rho**2 * np.cos(2 * theta)
+    z8 = math.sqrt(8) * (3 * rho**3 - 2 * rho) * np.cos(theta)
+
+    def ratio(angle: float) -> float:
+        values = math.cos(angle) * z6 + math.sin(angle) * z8
+        return np.ptp(values) / (values - values.mean()).std()
+
+    angle = math.atan2(coma_weight, astigmatism_weight)
+    target = TABLE_1[2]["reference_ptv"] / TABLE_1[2]["reference_rms"]
+    assert ratio(angle) == pytest.approx(target, rel=5e-3)
+    assert all(ratio(a) < target for a in np.linspace(0, angle, 60)[:-2])
+    mix = math.cos(angle) * z6 + math.sin(angle) * z8
+    built = result.input.wfe[mask]
+    np.testing.assert_allclose(built / np.abs(built).max(), mix / np.abs(mix).max(), atol=5e-3)
 
 
 @pytest.mark.parametrize("number", [1, 3])

@@ -10,7 +10,6 @@ from study_fixtures import FIZEAU, SMALL
 
 from tiwfs.analysis.tolerancing.criterion import FOUR_STEPS, Evaluator, Settings
 from tiwfs.configurations.design_file import load_design
-from tiwfs.optics.retrieval.retriever import DeconvolutionWarning
 
 WAVELENGTH = 632.8e-9
 # Every copy of a layout below 3R + r (perturbed, or its actuator stepped) says so.
@@ -57,18 +56,20 @@ def test_phase_shifting_with_the_deconvolution_evaluates(short):
     settings = replace(SMALL, method="phase-shift-deconvolve", phase_steps=(0.0, 2.1, 4.2))
     evaluator = Evaluator(short, settings)
     assert evaluator.retriever.source.steps.tolist() == [0.0, 2.1, 4.2]
-    # SMALL's reference arm is aberrated (15 nm of Z5 and Z8): the deconvolution's model of an
-    # aberration-free reference disk does not fit, and its guard keeps the phase-shift map,
-    # which the result records.
-    with pytest.warns(DeconvolutionWarning, match="returning the phase-shift map"):
-        result = evaluator.evaluate(short)
-    assert result["fell_back"] and result["method"] == "phase-shift"
-    assert np.isfinite(result["rms"]) and result["rms"] < WAVELENGTH / 50
+    # Solving eq. 15 on the stepped lobe removes the rim error phase shifting alone keeps
+    # (measured 0.15 against 1.49 nm RMS), though SMALL's reference arm carries 15 nm of Z5 and
+    # Z8 that the model's flat reference disk leaves out; the guard keeps it, as recorded.
+    result = evaluator.evaluate(short)
+    alone = Evaluator(short, replace(settings, method="phase-shift")).evaluate(short)
+    assert not result["fell_back"] and result["method"] == "phase-shift-deconvolve"
+    assert np.isfinite(result["rms"]) and result["rms"] < alone["rms"] / 5
     assert result["visibility"] == pytest.approx(1.0, abs=1e-6)
 
 
 def test_noisy_phase_stepped_frames_are_reproducible(short):
-    noisy = Evaluator(short, replace(SMALL, method="phase-shift", photons=1e8))
+    # 1e6 photons: the noise (3.5 nm) dominates the noiseless error (1.5 nm) whatever the
+    # draw; at 1e8 it is of the order of the draw-to-draw scatter and can lower it.
+    noisy = Evaluator(short, replace(SMALL, method="phase-shift", photons=1e6))
     one = noisy.evaluate(short, np.random.default_rng(4))
     assert one == noisy.evaluate(short, np.random.default_rng(4))
     assert (

@@ -1,6 +1,7 @@
 """Sweeps reproduce their physics: the 3R + r threshold, |2 J1(x)/x|, the coherence length."""
 
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -81,7 +82,11 @@ def test_a_reference_tilt_that_lowers_the_error_is_explained_with_its_opposite(l
     # lambda/8 of +x tilt lowers the error below its untilted level (issue 24: the report
     # showed the dip without a word).  The finding says so and measures the opposite sign,
     # which raises it: the dip is an offset of the measured aberration's error, not a gain.
-    sweep = reference_quality_sweep(layout, SMALL, ptv_waves=[0.0, 0.125])
+    # Without SMALL's reference aberration, as docs/tolerancing.md §4's table (measured 1.59
+    # against 2.51 nm); with it the dip is gone at this sampling.
+    sweep = reference_quality_sweep(
+        layout, replace(SMALL, reference_aberration={}), ptv_waves=[0.0, 0.125]
+    )
     tilt = sweep.curves["error, reference tilt [nm RMS]"]
     assert tilt[1] < tilt[0]
     assert f"({tilt[1]:.3g} against {tilt[0]:.3g} nm at lambda/8 PTV of tilt;" in sweep.finding

@@ -14,6 +14,7 @@ from tiwfs.optics.pupil.apertures import (
     CircularPupil,
     HexSegmentedPupil,
     circle,
+    disk_pixel_fraction,
     hex_lattice_centres,
     hexagon,
     spider_clear,
@@ -53,10 +54,10 @@ def test_grey_edges_give_the_area_much_better(radius):
     assert np.unique(grey_map).size > 3
 
 
-def test_circle_is_inclusive_and_centred():
-    # On the rim (to 1e-12 relative) is inside; a nanometre beyond a metre is outside.
-    x = np.array([1.0, 1.0 + 5e-13, 1.0 + 1e-9])
-    assert circle(x, np.zeros(3), 1.0).tolist() == [True, True, False]
+def test_circle_is_strict_and_centred():
+    # On the rim (to 1e-12 relative, either side) is outside; a nanometre inside is inside.
+    x = np.array([1.0 - 1e-9, 1.0 - 5e-13, 1.0, 1.0 + 5e-13])
+    assert circle(x, np.zeros(4), 1.0).tolist() == [True, False, False, False]
     inside = circle(X, Y, 0.5, center=(0.3, -0.2))
     iy, ix = np.nonzero(inside)
     # Centroid of the sampled disk, index -> metres: [y, x] indexing, origin at n // 2.
@@ -64,7 +65,7 @@ def test_circle_is_inclusive_and_centred():
     assert (iy.mean() - N // 2) * PIXEL == pytest.approx(-0.2, abs=1e-3)
 
 
-def test_a_rim_pixel_stays_inside_when_the_pixel_is_rounded():
+def test_a_rim_pixel_stays_outside_when_the_pixel_is_rounded():
     # A 20-pixel radius puts pixel centres on the rim; lambda F / (n p) gives the pupil pixel
     # back only to rounding (here 0.010000000000000002 for 0.01), which must not move them.
     k = np.arange(-25, 26)
@@ -80,8 +81,38 @@ def test_a_rim_pixel_stays_inside_when_the_pixel_is_rounded():
         else:
             for got, want in zip((disk, hexes, clear), expected, strict=True):
                 np.testing.assert_array_equal(got, want)
-    # The rim pixels themselves, (+-20, 0), (0, +-20), (+-12, +-16), (+-16, +-12), are in.
-    assert disk.sum() == np.sum(k[None, :] ** 2 + k[:, None] ** 2 <= 400)
+    # The rim pixels themselves, (+-20, 0), (0, +-20), (+-12, +-16), (+-16, +-12), are out.
+    assert disk.sum() == np.sum(k[None, :] ** 2 + k[:, None] ** 2 < 400)
+
+
+def four_neighbours(mask: np.ndarray) -> np.ndarray:
+    """How many of each pixel's four edge neighbours are in ``mask``."""
+    padded = np.pad(mask, 1).astype(int)
+    return padded[:-2, 1:-1] + padded[2:, 1:-1] + padded[1:-1, :-2] + padded[1:-1, 2:]
+
+
+@pytest.mark.parametrize("radius_px", [20, 31, 49, 64])
+def test_a_whole_pixel_radius_leaves_no_lone_pixel_and_no_notch(radius_px):
+    # A pixel centred on a circle has less than half its area inside it (the disk is convex):
+    # out of a pupil, clear of an obscuration. Counted in, each cardinal point of the rim
+    # grows a pixel with a single neighbour, and the obscuration a one-pixel notch: the
+    # spikes of issue 24 item 10 in every retrieved map.
+    k = np.arange(-radius_px - 2, radius_px + 3)
+    x, y = k[None, :] * PIXEL, k[:, None] * PIXEL
+    obscuration_px = radius_px // 4
+    pupil = CircularPupil(radius_px * PIXEL, obscuration_radius=obscuration_px * PIXEL)
+    inside = pupil.inside(x, y)
+    neighbours = four_neighbours(inside)
+    assert neighbours[inside].min() >= 2  # no pixel hangs on by one edge
+    assert neighbours[~inside & (np.hypot(x, y) < radius_px * PIXEL)].max() <= 2  # no notch
+    # Each rim pixel sits on the side holding more of its area (exact overlap, 32 nodes).
+    on_outer = np.isclose(np.hypot(x, y), radius_px * PIXEL, rtol=1e-12)
+    on_inner = np.isclose(np.hypot(x, y), obscuration_px * PIXEL, rtol=1e-12)
+    outer_fraction = disk_pixel_fraction(x, y, radius_px * PIXEL, PIXEL)
+    inner_fraction = disk_pixel_fraction(x, y, obscuration_px * PIXEL, PIXEL)
+    assert on_outer.sum() >= 4 and on_inner.sum() >= 4
+    assert np.all(outer_fraction[on_outer] < 0.5) and not inside[on_outer].any()
+    assert np.all(inner_fraction[on_inner] < 0.5) and inside[on_inner].all()
 
 
 def test_annulus_area():

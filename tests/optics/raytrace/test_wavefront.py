@@ -33,6 +33,20 @@ def test_paraboloid_on_axis_is_perfect():
     assert spot_diagram(mirror(-2.0, -1.0, 0.5)).rms_radius < 1e-12
 
 
+@pytest.mark.parametrize("n", [32, 64])
+def test_pupil_map_leaves_no_lone_rim_pixel(n):
+    # The default grid puts the rim on whole pixels, (n - 2) / 2 from the centre: a pixel
+    # centred there has less than half its area in the pupil and is out (docs/conventions.md),
+    # else the four cardinal pixels stand alone and spike in every report map.
+    wavefront = pupil_map(mirror(-2.0, -1.0, 0.5), n)
+    padded = np.pad(wavefront.mask, 1).astype(int)
+    neighbours = padded[:-2, 1:-1] + padded[2:, 1:-1] + padded[1:-1, :-2] + padded[1:-1, 2:]
+    assert neighbours[wavefront.mask].min() >= 2
+    rim = (n - 2) // 2
+    centre = n // 2
+    assert not wavefront.mask[centre, centre + rim] and wavefront.mask[centre, centre + rim - 1]
+
+
 def exact_sphere_opd(radius: float, h: np.ndarray) -> np.ndarray:
     """OPD of a spherical mirror (stop on it) at paraxial focus, by plane trigonometry.
 

@@ -88,12 +88,12 @@ def retriever():
 def test_flat_lobe_equals_the_discrete_cross_correlation(ratio):
     pupil = two_arm_pupil(N, PIX, GEOM, amplitude_ratio=ratio)
     # Independent hard-edged disks, origin on index n // 2, reference centred on +B; a pixel
-    # centre on the rim, to rounding, is inside (docs/conventions.md §2).
+    # centre on the rim, to rounding, is outside (docs/conventions.md §2).
     c = (np.arange(N) - N // 2) * PIX
     x, y = c[None, :], c[:, None]
-    on_rim = 1 + 1e-12
-    main = (x**2 + y**2 <= R**2 * on_rim).astype(float)
-    ref = ratio * ((x - B) ** 2 + y**2 <= r**2 * on_rim).astype(float)
+    off_rim = 1 - 1e-12
+    main = (x**2 + y**2 < R**2 * off_rim).astype(float)
+    ref = ratio * ((x - B) ** 2 + y**2 < r**2 * off_rim).astype(float)
     np.testing.assert_array_equal(pupil.main.amplitude, main)
     np.testing.assert_array_equal(pupil.reference.amplitude, ref)
     result = Retriever(GEOM, SAMPLING).retrieve(psf(pupil, SAMPLING))
