@@ -156,8 +156,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit status: 0 on success, 2 on bad input (the message on stderr), 130 when
-        interrupted.
+        The exit status: 0 on success, 1 when a command wrote its results but did not fully
+        succeed (a failed tolerance trial, an IPOPT failure), 2 on bad input (the message on
+        stderr), 130 when interrupted.
     """
     parser = build_parser()
     args = parser.parse_args(argv)

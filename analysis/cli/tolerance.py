@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from tiwfs.analysis.cli.file_kinds import check_kind
 from tiwfs.analysis.cli.options import limits, output_folder, wavelength_limits_option
@@ -24,7 +25,7 @@ def register(commands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from tiwfs.analysis.execution.results import RESUME_HINT, TrialsFailed
+    from tiwfs.analysis.execution.results import RESUME_HINT, TrialsFailed, index_ranges
     from tiwfs.analysis.tolerancing.run import run_study
     from tiwfs.analysis.tolerancing.study import load_study
 
@@ -37,16 +38,24 @@ def run(args: argparse.Namespace) -> int:
         error.args = (str(error).replace(RESUME_HINT, "--resume"),)
         raise
     print(f"wrote {paths['report.html']} and {paths['results.json']}")
-    if "monte_carlo" in results:
-        stats = results["monte_carlo"]["statistics"]
-        run_now = (
-            f"{stats['trials_run']} run at {stats['trials_per_second']:.3g} trials/s"
-            if stats["trials_run"]
-            else "none run"
-        )
-        resumed = f", {stats['trials_resumed']} from the store" if stats["trials_resumed"] else ""
-        print(
-            f"Monte Carlo: {stats['trials']} trials, mean {stats['mean'] * 1e9:.4g} nm "
-            f"({run_now}{resumed})"
-        )
-    return 0
+    if "monte_carlo" not in results:
+        return 0
+    stats, failed = results["monte_carlo"]["statistics"], results["monte_carlo"]["failed"]
+    if stats["trials_per_second"] is not None:
+        run_now = f"{stats['trials_run']} run at {stats['trials_per_second']:.3g} trials/s"
+    else:
+        run_now = f"{stats['trials_run']} run" if stats["trials_run"] else "none run"
+    resumed = f", {stats['trials_resumed']} from the store" if stats["trials_resumed"] else ""
+    mean = f", mean {stats['mean'] * 1e9:.4g} nm" if stats["trials"] else ""
+    print(f"Monte Carlo: {stats['trials']} trials{mean} ({run_now}{resumed})")
+    if not failed:
+        return 0
+    first = failed[0]
+    print(
+        f"tiwfs tolerance: {len(failed)} Monte Carlo trial{'s' * (len(failed) != 1)} failed "
+        f"(indices {index_ranges(f['index'] for f in failed)}; trial {first['index']}: "
+        f"{first['error']}); the report and results.json list each with its error and leave "
+        "it out of the statistics: fix the cause and rerun with --resume",
+        file=sys.stderr,
+    )
+    return 1

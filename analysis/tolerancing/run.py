@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
+from tiwfs.analysis.execution.results import TrialsFailed
 from tiwfs.analysis.execution.runner import check_executor, check_store, run_trials
 from tiwfs.analysis.execution.store import TrialStore, lock_folder, study_key
 from tiwfs.analysis.reporting import report
@@ -130,8 +131,25 @@ def _monte_carlo_figure(stats: dict, criterion: str, budget_level: float | None)
 
 
 def _monte_carlo_section(
-    stats: dict, criterion: str, budget_level: float | None = None
+    monte_carlo: dict, criterion: str, budget_level: float | None = None
 ) -> report.Section:
+    stats, failed = monte_carlo["statistics"], monte_carlo["failed"]
+    text = (
+        "Every tolerance drawn per trial from its distribution (seeded per trial, so "
+        "results do not depend on the executor), compensators solved, the frame simulated "
+        "and retrieved."
+    )
+    failures = _failed_trials_table(failed)
+    if not stats["trials"]:
+        text += f" No trial finished: all {len(failed)} failed, each with its error below."
+        return report.Section("Monte Carlo", text, failures)
+    if failed:
+        text += (
+            f" Failed trials: {len(failed)}, left out of the statistics, which are over the "
+            f"{stats['trials']} that finished; "
+            "the failed ones, with their errors, are listed below (rerun with --resume once "
+            "the cause is fixed: only they run again)."
+        )
     fig = _monte_carlo_figure(stats, criterion, budget_level)
     rows = [
         ["trials", stats["trials"], ""],
@@ -146,19 +164,16 @@ def _monte_carlo_section(
         rows.append(["trials whose OPD exceeded the delay stroke", stats["delay_out_of_range"],
                      ""])  # fmt: skip
     rows.append(["trials run by this run", stats["trials_run"], ""])
+    if failed:
+        rows.append(["trials failed (left out)", len(failed), ""])
     if stats["trials_resumed"]:
         rows.append(["trials resumed from the store (--resume)", stats["trials_resumed"], ""])
-    if stats["trials_run"]:
+    if stats["trials_per_second"] is not None:
         rows.append(["throughput of this run", stats["trials_per_second"], "trials/s"])
     if stats.get("fell_back"):
         rows.append(["trials whose deconvolved map fell back to the plain one",
                      stats["fell_back"], ""])  # fmt: skip
     table = report.Table("Monte Carlo statistics", ["statistic", "value", "unit"], rows)
-    text = (
-        "Every tolerance drawn per trial from its distribution (seeded per trial, so "
-        "results do not depend on the executor), compensators solved, the frame simulated "
-        "and retrieved."
-    )
     figure = report.Figure(
         "Monte Carlo distribution",
         fig,
@@ -166,7 +181,15 @@ def _monte_carlo_section(
         "and, where the study has a budget and a nominal from its sensitivity or inverse "
         "analysis, the nominal plus the budget.",
     )
-    return report.Section("Monte Carlo", text, [table], [figure])
+    return report.Section("Monte Carlo", text, [table, *failures], [figure])
+
+
+def _failed_trials_table(failed: list[dict]) -> list[report.Table]:
+    """The table of the failed trials (none when every trial finished)."""
+    if not failed:
+        return []
+    rows = [[f["index"], f["error"]] for f in failed]
+    return [report.Table("Failed trials", ["trial", "error"], rows)]
 
 
 def _sweep_section(sweep) -> report.Section:
@@ -235,6 +258,35 @@ def _trial_store(
         yield store
 
 
+def _monte_carlo(study, store: TrialStore, runner: dict[str, Any]) -> dict[str, Any]:
+    """The Monte Carlo trials, their statistics and the trials that failed.
+
+    A trial that raises does not stop the study: the others run and are stored, the
+    statistics are over the finished ones, and ``"failed"`` lists each failed trial's index
+    and error (``[]`` when none failed; the command line then exits with status 1).
+    """
+    stored_before = len(store.completed())
+    try:
+        trials = run_trials(monte_carlo_trial, study.trials, store, context=study,
+                            seed=study.seed, **runner)  # fmt: skip
+        finished, failed, ran, reused = list(trials), {}, trials.ran, trials.reused
+        rate = trials.trials_per_second if trials.ran else None
+    except TrialsFailed as error:
+        finished, failed = store.results(), error.failed
+        # The run's timings are lost with the failure: no throughput is stated.
+        reused, rate = stored_before, None
+        ran = len(finished) - stored_before + len(failed)
+    stats = summarize(finished, study.criterion, study.spec) if finished else {"trials": 0}
+    # Throughput only of trials this run ran: none (all resumed) has no rate.
+    stats["trials_run"], stats["trials_resumed"], stats["trials_per_second"] = ran, reused, rate
+    stats["trials_failed"] = len(failed)
+    return {
+        "statistics": stats,
+        "trials": finished,
+        "failed": [{"index": i, "error": failed[i]} for i in sorted(failed)],
+    }
+
+
 def _analyses(
     study_file: StudyFile, store: TrialStore | None, runner: dict[str, Any]
 ) -> tuple[dict[str, Any], list[report.Section]]:
@@ -249,16 +301,10 @@ def _analyses(
         results["inverse"] = inverse_sensitivity(study)
         sections.append(_inverse_section(results["inverse"], study.layout))
     if store is not None:
-        trials = run_trials(monte_carlo_trial, study.trials, store, context=study,
-                            seed=study.seed, **runner)  # fmt: skip
-        stats = summarize(trials, study.criterion, study.spec)
-        # Throughput only of trials this run ran: none (all resumed) has no rate.
-        stats["trials_run"], stats["trials_resumed"] = trials.ran, trials.reused
-        stats["trials_per_second"] = trials.trials_per_second if trials.ran else None
-        results["monte_carlo"] = {"statistics": stats, "trials": list(trials)}
+        results["monte_carlo"] = _monte_carlo(study, store, runner)
         nominal = (results.get("sensitivity") or results.get("inverse") or {}).get("nominal")
         level = None if None in (nominal, study.budget) else nominal + study.budget
-        sections.append(_monte_carlo_section(stats, study.criterion, level))
+        sections.append(_monte_carlo_section(results["monte_carlo"], study.criterion, level))
     for name in study_file.analyses:
         if name in SWEEPS:
             sweep = SWEEPS[name](study.layout, study.settings)

@@ -141,6 +141,69 @@ def test_tolerance_command_writes_the_report_and_resumes(tmp_path, capsys):
     assert "trials resumed from the store" in html
 
 
+def failing_trials(monkeypatch, streams):
+    """Make the Monte Carlo trials of the given noise streams (trial index + 1) raise, as a
+    trial whose beam is lost would; every other evaluation runs as usual."""
+    from tiwfs.analysis.tolerancing import analyses
+
+    original = analyses.evaluate
+
+    def evaluate(study, perturbation, stream=0):
+        if stream in streams:
+            raise RuntimeError("every ray of the main arm is vignetted")
+        return original(study, perturbation, stream)
+
+    monkeypatch.setattr(analyses, "evaluate", evaluate)
+
+
+def test_a_failed_trial_is_recorded_and_the_study_goes_on(tmp_path, capsys, monkeypatch):
+    path, out = write(tmp_path), tmp_path / "out"
+    failing_trials(monkeypatch, {3})  # trial 2
+    command = ["tolerance", str(path), "--out", str(out), "--scheduler", "serial", "--quiet"]
+    assert main(command) == 1  # the report is written, but a trial failed
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    assert (
+        "1 Monte Carlo trial failed (indices 2; trial 2: RuntimeError: every ray of the main "
+        "arm is vignetted)" in captured.err
+    )
+    assert "rerun with --resume" in captured.err and "resume=True" not in captured.err
+    assert "Monte Carlo: 5 trials" in captured.out
+    results = json.loads((out / "results.json").read_text())["results"]["monte_carlo"]
+    assert [t["index"] for t in results["trials"]] == [0, 1, 3, 4, 5]
+    error = "RuntimeError: every ray of the main arm is vignetted"
+    assert results["failed"] == [{"index": 2, "error": error}]
+    statistics = results["statistics"]
+    assert statistics["trials"] == 5 and statistics["trials_failed"] == 1
+    assert (statistics["trials_run"], statistics["trials_resumed"]) == (6, 0)
+    html = (out / "report.html").read_text()
+    assert "Failed trials" in html and error in html and "trials failed (left out)" in html
+    # The study went on: the sweep after the Monte Carlo is in the report; no lock is left.
+    assert "Fringe visibility against source size" in html
+    assert not (out / ".tiwfs.lock").exists()
+    # The cause fixed, --resume runs the failed trial alone and the study is whole.
+    monkeypatch.undo()
+    assert main([*command, "--resume"]) == 0
+    assert "Monte Carlo: 6 trials" in capsys.readouterr().out
+    results = json.loads((out / "results.json").read_text())["results"]["monte_carlo"]
+    assert [t["index"] for t in results["trials"]] == list(range(6)) and not results["failed"]
+    assert (results["statistics"]["trials_run"], results["statistics"]["trials_resumed"]) == (1, 5)
+
+
+def test_a_study_whose_every_trial_fails_still_reports(tmp_path, capsys, monkeypatch):
+    path, out = write(tmp_path), tmp_path / "out"
+    failing_trials(monkeypatch, set(range(1, 7)))
+    assert main(["tolerance", str(path), "--out", str(out), "--scheduler", "serial",
+                 "--quiet"]) == 1  # fmt: skip
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err and "6 Monte Carlo trials failed (indices 0-5" in (
+        captured.err
+    )
+    assert "Monte Carlo: 0 trials (6 run)" in captured.out
+    html = (out / "report.html").read_text()
+    assert "No trial finished: all 6 failed" in html and "Sensitivity" in html
+
+
 def test_shipped_example_study_loads():
     study = load_study("analysis/examples/fizeau_tolerances.toml")
     assert study.study.trials == 100 and "monte_carlo" in study.analyses
