@@ -190,7 +190,10 @@ def defocus_case(ptv_waves: float) -> ComparisonCase:
     aperture = CircularPupil(radius)
     x, y = grid.coordinates()
     amplitude = aperture.inside(x, y).astype(float)
-    phase = defocus_phase(grid, radius, ptv_waves) * amplitude
+    # Normalised on the farthest pixel centre inside (those on the rim are outside,
+    # docs/conventions.md), so that the sampled map's PTV is the case's.
+    reach = math.sqrt(float((x**2 + y**2)[amplitude > 0].max()))
+    phase = defocus_phase(grid, reach, ptv_waves) * amplitude
     return ComparisonCase(
         f"defocus-{_label(ptv_waves)}",
         DEFOCUS_WAVELENGTH,
