@@ -263,7 +263,7 @@ def _monte_carlo(study, store: TrialStore, runner: dict[str, Any]) -> dict[str, 
 
     A trial that raises does not stop the study: the others run and are stored, the
     statistics are over the finished ones, and ``"failed"`` lists each failed trial's index
-    and error (``[]`` when none failed; the command line then exits with status 1).
+    and error (``[]`` when none failed; where any did, the command line exits with status 1).
     """
     stored_before = len(store.completed())
     try:
