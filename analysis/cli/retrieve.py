@@ -196,10 +196,14 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
+        # Say what was computed: a deconvolving method's line differs from the plain one's.
+        tau = result.regularization
+        weight = "" if tau is None or result.fell_back else f" (regularization {tau:.3g})"
         print(
             f"{args.frame}: PTV {summary['ptv_waves']:.4f} waves, RMS {summary['rms_waves']:.4f} "
             f"waves ({summary['rms_m'] * 1e9:.2f} nm) over {summary['pupil_pixels']} pixels; "
-            f"unwrap: {result.unwrap}" + (f"; wrote {args.out}" if args.out else "")
+            f"method: {result.method}{weight}; unwrap: {result.unwrap}"
+            + (f"; wrote {args.out}" if args.out else "")
         )
         if result.fell_back:
             print(

@@ -78,6 +78,18 @@ def test_retrieve_plain_text_summary(defocus, capsys):
     assert main(["retrieve", str(defocus)]) == 0
     out = capsys.readouterr().out
     assert str(defocus) in out and "RMS" in out and "unwrap: none" in out
+    assert "method: plain;" in out and "regularization" not in out
+
+
+def test_retrieve_text_summary_names_the_method_it_computed(defocus, capsys):
+    # Issue 24: `--method deconvolve` printed the plain method's line, so a user could not
+    # tell that the deconvolution ran and was kept, nor with which weight.
+    capsys.readouterr()
+    assert main(["retrieve", str(defocus), "--method", "deconvolve"]) == 0
+    out = capsys.readouterr().out
+    summary = retrieve_json(capsys, defocus, "--method", "deconvolve")
+    assert not summary["fell_back"]
+    assert f"method: deconvolve (regularization {summary['regularization']:.3g}); " in out
 
 
 def test_retrieve_out_writes_a_wfe_fits(defocus, tmp_path, capsys):
