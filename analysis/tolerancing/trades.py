@@ -150,11 +150,13 @@ def format_trade(rows: list[dict], designs: list[str | Path]) -> str:
             f"{row['nominal_error'] * NM:.4g} nm RMS, "
             f"budget (RSS) {row['budget_rss'] * NM:.4g} nm, C_A {row['amplitude_ratio']:.4g}"
         )
-        lines.append(f"  {'tolerance':<22} {'+- value [SI]':>14} {'worst change [nm]':>18}")
+        # Each tolerance in its own unit (µm, arcsec), as the report shows it, not in SI.
+        layout = load_design(design)
+        lines.append(f"  {'tolerance':<22} {'+- value':>16} {'worst change [nm]':>18}")
         for item in row["ranking"]:
-            lines.append(
-                f"  {item['name']:<22} {item['value']:>14.4g} {item['change'] * NM:>+18.4g}"
-            )
+            value, unit = display_value(layout, item["name"], item["value"])
+            shown = f"{value:.4g} {unit}".rstrip()
+            lines.append(f"  {item['name']:<22} {shown:>16} {item['change'] * NM:>+18.4g}")
     return "\n".join(lines)
 
 

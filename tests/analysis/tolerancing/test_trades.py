@@ -35,6 +35,11 @@ def test_trade_compares_the_three_layouts(tmp_path, capsys):
         assert f"{row['layout']} (" in printed
         for item in row["ranking"]:
             assert item["name"] in printed and f"{item['change'] * 1e9:+.4g}" in printed
+    # Each tolerance in its own unit (issue 24: "+- value [SI]" read 1e-05 and 5e-05 for
+    # 10 um of decenter and 10 arcsec of tilt).
+    assert "[SI]" not in printed
+    assert re.search(r"m2_decenter_x +10 µm ", printed)
+    assert re.search(r"m2_tilt_x +10\.31 arcsec ", printed)  # 5e-5 rad
     # Nothing is random in a trade: the report says so instead of "reruns may differ".
     html = (out / "report.html").read_text()
     assert "not seeded" not in html and "nothing drawn at random" in html
