@@ -51,6 +51,18 @@ def test_cited_files_and_tests_exist(page):
     assert not missing, "\n".join(missing)
 
 
+@pytest.mark.parametrize("page", PAGES, ids=lambda page: page.name)
+def test_no_number_is_quoted_as_measured_while_writing_the_page(page):
+    # Issue 24: such numbers could be neither rerun nor checked; a page names the script in
+    # benchmarks/ that reprints them instead (cited, so the test above checks it exists).
+    stale = [
+        f"{page.name}:{number}: {line.strip()}"
+        for number, line in enumerate(page.read_text().splitlines(), start=1)
+        if re.search(r"while writing (?:this|the) page", line, re.IGNORECASE)
+    ]
+    assert not stale, "\n".join(stale)
+
+
 def test_the_comparisons_faint_light_shack_hartmann_range_is_its_tables():
     # Issue 24: the text quoted 0.012 to 0.07 waves beside a table reading 0.016 to 0.040.
     text = (ROOT / "docs" / "comparison.md").read_text()
