@@ -2,6 +2,7 @@
 
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from scipy.special import j1
 from study_fixtures import FIZEAU, SMALL
 
+from tiwfs.analysis.tolerancing.criterion import Settings
 from tiwfs.analysis.tolerancing.sweeps import (
     baseline_sweep,
     delay_sweep,
@@ -92,3 +94,14 @@ def test_a_reference_tilt_that_lowers_the_error_is_explained_with_its_opposite(l
     assert f"({tilt[1]:.3g} against {tilt[0]:.3g} nm at lambda/8 PTV of tilt;" in sweep.finding
     opposite = re.search(r"opposite sign raises it \(([\d.]+) nm", sweep.finding).group(1)
     assert float(opposite) > tilt[0]
+
+
+def test_the_docs_sweep_table_is_what_the_sweep_gives_in_nm(layout):
+    # Issue 24: docs/tolerancing.md §4 quoted older values, in waves, beside a page in nm;
+    # benchmarks/tolerancing_sweeps_table.py prints the table, on Settings(n=256, 40).
+    page = Path("docs/tolerancing.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith("| `reference_quality` ("))
+    sweep = reference_quality_sweep(layout, Settings(n=256, pupil_samples=40))
+    tilt = sweep.curves["error, reference tilt [nm RMS]"]
+    assert "tilt " + ", ".join(f"{v:.4g}" for v in tilt) + " nm" in row
+    assert "waves" not in row.split("|")[3]
