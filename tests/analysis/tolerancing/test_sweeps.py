@@ -1,6 +1,8 @@
 """Sweeps reproduce their physics: the 3R + r threshold, |2 J1(x)/x|, the coherence length."""
 
 import re
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,6 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from scipy.special import j1
 from study_fixtures import FIZEAU, SMALL
 
+from tiwfs.analysis.tolerancing.criterion import Settings
 from tiwfs.analysis.tolerancing.sweeps import (
     baseline_sweep,
     delay_sweep,
@@ -81,7 +84,11 @@ def test_a_reference_tilt_that_lowers_the_error_is_explained_with_its_opposite(l
     # lambda/8 of +x tilt lowers the error below its untilted level (issue 24: the report
     # showed the dip without a word).  The finding says so and measures the opposite sign,
     # which raises it: the dip is an offset of the measured aberration's error, not a gain.
-    sweep = reference_quality_sweep(layout, SMALL, ptv_waves=[0.0, 0.125])
+    # Without SMALL's reference aberration, as docs/tolerancing.md §4's table (measured 1.59
+    # against 2.51 nm); with it the dip is gone at this sampling.
+    sweep = reference_quality_sweep(
+        layout, replace(SMALL, reference_aberration={}), ptv_waves=[0.0, 0.125]
+    )
     tilt = sweep.curves["error, reference tilt [nm RMS]"]
     assert tilt[1] < tilt[0]
     assert f"({tilt[1]:.3g} against {tilt[0]:.3g} nm at lambda/8 PTV of tilt;" in sweep.finding
@@ -120,3 +127,14 @@ def test_sweeps_on_a_local_dask_cluster_equal_the_serial_runner(layout, tmp_path
     assert again == serial
     with pytest.raises(ValueError, match="already holds 2 trials"):
         both(RunnerMap(tmp_path / "serial", "sweep", scheduler="serial", progress=False))
+
+
+def test_the_docs_sweep_table_is_what_the_sweep_gives_in_nm(layout):
+    # Issue 24: docs/tolerancing.md §4 quoted older values, in waves, beside a page in nm;
+    # benchmarks/tolerancing_sweeps_table.py prints the table, on Settings(n=256, 40).
+    page = Path("docs/tolerancing.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith("| `reference_quality` ("))
+    sweep = reference_quality_sweep(layout, Settings(n=256, pupil_samples=40))
+    tilt = sweep.curves["error, reference tilt [nm RMS]"]
+    assert "tilt " + ", ".join(f"{v:.4g}" for v in tilt) + " nm" in row
+    assert "waves" not in row.split("|")[3]
