@@ -2,9 +2,11 @@
 
 :mod:`~tiwfs.analysis.bench.engine` times the forward model, the retrievers and the
 unwrappers on the paper's case 1 frame and formats the table;
+:mod:`~tiwfs.analysis.bench.forward` the forward model against its FFT floor and HCIPy (if
+installed), in one run;
 :mod:`~tiwfs.analysis.bench.raytrace` the ray-trace throughput (and Optiland's, if installed);
 :mod:`~tiwfs.analysis.bench.tolerance` the Monte Carlo trial rate;
 :mod:`~tiwfs.analysis.bench.timing` the repeated-call timer they share.
 """
 
-__all__ = ["engine", "raytrace", "timing", "tolerance"]
+__all__ = ["engine", "forward", "raytrace", "timing", "tolerance"]

@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 import scipy
 
+from tiwfs.analysis.bench.forward import format_forward, forward_bench
 from tiwfs.analysis.bench.raytrace import raytrace_bench
 from tiwfs.analysis.bench.timing import call_seconds
 from tiwfs.analysis.bench.tolerance import monte_carlo_bench
@@ -95,6 +96,7 @@ def run_bench(repeats: int = 50) -> dict:
     retrieval_ms = rows["retrieval, no unwrapping"]
     trace = raytrace_bench(repeats=max(1, min(repeats // 10, 5)))
     monte_carlo = monte_carlo_bench(trials=max(20, 4 * repeats))
+    forward = forward_bench(rounds=max(1, min(repeats // 2, 20)))
     rows["ray trace, Hubble, 1e6 rays x 3 surfaces"] = trace["seconds"] * 1e3
     return {
         "frame": f"{sampling.n} x {sampling.n} float32",
@@ -116,6 +118,7 @@ def run_bench(repeats: int = 50) -> dict:
             },
         },
         "raytrace": trace,
+        "forward": forward,
         "monte_carlo": monte_carlo,
         "machine": _machine(deconvolve.solver.filters.backend),
         "repeats": repeats,
@@ -203,6 +206,8 @@ def format_bench(report: dict) -> str:
         f"deconvolution first frame, model choice and self-calibration included ({first}; "
         "the model kept in brackets): once per retriever, not in the medians above"
     )
+    if "forward" in report:
+        lines += format_forward(report["forward"])
     trace = report["raytrace"]
     lines.append(
         f"ray trace: {trace['intersections_per_second'] / 1e6:.1f} million ray-surface "

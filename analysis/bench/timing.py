@@ -21,9 +21,16 @@ def call_seconds(function: Callable[[], object], repeats: int, warmup: int) -> l
     return times
 
 
-def interleaved_seconds(functions: dict[str, Callable[[], object]], rounds: int) -> dict:
+def interleaved_seconds(
+    functions: dict[str, Callable[[], object]],
+    rounds: int,
+    clock: Callable[[], float] = time.perf_counter,
+) -> dict:
     """Seconds of each call, the functions called in turn ``rounds`` times after a warm-up,
     so that the load of a shared machine falls on all of them alike.
+
+    ``clock`` is wall time by default; ``time.thread_time`` (the calling thread's CPU time)
+    times single-threaded calls without the time other processes hold the core.
 
     Each timed call follows an untimed one of the same function: that one absorbs what the
     previous function left behind (OpenBLAS's threads, which HCIPy's matrix products wake,
@@ -36,9 +43,9 @@ def interleaved_seconds(functions: dict[str, Callable[[], object]], rounds: int)
     for _ in range(rounds):
         for name, function in functions.items():
             function()
-            start = time.perf_counter()
+            start = clock()
             function()
-            times[name].append(time.perf_counter() - start)
+            times[name].append(clock() - start)
     return {name: np.array(values) for name, values in times.items()}
 
 

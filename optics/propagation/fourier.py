@@ -29,6 +29,13 @@ def support_slices(amplitude: np.ndarray) -> tuple[slice, slice]:
     return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
 
 
+def lit_runs(lit: np.ndarray) -> list[slice]:
+    """The runs of consecutive ``True`` entries of the 1-D boolean ``lit``, as slices."""
+    edges = np.diff(np.concatenate(([0], lit.astype(np.int8), [0])))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [slice(int(a), int(b)) for a, b in zip(starts, stops, strict=True)]
+
+
 class FocalPropagator:
     """Propagates pupil fields of one support and scale to one detector.
 
@@ -117,12 +124,16 @@ class FocalPropagator:
         if not self.uses_fft:
             return self.mft_y @ cropped @ self.mft_x
         ny, nx = self.detector_shape
-        # A pruned 2-D transform: the support box's columns first (zero columns stay zero),
-        # then every row, contiguous in memory.  Ending on the contiguous axis costs about a
-        # third less than ending on the strided one (benchmarks/bench_forward.py).
+        # A pruned 2-D transform: the support box's lit columns first (zero columns stay zero:
+        # the gap between the two arms is skipped), then every row, contiguous in memory.
+        # Ending on the contiguous axis costs about a third less than ending on the strided
+        # one (benchmarks/bench_forward.py).
         partial = np.zeros((ny, nx), dtype=self.dtype)
         partial[self.rows, self.cols] = cropped * (self.ramp * self.dtype.type(scale))
-        partial[:, self.cols] = sfft.fft(partial[:, self.cols], axis=0, workers=self.workers)
+        offset = self.cols.start or 0
+        for run in lit_runs(cropped.any(axis=0)):
+            columns = slice(offset + run.start, offset + run.stop)
+            partial[:, columns] = sfft.fft(partial[:, columns], axis=0, workers=self.workers)
         return sfft.fft(partial, axis=1, workers=self.workers, overwrite_x=True)
 
     def intensity(self, cropped: np.ndarray) -> np.ndarray:

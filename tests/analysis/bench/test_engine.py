@@ -68,6 +68,19 @@ def test_format_bench_lists_every_stage():
     assert "no established tracer" in text
     report["raytrace"].update(optiland_seconds=5e-4, speed_ratio=5.0)
     assert "0 ms, 5.0x slower" in format_bench(report)
+    assert "forward model, case 1 frame" not in text
+    report["forward"] = {
+        "tiwfs_ms": 4.0,
+        "floor_ms": 8.0,
+        "floor_ratio": 0.5,
+        "one_thread_cpu_ms": {"floor": 9.0, "tiwfs": 4.5},
+        "one_thread_cpu_ratio": 0.5,
+        "rounds": 3,
+        "hcipy": {"version": "0.7", "ms": 40.0, "speed_ratio": 10.0, "mismatch": 3e-7},
+    }
+    text = format_bench(report)
+    assert "forward model, case 1 frame: 4.0 ms, 0.50 of one complex64 fft2" in text
+    assert "HCIPy 0.7 (installed, not a dependency)" in text and "10.0x slower" in text
 
 
 def test_raytrace_bench_counts_rays_times_surfaces():

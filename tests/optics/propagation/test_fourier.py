@@ -8,7 +8,7 @@ import pytest
 
 from tiwfs.analysis.paper.cases import CASES, build_input
 from tiwfs.optics.propagation.forward import ForwardModel
-from tiwfs.optics.propagation.fourier import FocalPropagator, support_slices
+from tiwfs.optics.propagation.fourier import FocalPropagator, lit_runs, support_slices
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 
 LAM, FOCAL, PIX = 1.0e-6, 20.0, 0.01
@@ -23,14 +23,18 @@ def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray
     return np.abs(ey @ field @ ex) ** 2 / (ny * nx)
 
 
+@pytest.mark.parametrize("gap", [None, slice(2, 6)])
 @pytest.mark.parametrize("axis", [(32.0, 32.0), (29.3, 40.7)])
-def test_pruned_transform_equals_a_direct_dft(axis):
+def test_pruned_transform_equals_a_direct_dft(axis, gap):
     n = 64
     rng = np.random.default_rng(3)
     field = np.zeros((n, n), dtype=complex)
-    # An off-centre box, taller than wide, so that both stages' pruning is exercised.
+    # An off-centre box, taller than wide, so that both stages' pruning is exercised; with a
+    # gap of dark columns inside it (two arms), which the column pass skips.
     box = (slice(5, 26), slice(37, 46))
     field[box] = rng.standard_normal((21, 9)) + 1j * rng.standard_normal((21, 9))
+    if gap is not None:
+        field[box][:, gap] = 0
     assert support_slices(field) == box
     prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), LAM * FOCAL / (n * PIX), axis, box)
     assert prop.uses_fft and prop.dtype == np.complex64
@@ -72,3 +76,10 @@ def test_single_precision_field_keeps_its_phase_over_many_waves():
     single = pupil.field(LAM, dtype=np.complex64)
     assert single.dtype == np.complex64
     np.testing.assert_allclose(single, double, rtol=0, atol=5e-7)
+
+
+def test_lit_runs_are_the_runs_of_true_entries():
+    lit = np.array([1, 1, 0, 0, 1, 0, 1, 1, 1], dtype=bool)
+    assert lit_runs(lit) == [slice(0, 2), slice(4, 5), slice(6, 9)]
+    assert lit_runs(np.zeros(4, dtype=bool)) == []
+    assert lit_runs(np.ones(3, dtype=bool)) == [slice(0, 3)]
