@@ -167,9 +167,9 @@ class TwoArms:
             )
         return values, valid
 
-    @property
+    @cached_property
     def opd_between_arms(self) -> float:
-        """Reference chief path minus main chief path to ``P``, metres.
+        """Reference chief path minus main chief path to ``P``, metres (traced once per arms).
 
         Raises
         ------

@@ -50,6 +50,38 @@ def _coordinate(
     return values
 
 
+def _design(
+    shape: tuple[int, ...],
+    mask: np.ndarray,
+    tilt: bool,
+    x: np.ndarray | None = None,
+    y: np.ndarray | None = None,
+) -> np.ndarray | None:
+    """The least-squares design matrix of the tilt fit over the mask (piston and the two
+    centred coordinates), or ``None`` for piston alone."""
+    if not tilt:
+        return None
+    columns = [np.ones(int(mask.sum()))]
+    for name, axis, values in (("x", 1, x), ("y", 0, y)):
+        coordinate = _coordinate(values, shape, axis, name)[mask]
+        if not np.isfinite(coordinate).all():
+            raise ValueError(f"{name} has non-finite values inside the mask")
+        # Centring keeps the design matrix well conditioned for metre-sized offsets.
+        columns.append(coordinate - coordinate.mean())
+    return np.column_stack(columns)
+
+
+def _fit_residuals(values: np.ndarray, design: np.ndarray | None) -> np.ndarray:
+    """``values`` (pixels inside the mask, one column per map) minus their least-squares fit:
+    the mean for piston alone, else the ``design`` fit of every column in one solve."""
+    if design is None:
+        return values - values.mean(axis=0)
+    # lstsq returns the orthogonal projection residual even for a rank-deficient mask
+    # (e.g. a single row of pixels), so no special case is needed.
+    coefficients, *_ = np.linalg.lstsq(design, values, rcond=None)
+    return values - design @ coefficients
+
+
 def _residual(
     wfe: np.ndarray,
     mask: np.ndarray,
@@ -58,20 +90,8 @@ def _residual(
     y: np.ndarray | None = None,
 ) -> np.ndarray:
     """Map minus its least-squares piston (and tilt) fit over the mask, NaN outside."""
-    columns = [np.ones(int(mask.sum()))]
-    if tilt:
-        for name, axis, values in (("x", 1, x), ("y", 0, y)):
-            coordinate = _coordinate(values, wfe.shape, axis, name)[mask]
-            if not np.isfinite(coordinate).all():
-                raise ValueError(f"{name} has non-finite values inside the mask")
-            # Centring keeps the design matrix well conditioned for metre-sized offsets.
-            columns.append(coordinate - coordinate.mean())
-    design = np.column_stack(columns)
-    # lstsq returns the orthogonal projection residual even for a rank-deficient mask
-    # (e.g. a single row of pixels), so no special case is needed.
-    coefficients, *_ = np.linalg.lstsq(design, wfe[mask], rcond=None)
     residual = np.full(wfe.shape, np.nan)
-    residual[mask] = wfe[mask] - design @ coefficients
+    residual[mask] = _fit_residuals(wfe[mask], _design(wfe.shape, mask, tilt, x, y))
     return residual
 
 
@@ -206,14 +226,12 @@ def compare(
     """
     reference = _check_map(reference, mask, "reference")
     retrieved = _check_map(retrieved, mask, "retrieved")
-    maps = {
-        "reference": reference,
-        "retrieved": retrieved,
-        "difference": retrieved - reference,
-    }
+    inside = np.column_stack((reference[mask], retrieved[mask]))
+    inside = np.column_stack((inside, inside[:, 1] - inside[:, 0]))
+    # The three maps' fits in one solve (a Monte Carlo trial compares two masks per layout).
+    residuals = _fit_residuals(inside, _design(reference.shape, mask, remove_tilt))
     metrics = {}
-    for name, wfe in maps.items():
-        values = _residual(wfe, mask, tilt=remove_tilt)[mask]
+    for name, values in zip(("reference", "retrieved", "difference"), residuals.T, strict=True):
         metrics[f"{name}_ptv"] = float(values.max() - values.min())
         metrics[f"{name}_rms"] = float(values.std())
     return Comparison(**metrics)

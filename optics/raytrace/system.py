@@ -355,7 +355,9 @@ class OpticalSystem:
                 tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record, wavelength
             )
 
-        workers = os.cpu_count() or 1 if workers is None else workers
+        # The CPU count only when there are chunks to share out (a lookup per trace costs).
+        if workers is None and len(pieces) > 1:
+            workers = os.cpu_count() or 1
         if len(pieces) > 1 and workers > 1:
             with ThreadPoolExecutor(min(workers, len(pieces))) as pool:
                 results = list(pool.map(run, pieces))
