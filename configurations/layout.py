@@ -30,7 +30,7 @@ from tiwfs.optics.pupil import zernike
 from tiwfs.optics.pupil.apertures import Aperture
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.pupil.sampling import Geometry
-from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.launch import chief_ray
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.system import OpticalSystem
 from tiwfs.optics.raytrace.wavefront import ReferenceSphere, opd, reference_sphere
@@ -104,7 +104,7 @@ class TwoArms:
     @cached_property
     def _main_chief(self):
         """The main arm's chief ray, traced once (image point and both spheres need it)."""
-        return launch(self.main, np.zeros(1), np.zeros(1), apertures=False)
+        return chief_ray(self.main, (0.0, 0.0), None)
 
     @cached_property
     def image_point(self) -> np.ndarray:
@@ -185,7 +185,7 @@ class TwoArms:
         """``(x, y)`` of the reference chief ray on the image plane minus ``P``, metres: the
         reference image's miss of the main one, which pointing nulls."""
         cx, cy = self.reference_center
-        chief = launch(self.reference, np.full(1, cx), np.full(1, cy), apertures=False)
+        chief = chief_ray(self.reference, (0.0, 0.0), None, (cx, cy))
         landing = self.reference.frames[-1].to_global(tuple(c[0] for c in chief.position))
         return np.array(landing[:2]) - self.image_point[:2]
 

@@ -75,15 +75,29 @@ def vignetted(system: OpticalSystem, x, y, field) -> tuple[np.ndarray, np.ndarra
 def chief_ray(
     system: OpticalSystem,
     field: tuple[float, float],
-    wavelength: float,
+    wavelength: float | None,
     at: tuple[float, float] = (0.0, 0.0),
 ) -> TraceResult:
     """The one chief ray of ``field`` through entrance-pupil point ``at`` (metres).
 
     Every clear aperture is ignored: an obscured telescope blocks its own chief ray, which
-    still defines the reference sphere and the spot diagram's origin.
+    still defines the reference sphere and the spot diagram's origin.  ``wavelength`` None is
+    the primary one.  Traced once per system, field, wavelength and point (a layout's image
+    point, reference spheres and pointing error ask for the same rays): the result is shared,
+    its arrays read-only.
     """
-    return launch(system, np.full(1, at[0]), np.full(1, at[1]), field, wavelength, apertures=False)
+    wavelength = system.resolve_wavelength(wavelength)
+    key = (float(field[0]), float(field[1]), float(wavelength), float(at[0]), float(at[1]))
+    cache = system.__dict__.setdefault("_chief_rays", {})
+    if key not in cache:
+        ray = launch(
+            system, np.full(1, at[0]), np.full(1, at[1]), field, wavelength, apertures=False
+        )
+        for values in (*ray.position, *ray.direction, ray.opl, ray.valid, ray.failure):
+            if isinstance(values, np.ndarray):
+                values.flags.writeable = False
+        cache[key] = ray
+    return cache[key]
 
 
 def _without_apertures(system: OpticalSystem) -> OpticalSystem:

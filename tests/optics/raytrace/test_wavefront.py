@@ -9,7 +9,7 @@ import pytest
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry
 from tiwfs.optics.raytrace.files.prescription import load_prescription
-from tiwfs.optics.raytrace.launch import launch
+from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.object_space import field_direction, object_point
 from tiwfs.optics.raytrace.paraxial import first_order
 from tiwfs.optics.raytrace.surfaces import Shape
@@ -243,3 +243,20 @@ def test_an_afocal_telescope_is_referenced_to_a_plane_and_magnifies_angles():
     # and its plane wave, tilted by the field, still has no aberration about the chief ray
     tilted = pupil_map(mersenne(-1.0), 32, (0.0, angle))
     assert tilted.rms_to_chief / WAVELENGTH < 1e-3
+
+
+def test_a_chief_ray_is_traced_once_per_system_and_read_only():
+    system = load_prescription(HUBBLE)
+    first = chief_ray(system, (0.0, 1e-3), None, (0.01, 0.0))
+    # The same ray by a plain launch through every aperture-free surface, traced afresh.
+    fresh = launch(system, np.full(1, 0.01), np.zeros(1), (0.0, 1e-3), apertures=False)
+    np.testing.assert_array_equal(first.opl, fresh.opl)
+    np.testing.assert_array_equal(np.array(first.position), np.array(fresh.position))
+    # The primary wavelength named or not is one ray; another point is another.
+    assert chief_ray(system, (0.0, 1e-3), system.wavelengths[0], (0.01, 0.0)) is first
+    assert chief_ray(system, (0.0, 1e-3), None) is not first
+    with pytest.raises(ValueError, match="read-only"):
+        first.opl[0] = 0.0
+    # A changed system (a new object) traces its own.
+    moved = replace(system, entrance_pupil_diameter=system.entrance_pupil_diameter * 0.5)
+    assert chief_ray(moved, (0.0, 1e-3), None, (0.01, 0.0)) is not first
