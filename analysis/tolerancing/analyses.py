@@ -30,6 +30,7 @@ from tiwfs.analysis.tolerancing.criterion import Evaluator, Settings
 from tiwfs.configurations.compensators import NAMES as COMPENSATORS
 from tiwfs.configurations.compensators import LinearCompensators
 from tiwfs.configurations.layout import Layout
+from tiwfs.optics.raytrace.kernel import kernel_for_every_bundle
 
 DISTRIBUTIONS = ("normal", "uniform", "truncated")
 CRITERIA = ("rms", "ptv", "rms_sub", "ptv_sub")
@@ -171,10 +172,13 @@ def evaluate(study: Study, perturbation: dict[str, float], stream: int = 0) -> d
     ``delay_in_range`` says whether the path actuator could zero the OPD between arms within
     its stroke (beyond it the setting stops at the end and the OPD remains).
     """
-    layout = compensators_for(study).apply(study.layout.perturbed(**perturbation))
-    metrics = evaluator_for(study).evaluate(layout, _noise_generator(study, stream))
-    if "delay" in study.compensators:
-        metrics["delay_in_range"] = bool(layout.zeroing_setting()["in_range"])
+    # An evaluation traces a dozen small bundles (chief rays, the pupil maps): the compiled
+    # kernel, loaded once per process, traces them to the same bits several times faster.
+    with kernel_for_every_bundle():
+        layout = compensators_for(study).apply(study.layout.perturbed(**perturbation))
+        metrics = evaluator_for(study).evaluate(layout, _noise_generator(study, stream))
+        if "delay" in study.compensators:
+            metrics["delay_in_range"] = bool(layout.zeroing_setting()["in_range"])
     return metrics
 
 

@@ -29,7 +29,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tiwfs.optics.raytrace.kernel import compiled_kernel, kernel_failed
+from tiwfs.optics.raytrace.kernel import compiled_kernel, every_bundle, kernel_failed
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.placement import Placement, apply, euler_xyz, is_identity, is_zero
@@ -300,8 +300,10 @@ class OpticalSystem:
             For numbers: ``"numba"`` the compiled kernel (:mod:`~tiwfs.optics.raytrace.kernel`,
             2.5-4x faster), ``"numpy"`` the namespace code on cache-sized chunks of rays
             (numpy releasing the GIL inside each operation), ``"auto"`` the kernel for
-            bundles of :data:`KERNEL_RAYS` rays or more where numba is installed and the
-            system's parameters are all numbers.  The result's ``engine`` says which ran.
+            bundles of :data:`KERNEL_RAYS` rays or more (of any size inside
+            :func:`~tiwfs.optics.raytrace.kernel.kernel_for_every_bundle`) where numba is
+            installed and the system's parameters are all numbers.  The result's ``engine``
+            says which ran.
         """
         if engine not in ("auto", "numba", "numpy"):
             raise ValueError(f"engine must be 'auto', 'numba' or 'numpy', got {engine!r}")
@@ -314,8 +316,10 @@ class OpticalSystem:
         flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in arrays]
         shape = arrays[0].shape
         # The kernel where it pays: numba's import and the kernel's loading cost about a
-        # second per process, what the numpy engine takes for some 3e6 rays.
-        wanted = engine == "numba" or (engine == "auto" and flat[0].size >= KERNEL_RAYS)
+        # second per process, what the numpy engine takes for some 3e6 rays (unless a caller
+        # that traces many bundles asked for it: kernel_for_every_bundle).
+        pays = flat[0].size >= KERNEL_RAYS or every_bundle()
+        wanted = engine == "numba" or (engine == "auto" and pays)
         kernel = compiled_kernel() if wanted else None
         tables = None if kernel is None else self._kernel_tables(kernel, wavelength, media)
         traced = None
@@ -355,10 +359,7 @@ class OpticalSystem:
                 tuple(part[:3]), tuple(part[3:6]), part[6], media, ns, record, wavelength
             )
 
-        # The CPU count only when there are chunks to share out (a lookup per trace costs).
-        if workers is None and len(pieces) > 1:
-            workers = os.cpu_count() or 1
-        if len(pieces) > 1 and workers > 1:
+        if len(pieces) > 1 and (workers := workers or os.cpu_count() or 1) > 1:
             with ThreadPoolExecutor(min(workers, len(pieces))) as pool:
                 results = list(pool.map(run, pieces))
         else:

@@ -8,12 +8,36 @@ importing the ray engine never imports numba.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+from collections.abc import Iterator
 from typing import Any
 
-__all__ = ["compiled_kernel", "kernel_failed"]
+__all__ = ["compiled_kernel", "kernel_failed", "kernel_for_every_bundle", "every_bundle"]
 
 #: What became of the compiled kernel in this process: the module, or why there is none.
 _STATE: dict[str, Any] = {}
+
+#: Whether ``engine="auto"`` gives the kernel bundles of any size (in this thread or task).
+_EVERY_BUNDLE = contextvars.ContextVar("tiwfs_kernel_every_bundle", default=False)
+
+
+@contextlib.contextmanager
+def kernel_for_every_bundle() -> Iterator[None]:
+    """Within this block ``engine="auto"`` gives the compiled kernel numeric bundles of every
+    size, not only large ones: for a caller that traces many small bundles in one process (a
+    tolerance study's evaluations: chief rays, pupil maps), which pays numba's loading once.
+    The kernel traces conics to the same bits as the numpy engine, aspheres to 1e-12."""
+    token = _EVERY_BUNDLE.set(True)
+    try:
+        yield
+    finally:
+        _EVERY_BUNDLE.reset(token)
+
+
+def every_bundle() -> bool:
+    """Whether a :func:`kernel_for_every_bundle` block is open here."""
+    return _EVERY_BUNDLE.get()
 
 
 def compiled_kernel():

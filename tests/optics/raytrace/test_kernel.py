@@ -109,6 +109,22 @@ def test_tilted_asphere_fold_and_total_reflection_agree_to_rounding():
         np.testing.assert_allclose(a[ok], b[ok], rtol=1e-12, atol=1e-15)
 
 
+def test_a_block_that_asks_gets_the_kernel_for_small_bundles_too_to_the_same_bits():
+    system = load_prescription(HUBBLE)
+    x, y = pupil_rays(system, 100)
+    plain = launch(system, x, y)
+    assert plain.engine == "numpy"
+    with kernel_package.kernel_for_every_bundle():
+        assert kernel_package.every_bundle()
+        fast = launch(system, x, y)
+        chief = launch(system, np.zeros(1), np.zeros(1), apertures=False)
+    assert not kernel_package.every_bundle()
+    assert fast.engine == "numba" and chief.engine == "numba"
+    for a, b in zip(flat_outputs(fast), flat_outputs(plain), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert launch(system, x, y).engine == "numpy"
+
+
 def test_auto_takes_the_kernel_for_large_bundles_only_and_says_so(monkeypatch):
     system = load_prescription(HUBBLE)
     x, y = pupil_rays(system, KERNEL_RAYS)
