@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from tiwfs.optics.raytrace.aiming import aim
+from tiwfs.optics.raytrace.kernel import every_bundle
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
 from tiwfs.optics.raytrace.object_space import incoming_rays
 from tiwfs.optics.raytrace.paraxial import first_order
@@ -83,11 +84,13 @@ def chief_ray(
     Every clear aperture is ignored: an obscured telescope blocks its own chief ray, which
     still defines the reference sphere and the spot diagram's origin.  ``wavelength`` None is
     the primary one.  Traced once per system, field, wavelength and point (a layout's image
-    point, reference spheres and pointing error ask for the same rays): the result is shared,
-    its arrays read-only.
+    point, reference spheres and pointing error ask for the same rays), and per engine that
+    ``"auto"`` picks for it (:func:`~tiwfs.optics.raytrace.kernel.kernel_for_every_bundle`):
+    the result is shared, its arrays read-only.
     """
     wavelength = system.resolve_wavelength(wavelength)
     key = (float(field[0]), float(field[1]), float(wavelength), float(at[0]), float(at[1]))
+    key += (every_bundle(),)
     cache = system.__dict__.setdefault("_chief_rays", {})
     if key not in cache:
         ray = launch(

@@ -9,6 +9,7 @@ import pytest
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry
 from tiwfs.optics.raytrace.files.prescription import load_prescription
+from tiwfs.optics.raytrace.kernel import kernel_for_every_bundle
 from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.object_space import field_direction, object_point
 from tiwfs.optics.raytrace.paraxial import first_order
@@ -257,6 +258,9 @@ def test_a_chief_ray_is_traced_once_per_system_and_read_only():
     assert chief_ray(system, (0.0, 1e-3), None) is not first
     with pytest.raises(ValueError, match="read-only"):
         first.opl[0] = 0.0
+    # Inside a kernel block the compiled kernel traces it: a ray of its own.
+    with kernel_for_every_bundle():
+        assert chief_ray(system, (0.0, 1e-3), None, (0.01, 0.0)) is not first
     # A changed system (a new object) traces its own.
     moved = replace(system, entrance_pupil_diameter=system.entrance_pupil_diameter * 0.5)
     assert chief_ray(moved, (0.0, 1e-3), None, (0.01, 0.0)) is not first
