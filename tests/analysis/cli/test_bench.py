@@ -23,6 +23,10 @@ def test_bench_json(capsys):
     report = run_json(capsys, ["bench", "--repeats", "1", "--json"])
     assert set(report["timings_ms"]) == STAGES
     assert report["raytrace"]["rays"] == 1_000_000
+    forward = report["forward"]
+    assert forward["rounds"] == 1 and forward["floor_ratio"] > 0
+    # HCIPy (a test extra) makes the same frame as ours when it is installed.
+    assert forward["hcipy"] is None or forward["hcipy"]["mismatch"] < 1e-5
     assert report["monte_carlo"]["trials"] == 20
     assert report["monte_carlo"]["steady_trials_per_second"] > 0
     # Timings are measured by the benchmark, never tested against a threshold.
