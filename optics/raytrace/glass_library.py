@@ -16,15 +16,22 @@ refractiveindex.info formula       Zemax formula
 2 Sellmeier-2, 3 to 5 terms        2, 6, 11 Sellmeier 1, 3, 5 (the same law)
 1 Sellmeier (C squared)            the same, with ``L = C^2``
 3 polynomial in ``lambda^e``       1 Schott, 10 Extended, 12 Extended 2 (by exponents)
+tabulated indices (>= 4)           1 Schott, fitted (least squares on ``n^2``, the
+                                   terms ``lambda^0, lambda^2, lambda^-2, lambda^-4``)
 =================================  ===============================================
 
-Any other formula or tabulated data is refused when the glass is used, naming it.
+A tabulated glass (a data sheet's indices, such as SCHOTT's B 270) is fitted only where the
+fit reproduces every tabulated index to :data:`TABLE_TOLERANCE`; its description
+(:func:`lookup`) says so, with the tabulated range (outside it the formula extrapolates).
+Any other formula is refused when the glass is used, naming it.
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Sequence
+
+import numpy as np
 
 from tiwfs.optics.raytrace.files.agf import AgfGlass
 
@@ -53,6 +60,13 @@ _SERIES = {
 }
 _SELLMEIER_FORMULA = {3: 2, 4: 6, 5: 11}
 
+TABLE_TOLERANCE = 1e-4
+"""Largest difference allowed between a tabulated index and the fitted formula (data sheets
+give indices to 4 or 5 decimals)."""
+
+_TABLE_POWERS = (0.0, 2.0, -2.0, -4.0)
+"""The Schott formula's terms fitted to tabulated indices (its first four)."""
+
 
 def vendor(catalogue: str) -> str | None:
     """The vendor of a ``GCAT`` catalogue name (``SUMITA_AUG2011`` -> ``SUMITA``), if known."""
@@ -71,6 +85,13 @@ def find_glass(name: str, catalogues: Sequence[str]) -> AgfGlass | None:
         When the catalogue that has it gives a formula or tabulated data that is not
         supported (the message names them).
     """
+    found = lookup(name, catalogues)
+    return None if found is None else found[0]
+
+
+def lookup(name: str, catalogues: Sequence[str]) -> tuple[AgfGlass, str] | None:
+    """:func:`find_glass`, with a remark for the reader's notes: how a tabulated glass was
+    fitted (``"SCHOTT-misc/B270: 8 tabulated indices ..."``), else ``""``."""
     for catalogue in catalogues:
         maker = vendor(catalogue)
         found = _lookup(name.strip().upper(), maker) if maker else None
@@ -120,21 +141,56 @@ def _lookup(name: str, maker: str):
     return None
 
 
-def _to_agf(name: str, maker: str, entry) -> AgfGlass:
-    """The entry's dispersion as a Zemax formula and its coefficients."""
+def _to_agf(name: str, maker: str, entry) -> tuple[AgfGlass, str]:
+    """The entry's dispersion as a Zemax formula and its coefficients, and a remark (how a
+    tabulated glass was fitted; else ``""``)."""
     model = entry.n
     kind = type(model).__name__
-    where = f"glass {name} ({maker}, {entry.shelf}/{entry.book}/{entry.page} of {DATABASE})"
+    page = f"{entry.shelf}/{entry.book}/{entry.page}"
+    where = f"glass {name} ({maker}, {page} of {DATABASE})"
     if kind in ("Sellmeier", "Sellmeier2") and model.c1 == 0.0:
         pairs = [(b, c * c if kind == "Sellmeier" else c) for b, c in model.coefficients]
         formula = _SELLMEIER_FORMULA.get(len(pairs))
         if formula is not None:
-            return AgfGlass(name.upper(), formula, tuple(v for p in pairs for v in p), maker)
+            coefficients = tuple(v for p in pairs for v in p)
+            return AgfGlass(name.upper(), formula, coefficients, maker), ""
     if kind == "Polynomial":
         powers = {float(e): c for c, e in model.terms}
         powers[0.0] = powers.get(0.0, 0.0) + model.c1
         for formula, series in _SERIES.items():
             if set(powers) <= set(series):
                 coefficients = tuple(powers.get(e, 0.0) for e in series)
-                return AgfGlass(name.upper(), formula, coefficients, maker)
+                return AgfGlass(name.upper(), formula, coefficients, maker), ""
+    if kind == "Tabulated":
+        wavelengths = np.frombuffer(model.wavelength_um, "<f4").astype(float)
+        indices = np.frombuffer(model.values, "<f4").astype(float)
+        glass, worst = fit_table(name.upper(), maker, wavelengths, indices)
+        if worst <= TABLE_TOLERANCE:
+            return glass, (
+                f"{page}: {len(indices)} tabulated indices at {wavelengths.min():.4g} to "
+                f"{wavelengths.max():.4g} um fitted by the Schott formula (worst residual "
+                f"{worst:.1e}; extrapolated outside that range)"
+            )
+        raise ValueError(
+            f"{where}: its {len(indices)} tabulated indices are not fitted to "
+            f"{TABLE_TOLERANCE:g} by the Schott formula (worst residual {worst:.1e})"
+        )
     raise ValueError(f"{where}: its {kind} dispersion model is not supported")
+
+
+def fit_table(
+    name: str, catalogue: str, wavelengths_um: np.ndarray, indices: np.ndarray
+) -> tuple[AgfGlass, float]:
+    """The Schott-formula glass (formula 1, its first four terms) fitted to tabulated
+    indices by least squares on ``n^2``, and its worst index residual.
+
+    Fewer than four indices cannot be fitted: the residual is then infinite.
+    """
+    if len(indices) < len(_TABLE_POWERS):
+        return AgfGlass(name, 1, (1.0,), catalogue), float("inf")
+    design = np.stack([wavelengths_um**p for p in _TABLE_POWERS], axis=1)
+    solution = np.linalg.lstsq(design, indices**2, rcond=None)[0]
+    coefficients = (solution[0], solution[1], solution[2], solution[3], 0.0, 0.0)
+    glass = AgfGlass(name, 1, tuple(float(c) for c in coefficients), catalogue)
+    worst = float(np.max(np.abs(glass.index(wavelengths_um * 1e-6) - indices)))
+    return glass, worst

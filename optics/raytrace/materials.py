@@ -12,6 +12,7 @@ Malitson (1965, J. Opt. Soc. Am. 55, 1205) for fused silica and Malitson (1963, 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -67,6 +68,55 @@ class ConstantIndex:
 
 AIR = ConstantIndex(1.0, "air")
 
+D_LINE, F_LINE, C_LINE, G_LINE = 0.5875618, 0.4861327, 0.6562725, 0.4358343
+"""The d, F, C and g lines, micrometres."""
+
+
+@dataclass(frozen=True)
+class ModelGlass:
+    """A glass given by ``nd``, ``vd`` and ``dpgf`` alone (Zemax's model glass).
+
+    OpticStudio's own model-glass formula is proprietary; this one is the Cauchy law
+    ``n = A + B/lambda^2 + C/lambda^4`` (lambda in micrometres) through the three numbers:
+    exactly ``nd`` at the d line, ``nF - nC = (nd - 1)/vd``, and the relative partial
+    dispersion ``(ng - nF)/(nF - nC) = 0.6438 - 0.001682 vd + dpgf`` (the normal line of
+    SCHOTT's K7 and F2, from which ``dpgf`` is the deviation).  Given N-BK7's numbers it gives
+    N-BK7's index to 1e-4 from the g to the C line (the accuracy OpticStudio quotes for its own
+    model in the visible), 1.2e-4 at 706.5 nm and 1.2e-3 at 1 um: beyond the visible it
+    extrapolates, as OpticStudio warns of its own.
+    """
+
+    nd: float
+    vd: float
+    dpgf: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.nd > 0.0 or not self.vd > 0.0:
+            raise ValueError(f"a model glass needs nd > 0 and vd > 0, got {self.nd}, {self.vd}")
+
+    @property
+    def name(self) -> str:
+        """A label: the three numbers."""
+        return f"model nd={self.nd} vd={self.vd} dPgF={self.dpgf}"
+
+    @functools.cached_property
+    def cauchy(self) -> tuple[float, float, float]:
+        """``(A, B, C)`` of the Cauchy law, ``B`` in um^2 and ``C`` in um^4."""
+        spread = (self.nd - 1.0) / self.vd
+        partial = 0.6438 - 0.001682 * self.vd + self.dpgf
+        rows = [[1.0, D_LINE**-2, D_LINE**-4]]
+        rows.append([0.0, F_LINE**-2 - C_LINE**-2, F_LINE**-4 - C_LINE**-4])
+        rows.append([0.0, G_LINE**-2 - F_LINE**-2, G_LINE**-4 - F_LINE**-4])
+        a, b, c = np.linalg.solve(np.array(rows), [self.nd, spread, partial * spread])
+        return float(a), float(b), float(c)
+
+    def index(self, wavelength: Any) -> Any:
+        """Refractive index at ``wavelength`` (metres; float, array or casadi symbol)."""
+        a, b, c = self.cauchy
+        inverse_square = 1.0 / (wavelength * 1e6) ** 2
+        return a + b * inverse_square + c * inverse_square**2
+
+
 # name: ((B_1, B_2, B_3), (C_1, C_2, C_3) in um^2).  Malitson gives the resonance wavelengths
 # (um) themselves, hence the squares.
 _COEFFICIENTS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
@@ -82,7 +132,7 @@ CATALOGUE: dict[str, Sellmeier] = {
     name: Sellmeier(name, b, c) for name, (b, c) in _COEFFICIENTS.items()
 }
 
-Medium = Sellmeier | ConstantIndex
+Medium = Sellmeier | ConstantIndex | ModelGlass
 
 ZEMAX_NAMES = {
     "N-BK7": ("N-BK7", "SCHOTT"),
@@ -118,5 +168,5 @@ def glass(name: str) -> Sellmeier:
 
 def abbe_number(medium: Medium) -> float:
     """Abbe number ``(n_d - 1) / (n_F - n_C)`` at the d, F and C lines."""
-    n_d, n_f, n_c = (float(medium.index(w)) for w in (587.5618e-9, 486.1327e-9, 656.2725e-9))
+    n_d, n_f, n_c = (float(medium.index(w * 1e-6)) for w in (D_LINE, F_LINE, C_LINE))
     return (n_d - 1.0) / (n_f - n_c) if n_f != n_c else float(np.inf)

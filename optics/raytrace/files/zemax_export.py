@@ -12,7 +12,7 @@ Mapping (the reader's, reversed):
   (``PARM i`` the coefficient of ``r^(2i)``); a mirror is ``GLAS MIRROR``; a catalogue glass its
   Zemax name (``F_SILICA`` for fused silica), an ``.agf`` glass its own name and catalogue
   (both followed by the model nd and vd, as OpticStudio writes them), a constant index the
-  model glass ``___BLANK`` with ``Vd = 0`` (no dispersion);
+  model glass ``___BLANK`` with ``Vd = 0`` (no dispersion), a model glass its nd, vd, dPgF;
 * a clear aperture is ``DIAM`` plus the hard aperture ``CLAP inner outer`` (an annulus when
   ``inner > 0``) or ``SQAP half_x half_y``, and ``OBDC`` for a decentred one; an obscuration
   without an outer edge is ``OBSC 0 r``;
@@ -37,6 +37,7 @@ from tiwfs.optics.raytrace.materials import (
     ZEMAX_NAMES,
     ConstantIndex,
     Medium,
+    ModelGlass,
     abbe_number,
 )
 from tiwfs.optics.raytrace.surfaces import RectangularAperture
@@ -196,6 +197,9 @@ def _glass_lines(medium: Medium, catalogues: list[str], number: int) -> list[str
         if medium.value == 1.0:
             return []
         return [f"  GLAS ___BLANK 1 0 {_number(medium.value)} 0 0 0 0 0 0 0"]
+    if isinstance(medium, ModelGlass):
+        numbers = " ".join(_number(v) for v in (medium.nd, medium.vd, medium.dpgf))
+        return [f"  GLAS ___BLANK 1 0 {numbers} 0 0 0 0 0"]
     if isinstance(medium, AgfGlass):
         catalogues.append(medium.catalogue)
         return [_named_glass(medium.name, medium)]

@@ -2,6 +2,7 @@
 catalogue values (nd at the helium d line, vd), and their resolution by a .zmx file's GCAT
 order, .agf catalogues overriding."""
 
+import numpy as np
 import pytest
 
 from tiwfs.optics.raytrace.files.agf import read_agf
@@ -87,3 +88,24 @@ def test_a_vendor_glass_is_written_back_with_its_catalogue():
     written = format_zmx(system)
     assert "GCAT OHARA" in written
     assert parse_zmx(written, "again.zmx").surfaces[0].medium == system.surfaces[0].medium
+
+
+def test_tabulated_indices_are_fitted_to_their_precision():
+    from tiwfs.optics.raytrace.glass_library import fit_table
+
+    bk7 = CATALOGUE["N-BK7"]
+    wavelengths = np.array([0.4358, 0.48, 0.4861, 0.5461, 0.5876, 0.5893, 0.6438, 0.6563])
+    indices = np.round([bk7.index(w * 1e-6) for w in wavelengths], 4)  # a data sheet's 4 decimals
+    fitted, worst = fit_table("TABLE", "TEST", wavelengths, indices)
+    assert worst <= 5e-5 + 1e-5  # the rounding, plus a little of the formula
+    assert fitted.index(D_LINE) == pytest.approx(bk7.index(D_LINE), abs=1e-4)
+    assert fit_table("TABLE", "TEST", wavelengths[:3], indices[:3])[1] == float("inf")
+
+
+def test_a_tabulated_database_glass_is_read_with_a_note_of_its_fit():
+    # SCHOTT's B 270 data sheet (1993) tabulates nd = 1.5230
+    text = zmx_text(BACK, glass="B270 0 0").replace("PWAV 1", "PWAV 1\nGCAT SCHOTT")
+    read = read_zmx_text(text, "b270.zmx")
+    assert read.system.surfaces[0].medium.index(D_LINE) == pytest.approx(1.5230, abs=1e-4)
+    (note,) = [n for n in read.notes if n.startswith("glass B270")]
+    assert "8 tabulated indices at 0.4358 to 0.6563 um fitted by the Schott formula" in note

@@ -231,7 +231,7 @@ def test_lens_units_scale_every_length(unit, metres):
             r"surface 2, SCBD 1 0 0 0 0 90 0 0: keyword SCBD is not supported",
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
-        (zmx_text(BACK, glass="___BLANK 1 0 1.5 50"), r"surface 1.*model glass with dispersion"),
+        (zmx_text(BACK, glass="___BLANK 1 0 1.5 -50"), r"surface 1.*model glass needs nd > 0"),
         (zmx_text(BACK).replace("FTYP 0", "FTYP 4"), r"FTYP 4 0 1 1 0 0 0: field type 4"),
         (zmx_text(BACK).replace("ENPD 20", "OBNA 0.1 0"), r"OBNA 0.1 0: .*finite object"),
         (zmx_text(BACK).replace("ENPD 20", "FNUM 4 1"), r"FNUM 4 1: a non-zero second"),
