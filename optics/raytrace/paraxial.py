@@ -133,6 +133,8 @@ def _trace(system: OpticalSystem, wavelength: float, y: float, u: float) -> list
         else:
             n_after = sign * surface.medium.index(wavelength)
         power = surface.shape.curvature * (n_after - n)
+        if surface.ideal_lens is not None:  # in air: the slope along the light drops by y/f
+            power = power + abs(n) / surface.ideal_lens.focal_length
         u = (n * u - y * power) / n_after
         rows.append((y, n_after, u))
         n = n_after
@@ -147,10 +149,10 @@ def marginal_ray(system: OpticalSystem, wavelength: float | None = None) -> list
     marginal-ray-height thickness solve needs (:mod:`~tiwfs.optics.raytrace.files.zemax`).
     """
     wavelength = system.resolve_wavelength(wavelength)
-    return _trace(system, wavelength, *_marginal_start(system, wavelength))
+    return _trace(system, wavelength, *marginal_start(system, wavelength))
 
 
-def _marginal_start(system: OpticalSystem, wavelength: float) -> tuple:
+def marginal_start(system: OpticalSystem, wavelength: float) -> tuple:
     """Height at surface 0 and slope of the paraxial marginal ray: parallel to the axis for
     an object at infinity, else from the axial object point through the pupil's edge."""
     half = system.entrance_pupil_diameter / 2.0
@@ -205,7 +207,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
     travel = -1.0 if sum(s.mirror for s in system.surfaces[:-1]) % 2 else 1.0
     stop_height_a, _ = _stop_heights(system, wavelength)
     entrance = _entrance_from_surface_0(system, wavelength)
-    marginal = _trace(system, wavelength, *_marginal_start(system, wavelength))
+    marginal = _trace(system, wavelength, *marginal_start(system, wavelength))
     y_last, _, u_last = marginal[-1]
     if afocal:
         efl = bfl = image_distance = working = float("inf")
@@ -225,7 +227,7 @@ def first_order(system: OpticalSystem, wavelength: float | None = None) -> First
         exit_position = (gaps[-2] - z_exit) * travel
         exit_diameter = 2.0 * abs(y_last + u_last * z_exit)
     finite = not math.isinf(system.object_distance)
-    slope_0 = _marginal_start(system, wavelength)[1]
+    slope_0 = marginal_start(system, wavelength)[1]
     return FirstOrder(
         efl=efl,
         bfl=bfl,

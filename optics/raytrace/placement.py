@@ -131,3 +131,17 @@ class Placement:
         inverse = transpose(self.matrix)
         shift = apply(inverse, self.origin)
         return Placement(tuple(-s for s in shift), inverse)
+
+
+def rays_to_frame(relative: Placement, p, d):
+    """Express ray positions and directions in the next frame; a pure z shift is cheap."""
+    if is_identity(relative.matrix):
+        ox, oy, oz = relative.origin
+        if is_zero((ox, oy)):
+            return (p[0], p[1], p[2] + oz), d
+        return (p[0] + ox, p[1] + oy, p[2] + oz), d
+    q = apply(relative.matrix, p)
+    return (
+        (q[0] + relative.origin[0], q[1] + relative.origin[1], q[2] + relative.origin[2]),
+        apply(relative.matrix, d),
+    )

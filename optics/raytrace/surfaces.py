@@ -345,3 +345,78 @@ def diffract(
     root = ns.sqrt(ns.maximum(squared, 0.0)) * (-sign if mirror else sign)
     out = tuple((tangent[i] + root * normal[i]) / n_after for i in range(3))
     return tuple(ns.where(propagating, out[i], d[i]) for i in range(3)), propagating
+
+
+@dataclass(frozen=True)
+class IdealLens:
+    """A perfect thin lens on a plane surface (OpticStudio's ``PARAXIAL`` surface), in air.
+
+    A ray meeting the lens at ``(x, y)`` with direction tangents ``t = (l, m) / |n|`` (per unit
+    length along the light) leaves with ``t' = t - (x, y) / focal_length``: every bundle from a
+    point of any plane meets again at the conjugate point, and parallel rays meet on the focal
+    plane.  The optical path gains what makes the wave from the point at ``conjugate`` leave as
+    a perfect spherical wave to its image at ``image_conjugate``, zero at the vertex:
+    ``sgn(s)(|p - O| - |O|) - sgn(s')(|I - p| - |I|)``, ``O = p + s t`` and ``I = p + s' t'``
+    the points the ray comes from and goes to (the plane waves' ``-p.d`` and ``p.d'`` where
+    they are infinite).
+
+    Parameters
+    ----------
+    focal_length : float
+        Metres; negative for a diverging lens.
+    conjugate : float
+        Signed distance along the light from the lens to the point the incoming axial beam
+        comes from (negative: a real object before the lens; positive: a virtual one), ``-inf``
+        for a collimated beam.  The ray mapping holds for any beam; the optical path is exact
+        for beams from points of this plane (the ``.zmx`` reader sets it from the paraxial
+        marginal ray at the primary wavelength).
+    """
+
+    focal_length: float
+    conjugate: float = -math.inf
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.focal_length) and self.focal_length != 0.0):
+            raise ValueError(f"focal length must be finite and non-zero, got {self.focal_length}")
+        if math.isnan(self.conjugate):
+            raise ValueError("the conjugate distance must be a number or infinite")
+
+    @property
+    def image_conjugate(self) -> float:
+        """Signed distance along the light to the image of the point at ``conjugate``."""
+        if self.conjugate == 0.0:
+            return 0.0  # a point on the lens is its own image
+        vergence = 1.0 / self.conjugate + 1.0 / self.focal_length
+        return math.inf if vergence == 0.0 else 1.0 / vergence
+
+
+def ideal_deflect(lens: IdealLens, p: Vector, d: Vector, ns: ArrayNamespace = NUMPY):
+    """The direction leaving an :class:`IdealLens` at ``p`` (local frame, on its plane) and
+    the optical path it adds (metres, in air)."""
+    along = ns.fabs(d[2])
+    sense = d[2] / along
+    tx, ty = d[0] / along, d[1] / along
+    ux, uy = tx - p[0] / lens.focal_length, ty - p[1] / lens.focal_length
+    norm = ns.sqrt(ux * ux + uy * uy + 1.0)
+    out = (ux / norm, uy / norm, sense / norm)
+    r2 = p[0] * p[0] + p[1] * p[1]
+
+    def excess(s, sx, sy):
+        """``|P - p| - |P|`` for ``P = p + s (sx, sy, 1)`` (cancellation-free)."""
+        far = abs(s) * ns.sqrt(1.0 + sx * sx + sy * sy)
+        near = ns.sqrt((p[0] + s * sx) ** 2 + (p[1] + s * sy) ** 2 + s * s)
+        return (-r2 - 2.0 * s * (p[0] * sx + p[1] * sy)) / (far + near)
+
+    def wave(s, sx, sy, direction, sign):
+        """The path a wave from (sign 1) or to (sign -1) the point at ``s`` gives, less the
+        vertex's; a plane wave's ``-p.d`` (``p.d'``) where ``s`` is infinite; nothing for a
+        point on the lens, whose bundle passes through one point."""
+        if math.isinf(s):
+            return -sign * (p[0] * direction[0] + p[1] * direction[1])
+        if s == 0.0:
+            return 0.0 * r2
+        return sign * math.copysign(1.0, s) * excess(s, sx, sy)
+
+    incoming = wave(lens.conjugate, tx, ty, d, 1.0)
+    outgoing = wave(lens.image_conjugate, ux, uy, out, -1.0)
+    return out, incoming + outgoing

@@ -32,8 +32,17 @@ import numpy as np
 from tiwfs.optics.raytrace.kernel import compiled_kernel, kernel_failed
 from tiwfs.optics.raytrace.materials import AIR, Medium
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.placement import Placement, apply, euler_xyz, is_identity, is_zero
-from tiwfs.optics.raytrace.surfaces import Aperture, Grating, Shape, diffract, reflect, refract
+from tiwfs.optics.raytrace.placement import Placement, euler_xyz, rays_to_frame
+from tiwfs.optics.raytrace.surfaces import (
+    Aperture,
+    Grating,
+    IdealLens,
+    Shape,
+    diffract,
+    ideal_deflect,
+    reflect,
+    refract,
+)
 
 After = Literal["return", "follow", "fold"]
 
@@ -84,6 +93,9 @@ class Surface:
         Lines ruled on the surface: rays are diffracted into its order instead of refracted
         or reflected, their optical path gaining the order's phase ``m lambda f y`` (the
         paraxial data treat the surface as its substrate).
+    ideal_lens : IdealLens, optional
+        A perfect thin lens on a plane surface in air (OpticStudio's ``PARAXIAL``), in place
+        of refraction (its power is in the paraxial data).
     """
 
     shape: Shape = field(default_factory=Shape)
@@ -97,6 +109,7 @@ class Surface:
     stop: bool = False
     name: str = ""
     grating: Grating | None = None
+    ideal_lens: IdealLens | None = None
 
     def __post_init__(self) -> None:
         if self.after not in ("return", "follow", "fold"):
@@ -404,24 +417,21 @@ class OpticalSystem:
         for index, (surface, frame, step, (n_before, n_after)) in enumerate(
             zip(self.surfaces, self._frames, self._steps, media, strict=True)
         ):
-            p, d = _to_frame(step, p, d)
+            p, d = rays_to_frame(step, p, d)
             t, hit = surface.shape.intersect(p, d, ns)
             p = (p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2])
             opl = opl + n_before * t
             checks = [(MISSED, hit)]
             if surface.aperture is not None:
                 checks.append((VIGNETTED, surface.aperture.contains(p[0], p[1], ns)))
-            if surface.grating is not None:
+            if surface.ideal_lens is not None:
+                d, gain = ideal_deflect(surface.ideal_lens, p, d, ns)
+                opl = opl + gain
+            elif surface.grating is not None:
                 n_out = n_before if surface.mirror else n_after
+                normal = surface.shape.normal(p, ns)
                 d, propagating = diffract(
-                    d,
-                    surface.shape.normal(p, ns),
-                    n_before,
-                    n_out,
-                    surface.grating,
-                    wavelength,
-                    surface.mirror,
-                    ns,
+                    d, normal, n_before, n_out, surface.grating, wavelength, surface.mirror, ns
                 )
                 checks.append((EVANESCENT, propagating))
                 # The order's phase, m lambda f y, keeps the diffracted wavefront whole.
@@ -451,20 +461,6 @@ def _same(a: Any, b: Any) -> bool:
         return float(a) == float(b)
     except (TypeError, RuntimeError):
         return False
-
-
-def _to_frame(relative: Placement, p, d):
-    """Express ray positions and directions in the next frame; a pure z shift is cheap."""
-    if is_identity(relative.matrix):
-        ox, oy, oz = relative.origin
-        if is_zero((ox, oy)):
-            return (p[0], p[1], p[2] + oz), d
-        return (p[0] + ox, p[1] + oy, p[2] + oz), d
-    q = apply(relative.matrix, p)
-    return (
-        (q[0] + relative.origin[0], q[1] + relative.origin[1], q[2] + relative.origin[2]),
-        apply(relative.matrix, d),
-    )
 
 
 def _walk(elements: Sequence[Element]) -> tuple[list[Placement], Placement]:

@@ -42,11 +42,14 @@ from tiwfs.optics.raytrace.files.zemax_records import (
     split,
 )
 from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
+from tiwfs.optics.raytrace.materials import AIR
+from tiwfs.optics.raytrace.paraxial import marginal_ray, marginal_start
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import (
     Aperture,
     CircularAperture,
     Grating,
+    IdealLens,
     RectangularAperture,
     Shape,
 )
@@ -56,7 +59,7 @@ from tiwfs.optics.raytrace.toroid import Toroid
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL")
+SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL", "PARAXIAL")
 
 
 EXTRA_DATA_TYPES = frozenset({"TOROIDAL"})
@@ -163,6 +166,7 @@ def read_zmx_text(
         # depend on the pupil's size, so one more pass is exact.
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
+        system = _set_conjugates(system)
         angles = field_angles(reader, header, system, scale)
         vignetting = vignetting_factors(reader, header, len(angles))
         if vignetting:
@@ -221,8 +225,8 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
     elif kind == "DGRATING":
         grating = _grating(reader, block, parms)
-    elif kind == "TOROIDAL":
-        pass  # its parameters are the toroid's (_toroid)
+    elif kind in ("TOROIDAL", "PARAXIAL"):
+        pass  # its parameters are the toroid's (_toroid), the lens's (_ideal_lens)
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
@@ -234,6 +238,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     else:
         shape = Shape(curvature, conic, aspheric)
     mirror, medium = read_glass(reader, block, catalogues, wanted, before)
+    ideal_lens = _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror)
     surface = Surface(
         shape,
         thickness,
@@ -243,8 +248,41 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         stop=block.get("STOP") is not None,
         name=name,
         grating=grating,
+        ideal_lens=ideal_lens,
     )
     return surface, solve
+
+
+def _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror) -> IdealLens | None:
+    """PARAXIAL: PARM 1 the focal length, on a plane in air (PARM 2, OpticStudio's OPD mode,
+    is not read: the lens is perfect for its conjugates, :func:`_set_conjugates`)."""
+    if block.get("TYPE") is None or block.get("TYPE").fields[0].upper() != "PARAXIAL":
+        return None
+    k = block.number
+    if mirror or shape.curvature or medium != AIR or before != AIR:
+        raise reader.error(block.get("TYPE"), "a PARAXIAL lens must be a plane in air", k)
+    reader.note(
+        "PARAXIAL: a perfect thin lens, its optical path that of the conjugates of the "
+        "paraxial marginal ray at the primary wavelength (OpticStudio's OPD mode is not read)"
+    )
+    try:
+        return IdealLens(parms.get(1, 0.0) * scale)
+    except ValueError as error:
+        raise reader.error(block.get("PARM"), str(error), k) from None
+
+
+def _set_conjugates(system: OpticalSystem) -> OpticalSystem:
+    """Each ideal lens's conjugate: where the paraxial marginal ray meeting it comes from."""
+    rows = marginal_ray(system)
+    slope, sense = marginal_start(system, system.wavelengths[0])[1], 1.0
+    for index, surface in enumerate(system.surfaces[:-1]):
+        height, n_after, slope_after = rows[index]
+        if surface.ideal_lens is not None:
+            along = -height / slope * sense if slope else -math.inf
+            lens = replace(surface.ideal_lens, conjugate=along)
+            system = system.replace_surface(index, ideal_lens=lens)
+        slope, sense = slope_after, math.copysign(1.0, n_after)
+    return system
 
 
 def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:

@@ -167,6 +167,10 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
             for i, a in enumerate(aspheric, start=1)
         ]
         aspheric = ()
+    elif surface.ideal_lens is not None:
+        lines.append("  TYPE PARAXIAL")
+        lines.append(f"  PARM 1 {_number(surface.ideal_lens.focal_length / MM)}")
+        lines.append("  PARM 2 1")
     elif surface.grating is not None:
         if any(aspheric):
             raise ValueError(f"surface {number}: a grating on an asphere has no .zmx form")

@@ -44,7 +44,7 @@ __all__ = ["NumbaError", "system_tables", "trace"]
 STEP, FRAME, SHAPE, MEDIA, APERTURE, FLOATS = 0, 12, 24, 34, 36, 40
 #: Per-surface integer flags.
 STEP_KIND, PLANE, ASPHERIC, MIRROR, REFRACT, APERTURE_KIND, INNER, INTS = range(8)
-#: Step kinds: a z shift, an x, y, z shift, a rotation and a shift (``system._to_frame``).
+#: Step kinds: a z shift, an x, y, z shift, a rotation and a shift (``placement.rays_to_frame``).
 Z_SHIFT, SHIFT, ROTATE = 0, 1, 2
 NO_APERTURE, CIRCLE, RECTANGLE = 0, 1, 2
 
@@ -307,7 +307,7 @@ def _kernel(
 
 @_jit
 def _step(f, i, s, xs, ys, zs, us, vs, ws):
-    """Rays into surface ``s``'s frame (``system._to_frame``)."""
+    """Rays into surface ``s``'s frame (``placement.rays_to_frame``)."""
     kind = i[s, STEP_KIND]
     ox, oy, oz = f[s, STEP + 9], f[s, STEP + 10], f[s, STEP + 11]
     if kind == Z_SHIFT:
