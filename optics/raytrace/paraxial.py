@@ -172,7 +172,10 @@ def _entrance_from_surface_0(system: OpticalSystem, wavelength: float):
     the stop's centre crosses the axis."""
     stop_a, stop_b = _stop_heights(system, wavelength)
     if _is_number(stop_a) and stop_a == 0:
-        raise ValueError("the paraxial marginal ray crosses the axis at the stop")
+        raise ValueError(
+            "the entrance pupil is at infinity (the ray parallel to the axis crosses it at the "
+            "stop: an object-space telecentric system), which is not modelled"
+        )
     return stop_b / stop_a
 
 

@@ -238,7 +238,9 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     else:
         shape = Shape(curvature, conic, aspheric)
     mirror, medium = read_glass(reader, block, catalogues, wanted, before)
-    ideal_lens = _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror)
+    ideal_lens = None
+    if kind == "PARAXIAL":
+        ideal_lens = _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror)
     surface = Surface(
         shape,
         thickness,
@@ -253,11 +255,9 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     return surface, solve
 
 
-def _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror) -> IdealLens | None:
+def _ideal_lens(reader, block, parms, scale, shape, medium, before, mirror) -> IdealLens:
     """PARAXIAL: PARM 1 the focal length, on a plane in air (PARM 2, OpticStudio's OPD mode,
     is not read: the lens is perfect for its conjugates, :func:`_set_conjugates`)."""
-    if block.get("TYPE") is None or block.get("TYPE").fields[0].upper() != "PARAXIAL":
-        return None
     k = block.number
     if mirror or shape.curvature or medium != AIR or before != AIR:
         raise reader.error(block.get("TYPE"), "a PARAXIAL lens must be a plane in air", k)
@@ -379,5 +379,7 @@ def _aperture(reader: Reader, block: Block, scale: float) -> Aperture | None:
             inner = reader.number(obsc, 1, k) * scale
             outer = math.inf if outer is None else outer
         return None if outer is None else CircularAperture(outer, inner, center)
+    except InputError:
+        raise  # already names the file, the line and the surface
     except ValueError as error:
         raise reader.error(given[0] if given else obsc, str(error), k) from None

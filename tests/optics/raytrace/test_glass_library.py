@@ -109,3 +109,10 @@ def test_a_tabulated_database_glass_is_read_with_a_note_of_its_fit():
     assert read.system.surfaces[0].medium.index(D_LINE) == pytest.approx(1.5230, abs=1e-4)
     (note,) = [n for n in read.notes if n.startswith("glass B270")]
     assert "8 tabulated indices at 0.4358 to 0.6563 um fitted by the Schott formula" in note
+
+
+def test_lzos_glasses_are_found_under_zemax_s_lz_prefix():
+    # GOST 3514: K8 nd 1.5163 (four decimals)
+    glass = find_glass("LZ_K8", ["LZOS"])
+    assert glass.index(D_LINE) == pytest.approx(1.5163, abs=1e-4)
+    assert glass.catalogue == "LZOS"

@@ -78,3 +78,11 @@ def test_a_paraxial_surface_is_written_back_and_refused_on_glass():
     assert again.surfaces[0].ideal_lens.focal_length == pytest.approx(0.05, rel=1e-15)
     with pytest.raises(InputError, match="a PARAXIAL lens must be a plane in air"):
         parse_zmx(relay_zmx().replace("  DISZ 100\nSURF 2", "  GLAS N-BK7 0 0\n  DISZ 100\nSURF 2"))
+
+
+def test_an_object_space_telecentric_file_is_refused_naming_it():
+    # the stop on the lens's back focal plane puts the entrance pupil at infinity
+    text = relay_zmx().replace("  STOP\n", "").replace("  DISZ 100\nSURF 2", "  DISZ 50\nSURF 2")
+    text = text.replace("SURF 2\n  DISZ 0\n", "SURF 2\n  STOP\n  DISZ 10\nSURF 3\n  DISZ 0\n")
+    with pytest.raises(ValueError, match="object-space telecentric system"):
+        parse_zmx(text, "telecentric.zmx")

@@ -410,3 +410,16 @@ def test_a_model_glass_below_index_1_shifts_the_focus_as_a_slab_does(n):
 def test_a_model_glass_of_index_0_is_refused():
     with pytest.raises(InputError, match=r"surface 1, GLAS ___BLANK 1 0 0 0.*must be > 0"):
         parse_zmx(zmx_text(BACK, glass="___BLANK 1 0 0 0"), "zero.zmx")
+
+
+def test_an_aperture_refusal_names_the_file_once():
+    text = zmx_text(BACK.replace("  DISZ 90\n", "  DISZ 90\n  OBSC 3 4\n"))
+    with pytest.raises(InputError, match=r"only a central obscuration") as error:
+        parse_zmx(text, "ring.zmx")
+    assert str(error.value).count("ring.zmx") == 1
+
+
+def test_an_empty_type_record_is_a_standard_surface():
+    # found by mutating real files: TYPE with no field once raised an IndexError
+    text = zmx_text(BACK.replace("  TYPE STANDARD\n", "  TYPE\n"))
+    assert parse_zmx(text, "empty.zmx").surfaces[1] == parse_zmx(zmx_text(BACK)).surfaces[1]
