@@ -27,6 +27,7 @@ from tiwfs.optics.raytrace.files.agf import AgfCatalogue, read_agf, read_zemax_t
 from tiwfs.optics.raytrace.files.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.files.zemax_glass import read_glass
 from tiwfs.optics.raytrace.files.zemax_header import (
+    check_environment,
     check_header,
     object_distance,
     pupil_diameter,
@@ -157,6 +158,7 @@ def read_zmx_text(
             object_distance=distance,
             ray_aiming=ray_aiming(reader, header) != 0,
         )
+        check_environment(reader, header, system)
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
         if header.get("ENPD") is None and any(height for _, _, height, _ in solves):

@@ -16,7 +16,7 @@ from tiwfs.optics.raytrace.system import OpticalSystem
 
 HEADER_READ = frozenset(
     "MODE NAME UNIT GCAT ENPD FNUM OBNA FLOA FTYP XFLN YFLN WAVM WAVL PWAV RAIM".split()
-    + ["VDXN", "VDYN", "VCXN", "VCYN", "VANN"]
+    + ["VDXN", "VDYN", "VCXN", "VCYN", "VANN", "ENVD"]
 )
 """Header records the reader reads (the vignetting factors: to check they are zero)."""
 
@@ -143,3 +143,29 @@ def vignetting_factors(reader: Reader, header: Block, count: int) -> tuple[tuple
             line = header.get("VCXN" if vcx >= 1.0 else "VCYN")
             raise reader.error(line, f"field {i + 1}: a compression factor must be below 1")
     return factors if any(any(f) for f in factors) else ()
+
+
+def check_environment(reader: Reader, header: Block, system: OpticalSystem) -> None:
+    """ENVD's temperature (deg C) and pressure (atm).  Indices are relative to air at 20 deg C
+    and 1 atm; another environment changes a glass's index relative to the air around it
+    (OpticStudio's thermal and pressure model, not modelled): refused where a surface
+    refracts into a medium other than air, noted for a system of mirrors and air."""
+    line = header.get("ENVD")
+    if line is None:
+        return
+    temperature = reader.number(line, 0, default=20.0)
+    pressure = reader.number(line, 1, default=1.0)
+    if temperature == 20.0 and pressure == 1.0:
+        return
+    wavelength = system.wavelengths[0]
+    if any(not s.mirror and float(s.medium.index(wavelength)) != 1.0 for s in system.surfaces):
+        raise reader.error(
+            line,
+            f"an environment of {temperature:g} deg C and {pressure:g} atm changes the glasses' "
+            "indices (OpticStudio's thermal and pressure model), which is not modelled: "
+            "indices are read at 20 deg C and 1 atm",
+        )
+    reader.note(
+        f"ENVD: {temperature:g} deg C, {pressure:g} atm; with mirrors and air only, the optics "
+        "are read as they are (the air's own index is not modelled)"
+    )

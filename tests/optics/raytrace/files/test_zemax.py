@@ -423,3 +423,15 @@ def test_an_empty_type_record_is_a_standard_surface():
     # found by mutating real files: TYPE with no field once raised an IndexError
     text = zmx_text(BACK.replace("  TYPE STANDARD\n", "  TYPE\n"))
     assert parse_zmx(text, "empty.zmx").surfaces[1] == parse_zmx(zmx_text(BACK)).surfaces[1]
+
+
+def test_another_environment_is_refused_for_glass_and_noted_for_mirrors():
+    # indices are relative to air at 20 deg C and 1 atm; a lens in vacuum has other ones
+    with pytest.raises(InputError, match=r"ENVD 20 0 1: an environment of 20 deg C and 0 atm"):
+        parse_zmx(zmx_text(BACK).replace("PWAV 1", "PWAV 1\nENVD 20 0 1"), "vacuum.zmx")
+    text = read_zemax_text(HUBBLE).replace("UNIT", "ENVD -50 0 1\nUNIT", 1)
+    cold = read_zmx_text(text, "cold.zmx")
+    assert cold.system == load_zmx(HUBBLE)
+    assert any(
+        n.startswith("ENVD: -50 deg C, 0 atm; with mirrors and air only") for n in cold.notes
+    )
