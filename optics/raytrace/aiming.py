@@ -16,6 +16,8 @@ axis nothing moves, so on-axis results equal the unaimed ones.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from tiwfs.optics.raytrace.object_space import incoming_rays
@@ -129,14 +131,16 @@ def _newton(system, to_stop, field, wavelength, start, goal=(0.0, 0.0)) -> tuple
 
 
 def _up_to_stop(system: OpticalSystem) -> OpticalSystem | None:
-    """The system cut after its stop (the stop its last surface), or None if the stop is the
-    first surface."""
+    """The system cut after its stop (the stop its last surface), with no clear apertures (an
+    obscured stop or a baffle must not stop the chief ray aiming looks for), or None if the
+    stop is the first surface."""
     if system.stop_index == 0:
         return None
     stop = system.surfaces[system.stop_index]
     end = next(i for i, e in enumerate(system.elements) if isinstance(e, Surface) and e is stop)
+    elements = system.elements[: end + 1]
     return OpticalSystem(
-        system.elements[: end + 1],
+        tuple(replace(e, aperture=None) if isinstance(e, Surface) else e for e in elements),
         system.entrance_pupil_diameter,
         system.wavelengths,
         system.field_angles,

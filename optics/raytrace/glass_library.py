@@ -17,7 +17,8 @@ refractiveindex.info formula       Zemax formula
 1 Sellmeier (C squared)            the same, with ``L = C^2``
 3 polynomial in ``lambda^e``       1 Schott, 10 Extended, 12 Extended 2 (by exponents)
 tabulated indices (>= 4)           1 Schott, fitted (least squares on ``n^2``, the
-                                   terms ``lambda^0, lambda^2, lambda^-2, lambda^-4``)
+                                   terms ``lambda^0, lambda^2, lambda^-2, lambda^-4``,
+                                   and ``lambda^-6, lambda^-8`` from 12 indices on)
 =================================  ===============================================
 
 A tabulated glass (a data sheet's indices, such as SCHOTT's B 270) is fitted only where the
@@ -68,8 +69,11 @@ TABLE_TOLERANCE = 1e-4
 """Largest difference allowed between a tabulated index and the fitted formula (data sheets
 give indices to 4 or 5 decimals)."""
 
-_TABLE_POWERS = (0.0, 2.0, -2.0, -4.0)
-"""The Schott formula's terms fitted to tabulated indices (its first four)."""
+_TABLE_POWERS = (0.0, 2.0, -2.0, -4.0, -6.0, -8.0)
+"""The Schott formula's terms fitted to tabulated indices: the first four, all six from
+:data:`_TABLE_ALL_TERMS` indices on (twice as many indices as terms)."""
+
+_TABLE_ALL_TERMS = 12
 
 
 def vendor(catalogue: str) -> str | None:
@@ -188,16 +192,17 @@ def _to_agf(name: str, maker: str, entry) -> tuple[AgfGlass, str]:
 def fit_table(
     name: str, catalogue: str, wavelengths_um: np.ndarray, indices: np.ndarray
 ) -> tuple[AgfGlass, float]:
-    """The Schott-formula glass (formula 1, its first four terms) fitted to tabulated
-    indices by least squares on ``n^2``, and its worst index residual.
+    """The Schott-formula glass (formula 1: its first four terms, all six from 12 indices
+    on) fitted to tabulated indices by least squares on ``n^2``, and its worst index residual.
 
     Fewer than four indices cannot be fitted: the residual is then infinite.
     """
-    if len(indices) < len(_TABLE_POWERS):
+    if len(indices) < 4:
         return AgfGlass(name, 1, (1.0,), catalogue), float("inf")
-    design = np.stack([wavelengths_um**p for p in _TABLE_POWERS], axis=1)
+    powers = _TABLE_POWERS if len(indices) >= _TABLE_ALL_TERMS else _TABLE_POWERS[:4]
+    design = np.stack([wavelengths_um**p for p in powers], axis=1)
     solution = np.linalg.lstsq(design, indices**2, rcond=None)[0]
-    coefficients = (solution[0], solution[1], solution[2], solution[3], 0.0, 0.0)
-    glass = AgfGlass(name, 1, tuple(float(c) for c in coefficients), catalogue)
+    coefficients = tuple(float(c) for c in solution) + (0.0,) * (6 - len(powers))
+    glass = AgfGlass(name, 1, coefficients, catalogue)
     worst = float(np.max(np.abs(glass.index(wavelengths_um * 1e-6) - indices)))
     return glass, worst

@@ -81,8 +81,8 @@ class CircularAperture:
 
 
 @dataclass(frozen=True)
-class RectangularAperture:
-    """Clear rectangle of half-widths ``half_x`` and ``half_y`` centred on ``center``."""
+class _HalfWidths:
+    """Half widths ``half_x`` and ``half_y`` (metres, > 0) about ``center``."""
 
     half_x: float
     half_y: float
@@ -91,6 +91,11 @@ class RectangularAperture:
     def __post_init__(self) -> None:
         _check_length("half_x", self.half_x, allow_zero=False)
         _check_length("half_y", self.half_y, allow_zero=False)
+
+
+@dataclass(frozen=True)
+class RectangularAperture(_HalfWidths):
+    """Clear rectangle of half-widths ``half_x`` and ``half_y`` centred on ``center``."""
 
     def contains(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
         """Condition true where ``(x, y)`` lies in the clear area."""
@@ -104,7 +109,44 @@ class RectangularAperture:
         return math.hypot(self.half_x + abs(self.center[0]), self.half_y + abs(self.center[1]))
 
 
-Aperture = CircularAperture | RectangularAperture
+@dataclass(frozen=True)
+class EllipticalAperture(_HalfWidths):
+    """Clear ellipse of semi-axes ``half_x`` and ``half_y`` centred on ``center``."""
+
+    def contains(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
+        """Condition true where ``(x, y)`` lies in the clear area."""
+        u, v = (x - self.center[0]) / self.half_x, (y - self.center[1]) / self.half_y
+        return u * u + v * v <= 1.0
+
+    @property
+    def extent(self) -> float:
+        """Largest distance of a clear point from the vertex, metres."""
+        return max(self.half_x, self.half_y) + math.hypot(*self.center)
+
+
+@dataclass(frozen=True)
+class Obscuration:
+    """An opaque area on an otherwise clear surface: the rays inside ``blocked`` are stopped
+    (a ring between a circular aperture's inner and outer radii, an ellipse, a rectangle)."""
+
+    blocked: CircularAperture | RectangularAperture | EllipticalAperture
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """The blocked area's centre."""
+        return self.blocked.center
+
+    def contains(self, x: Any, y: Any, ns: ArrayNamespace = NUMPY) -> Any:
+        """Condition true where ``(x, y)`` lies outside the blocked area."""
+        return ns.where(self.blocked.contains(x, y, ns), False, True)
+
+    @property
+    def extent(self) -> float:
+        """The blocked area's extent (the clear area has no edge), metres."""
+        return self.blocked.extent
+
+
+Aperture = CircularAperture | RectangularAperture | EllipticalAperture | Obscuration
 
 
 @dataclass(frozen=True)

@@ -130,11 +130,12 @@ def _aperture_lines(aperture) -> list[str]:
             f"half_width_x = {_length(aperture.half_x)}",
             f"half_width_y = {_length(aperture.half_y)}",
         ]
-    else:
-        assert isinstance(aperture, CircularAperture)
+    elif isinstance(aperture, CircularAperture):
         lines = [f"semi_diameter = {_length(aperture.semi_diameter)}"]
         if aperture.inner_radius:
             lines.append(f"inner_radius = {_length(aperture.inner_radius)}")
+    else:
+        raise ValueError(f"a {type(aperture).__name__} has no TOML prescription form")
     if any(aperture.center):
         cx, cy = aperture.center
         lines.append(f"aperture_center = [{_length(cx)}, {_length(cy)}]")

@@ -24,6 +24,7 @@ from pathlib import Path
 
 from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.files.agf import AgfCatalogue, read_agf, read_zemax_text
+from tiwfs.optics.raytrace.files.zemax_apertures import read_aperture
 from tiwfs.optics.raytrace.files.zemax_fields import field_angles, field_values
 from tiwfs.optics.raytrace.files.zemax_glass import read_glass
 from tiwfs.optics.raytrace.files.zemax_header import (
@@ -47,11 +48,8 @@ from tiwfs.optics.raytrace.materials import AIR
 from tiwfs.optics.raytrace.paraxial import marginal_ray, marginal_start
 from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import (
-    Aperture,
-    CircularAperture,
     Grating,
     IdealLens,
-    RectangularAperture,
     Shape,
 )
 from tiwfs.optics.raytrace.system import CoordinateBreak, Element, OpticalSystem, Surface
@@ -215,7 +213,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     name = " ".join(comment.fields) if comment else ""
     solve = read_solve(reader, block)
     if kind == "COORDBRK":
-        for key in ("CLAP", "OBSC", "FLAP", "SQAP", "STOP"):
+        for key in ("CLAP", "OBSC", "FLAP", "SQAP", "ELAP", "SQOB", "ELOB", "STOP"):
             if block.get(key):
                 raise reader.error(block.get(key), f"{key} on a coordinate break", k)
         return _coordinate_break(parms, thickness, scale, name), solve
@@ -248,7 +246,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         thickness,
         medium,
         mirror,
-        _aperture(reader, block, scale),
+        read_aperture(reader, block, scale),
         stop=block.get("STOP") is not None,
         name=name,
         grating=grating,
@@ -344,44 +342,3 @@ def _coordinate_break(parms, thickness, scale, name) -> CoordinateBreak:
     frame = frame.moved(decenter)
     origin = tuple(float(v) for v in frame.origin)
     return CoordinateBreak(origin, euler_xyz(frame.matrix), thickness, name)
-
-
-def _aperture(reader: Reader, block: Block, scale: float) -> Aperture | None:
-    """CLAP (min, max radius), FLAP (floating: the semi-diameter), SQAP (half widths), OBSC
-    (a central obscuration), and OBDC, the decenter of the surface's aperture.
-
-    DIAM clips nothing, as in OpticStudio, where a semi-diameter is not an aperture; an OBSC
-    without CLAP or FLAP has no outer edge either (an infinite semi-diameter).
-    """
-    k = block.number
-    clap, flap, sqap, obsc = (block.get(key) for key in ("CLAP", "FLAP", "SQAP", "OBSC"))
-    given = [line for line in (clap, flap, sqap) if line is not None]
-    if len(given) > 1:
-        raise reader.error(given[1], "a surface has one aperture: CLAP, FLAP or SQAP", k)
-    decenter = block.get("OBDC")
-    center = (
-        (reader.number(decenter, 0, k) * scale, reader.number(decenter, 1, k) * scale)
-        if decenter
-        else (0.0, 0.0)
-    )
-    try:
-        if sqap:
-            if obsc:
-                raise reader.error(obsc, "an obscuration inside a SQAP is not supported", k)
-            half_x, half_y = (reader.number(sqap, i, k) * scale for i in (0, 1))
-            return RectangularAperture(half_x, half_y, center)
-        outer, inner = None, 0.0
-        if clap:
-            inner, outer = reader.number(clap, 0, k) * scale, reader.number(clap, 1, k) * scale
-        elif flap:
-            outer = reader.number(flap, 1, k) * scale
-        if obsc:
-            if reader.number(obsc, 0, k) != 0.0 or inner:
-                raise reader.error(obsc, "only a central obscuration (OBSC 0 r) is supported", k)
-            inner = reader.number(obsc, 1, k) * scale
-            outer = math.inf if outer is None else outer
-        return None if outer is None else CircularAperture(outer, inner, center)
-    except InputError:
-        raise  # already names the file, the line and the surface
-    except ValueError as error:
-        raise reader.error(given[0] if given else obsc, str(error), k) from None

@@ -40,7 +40,12 @@ from tiwfs.optics.raytrace.materials import (
     ModelGlass,
     abbe_number,
 )
-from tiwfs.optics.raytrace.surfaces import RectangularAperture
+from tiwfs.optics.raytrace.surfaces import (
+    CircularAperture,
+    EllipticalAperture,
+    Obscuration,
+    RectangularAperture,
+)
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
 from tiwfs.optics.raytrace.toroid import Toroid
 
@@ -233,6 +238,8 @@ def _aperture_lines(surface: Surface, number: int) -> list[str]:
     aperture = surface.aperture
     if aperture is None:
         return []
+    if isinstance(aperture, Obscuration | EllipticalAperture):
+        return _other_aperture_lines(aperture)
     if isinstance(aperture, RectangularAperture):
         semi = math.hypot(aperture.half_x, aperture.half_y)
         hard = f"  SQAP {_number(aperture.half_x / MM)} {_number(aperture.half_y / MM)} 0"
@@ -244,6 +251,22 @@ def _aperture_lines(surface: Surface, number: int) -> list[str]:
         hard = f"  CLAP {inner} {_number(semi / MM)} 0"
     lines = [f'  DIAM {_number(semi / MM)} 1 0 0 1 ""'] if semi is not None else []
     lines.append(hard)
+    if any(aperture.center):
+        cx, cy = (_number(c / MM) for c in aperture.center)
+        lines.append(f"  OBDC {cx} {cy}")
+    return lines
+
+
+def _other_aperture_lines(aperture: Obscuration | EllipticalAperture) -> list[str]:
+    """ELAP for an ellipse; OBSC (a disk or ring), SQOB or ELOB for an obscuration."""
+    shape = aperture.blocked if isinstance(aperture, Obscuration) else aperture
+    if isinstance(shape, CircularAperture):
+        numbers = (shape.inner_radius, shape.semi_diameter)
+    else:
+        numbers = (shape.half_x, shape.half_y)
+    key = {RectangularAperture: "SQOB", EllipticalAperture: "ELOB", CircularAperture: "OBSC"}
+    keyword = key[type(shape)] if isinstance(aperture, Obscuration) else "ELAP"
+    lines = [f"  {keyword} {_number(numbers[0] / MM)} {_number(numbers[1] / MM)} 0"]
     if any(aperture.center):
         cx, cy = (_number(c / MM) for c in aperture.center)
         lines.append(f"  OBDC {cx} {cy}")

@@ -57,3 +57,15 @@ def test_aiming_changes_nothing_on_axis_and_only_shifts_the_beam_off_axis():
     start = launch(replace(aimed, ray_aiming=False), xs + shift_x, ys + shift_y, field)
     for a, b in zip(moved.position, start.position, strict=True):
         assert np.array_equal(a, b)
+
+
+def test_an_obscured_stop_does_not_stop_the_aimed_chief_ray():
+    # a central obscuration on the stop (a telescope's, or a baffle) blocks its centre: the
+    # chief ray aiming looks for must still be found there, as without the obscuration
+    from tiwfs.optics.raytrace.surfaces import CircularAperture
+
+    field = (0.0, math.radians(10.0))
+    clear = retrofocus(True)
+    obscured = clear.replace_surface(2, aperture=CircularAperture(0.003, 0.001))
+    assert np.abs(stop_crossing(obscured, field)).max() < 1e-13
+    np.testing.assert_array_equal(stop_crossing(obscured, field), stop_crossing(clear, field))

@@ -413,8 +413,8 @@ def test_a_model_glass_of_index_0_is_refused():
 
 
 def test_an_aperture_refusal_names_the_file_once():
-    text = zmx_text(BACK.replace("  DISZ 90\n", "  DISZ 90\n  OBSC 3 4\n"))
-    with pytest.raises(InputError, match=r"only a central obscuration") as error:
+    text = zmx_text(BACK.replace("  DISZ 90\n", "  DISZ 90\n  CLAP 0 10\n  OBSC 3 4\n"))
+    with pytest.raises(InputError, match=r"an obscuration other than a central OBSC") as error:
         parse_zmx(text, "ring.zmx")
     assert str(error.value).count("ring.zmx") == 1
 
