@@ -290,7 +290,7 @@ def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:
     y^2 .. y^14; XDAT 1 the number of Zernike terms, which must be 0."""
     k = block.number
     for line in block.lines:
-        if line.keyword == "XDAT" and int(reader.number(line, 0, k)) == 1:
+        if line.keyword == "XDAT" and reader.integer(line, 0, k) == 1:
             if reader.number(line, 1, k) != 0.0:
                 raise reader.error(line, "Zernike terms on a toroidal surface are not supported", k)
     rotation = parms.get(1, 0.0) * scale
@@ -320,7 +320,7 @@ def _parameters(reader: Reader, block: Block) -> dict[int, float]:
     parms = {}
     for line in block.lines:
         if line.keyword == "PARM":
-            parms[int(reader.number(line, 0, block.number))] = reader.number(line, 1, block.number)
+            parms[reader.integer(line, 0, block.number)] = reader.number(line, 1, block.number)
     return parms
 
 

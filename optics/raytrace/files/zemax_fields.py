@@ -39,7 +39,7 @@ def field_values(reader: Reader, header: Block) -> tuple[int, list[tuple[float, 
     The count is FTYP's third number, else up to the last non-zero entry.
     """
     ftyp = header.get("FTYP")
-    kind = int(reader.number(ftyp, 0)) if ftyp else 0
+    kind = reader.integer(ftyp, 0) if ftyp else 0
     if kind not in FIELD_TYPES:
         supported = ", ".join(f"{k} {name}" for k, name in FIELD_TYPES.items())
         raise reader.error(ftyp, f"field type {kind} is not supported (supported: {supported})")

@@ -43,7 +43,7 @@ def check_header(reader: Reader, header: Block) -> None:
 def ray_aiming(reader: Reader, header: Block) -> int:
     """RAIM's second number: 0 no ray aiming, 1 paraxial, 2 real."""
     line = header.get("RAIM")
-    return int(reader.number(line, 1, default=0.0)) if line else 0
+    return reader.integer(line, 1, default=0.0) if line else 0
 
 
 def object_distance(reader: Reader, block: Block, scale: float) -> float:
@@ -110,7 +110,7 @@ def read_wavelengths(reader: Reader, header: Block) -> tuple[float, ...]:
     table = {}
     for line in header.lines:
         if line.keyword == "WAVM":
-            table[int(reader.number(line, 0))] = reader.number(line, 1) * 1e-6
+            table[reader.integer(line, 0)] = reader.number(line, 1) * 1e-6
         elif line.keyword == "WAVL":
             table.update({i + 1: float(v) * 1e-6 for i, v in enumerate(line.fields)})
     count = ftyp_count(reader, header, 4) or len(table)
@@ -118,7 +118,7 @@ def read_wavelengths(reader: Reader, header: Block) -> tuple[float, ...]:
     if not values:
         raise reader.error(None, "no wavelength (WAVM or WAVL)")
     pwav = header.get("PWAV")
-    primary = int(reader.number(pwav, 0)) if pwav else 1
+    primary = reader.integer(pwav, 0) if pwav else 1
     if not 1 <= primary <= len(values):
         raise reader.error(pwav, f"primary wavelength {primary} of {len(values)}")
     return (values[primary - 1], *values[: primary - 1], *values[primary:])
@@ -127,7 +127,7 @@ def read_wavelengths(reader: Reader, header: Block) -> tuple[float, ...]:
 def ftyp_count(reader: Reader, header: Block, index: int) -> int:
     """Field ``index`` of FTYP (type, normalisation, fields, wavelengths), 0 when absent."""
     line = header.get("FTYP")
-    return int(reader.number(line, index - 1, default=0.0)) if line else 0
+    return reader.integer(line, index - 1, default=0.0) if line else 0
 
 
 def vignetting_factors(reader: Reader, header: Block, count: int) -> tuple[tuple, ...]:

@@ -146,6 +146,13 @@ class Reader:
         except ValueError:
             raise self.error(line, f"{text!r} is not a number", surface) from None
 
+    def integer(self, line: Line, index: int, surface: int | None = None, default=None) -> int:
+        """Field ``index`` of ``line`` as an integer (a count, an index, a type code)."""
+        value = self.number(line, index, surface, default)
+        if not (math.isfinite(value) and value == int(value)):
+            raise self.error(line, f"field {index + 1} must be an integer, got {value}", surface)
+        return int(value)
+
 
 def split(text: str) -> tuple[Block, list[Block]]:
     """Header records (as a block numbered -1) and the SURF blocks.

@@ -435,3 +435,11 @@ def test_another_environment_is_refused_for_glass_and_noted_for_mirrors():
     assert any(
         n.startswith("ENVD: -50 deg C, 0 atm; with mirrors and air only") for n in cold.notes
     )
+
+
+@pytest.mark.parametrize("value", ["INFINITY", "nan", "1.5"])
+def test_a_count_or_index_that_is_no_integer_is_refused(value):
+    # found by mutating real files: WAVM INFINITY once raised an OverflowError
+    text = zmx_text(BACK).replace("WAVM 1 ", f"WAVM {value} ")
+    with pytest.raises(InputError, match=rf"WAVM {value} .*field 1 must be an integer"):
+        parse_zmx(text, "count.zmx")
