@@ -73,8 +73,9 @@ def write_prescription(system: OpticalSystem, path: str | Path) -> Path:
 
 def _surface_lines(surface: Surface, number: int) -> list[str]:
     """Shape, material, aperture, ``after`` and ``stop`` keys of a surface table."""
-    if surface.grating is not None or not isinstance(surface.shape, Shape):
-        what = "a grating" if surface.grating is not None else "a toroid"
+    if surface.grating or surface.ideal_lens or not isinstance(surface.shape, Shape):
+        what = "a grating" if surface.grating else "an ideal lens" if surface.ideal_lens else ""
+        what = what or "a toroid"
         raise ValueError(f"surface {number}: {what} has no TOML prescription form")
     shape = surface.shape
     curvature = float(shape.curvature)
@@ -129,11 +130,12 @@ def _aperture_lines(aperture) -> list[str]:
             f"half_width_x = {_length(aperture.half_x)}",
             f"half_width_y = {_length(aperture.half_y)}",
         ]
-    else:
-        assert isinstance(aperture, CircularAperture)
+    elif isinstance(aperture, CircularAperture):
         lines = [f"semi_diameter = {_length(aperture.semi_diameter)}"]
         if aperture.inner_radius:
             lines.append(f"inner_radius = {_length(aperture.inner_radius)}")
+    else:
+        raise ValueError(f"a {type(aperture).__name__} has no TOML prescription form")
     if any(aperture.center):
         cx, cy = aperture.center
         lines.append(f"aperture_center = [{_length(cx)}, {_length(cy)}]")

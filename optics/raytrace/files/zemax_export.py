@@ -12,7 +12,7 @@ Mapping (the reader's, reversed):
   (``PARM i`` the coefficient of ``r^(2i)``); a mirror is ``GLAS MIRROR``; a catalogue glass its
   Zemax name (``F_SILICA`` for fused silica), an ``.agf`` glass its own name and catalogue
   (both followed by the model nd and vd, as OpticStudio writes them), a constant index the
-  model glass ``___BLANK`` with ``Vd = 0`` (no dispersion);
+  model glass ``___BLANK`` with ``Vd = 0`` (no dispersion), a model glass its nd, vd, dPgF;
 * a clear aperture is ``DIAM`` plus the hard aperture ``CLAP inner outer`` (an annulus when
   ``inner > 0``) or ``SQAP half_x half_y``, and ``OBDC`` for a decentred one; an obscuration
   without an outer edge is ``OBSC 0 r``;
@@ -37,9 +37,15 @@ from tiwfs.optics.raytrace.materials import (
     ZEMAX_NAMES,
     ConstantIndex,
     Medium,
+    ModelGlass,
     abbe_number,
 )
-from tiwfs.optics.raytrace.surfaces import RectangularAperture
+from tiwfs.optics.raytrace.surfaces import (
+    CircularAperture,
+    EllipticalAperture,
+    Obscuration,
+    RectangularAperture,
+)
 from tiwfs.optics.raytrace.system import CoordinateBreak, OpticalSystem, Surface
 from tiwfs.optics.raytrace.toroid import Toroid
 
@@ -166,6 +172,10 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
             for i, a in enumerate(aspheric, start=1)
         ]
         aspheric = ()
+    elif surface.ideal_lens is not None:
+        lines.append("  TYPE PARAXIAL")
+        lines.append(f"  PARM 1 {_number(surface.ideal_lens.focal_length / MM)}")
+        lines.append("  PARM 2 1")
     elif surface.grating is not None:
         if any(aspheric):
             raise ValueError(f"surface {number}: a grating on an asphere has no .zmx form")
@@ -196,6 +206,9 @@ def _glass_lines(medium: Medium, catalogues: list[str], number: int) -> list[str
         if medium.value == 1.0:
             return []
         return [f"  GLAS ___BLANK 1 0 {_number(medium.value)} 0 0 0 0 0 0 0"]
+    if isinstance(medium, ModelGlass):
+        numbers = " ".join(_number(v) for v in (medium.nd, medium.vd, medium.dpgf))
+        return [f"  GLAS ___BLANK 1 0 {numbers} 0 0 0 0 0"]
     if isinstance(medium, AgfGlass):
         catalogues.append(medium.catalogue)
         return [_named_glass(medium.name, medium)]
@@ -225,6 +238,8 @@ def _aperture_lines(surface: Surface, number: int) -> list[str]:
     aperture = surface.aperture
     if aperture is None:
         return []
+    if isinstance(aperture, Obscuration | EllipticalAperture):
+        return _other_aperture_lines(aperture)
     if isinstance(aperture, RectangularAperture):
         semi = math.hypot(aperture.half_x, aperture.half_y)
         hard = f"  SQAP {_number(aperture.half_x / MM)} {_number(aperture.half_y / MM)} 0"
@@ -236,6 +251,22 @@ def _aperture_lines(surface: Surface, number: int) -> list[str]:
         hard = f"  CLAP {inner} {_number(semi / MM)} 0"
     lines = [f'  DIAM {_number(semi / MM)} 1 0 0 1 ""'] if semi is not None else []
     lines.append(hard)
+    if any(aperture.center):
+        cx, cy = (_number(c / MM) for c in aperture.center)
+        lines.append(f"  OBDC {cx} {cy}")
+    return lines
+
+
+def _other_aperture_lines(aperture: Obscuration | EllipticalAperture) -> list[str]:
+    """ELAP for an ellipse; OBSC (a disk or ring), SQOB or ELOB for an obscuration."""
+    shape = aperture.blocked if isinstance(aperture, Obscuration) else aperture
+    if isinstance(shape, CircularAperture):
+        numbers = (shape.inner_radius, shape.semi_diameter)
+    else:
+        numbers = (shape.half_x, shape.half_y)
+    key = {RectangularAperture: "SQOB", EllipticalAperture: "ELOB", CircularAperture: "OBSC"}
+    keyword = key[type(shape)] if isinstance(aperture, Obscuration) else "ELAP"
+    lines = [f"  {keyword} {_number(numbers[0] / MM)} {_number(numbers[1] / MM)} 0"]
     if any(aperture.center):
         cx, cy = (_number(c / MM) for c in aperture.center)
         lines.append(f"  OBDC {cx} {cy}")

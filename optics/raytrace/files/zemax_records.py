@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from tiwfs.optics.io.toml_input import InputError
 
 READ_KEYWORDS = frozenset(
-    "TYPE CURV CONI PARM DISZ GLAS STOP DIAM CLAP OBSC FLAP SQAP OBDC COMM MAZH XDAT".split()
+    "TYPE CURV CONI PARM DISZ GLAS STOP DIAM CLAP OBSC FLAP SQAP ELAP SQOB ELOB OBDC COMM MAZH "
+    "XDAT".split()
 )
 """Surface keywords that set the optics (``XDAT``, extra data, only where the surface type has
 some; elsewhere OpticStudio ignores it and so do we)."""
@@ -144,6 +145,13 @@ class Reader:
             return float(text)
         except ValueError:
             raise self.error(line, f"{text!r} is not a number", surface) from None
+
+    def integer(self, line: Line, index: int, surface: int | None = None, default=None) -> int:
+        """Field ``index`` of ``line`` as an integer (a count, an index, a type code)."""
+        value = self.number(line, index, surface, default)
+        if not (math.isfinite(value) and value == int(value)):
+            raise self.error(line, f"field {index + 1} must be an integer, got {value}", surface)
+        return int(value)
 
 
 def split(text: str) -> tuple[Block, list[Block]]:

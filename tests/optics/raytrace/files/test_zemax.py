@@ -231,7 +231,7 @@ def test_lens_units_scale_every_length(unit, metres):
             r"surface 2, SCBD 1 0 0 0 0 90 0 0: keyword SCBD is not supported",
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
-        (zmx_text(BACK, glass="___BLANK 1 0 1.5 50"), r"surface 1.*model glass with dispersion"),
+        (zmx_text(BACK, glass="___BLANK 1 0 1.5 -50"), r"surface 1.*model glass needs nd > 0"),
         (zmx_text(BACK).replace("FTYP 0", "FTYP 4"), r"FTYP 4 0 1 1 0 0 0: field type 4"),
         (zmx_text(BACK).replace("ENPD 20", "OBNA 0.1 0"), r"OBNA 0.1 0: .*finite object"),
         (zmx_text(BACK).replace("ENPD 20", "FNUM 4 1"), r"FNUM 4 1: a non-zero second"),
@@ -410,3 +410,36 @@ def test_a_model_glass_below_index_1_shifts_the_focus_as_a_slab_does(n):
 def test_a_model_glass_of_index_0_is_refused():
     with pytest.raises(InputError, match=r"surface 1, GLAS ___BLANK 1 0 0 0.*must be > 0"):
         parse_zmx(zmx_text(BACK, glass="___BLANK 1 0 0 0"), "zero.zmx")
+
+
+def test_an_aperture_refusal_names_the_file_once():
+    text = zmx_text(BACK.replace("  DISZ 90\n", "  DISZ 90\n  CLAP 0 10\n  OBSC 3 4\n"))
+    with pytest.raises(InputError, match=r"an obscuration other than a central OBSC") as error:
+        parse_zmx(text, "ring.zmx")
+    assert str(error.value).count("ring.zmx") == 1
+
+
+def test_an_empty_type_record_is_a_standard_surface():
+    # found by mutating real files: TYPE with no field once raised an IndexError
+    text = zmx_text(BACK.replace("  TYPE STANDARD\n", "  TYPE\n"))
+    assert parse_zmx(text, "empty.zmx").surfaces[1] == parse_zmx(zmx_text(BACK)).surfaces[1]
+
+
+def test_another_environment_is_refused_for_glass_and_noted_for_mirrors():
+    # indices are relative to air at 20 deg C and 1 atm; a lens in vacuum has other ones
+    with pytest.raises(InputError, match=r"ENVD 20 0 1: an environment of 20 deg C and 0 atm"):
+        parse_zmx(zmx_text(BACK).replace("PWAV 1", "PWAV 1\nENVD 20 0 1"), "vacuum.zmx")
+    text = read_zemax_text(HUBBLE).replace("UNIT", "ENVD -50 0 1\nUNIT", 1)
+    cold = read_zmx_text(text, "cold.zmx")
+    assert cold.system == load_zmx(HUBBLE)
+    assert any(
+        n.startswith("ENVD: -50 deg C, 0 atm; with mirrors and air only") for n in cold.notes
+    )
+
+
+@pytest.mark.parametrize("value", ["INFINITY", "nan", "1.5"])
+def test_a_count_or_index_that_is_no_integer_is_refused(value):
+    # found by mutating real files: WAVM INFINITY once raised an OverflowError
+    text = zmx_text(BACK).replace("WAVM 1 ", f"WAVM {value} ")
+    with pytest.raises(InputError, match=rf"WAVM {value} .*field 1 must be an integer"):
+        parse_zmx(text, "count.zmx")
