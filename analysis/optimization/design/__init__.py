@@ -6,7 +6,8 @@ its wavefront over a band and field points.
 shares; by source, :mod:`~tiwfs.analysis.optimization.design.reference_lens` (with
 :mod:`~tiwfs.analysis.optimization.design.achromat`, its first-order predesign, and
 :mod:`~tiwfs.analysis.optimization.design.instrument`, the delay line's reach and the fringe
-visibility it is constrained by) is problem 1, the intermediate layout's achromatic
+visibility it is constrained by, and :mod:`~tiwfs.analysis.optimization.design.retrieval`,
+the sensor's retrieval error as an objective) is problem 1, the intermediate layout's achromatic
 reference lens,
 :mod:`~tiwfs.analysis.optimization.design.layout` a layout's degrees of freedom (``arm =
 "main"`` or ``"reference"``) and :mod:`~tiwfs.analysis.optimization.design.prescription` a
@@ -14,5 +15,5 @@ reference lens,
 reports and :mod:`~tiwfs.analysis.optimization.design.run` runs a study by its source.
 """
 
-__all__ = ["achromat", "instrument", "layout", "prescription", "reference_lens", "report", "run",
-           "solve", "study"]  # fmt: skip
+__all__ = ["achromat", "instrument", "layout", "prescription", "reference_lens", "report",
+           "retrieval", "run", "solve", "study"]  # fmt: skip

@@ -157,9 +157,11 @@ def test_a_design_the_delay_line_cannot_zero_fails_and_says_where(tmp_path, caps
     assert "layout_delay_in_range_700nm" in printed and "VIOLATED" in printed
     violated = [line for line in printed.splitlines() if "VIOLATED" in line]
     assert all("layout_delay_in_range" in line for line in violated), violated
-    # tiwfs layout, the command a user runs next, prints the same wavelength OUT OF RANGE.
-    assert main(["layout", str(tmp_path / "out/design.toml"), "--at-wavelength", "700nm"]) == 0
-    assert "OUT OF RANGE" in capsys.readouterr().out
+    # tiwfs layout, the command a user runs next, prints the same wavelength OUT OF RANGE
+    # and exits 1 naming it.
+    assert main(["layout", str(tmp_path / "out/design.toml"), "--at-wavelength", "700nm"]) == 1
+    captured = capsys.readouterr()
+    assert "OUT OF RANGE" in captured.out and "at 700.00 nm" in captured.err
 
 
 @pytest.mark.parametrize(
