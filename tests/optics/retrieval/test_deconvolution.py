@@ -237,10 +237,14 @@ def test_the_error_estimate_stops_before_the_cap_and_tracks_the_true_error():
     geometry = Geometry(RADIUS, REF_RADIUS, 0.7)
     sampling, frame = _frame(geometry)
     errors = []
-    for tolerance in (3e-2, 2.5e-3):
+    # (At 3e-2 the unconverged map is worse than plain and the guard returns plain: a
+    # comparison of the stopping rule's tolerances needs both maps kept.)
+    for tolerance in (1e-2, 2.5e-3):
         # One model (the frame's pixel-centre one): "auto" restarts PCG after its trials.
         solver = Retriever(geometry, sampling, "deconvolve", tolerance=tolerance, oversample=1)
-        errors.append(_rms_error(solver.retrieve(frame), _aberration))
+        result = solver.retrieve(frame)
+        assert not result.fell_back
+        errors.append(_rms_error(result, _aberration))
         assert solver.solver.last_iterations < solver.solver.max_iterations
     assert errors[1] < errors[0]
     # A relative field error e is a phase error of about e / (2 pi sqrt 2) waves RMS.
