@@ -6,13 +6,13 @@ of the lens data editor, surface 0 being the object.  docs/raytrace.md, section 
 the keywords read, those skipped as cosmetic, and those refused.  Everything is converted to
 SI: lengths from the ``UNIT`` lens unit, angles from degrees, wavelengths from micrometres.
 
-Refused, with the surface number, the keyword and the line: a surface type other than
-``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword that carries optics and is not
-listed (a tilt/decenter of the surface, an elliptical aperture, extra data of a type that reads
-it); a real-ray (non-zero zone) marginal-ray-height solve on a coordinate break; a glass
-found nowhere.  Records without optics are skipped and listed in :attr:`ZmxFile.notes`.  The
-header (object, aperture, wavelengths) is read by :mod:`.zemax_header`, the fields by
-:mod:`.zemax_fields`, the glasses by :mod:`.zemax_glass`.
+Refused, with the surface number, the keyword and the line: a surface type not in
+``SURFACE_TYPES``; any surface keyword that carries optics and is not listed (extra data of a
+type that reads it); a real-ray (non-zero zone) marginal-ray-height solve on a coordinate
+break; a glass found nowhere.  Records without optics are skipped and listed in
+:attr:`ZmxFile.notes`.  The header (object, aperture, wavelengths) is read by
+:mod:`.zemax_header`, the fields by :mod:`.zemax_fields`, the glasses by :mod:`.zemax_glass`,
+the coordinate breaks and a surface's own tilt and decenter (``SCBD``) by :mod:`.zemax_tilts`.
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ from tiwfs.optics.raytrace.files.zemax_records import (
     split,
 )
 from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
+from tiwfs.optics.raytrace.files.zemax_tilts import coordinate_break, surface_tilt
 from tiwfs.optics.raytrace.materials import AIR
 from tiwfs.optics.raytrace.paraxial import marginal_ray, marginal_start
-from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import (
     Grating,
     IdealLens,
@@ -130,13 +130,15 @@ def read_zmx_text(
     distance = object_distance(reader, blocks[0], scale)
     gcat = header.get("GCAT")
     wanted = gcat.fields if gcat else []
-    elements, solves = [], []
+    elements, solves, owners = [], [], []
     for block in blocks[1:]:
         before = medium_after(elements)
         element, solve = _element(reader, block, scale, catalogues, wanted, before)
-        if solve is not None:
-            solves.append((len(elements), *solve))
-        elements.append(element)
+        tilted = _tilted(reader, block, scale, element)
+        if solve is not None:  # on the last element: the one that holds the thickness
+            solves.append((len(elements) + len(tilted) - 1, *solve))
+        elements.extend(tilted)
+        owners.extend([block] * len(tilted))
     if not any(isinstance(e, Surface) and e.stop for e in elements):
         # OpticStudio's default stop is surface 1.
         first = next(i for i, e in enumerate(elements) if isinstance(e, Surface))
@@ -145,7 +147,7 @@ def read_zmx_text(
     field_values(reader, header)  # the field records' errors before any tracing
     name_line = header.get("NAME")
     name = " ".join(name_line.fields) if name_line else ""
-    stop_semi = _stop_semi_diameter(reader, blocks[1:], elements, scale)
+    stop_semi = _stop_semi_diameter(reader, owners, elements, scale)
     try:
         system = OpticalSystem(
             tuple(elements),
@@ -179,11 +181,25 @@ def read_zmx_text(
         raise InputError(f"{source}: {error}") from None
 
 
-def _stop_semi_diameter(reader, blocks, elements, scale) -> float | None:
-    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one."""
+def _stop_semi_diameter(reader, owners, elements, scale) -> float | None:
+    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one
+    (``owners``: the SURF block of each element)."""
     stop = next(i for i, e in enumerate(elements) if isinstance(e, Surface) and e.stop)
-    diam = blocks[stop].get("DIAM")
-    return reader.number(diam, 0, blocks[stop].number) * scale if diam else None
+    diam = owners[stop].get("DIAM")
+    return reader.number(diam, 0, owners[stop].number) * scale if diam else None
+
+
+def _tilted(reader, block, scale, element) -> list[Element]:
+    """``element`` between the breaks of its ``SCBD`` tilt and decenter, if any; the last
+    element carries the block's thickness."""
+    if block.get("SCBD") is not None and isinstance(element, CoordinateBreak):
+        raise reader.error(block.get("SCBD"), "SCBD on a coordinate break", block.number)
+    before, after = surface_tilt(reader, block, scale)
+    if before is None:
+        return [element]
+    if after is None:
+        return [before, element]
+    return [before, replace(element, thickness=0.0), replace(after, thickness=element.thickness)]
 
 
 def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element, tuple | None]:
@@ -216,7 +232,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         for key in ("CLAP", "OBSC", "FLAP", "SQAP", "ELAP", "SQOB", "ELOB", "STOP"):
             if block.get(key):
                 raise reader.error(block.get(key), f"{key} on a coordinate break", k)
-        return _coordinate_break(parms, thickness, scale, name), solve
+        return coordinate_break(parms, thickness, scale, name), solve
     aspheric, grating = (), None
     if kind == "EVENASPH":
         highest = max((p for p in parms if parms[p] != 0.0), default=0)
@@ -322,23 +338,3 @@ def _parameters(reader: Reader, block: Block) -> dict[int, float]:
         if line.keyword == "PARM":
             parms[reader.integer(line, 0, block.number)] = reader.number(line, 1, block.number)
     return parms
-
-
-def _coordinate_break(parms, thickness, scale, name) -> CoordinateBreak:
-    """PARM 1, 2 decenter x, y; 3, 4, 5 tilts about x, y, z (degrees); 6 the order flag.
-
-    Order 0 is decenter, then tilt x, y, z, as :class:`CoordinateBreak`.  Order 1 tilts z,
-    y, x first and then decenters along the tilted axes (the exact inverse of an order-0
-    break with the parameters negated); it is converted to the order-0 break that lands on the
-    same frame.
-    """
-    decenter = (parms.get(1, 0.0) * scale, parms.get(2, 0.0) * scale, 0.0)
-    tilts = tuple(math.radians(parms.get(i, 0.0)) for i in (3, 4, 5))
-    if parms.get(6, 0.0) == 0.0:
-        return CoordinateBreak(decenter, tilts, thickness, name)
-    frame = Placement()
-    for axis in (2, 1, 0):
-        frame = frame.rotated(tuple(tilts[i] if i == axis else 0.0 for i in range(3)))
-    frame = frame.moved(decenter)
-    origin = tuple(float(v) for v in frame.origin)
-    return CoordinateBreak(origin, euler_xyz(frame.matrix), thickness, name)

@@ -18,7 +18,7 @@ from tiwfs.optics.io.toml_input import InputError
 
 READ_KEYWORDS = frozenset(
     "TYPE CURV CONI PARM DISZ GLAS STOP DIAM CLAP OBSC FLAP SQAP ELAP SQOB ELOB OBDC COMM MAZH "
-    "XDAT".split()
+    "XDAT SCBD".split()
 )
 """Surface keywords that set the optics (``XDAT``, extra data, only where the surface type has
 some; elsewhere OpticStudio ignores it and so do we)."""

@@ -227,8 +227,8 @@ def test_lens_units_scale_every_length(unit, metres):
             r"surface 2, TYPE SZERNSAG: surface type SZERNSAG",
         ),
         (
-            zmx_text(BACK + "  SCBD 1 0 0 0 0 90 0 0\n"),
-            r"surface 2, SCBD 1 0 0 0 0 90 0 0: keyword SCBD is not supported",
+            zmx_text(BACK + "  SCBD 1 0 1 0 0 90 0 0\n"),
+            r"surface 2, SCBD 1 0 1 0 0 90 0 0: SCBD after-surface mode 1 \(a pickup\)",
         ),
         (zmx_text(BACK, glass="N-FOO"), r"surface 1, GLAS N-FOO 0 0: glass N-FOO not found"),
         (zmx_text(BACK, glass="___BLANK 1 0 1.5 -50"), r"surface 1.*model glass needs nd > 0"),

@@ -1,0 +1,146 @@
+"""A surface's own tilt and decenter (``SCBD``) in a .zmx file: it traces as the same motion
+written as explicit ``COORDBRK`` surfaces, the reverse mode puts the axis back (a tilted
+dummy plane changes nothing; a decentered perfect lens focuses a parallel beam at the
+decenter), and what is not read is refused naming the record."""
+
+import numpy as np
+import pytest
+
+from tiwfs.optics.io.toml_input import InputError
+from tiwfs.optics.raytrace.files.zemax import parse_zmx
+from tiwfs.optics.raytrace.launch import launch
+
+from ..systems import rays_at_image
+
+
+def lens_file(first: str, second: str, back: str = "", image: int = 3) -> str:
+    """An N-BK7 singlet (R1 50 mm, R2 -200 mm, 5 mm thick, the stop on its front face) with
+    ``first`` and ``second`` added to its two SURF blocks, ``back`` blocks after it."""
+    return (
+        "MODE SEQ\nUNIT MM X W X CM MR CPMM\nENPD 20\nFTYP 0 0 2 1 0 0 0\nXFLN 0 1\n"
+        "YFLN 0 2\nWAVM 1 0.5875618 1\nPWAV 1\nSURF 0\n  TYPE STANDARD\n  DISZ INFINITY\n"
+        "SURF 1\n  STOP\n  TYPE STANDARD\n  CURV 0.02\n  DISZ 5\n  GLAS N-BK7 0 0\n"
+        f'  DIAM 12 1 0 0 1 ""\n{first}SURF 2\n  TYPE STANDARD\n  CURV -5.0E-3\n'
+        f"  DISZ 90\n{second}{back}SURF {image}\n  TYPE STANDARD\n  DISZ 0\n"
+    )
+
+
+def breaks(number: int, values: list[float], order: int, thickness: float) -> str:
+    """A COORDBRK block: decenter x, y (mm), tilt x, y, z (degrees), the order flag."""
+    parms = "".join(f"  PARM {i} {v}\n" for i, v in enumerate([*values, order], start=1))
+    return f"SURF {number}\n  TYPE COORDBRK\n{parms}  DISZ {thickness}\n"
+
+
+def renumber(text: str, first: int, shift: int) -> str:
+    """``text`` with every ``SURF n``, n >= ``first``, moved by ``shift`` (highest first)."""
+    for n in range(9, first - 1, -1):
+        text = text.replace(f"SURF {n}\n", f"SURF {n + shift}\n")
+    return text
+
+
+def image_rays(system):
+    return np.array([rays_at_image(system, field) for field in system.field_angles])
+
+
+VALUES = [0.3, -0.2, 2.0, -1.5, 10.0]
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_scbd_explicit_traces_as_a_coordinate_break_before_the_surface(order):
+    """Mode 0 (explicit, no after-surface values): a break before the surface, and the
+    thickness runs along the tilted axis."""
+    scbd = f"  SCBD 1 {order} 0 {' '.join(map(str, VALUES))}\n"
+    read = parse_zmx(lens_file("", scbd), "scbd.zmx")
+    written = lens_file("", "").replace("SURF 3\n", "SURF 4\n")
+    written = written.replace(
+        "SURF 2\n  TYPE STANDARD", breaks(2, VALUES, order, 0) + "SURF 3\n  TYPE STANDARD"
+    )
+    explicit = parse_zmx(written, "breaks.zmx")
+    assert np.array_equal(image_rays(read), image_rays(explicit), equal_nan=True)
+    assert not np.allclose(image_rays(read), image_rays(parse_zmx(lens_file("", ""))))
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_scbd_reverse_traces_as_a_break_and_its_inverse_around_the_surface(order):
+    """Mode 2 (reverse this surface): the motion, the surface with no thickness, then the
+    inverse motion (the parameters negated, the other order) carrying the thickness."""
+    scbd = f"  SCBD 1 {order} 2 {' '.join(map(str, VALUES))}\n"
+    read = parse_zmx(lens_file("", scbd), "scbd.zmx")
+    written = renumber(lens_file("", ""), 2, 1)
+    inverse = breaks(4, [-v for v in VALUES], 1 - order, 90)
+    written = written.replace(
+        "SURF 3\n  TYPE STANDARD\n  CURV -5.0E-3\n  DISZ 90\n",
+        breaks(2, VALUES, order, 0) + "SURF 3\n  TYPE STANDARD\n  CURV -5.0E-3\n  DISZ 0\n",
+    ).replace("SURF 4\n  TYPE STANDARD\n  DISZ 0\n", inverse + "SURF 5\n  TYPE STANDARD\n")
+    explicit = parse_zmx(written, "breaks.zmx")
+    assert len(explicit.elements) == len(read.elements) == 5
+    assert np.array_equal(image_rays(read), image_rays(explicit), equal_nan=True)
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_a_reversed_tilt_of_a_dummy_plane_changes_nothing(order):
+    """A plane in air, tilted and decentered and reversed: the rays and the image frame are
+    those without it (the reverse mode puts the axis back exactly)."""
+    dummy = f"SURF 3\n  TYPE STANDARD\n  DISZ 10\n  SCBD 1 {order} 2 {' '.join(map(str, VALUES))}\n"
+    read = parse_zmx(lens_file("", "", dummy, image=4), "dummy.zmx")
+    plain = parse_zmx(lens_file("", "", "SURF 3\n  TYPE STANDARD\n  DISZ 10\n", image=4))
+    assert np.allclose(image_rays(read), image_rays(plain), rtol=0, atol=1e-13)
+    assert read.frames[-1].origin == pytest.approx(plain.frames[-1].origin, abs=1e-14)
+    assert np.allclose(read.frames[-1].matrix, np.eye(3), atol=1e-14)
+
+
+@pytest.mark.parametrize(("mode", "focus_y"), [(2, 1.5e-3), (0, 0.0)])
+def test_a_decentered_perfect_lens_focuses_a_parallel_beam_on_its_own_axis(mode, focus_y):
+    """A perfect lens (PARAXIAL, f = 100 mm) decentered 1.5 mm up: the on-axis parallel beam
+    meets at its focus, 1.5 mm above the original axis (reverse: the image is on that axis),
+    on the image's axis when the image moved with the lens (explicit)."""
+    text = (
+        "MODE SEQ\nUNIT MM\nENPD 10\nFTYP 0 0 1 1\nXFLN 0\nYFLN 0\nWAVM 1 0.55 1\nPWAV 1\n"
+        "SURF 0\n  DISZ INFINITY\nSURF 1\n  STOP\n  TYPE PARAXIAL\n  PARM 1 100\n  DISZ 100\n"
+        f"  SCBD 1 0 {mode} 0 1.5 0 0 0\nSURF 2\n  DISZ 0\n"
+    )
+    x, y, _ = rays_at_image(parse_zmx(text, "decentered.zmx"))
+    assert np.allclose(x, 0.0, atol=1e-12)
+    assert np.allclose(y, focus_y, atol=1e-12)
+
+
+def test_a_90_degree_tilt_turns_the_image_plane_square_to_a_folded_beam():
+    """An off-axis paraboloid (f = 95.3 mm, 190.6 mm off axis) folds the beam by 90 degrees,
+    as in the real file the record was confirmed on; its image plane, tilted 90 degrees about
+    x by SCBD, is square to the folded beam and the focus is perfect."""
+    text = (
+        "MODE SEQ\nUNIT MM\nENPD 20\nFTYP 0 0 1 1\nXFLN 0\nYFLN 0\nWAVM 1 0.5876 1\nPWAV 1\n"
+        "SURF 0\n  DISZ INFINITY\nSURF 1\n  STOP\n  DISZ 200\n"
+        + breaks(2, [0, -190.6, 0, 0, 0], 0, 0)
+        + "SURF 3\n  CURV -5.246589716684156E-03\n  CONI -1\n  GLAS MIRROR 0 0\n"
+        "  DISZ -95.3\nSURF 4\n  DISZ 0\n  SCBD 1 0 0 0 0 90 0 0\n"
+    )
+    system = parse_zmx(text, "oap.zmx")
+    x, y, _ = rays_at_image(system)
+    assert np.allclose(np.hypot(x, y), 0.0, atol=1e-9)
+    normal = np.asarray(system.frames[-1].matrix)[:, 2]
+    assert abs(normal[1]) == pytest.approx(1.0, abs=1e-12)  # along the folded beam (y)
+    chief = launch(system, np.zeros(1), np.zeros(1), (0.0, 0.0), None)
+    assert abs(float(chief.direction[2][0])) == pytest.approx(1.0, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("record", "message"),
+    [
+        ("SCBD 1 0 1 0 0 1 0 0", "after-surface mode 1"),
+        ("SCBD 1 0 3 0 0 1 0 0", "after-surface mode 3"),
+        ("SCBD 0 0 0 0 0 1 0 0", "SCBD first number 0"),
+        ("SCBD 1 2 0 0 0 1 0 0", "SCBD order 2"),
+        ("SCBD 1 0 0 0 0 1 0", "SCBD has 7 numbers"),
+    ],
+)
+def test_what_scbd_holds_and_is_not_read_is_refused(record, message):
+    with pytest.raises(InputError, match=message) as error:
+        parse_zmx(lens_file("", f"  {record}\n"), "bad.zmx")
+    assert "bad.zmx" in str(error.value) and "surface 2" in str(error.value)
+
+
+def test_scbd_on_a_coordinate_break_is_refused():
+    back = breaks(3, [0, 0, 1, 0, 0], 0, 10) + "  SCBD 1 0 0 0 0 1 0 0\n"
+    with pytest.raises(InputError, match="SCBD on a coordinate break"):
+        parse_zmx(lens_file("", "", back, image=4), "bad.zmx")
