@@ -285,6 +285,27 @@ class Shape:
         return nx * norm, ny * norm, nz * norm
 
 
+def newton_intersect(sag_and_gradient, p: Vector, d: Vector, t: Any, hit: Any, ns, steps: int):
+    """Refine the distance ``t`` along ``d`` from ``p`` to the surface ``z = sag(x, y)`` by
+    ``steps`` Newton steps (``sag_and_gradient(x, y, ns)``: the sag, ``dz/dx``, ``dz/dy``);
+    the hit flag is kept only where the point lands within :data:`ASPHERE_TOLERANCE` of it."""
+    (x, y, z), (u, v, w) = p, d
+    for _ in range(steps):
+        hx, hy, hz = x + t * u, y + t * v, z + t * w
+        sag, gx, gy = sag_and_gradient(hx, hy, ns)
+        t = t - (hz - sag) / (w - gx * u - gy * v)
+    sag = sag_and_gradient(x + t * u, y + t * v, ns)[0]
+    on = ns.logical_and(ns.fabs(z + t * w - sag) <= ASPHERE_TOLERANCE, ns.fabs(t) < math.inf)
+    hit = ns.logical_and(hit, on)
+    return ns.where(hit, t, 0.0), hit
+
+
+def gradient_normal(gx: Any, gy: Any, ns) -> Vector:
+    """Unit normal, towards ``+z``, of a surface ``z(x, y)`` of gradient ``(gx, gy)``."""
+    norm = 1.0 / ns.sqrt(gx * gx + gy * gy + 1.0)
+    return -gx * norm, -gy * norm, norm
+
+
 def _polynomial(coefficients: tuple[Any, ...], rho: Any) -> Any:
     """``sum_i a_i rho^i`` (i from 1) by Horner's rule; 0 for no coefficients."""
     total = 0.0

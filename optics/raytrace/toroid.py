@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tiwfs.optics.raytrace.namespace import NUMPY, ArrayNamespace
-from tiwfs.optics.raytrace.surfaces import ASPHERE_TOLERANCE, Shape, Vector
+from tiwfs.optics.raytrace.surfaces import Shape, Vector, gradient_normal, newton_intersect
 
 NEWTON_STEPS = 12
 """Newton refinements from the symmetric conic's intersection."""
@@ -103,18 +103,9 @@ class Toroid:
             t, hit = Shape(self.curvature, self.conic).intersect(
                 (0.0 * x, y, z), (0.0 * u, v, w), ns
             )
-            for _ in range(NEWTON_STEPS):
-                hx, hy, hz = x + t * u, y + t * v, z + t * w
-                sag, gx, gy = self._sag_and_gradient(hx, hy, ns)
-                t = t - (hz - sag) / (w - gx * u - gy * v)
-            hx, hy, hz = x + t * u, y + t * v, z + t * w
-            sag = self._sag_and_gradient(hx, hy, ns)[0]
-            on = ns.logical_and(ns.fabs(hz - sag) <= ASPHERE_TOLERANCE, ns.fabs(t) < math.inf)
-            hit = ns.logical_and(hit, on)
-            return ns.where(hit, t, 0.0), hit
+            return newton_intersect(self._sag_and_gradient, p, d, t, hit, ns, NEWTON_STEPS)
 
     def normal(self, p: Vector, ns: ArrayNamespace = NUMPY) -> Vector:
         """Unit surface normal at the point ``p`` on the surface, oriented towards ``+z``."""
         _, gx, gy = self._sag_and_gradient(p[0], p[1], ns)
-        norm = 1.0 / ns.sqrt(gx * gx + gy * gy + 1.0)
-        return -gx * norm, -gy * norm, norm
+        return gradient_normal(gx, gy, ns)

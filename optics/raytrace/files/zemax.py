@@ -45,6 +45,7 @@ from tiwfs.optics.raytrace.files.zemax_records import (
 )
 from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
 from tiwfs.optics.raytrace.files.zemax_tilts import coordinate_break, surface_tilt
+from tiwfs.optics.raytrace.freeform.zernike_sag import MAX_FRINGE_TERMS, ZernikeSag
 from tiwfs.optics.raytrace.materials import AIR
 from tiwfs.optics.raytrace.paraxial import marginal_ray, marginal_start
 from tiwfs.optics.raytrace.surfaces import (
@@ -58,10 +59,18 @@ from tiwfs.optics.raytrace.toroid import Toroid
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL", "PARAXIAL")
+SURFACE_TYPES = (
+    "STANDARD",
+    "EVENASPH",
+    "COORDBRK",
+    "DGRATING",
+    "TOROIDAL",
+    "PARAXIAL",
+    "FZERNSAG",
+)
 
 
-EXTRA_DATA_TYPES = frozenset({"TOROIDAL"})
+EXTRA_DATA_TYPES = frozenset({"TOROIDAL", "FZERNSAG"})
 """Surface types that read extra data (``XDAT``); on the others it is left-over editor data."""
 
 
@@ -241,8 +250,8 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
     elif kind == "DGRATING":
         grating = _grating(reader, block, parms)
-    elif kind in ("TOROIDAL", "PARAXIAL"):
-        pass  # its parameters are the toroid's (_toroid), the lens's (_ideal_lens)
+    elif kind in ("TOROIDAL", "PARAXIAL", "FZERNSAG"):
+        pass  # its parameters are the toroid's (_toroid), the lens's (_ideal_lens), _zernike_sag
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
@@ -251,6 +260,8 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     conic = reader.number(coni, 0, k) if coni else 0.0
     if kind == "TOROIDAL":
         shape = _toroid(reader, block, parms, scale, curvature, conic)
+    elif kind == "FZERNSAG":
+        shape = _zernike_sag(reader, block, parms, scale, curvature, conic)
     else:
         shape = Shape(curvature, conic, aspheric)
     mirror, medium = read_glass(reader, block, catalogues, wanted, before)
@@ -316,6 +327,44 @@ def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:
         return Toroid(curvature, conic, coefficients, rotation if rotation else math.inf)
     except ValueError as error:
         raise reader.error(block.get("PARM"), str(error), k) from None
+
+
+def _zernike_sag(reader, block, parms, scale, curvature, conic) -> ZernikeSag:
+    """FZERNSAG: the base's curvature and conic, PARM 1 the extrapolate flag (0: no Zernike
+    terms beyond the normalisation radius, 1: extrapolated); XDAT 1 the number of Fringe terms,
+    XDAT 2 the normalisation radius, XDAT 3.. the terms' coefficients (lens units).
+
+    The base's asphere terms are refused: whether they are PARM 2..9 after the flag (as the
+    ZemaxUtils project's editor notes it) or PARM 1..8 as on EVENASPH is not confirmed (the real
+    files seen with them were written by a script, not by OpticStudio, and read the first way
+    trace 641 waves RMS where their EVENASPH original traces 0.07)."""
+    k = block.number
+    if parms.get(1, 0.0) not in (0.0, 1.0):
+        raise reader.error(block.get("PARM"), "FZERNSAG PARM 1 (extrapolate) must be 0 or 1", k)
+    others = sorted(p for p in parms if p != 1 and parms[p] != 0.0)
+    if others:
+        raise reader.error(
+            block.get("PARM"),
+            f"FZERNSAG PARM {others[0]}: asphere terms on a Zernike sag surface are not read",
+            k,
+        )
+    extra = {}
+    for line in block.lines:
+        if line.keyword == "XDAT":
+            extra[reader.integer(line, 0, k)] = (line, reader.number(line, 1, k))
+    count_line, count = extra.get(1, (block.get("TYPE"), 0.0))
+    if count != int(count) or not 0 <= count <= MAX_FRINGE_TERMS:
+        raise reader.error(count_line, f"FZERNSAG: {count} terms, not 0 .. {MAX_FRINGE_TERMS}", k)
+    beyond = [n for n, (_, value) in extra.items() if n > 2 + count and value != 0.0]
+    if beyond:
+        raise reader.error(extra[beyond[0]][0], f"XDAT {beyond[0]} beyond the {count:g} terms", k)
+    terms = tuple(extra.get(3 + j, (None, 0.0))[1] * scale for j in range(int(count)))
+    radius_line, radius = extra.get(2, (block.get("TYPE"), 0.0))
+    try:
+        base = Shape(curvature, conic)
+        return ZernikeSag(base, radius * scale, terms, extrapolate=parms.get(1, 0.0) == 1.0)
+    except ValueError as error:
+        raise reader.error(radius_line, str(error), k) from None
 
 
 def _grating(reader: Reader, block: Block, parms: dict[int, float]) -> Grating:

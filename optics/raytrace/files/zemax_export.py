@@ -32,6 +32,7 @@ from pathlib import Path
 
 from tiwfs.optics.io.atomic_files import replace_atomically
 from tiwfs.optics.raytrace.files.agf import AgfGlass
+from tiwfs.optics.raytrace.freeform.zernike_sag import ZernikeSag
 from tiwfs.optics.raytrace.materials import (
     CATALOGUE,
     ZEMAX_NAMES,
@@ -159,6 +160,8 @@ def _surface(surface: Surface, medium, catalogues, number: int, is_image: bool):
     lines = ["  STOP"] if surface.stop else []
     if surface.name:
         lines.append(f"  COMM {surface.name}")
+    if isinstance(shape, ZernikeSag):
+        raise ValueError(f"surface {number}: a Zernike sag surface is not written (FZERNSAG)")
     aspheric = tuple(shape.aspheric)
     if isinstance(shape, Toroid):
         if surface.grating is not None:

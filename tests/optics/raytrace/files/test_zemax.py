@@ -443,3 +443,47 @@ def test_a_count_or_index_that_is_no_integer_is_refused(value):
     text = zmx_text(BACK).replace("WAVM 1 ", f"WAVM {value} ")
     with pytest.raises(InputError, match=rf"WAVM {value} .*field 1 must be an integer"):
         parse_zmx(text, "count.zmx")
+
+
+def mirror_text(surface: str) -> str:
+    """A mirror at the stop, its image 200 mm back, the mirror's records ``surface``."""
+    return (
+        "MODE SEQ\nUNIT MM\nENPD 40\nFTYP 0 0 2 1\nXFLN 0 0\nYFLN 0 0.5\nWAVM 1 0.55 1\n"
+        "PWAV 1\nSURF 0\n  DISZ INFINITY\nSURF 1\n  STOP\n" + surface + "  GLAS MIRROR 0 0\n"
+        "  DISZ -200\nSURF 2\n  DISZ 0\n"
+    )
+
+
+FZERNSAG = "  TYPE FZERNSAG\n  PARM 1 1\n  XDAT 1 4\n  XDAT 2 25\n  XDAT 3 0.5\n  XDAT 6 0.5\n"
+
+
+def test_a_fringe_zernike_sag_mirror_of_focus_and_piston_is_the_paraboloid():
+    """FZERNSAG with Z_1 = Z_4 = 0.5 mm over R = 25 mm: z = 2 A rho^2 = r^2 / 625 mm, the
+    paraboloid of radius 312.5 mm."""
+    zernike = parse_zmx(mirror_text(FZERNSAG), "fz.zmx")
+    paraboloid = parse_zmx(mirror_text("  CURV 3.2E-3\n  CONI -1\n"), "p.zmx")
+    shape = zernike.elements[0].shape
+    assert shape.coefficients == pytest.approx((0.5e-3, 0.0, 0.0, 0.5e-3))
+    assert shape.normalisation_radius == pytest.approx(0.025) and shape.extrapolate
+    for field in zernike.field_angles:
+        assert np.allclose(
+            rays_at_image(zernike, field), rays_at_image(paraboloid, field), rtol=0, atol=1e-12
+        )
+    flag_0 = parse_zmx(mirror_text(FZERNSAG.replace("PARM 1 1", "PARM 1 0")), "fz.zmx")
+    assert not flag_0.elements[0].shape.extrapolate
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (("PARM 1 1", "PARM 1 1\n  PARM 2 1E-6"), "FZERNSAG PARM 2: asphere terms"),
+        (("PARM 1 1", "PARM 1 2"), "extrapolate"),
+        (("XDAT 1 4", "XDAT 1 38"), "38.0 terms, not 0 .. 37"),
+        (("XDAT 6 0.5", "XDAT 6 0.5\n  XDAT 7 0.1"), "XDAT 7 beyond the 4 terms"),
+        (("XDAT 2 25", "XDAT 2 0"), "normalisation radius must be > 0"),
+    ],
+)
+def test_what_a_zernike_sag_surface_holds_and_is_not_read_is_refused(change, message):
+    with pytest.raises(InputError, match=message) as error:
+        parse_zmx(mirror_text(FZERNSAG.replace(*change)), "fz.zmx")
+    assert "fz.zmx" in str(error.value) and "surface 1" in str(error.value)

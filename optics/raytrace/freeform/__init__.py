@@ -1,0 +1,3 @@
+"""Freeform surface shapes, beside the rotationally symmetric :class:`Shape` and the
+:class:`Toroid`: :mod:`.zernike_sag`, a conic plus Fringe Zernike terms (OpticStudio's
+``FZERNSAG``)."""
