@@ -6,13 +6,13 @@ of the lens data editor, surface 0 being the object.  docs/raytrace.md, section 
 the keywords read, those skipped as cosmetic, and those refused.  Everything is converted to
 SI: lengths from the ``UNIT`` lens unit, angles from degrees, wavelengths from micrometres.
 
-Refused, with the surface number, the keyword and the line: a surface type other than
-``STANDARD``, ``EVENASPH`` and ``COORDBRK``; any surface keyword that carries optics and is not
-listed (a tilt/decenter of the surface, an elliptical aperture, extra data of a type that reads
-it); a real-ray (non-zero zone) marginal-ray-height solve on a coordinate break; a glass
-found nowhere.  Records without optics are skipped and listed in :attr:`ZmxFile.notes`.  The
-header (object, aperture, wavelengths) is read by :mod:`.zemax_header`, the fields by
-:mod:`.zemax_fields`, the glasses by :mod:`.zemax_glass`.
+Refused, with the surface number, the keyword and the line: a surface type not in
+``SURFACE_TYPES``; any surface keyword that carries optics and is not listed (extra data of a
+type that reads it); a real-ray (non-zero zone) marginal-ray-height solve on a coordinate
+break; a glass found nowhere.  Records without optics are skipped and listed in
+:attr:`ZmxFile.notes`.  The header (object, aperture, wavelengths) is read by
+:mod:`.zemax_header`, the fields by :mod:`.zemax_fields`, the glasses by :mod:`.zemax_glass`,
+the coordinate breaks and a surface's own tilt and decenter (``SCBD``) by :mod:`.zemax_tilts`.
 """
 
 from __future__ import annotations
@@ -44,9 +44,10 @@ from tiwfs.optics.raytrace.files.zemax_records import (
     split,
 )
 from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
+from tiwfs.optics.raytrace.files.zemax_tilts import coordinate_break, surface_tilt
+from tiwfs.optics.raytrace.freeform.zernike_sag import MAX_FRINGE_TERMS, ZernikeSag
 from tiwfs.optics.raytrace.materials import AIR
 from tiwfs.optics.raytrace.paraxial import marginal_ray, marginal_start
-from tiwfs.optics.raytrace.placement import Placement, euler_xyz
 from tiwfs.optics.raytrace.surfaces import (
     Grating,
     IdealLens,
@@ -58,10 +59,18 @@ from tiwfs.optics.raytrace.toroid import Toroid
 LENS_UNITS = {"MM": 1e-3, "CM": 1e-2, "IN": 0.0254, "METER": 1.0, "M": 1.0}
 """Metres per lens unit, by the first field of ``UNIT``."""
 
-SURFACE_TYPES = ("STANDARD", "EVENASPH", "COORDBRK", "DGRATING", "TOROIDAL", "PARAXIAL")
+SURFACE_TYPES = (
+    "STANDARD",
+    "EVENASPH",
+    "COORDBRK",
+    "DGRATING",
+    "TOROIDAL",
+    "PARAXIAL",
+    "FZERNSAG",
+)
 
 
-EXTRA_DATA_TYPES = frozenset({"TOROIDAL"})
+EXTRA_DATA_TYPES = frozenset({"TOROIDAL", "FZERNSAG"})
 """Surface types that read extra data (``XDAT``); on the others it is left-over editor data."""
 
 
@@ -130,13 +139,15 @@ def read_zmx_text(
     distance = object_distance(reader, blocks[0], scale)
     gcat = header.get("GCAT")
     wanted = gcat.fields if gcat else []
-    elements, solves = [], []
+    elements, solves, owners = [], [], []
     for block in blocks[1:]:
         before = medium_after(elements)
         element, solve = _element(reader, block, scale, catalogues, wanted, before)
-        if solve is not None:
-            solves.append((len(elements), *solve))
-        elements.append(element)
+        tilted = _tilted(reader, block, scale, element)
+        if solve is not None:  # on the last element: the one that holds the thickness
+            solves.append((len(elements) + len(tilted) - 1, *solve))
+        elements.extend(tilted)
+        owners.extend([block] * len(tilted))
     if not any(isinstance(e, Surface) and e.stop for e in elements):
         # OpticStudio's default stop is surface 1.
         first = next(i for i, e in enumerate(elements) if isinstance(e, Surface))
@@ -145,7 +156,7 @@ def read_zmx_text(
     field_values(reader, header)  # the field records' errors before any tracing
     name_line = header.get("NAME")
     name = " ".join(name_line.fields) if name_line else ""
-    stop_semi = _stop_semi_diameter(reader, blocks[1:], elements, scale)
+    stop_semi = _stop_semi_diameter(reader, owners, elements, scale)
     try:
         system = OpticalSystem(
             tuple(elements),
@@ -179,11 +190,25 @@ def read_zmx_text(
         raise InputError(f"{source}: {error}") from None
 
 
-def _stop_semi_diameter(reader, blocks, elements, scale) -> float | None:
-    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one."""
+def _stop_semi_diameter(reader, owners, elements, scale) -> float | None:
+    """The stop's DIAM (its semi-diameter, metres), for FLOA; ``None`` without one
+    (``owners``: the SURF block of each element)."""
     stop = next(i for i, e in enumerate(elements) if isinstance(e, Surface) and e.stop)
-    diam = blocks[stop].get("DIAM")
-    return reader.number(diam, 0, blocks[stop].number) * scale if diam else None
+    diam = owners[stop].get("DIAM")
+    return reader.number(diam, 0, owners[stop].number) * scale if diam else None
+
+
+def _tilted(reader, block, scale, element) -> list[Element]:
+    """``element`` between the breaks of its ``SCBD`` tilt and decenter, if any; the last
+    element carries the block's thickness."""
+    if block.get("SCBD") is not None and isinstance(element, CoordinateBreak):
+        raise reader.error(block.get("SCBD"), "SCBD on a coordinate break", block.number)
+    before, after = surface_tilt(reader, block, scale)
+    if before is None:
+        return [element]
+    if after is None:
+        return [before, element]
+    return [before, replace(element, thickness=0.0), replace(after, thickness=element.thickness)]
 
 
 def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element, tuple | None]:
@@ -216,7 +241,7 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         for key in ("CLAP", "OBSC", "FLAP", "SQAP", "ELAP", "SQOB", "ELOB", "STOP"):
             if block.get(key):
                 raise reader.error(block.get(key), f"{key} on a coordinate break", k)
-        return _coordinate_break(parms, thickness, scale, name), solve
+        return coordinate_break(parms, thickness, scale, name), solve
     aspheric, grating = (), None
     if kind == "EVENASPH":
         highest = max((p for p in parms if parms[p] != 0.0), default=0)
@@ -225,8 +250,8 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
         aspheric = tuple(parms.get(i, 0.0) * scale ** (1 - 2 * i) for i in range(1, highest + 1))
     elif kind == "DGRATING":
         grating = _grating(reader, block, parms)
-    elif kind in ("TOROIDAL", "PARAXIAL"):
-        pass  # its parameters are the toroid's (_toroid), the lens's (_ideal_lens)
+    elif kind in ("TOROIDAL", "PARAXIAL", "FZERNSAG"):
+        pass  # its parameters are the toroid's (_toroid), the lens's (_ideal_lens), _zernike_sag
     elif any(parms.values()):
         raise reader.error(block.get("PARM"), "a STANDARD surface has no parameters", k)
     curv = block.get("CURV")
@@ -235,6 +260,8 @@ def _element(reader, block, scale, catalogues, wanted, before) -> tuple[Element,
     conic = reader.number(coni, 0, k) if coni else 0.0
     if kind == "TOROIDAL":
         shape = _toroid(reader, block, parms, scale, curvature, conic)
+    elif kind == "FZERNSAG":
+        shape = _zernike_sag(reader, block, parms, scale, curvature, conic)
     else:
         shape = Shape(curvature, conic, aspheric)
     mirror, medium = read_glass(reader, block, catalogues, wanted, before)
@@ -302,6 +329,44 @@ def _toroid(reader, block, parms, scale, curvature, conic) -> Toroid:
         raise reader.error(block.get("PARM"), str(error), k) from None
 
 
+def _zernike_sag(reader, block, parms, scale, curvature, conic) -> ZernikeSag:
+    """FZERNSAG: the base's curvature and conic, PARM 1 the extrapolate flag (0: no Zernike
+    terms beyond the normalisation radius, 1: extrapolated); XDAT 1 the number of Fringe terms,
+    XDAT 2 the normalisation radius, XDAT 3.. the terms' coefficients (lens units).
+
+    The base's asphere terms are refused: whether they are PARM 2..9 after the flag (as the
+    ZemaxUtils project's editor notes it) or PARM 1..8 as on EVENASPH is not confirmed (the real
+    files seen with them were written by a script, not by OpticStudio, and read the first way
+    trace 641 waves RMS where their EVENASPH original traces 0.07)."""
+    k = block.number
+    if parms.get(1, 0.0) not in (0.0, 1.0):
+        raise reader.error(block.get("PARM"), "FZERNSAG PARM 1 (extrapolate) must be 0 or 1", k)
+    others = sorted(p for p in parms if p != 1 and parms[p] != 0.0)
+    if others:
+        raise reader.error(
+            block.get("PARM"),
+            f"FZERNSAG PARM {others[0]}: asphere terms on a Zernike sag surface are not read",
+            k,
+        )
+    extra = {}
+    for line in block.lines:
+        if line.keyword == "XDAT":
+            extra[reader.integer(line, 0, k)] = (line, reader.number(line, 1, k))
+    count_line, count = extra.get(1, (block.get("TYPE"), 0.0))
+    if count != int(count) or not 0 <= count <= MAX_FRINGE_TERMS:
+        raise reader.error(count_line, f"FZERNSAG: {count} terms, not 0 .. {MAX_FRINGE_TERMS}", k)
+    beyond = [n for n, (_, value) in extra.items() if n > 2 + count and value != 0.0]
+    if beyond:
+        raise reader.error(extra[beyond[0]][0], f"XDAT {beyond[0]} beyond the {count:g} terms", k)
+    terms = tuple(extra.get(3 + j, (None, 0.0))[1] * scale for j in range(int(count)))
+    radius_line, radius = extra.get(2, (block.get("TYPE"), 0.0))
+    try:
+        base = Shape(curvature, conic)
+        return ZernikeSag(base, radius * scale, terms, extrapolate=parms.get(1, 0.0) == 1.0)
+    except ValueError as error:
+        raise reader.error(radius_line, str(error), k) from None
+
+
 def _grating(reader: Reader, block: Block, parms: dict[int, float]) -> Grating:
     """DGRATING: PARM 1 lines per micrometre (whatever the lens unit), PARM 2 the order."""
     others = [p for p, value in parms.items() if p not in (1, 2) and value != 0.0]
@@ -322,23 +387,3 @@ def _parameters(reader: Reader, block: Block) -> dict[int, float]:
         if line.keyword == "PARM":
             parms[reader.integer(line, 0, block.number)] = reader.number(line, 1, block.number)
     return parms
-
-
-def _coordinate_break(parms, thickness, scale, name) -> CoordinateBreak:
-    """PARM 1, 2 decenter x, y; 3, 4, 5 tilts about x, y, z (degrees); 6 the order flag.
-
-    Order 0 is decenter, then tilt x, y, z, as :class:`CoordinateBreak`.  Order 1 tilts z,
-    y, x first and then decenters along the tilted axes (the exact inverse of an order-0
-    break with the parameters negated); it is converted to the order-0 break that lands on the
-    same frame.
-    """
-    decenter = (parms.get(1, 0.0) * scale, parms.get(2, 0.0) * scale, 0.0)
-    tilts = tuple(math.radians(parms.get(i, 0.0)) for i in (3, 4, 5))
-    if parms.get(6, 0.0) == 0.0:
-        return CoordinateBreak(decenter, tilts, thickness, name)
-    frame = Placement()
-    for axis in (2, 1, 0):
-        frame = frame.rotated(tuple(tilts[i] if i == axis else 0.0 for i in range(3)))
-    frame = frame.moved(decenter)
-    origin = tuple(float(v) for v in frame.origin)
-    return CoordinateBreak(origin, euler_xyz(frame.matrix), thickness, name)
