@@ -179,7 +179,13 @@ def frame(setup: HcipySetup) -> np.ndarray:
         phase = 2 * np.pi / wavelength * opd
         pupil = hcipy.Field(np.asarray(main) * np.exp(1j * phase) + np.asarray(reference), grid)
         image = image + np.asarray(propagator(hcipy.Wavefront(pupil, wavelength)).power)
-    image = image.reshape(setup.n * fine, setup.n * fine)
+    return detector_readout(image.reshape(setup.n * fine, setup.n * fine), setup, fine)
+
+
+def detector_readout(image: np.ndarray, setup: HcipySetup, fine: int) -> np.ndarray:
+    """The detector's frame of an intensity computed ``fine`` times finer than its pixels:
+    each pixel integrates its ``fine x fine`` samples, then Poisson noise of
+    ``setup.photons`` (seeded by ``setup.seed``) where the setup has a photon budget."""
     if fine > 1:
         image = image.reshape(setup.n, fine, setup.n, fine).sum(axis=(1, 3))
     if setup.photons is not None:

@@ -21,7 +21,7 @@ import warnings
 import astropy.units as u
 import numpy as np
 import poppy
-from hcipy_frames import HcipySetup
+from hcipy_frames import HcipySetup, detector_readout
 from poppy.matrixDFT import MatrixFourierTransform
 
 
@@ -93,9 +93,4 @@ def frame(setup: HcipySetup) -> np.ndarray:
     # theirs, read here as a detector turned by 180 degrees (symmetric centring maps the
     # axis onto itself).
     image = np.abs(transform.perform(field, field_of_view, setup.n * fine))[::-1, ::-1] ** 2
-    if fine > 1:
-        image = image.reshape(setup.n, fine, setup.n, fine).sum(axis=(1, 3))
-    if setup.photons is not None:
-        rng = np.random.default_rng(setup.seed)
-        image = rng.poisson(image * (setup.photons / image.sum())).astype(np.float64)
-    return np.asarray(image, dtype=np.float64)
+    return detector_readout(image, setup, fine)
