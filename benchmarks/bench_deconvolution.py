@@ -14,13 +14,22 @@ Three tables, quoted by docs/methods.md §2.4, §3.6 and §2.8:
 3. Time per 1024^2 frame of ``tiwfs paper``'s four cases (no unwrapping) for each FFT
    back-end of the solver, the back-ends interleaved frame by frame so that a change in the
    host's speed hits them alike; median of the last 12 of 14 frames each.
+4. The weighted solve (``ConjugateGradients.weighted_solve``, the default) against PCG
+   from the plain estimate (``weighted_floor = None``, the method before) on the four cases:
+   ms per frame (no unwrapping; interleaved, median of 15 rounds), the median of the
+   per-round ratios, iterations, the solve that made the map and the error against the
+   truth (waves RMS, unwrapped, the "DECONVOLVED DIFF" of ``tiwfs paper``).
+
+``python benchmarks/bench_deconvolution.py --weighted`` prints table 4 alone.
 """
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
-from tiwfs.analysis.bench.timing import call_seconds
+from tiwfs.analysis.bench.timing import call_seconds, interleaved_seconds
 from tiwfs.analysis.paper.cases import CASES, simulate_case
 from tiwfs.optics.evaluation.truth import compare_to_truth, on_retrieval_grid
 from tiwfs.optics.propagation.forward import ForwardModel
@@ -143,9 +152,47 @@ def phase_shift_table() -> None:
         )
 
 
+def weighted_table() -> None:
+    print("\n4. weighted solve against PCG from the plain estimate, per 1024^2 frame")
+    print(
+        f"{'case':>4} {'PCG ms':>8} {'weighted ms':>12} {'ratio':>6} {'iterations':>11} "
+        f"{'solve':>9} {'error PCG / weighted (waves)':>29}"
+    )
+    for case in CASES:
+        truth, _, frame = simulate_case(case)
+        solvers, errors, counts, paths = {}, {}, {}, {}
+        for name, floor in (("pcg", None), ("weighted", 1e-2)):
+            # Timed without unwrapping, as `tiwfs bench`; the error on an unwrapped map.
+            timed, unwrapped = (
+                Retriever.for_frame(frame, "deconvolve", support=truth.aperture, unwrap=unwrap)
+                for unwrap in ("none", "auto")
+            )
+            timed.solver.weighted_floor = unwrapped.solver.weighted_floor = floor
+            result = unwrapped.retrieve(frame)
+            reference = on_retrieval_grid(truth.wfe, case.pupil_pixel, result)
+            errors[name] = compare_to_truth(reference, result).difference_rms / case.wavelength
+            counts[name] = unwrapped.solver.last_iterations
+            paths[name] = unwrapped.solver.last_solve_path
+            solvers[name] = timed
+        times = interleaved_seconds(
+            {name: (lambda s=s, f=frame: s.retrieve(f)) for name, s in solvers.items()}, 15
+        )
+        ratio = float(np.median(times["weighted"] / times["pcg"]))
+        print(
+            f"{case.number:>4} {np.median(times['pcg']) * 1e3:>8.1f} "
+            f"{np.median(times['weighted']) * 1e3:>12.1f} {ratio:>6.2f} "
+            f"{counts['pcg']:>5d} / {counts['weighted']:<3d} {paths['weighted']:>9} "
+            f"{errors['pcg']:>15.5f} / {errors['weighted']:.5f}"
+        )
+
+
 if __name__ == "__main__":
+    if "--weighted" in sys.argv:
+        weighted_table()
+        sys.exit()
     # The back-end table last: its measured plans leave FFTW wisdom that the estimated plans
     # of later solvers of the same size would reuse, which changes their rounding.
     tolerance_table()
     phase_shift_table()
+    weighted_table()
     backend_table()

@@ -45,7 +45,9 @@ def run_bench(repeats: int = 50) -> dict:
     (frame,) = model.images(pupil)
     plain = Retriever(case.geometry, sampling, unwrap="none")
     auto = Retriever(case.geometry, sampling, unwrap="auto")
+    start = time.perf_counter()
     deconvolve = Retriever(case.geometry, sampling, "deconvolve", unwrap="none")
+    setup_ms = {1: 1e3 * (time.perf_counter() - start)}
     steps = FOUR_STEPS
     shifter = Retriever(case.geometry, sampling, "phase-shift", steps=steps, unwrap="none")
     shift_solver = Retriever(
@@ -57,10 +59,11 @@ def run_bench(repeats: int = 50) -> dict:
     # self-calibration): timed once, on a fresh retriever, and reported apart.
     first_frame_ms = {1: first_frame_milliseconds(deconvolve, frame)}
     deconvolution_cases = _deconvolution_cases()
-    first_frame_ms.update({number: ms for number, (_, _, ms) in deconvolution_cases.items()})
+    first_frame_ms.update({number: ms for number, (_, _, ms, _) in deconvolution_cases.items()})
+    setup_ms.update({number: ms for number, (_, _, _, ms) in deconvolution_cases.items()})
     deconvolution_cases = {
         number: (other_frame, solver)
-        for number, (other_frame, solver, _) in deconvolution_cases.items()
+        for number, (other_frame, solver, _, _) in deconvolution_cases.items()
     }
     rows = {
         "forward model, per frame (prebuilt propagator)": median_ms(
@@ -93,6 +96,12 @@ def run_bench(repeats: int = 50) -> dict:
         ),
     }
     retrieval_ms = rows["retrieval, no unwrapping"]
+    solvers = {1: deconvolve, **{n: solved for n, (_, solved) in deconvolution_cases.items()}}
+    frame_ms = {
+        number: rows["deconvolved retrieval, no unwrapping" if number == 1 else
+                     f"deconvolved retrieval, case {number} frame"]
+        for number in solvers
+    }  # fmt: skip
     trace = raytrace_bench(repeats=max(1, min(repeats // 10, 5)))
     monte_carlo = monte_carlo_bench(trials=max(20, 4 * repeats))
     rows["ray trace, Hubble, 1e6 rays x 3 surfaces"] = trace["seconds"] * 1e3
@@ -108,6 +117,11 @@ def run_bench(repeats: int = 50) -> dict:
             },
         },
         "deconvolution_first_frame_ms": first_frame_ms,
+        # Per Table 1 case: ms per frame (the medians above), the solve that made the map
+        # (ConjugateGradients.last_solve_path) and the retriever's set-up (kernels, plans).
+        "deconvolution_frame_ms": frame_ms,
+        "deconvolution_solve": {n: solved.solver.last_solve_path for n, solved in solvers.items()},
+        "deconvolution_setup_ms": setup_ms,
         "deconvolution_models": {
             1: str(deconvolve.solver.model.sampling),
             **{
@@ -139,8 +153,8 @@ def first_frame_milliseconds(retriever: Retriever, frame) -> float:
 
 
 def _deconvolution_cases() -> dict[int, tuple]:
-    """Frame, deconvolving retriever and its first frame's time (ms) of the other Table 1
-    cases, by case number.
+    """Frame, deconvolving retriever, its first frame's time and its set-up time (ms) of the
+    other Table 1 cases, by case number.
 
     The deconvolution's cost follows its iteration count, which depends on the pupil: the
     other cases (segments, turbulence) converge more slowly than the bench frame.
@@ -148,10 +162,13 @@ def _deconvolution_cases() -> dict[int, tuple]:
     cases = {}
     for other in CASES[1:]:
         other_truth, _, other_frame = simulate_case(other)
+        start = time.perf_counter()
         solver = Retriever.for_frame(
             other_frame, "deconvolve", support=other_truth.aperture, unwrap="none"
         )
-        cases[other.number] = (other_frame, solver, first_frame_milliseconds(solver, other_frame))
+        setup = 1e3 * (time.perf_counter() - start)
+        first = first_frame_milliseconds(solver, other_frame)
+        cases[other.number] = (other_frame, solver, first, setup)
     return cases
 
 
@@ -194,7 +211,7 @@ def format_bench(report: dict) -> str:
     iterations = ", ".join(
         f"case {number}: {count}" for number, count in report["deconvolution_iterations"].items()
     )
-    lines.append(f"deconvolution PCG iterations ({iterations}); case 1 is the bench frame")
+    lines.append(f"deconvolution iterations ({iterations}); case 1 is the bench frame")
     first = ", ".join(
         f"case {number}: {ms:.0f} ms ({report['deconvolution_models'][number]})"
         for number, ms in report["deconvolution_first_frame_ms"].items()
@@ -203,6 +220,8 @@ def format_bench(report: dict) -> str:
         f"deconvolution first frame, model choice and self-calibration included ({first}; "
         "the model kept in brackets): once per retriever, not in the medians above"
     )
+    if "deconvolution_frame_ms" in report:
+        lines += _deconvolution_table(report)
     trace = report["raytrace"]
     lines.append(
         f"ray trace: {trace['intersections_per_second'] / 1e6:.1f} million ray-surface "
@@ -223,3 +242,23 @@ def format_bench(report: dict) -> str:
             f"on {mc['workers']} workers, {mc['steady_trials_per_second']:.1f} once started"
         )
     return "\n".join(lines)
+
+
+def _deconvolution_table(report: dict) -> list[str]:
+    """The per-case lines of the deconvolution: a frame's cost apart from the retriever's
+    set-up and its first frame (model choice and self-calibration, once per retriever)."""
+    lines = [
+        "",
+        "deconvolution per Table 1 case, 1024 x 1024 frame (calibration apart: once per retriever)",
+        f"{'case':>4} {'ms/frame':>9} {'iterations':>10} {'solve':>18} {'model':>6} "
+        f"{'set-up ms':>10} {'first frame ms':>15}",
+    ]
+    for number, ms in report["deconvolution_frame_ms"].items():
+        lines.append(
+            f"{number:>4} {ms:>9.1f} {report['deconvolution_iterations'][number]:>10d} "
+            f"{report['deconvolution_solve'][number]:>18} "
+            f"{report['deconvolution_models'][number]:>6} "
+            f"{report['deconvolution_setup_ms'][number]:>10.0f} "
+            f"{report['deconvolution_first_frame_ms'][number]:>15.0f}"
+        )
+    return lines + [""]

@@ -52,6 +52,9 @@ def test_format_bench_lists_every_stage():
         "deconvolution_iterations": {1: 18, 2: 14},
         "deconvolution_first_frame_ms": {1: 41.0, 2: 57.0},
         "deconvolution_models": {1: "exact", 2: "band"},
+        "deconvolution_frame_ms": {1: 9.5, 2: 12.25},
+        "deconvolution_solve": {1: "weighted", 2: "pcg after weighted"},
+        "deconvolution_setup_ms": {1: 13.0, 2: 98.0},
         "raytrace": {"rays": 1000, "surfaces": 3, "seconds": 1e-4, "intersections_per_second": 3e7},
     }
     text = format_bench(report)
@@ -64,6 +67,12 @@ def test_format_bench_lists_every_stage():
     assert "iterations (case 1: 18, case 2: 14)" in text
     assert "first frame, model choice and self-calibration included" in text
     assert "case 1: 41 ms (exact), case 2: 57 ms (band)" in text
+    # The per-case table: ms per frame, iterations, solve, model, set-up and first frame.
+    lines = text.splitlines()
+    head = next(i for i, line in enumerate(lines) if "ms/frame" in line)
+    rows = [line.split() for line in lines[head + 1 : head + 3]]
+    assert rows[0] == ["1", "9.5", "18", "weighted", "exact", "13", "41"]
+    assert rows[1] == ["2", "12.2", "14", "pcg", "after", "weighted", "band", "98", "57"]
     assert "30.0 million ray-surface intersections/s" in text
     assert "no established tracer" in text
     report["raytrace"].update(optiland_seconds=5e-4, speed_ratio=5.0)

@@ -19,18 +19,18 @@ N, PIXEL, WAVELENGTH, FOCAL = 128, 0.01, 1e-6, 5.0
 GEOMETRY = Geometry(0.08, 0.02, 0.4)  # an 8-pixel pupil radius: about 250 unknowns
 
 
-def _problem(seed: int):
-    """A small retriever's solver, its model and a lobe with added complex noise (so that the
-    least-squares solution is not the noiseless field)."""
+def _problem(seed: int, noise: float = 0.02, **settings):
+    """A small retriever's solver, its model and a lobe with added complex noise of ``noise``
+    times the lobe's peak (so that the least-squares solution is not the noiseless field);
+    ``settings`` replace the tight stop."""
     sampling = Sampling.from_pupil_pixel(N, WAVELENGTH, FOCAL, PIXEL)
     opd = lambda x, y: synthesize({4: 80e-9, 7: 50e-9}, x, y, GEOMETRY.pupil_radius)  # noqa: E731
     frame = psf(two_arm_pupil(N, PIXEL, GEOMETRY, main_opd=opd), sampling).astype(float)
-    retriever = Retriever(
-        GEOMETRY, sampling, "deconvolve", oversample=1, tolerance=1e-7, max_iterations=2000
-    )
+    stop = {"tolerance": 1e-7, "max_iterations": 2000, **settings}
+    retriever = Retriever(GEOMETRY, sampling, "deconvolve", oversample=1, **stop)
     lobe = retriever.lobe(frame)
     rng = np.random.default_rng(seed)
-    scale = 0.02 * np.abs(lobe).max()
+    scale = noise * np.abs(lobe).max()
     lobe = lobe + scale * (rng.standard_normal(lobe.shape) + 1j * rng.standard_normal(lobe.shape))
     lobe = (lobe * retriever.source.grid.cut).astype(np.complex64)
     return retriever.solver, lobe
@@ -61,8 +61,26 @@ def test_pcg_reaches_the_direct_least_squares_solution(tau):
     field, iterations = solver.solve(lobe, tau)
     direct = _dense_solution(solver, lobe, tau)
     assert iterations < solver.max_iterations  # stopped by its own error estimate
+    # The noise does not fit the model: the weighted least squares, which differs from the
+    # unweighted one by about 8 % of the field here, is not the answer.
+    assert solver.last_solve_path != "weighted"
     # Single precision throughout: about 1e-6 relative is the floor.
     assert np.linalg.norm(field - direct) / np.linalg.norm(direct) < 1e-4
+
+
+def test_the_weighted_solve_of_a_noiseless_lobe_is_the_least_squares_solution():
+    # The default stop: the weighted solve converges, solves the normal equations too, and
+    # its field is the dense least-squares solution to the tolerance's order.
+    solver, lobe = _problem(seed=3, noise=0.0, tolerance=2.5e-3, max_iterations=80)
+    field, iterations = solver.solve(lobe)
+    direct = _dense_solution(solver, lobe, 0.0)
+    assert solver.last_solve_path == "weighted"
+    assert iterations < solver.weighted_cap_fraction * solver.max_iterations
+    assert solver.last_weighted_residual <= solver.weighted_residual * solver.tolerance
+    assert np.linalg.norm(field - direct) / np.linalg.norm(direct) < 2.5e-3
+    # A fixed iteration count is PCG's, as before the weighted solve existed.
+    solver.solve(lobe, max_iterations=5)
+    assert solver.last_solve_path == "pcg"
 
 
 def test_pcg_stays_on_the_support():
