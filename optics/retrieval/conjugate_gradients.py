@@ -99,8 +99,8 @@ class ConjugateGradients:
         equations, capped at :attr:`weighted_cap_fraction` of ``max_iterations``: its field
         is kept where it stopped by the rule below and also solves the normal equations
         (relative residual at most :attr:`weighted_residual` times ``tolerance``), i.e.
-        where the model explains the data and both least squares agree; where it stopped but
-        misfits them, PCG goes on from it.  Otherwise, and for a solve with a fixed iteration
+        where the model explains the data and both least squares agree.  Otherwise, and for
+        a solve with a fixed iteration
         count or from a given start (the model trials, the discrepancy search, the kernel
         fit's scans), PCG on the normal equations ``P_S (|K|^2 + tau) P_S U = P_S A^H L``,
         preconditioned by ``P_S / (|K|^2 + tau + preconditioner_floor)``, from the plain
@@ -141,13 +141,9 @@ class ConjugateGradients:
                         # It solves the normal equations too: the model explains the data.
                         self.last_solve_path = "weighted"
                         return weighted[:ny, :nx], spent
-                    # Noise the Wiener weight does not show (a fixed tau): PCG goes on from it.
-                    self.last_solve_path = "pcg after weighted"
-                    field = weighted
-                else:
-                    # Its cap: noise or misfit, which it amplifies; PCG from the plain
-                    # estimate, as if it had not run.
-                    self.last_solve_path = "pcg after weighted"
+                # Its cap, or a field off the normal equations: noise or misfit, which the
+                # weight amplifies; PCG from the plain estimate, as if it had not run.
+                self.last_solve_path = "pcg after weighted"
         else:
             field = np.zeros(model.filters.shape, dtype=np.complex64)
             field[: start.shape[0], : start.shape[1]] = start
