@@ -39,6 +39,7 @@ from tiwfs.optics.pupil.apertures import HexSegmentedPupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval import fft_plans
+from tiwfs.optics.retrieval.conjugate_gradients import ConjugateGradients
 from tiwfs.optics.retrieval.retriever import Retriever
 
 TOLERANCES = (4e-3, 3e-3, 2.5e-3, 2e-3)
@@ -161,7 +162,7 @@ def weighted_table() -> None:
     for case in CASES:
         truth, _, frame = simulate_case(case)
         solvers, errors, counts, paths = {}, {}, {}, {}
-        for name, floor in (("pcg", None), ("weighted", 1e-2)):
+        for name, floor in (("pcg", None), ("weighted", ConjugateGradients.weighted_floor)):
             # Timed without unwrapping, as `tiwfs bench`; the error on an unwrapped map.
             timed, unwrapped = (
                 Retriever.for_frame(frame, "deconvolve", support=truth.aperture, unwrap=unwrap)

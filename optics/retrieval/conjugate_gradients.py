@@ -40,17 +40,18 @@ class ConjugateGradients:
     #: Iterations over which the decay rate of the PCG steps is measured (two halves compared):
     #: fewer let the steps' jitter fake a fast decay, more delay the stop.
     error_window = 6
-    #: Floor of the data weight of :meth:`weighted_solve`, ``1 / (|K|^2 + tau + floor)``: a
-    #: relative field error of 3e-3 on the paper's cases 3 and 4 took 26 and 42 iterations
-    #: at 1e-2, 45 and 72 at 3e-2, 78 and more than 120 at 1e-1.  ``None``: PCG from the
-    #: plain estimate for every solve (the method before, the benchmarks' baseline).
-    weighted_floor: float | None = 1e-2
-    #: The weighted solve's cap, a fraction of ``max_iterations`` (40 of the default 80; the
-    #: paper's cases stop at 12 to 35).  Frames whose noise or model misfit the weighted
-    #: solve amplifies never meet its stopping rule (measured: every frame of HCIPy and of
-    #: the finer-pupil simulator, noiseless or at 1e9 photons, reached the cap): they cost
-    #: these iterations, at half a PCG iteration each, before PCG solves them.
-    weighted_cap_fraction = 0.5
+    #: Floor of the data weight of :meth:`weighted_solve`, ``1 / (|K|^2 + tau + floor)``: the
+    #: paper's four cases stopped after 11, 9, 13 and 16 iterations at 1e-3 (0.00017 to
+    #: 0.00024 waves RMS), 17, 12, 32 and 35 at 1e-2, 8, 6, 7 and 8 at 1e-4; lower floors
+    #: weigh the data near the kernel's zeros more.  ``None``: PCG from the plain estimate
+    #: for every solve (the method before, the benchmarks' baseline).
+    weighted_floor: float | None = 1e-3
+    #: The weighted solve's cap, a fraction of ``max_iterations`` (20 of the default 80).
+    #: Frames whose noise or model misfit the weight amplifies never meet its stopping rule
+    #: (measured: every frame of HCIPy and of the finer-pupil simulator in the suite,
+    #: noiseless or at 1e9 photons, and our grey-edged frames in the exact-area model, reached
+    #: the cap): they pay these iterations, at half a PCG iteration each, before PCG.
+    weighted_cap_fraction = 0.25
     #: Largest ``tau`` (the Wiener weight, the frame's noise power over its signal's) at which
     #: the weighted solve is tried: it and PCG's least squares differ by about ``4 sqrt(tau)``
     #: of the field (measured: 8 % for lobe noise of 2 %, ``tau`` ~ 4e-4), below the
@@ -60,9 +61,9 @@ class ConjugateGradients:
     #: Largest relative residual ``||P_S A^H L - P_S (|K|^2 + tau) P_S U|| / ||P_S A^H L||``
     #: of the normal equations at which a converged weighted field is kept (it then solves
     #: both least squares), per unit of ``tolerance`` (a looser stop leaves more): 5e-5 at the
-    #: default 2.5e-3.  Measured at the default: 0.9e-5 to 2.5e-5 on the paper's noiseless
-    #: cases, 2.6e-5 to 1.1e-3 on HCIPy's and the finer-pupil frames (which all met the
-    #: weighted cap).
+    #: default 2.5e-3.  Measured at the default: 0.9e-5 to 2e-5 on the paper's noiseless
+    #: cases; 2.6e-5 to 1.1e-3 on HCIPy's and the finer-pupil frames (which all met the
+    #: weighted cap) at a weight floor of 1e-2.
     weighted_residual = 0.02
     #: That residual of the last converged weighted solve (``nan`` before one).
     last_weighted_residual = math.nan
@@ -169,15 +170,15 @@ class ConjugateGradients:
         iterations.
 
         Eq. 15's least squares with its data weighted in the lobe's Fourier domain by
-        ``D = 1 / (|K|^2 + tau + weighted_floor)``, the weight PCG's preconditioner puts on
-        the unknowns: ``P_S D (|K|^2 + tau) P_S U = P_S D conj(K) L``.  ``tau`` sits inside
+        ``D = 1 / (|K|^2 + tau + weighted_floor)``, the kernel's inverse power spectrum with
+        its zeros floored: ``P_S D (|K|^2 + tau) P_S U = P_S D conj(K) L``, whose operator is
+        about the identity on the support away from the zeros.  ``tau`` sits inside
         the weighted operator, so that, the support aside, it is still the Tikhonov filter
         ``conj(K) / (|K|^2 + tau)``.  The data the model explains give the same field as
         the unweighted problem; the weight changes how noise and model misfit enter (what
         the guard's re-solves, made the same way, measure).  One filter (two transforms)
-        per iteration where PCG needs two, and fewer iterations: on the paper's cases 3 and
-        4 a relative field error of 3e-3 in 26 and 42 iterations, against PCG's 87 and 109
-        (docs/methods.md §2.4).
+        per iteration where PCG needs two, and fewer iterations: the paper's cases 3 and 4
+        stop after 13 and 16, PCG after 69 and 79 (docs/methods.md §2.4).
         """
         weight = 1 / (model.gain + np.float32(tau + self.weighted_floor))
         data = self._place(lobe, model.data_slices, model.filters.shape)
