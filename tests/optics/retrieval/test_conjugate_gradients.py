@@ -78,8 +78,11 @@ def test_the_weighted_solve_of_a_noiseless_lobe_is_the_least_squares_solution():
     assert iterations < solver.weighted_cap_fraction * solver.max_iterations
     assert solver.last_weighted_residual <= solver.weighted_residual * solver.tolerance
     assert np.linalg.norm(field - direct) / np.linalg.norm(direct) < 2.5e-3
-    # A fixed iteration count is PCG's, as before the weighted solve existed.
+    # A fixed iteration count is PCG's, as before the weighted solve existed; so is a Wiener
+    # weight that says the frame is noisy.
     solver.solve(lobe, max_iterations=5)
+    assert solver.last_solve_path == "pcg"
+    solver.solve(lobe, 10 * solver.weighted_max_tau)
     assert solver.last_solve_path == "pcg"
 
 
