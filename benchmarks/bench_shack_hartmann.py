@@ -21,15 +21,29 @@ thresholded, windowed one; each is compared with the first-order truth ``f M <dW
 fully lit lenslets, for three tilts and a 2-wave defocus.  Timings are printed, never
 asserted.  Exit status 1 if the two simulations disagree by more than 0.02 ``lambda f / d`` on
 a full lenslet under the comparison's centroider, 2 if HCIPy is not importable.
+
+With ``--results`` (no HCIPy needed) it prints instead the tables of
+docs/comparison_shack_hartmann.md: ``ShackHartmannSensor``'s error on every comparison case
+at 1e4 to 1e7 photons and noiseless (mean of 2 seeds), the configuration sweep (one setting
+changed at a time, zonal) and the per-frame timings.
 """
 
 from __future__ import annotations
 
+import argparse
+import math
+import os
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from tiwfs.analysis.comparison.cases import DEFAULT_CASES, build_case
+from tiwfs.analysis.comparison.harness import DEFAULT_SEED, score
+from tiwfs.analysis.comparison.sensors import DETECTOR
+from tiwfs.analysis.comparison.shack_hartmann_sensor import ShackHartmannSensor
+from tiwfs.analysis.execution.executors import use_one_blas_thread
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.sensors.centroiding import centroid_offsets
 from tiwfs.optics.sensors.shack_hartmann import LensletArray, LensletGeometry
@@ -75,7 +89,93 @@ def _largest(first, second, full: np.ndarray) -> float:
     return float(np.max(np.maximum(dx, dy)[full]))
 
 
+#: The results' budgets (photons through the main pupil); None: noiseless.
+BUDGETS = (1e4, 1e5, 1e6, 1e7, None)
+SEEDS = (DEFAULT_SEED, DEFAULT_SEED + 1)
+#: No photon or read noise: the error is the model's and the centroider's alone.
+NOISELESS = replace(DETECTOR, read_noise=0.0, shot_noise=False)
+#: The sweep's rows: ``ShackHartmannSensor`` keywords changed from the default.
+SWEEP = {
+    "N = 12": dict(subapertures=12),
+    "default (N = 16, 12 pixels, q = 2)": {},
+    "N = 24": dict(subapertures=24),
+    "8 pixels per lenslet": dict(pixels=8),
+    "16 pixels per lenslet": dict(pixels=16),
+    "q = 3, 18 pixels": dict(sampling=3.0, pixels=18),
+    "centroid threshold 10 %": dict(centroid_threshold=0.10),
+    "centroid threshold 20 %": dict(centroid_threshold=0.20),
+    "centroid threshold 10 %, whole lenslet window": dict(
+        centroid_threshold=0.10, centroid_window=None
+    ),
+}
+SWEEP_CASES = ("table1-case1", "table1-case4", "defocus-8.0")
+SWEEP_BUDGETS = (1e4, 1e6, None)
+
+
+def _errors(sensor: ShackHartmannSensor, case, budget: float | None) -> list[tuple[float, bool]]:
+    """(RMS error in waves, failed) of ``sensor`` on ``case``, one per seed (one if noiseless)."""
+    if budget is None:
+        sensor = replace(sensor, detector=NOISELESS)
+    out = []
+    for seed in SEEDS[:1] if budget is None else SEEDS:
+        result = sensor.measure(case, budget or 1e6, np.random.default_rng(seed))
+        out.append((score(case, result.phase)["rms_waves"], result.failure is not None))
+    return out
+
+
+def _cell(errors: list[tuple[float, bool]]) -> str:
+    values = [e for e, _ in errors]
+    return f"{np.mean(values):.3f}" + ("*" if any(f for _, f in errors) else "")
+
+
+def results() -> int:
+    """Print the page's tables (module docstring), BLAS on one thread as a comparison trial."""
+    use_one_blas_thread()
+    cases = {name: build_case(name) for name in DEFAULT_CASES}
+    start = time.perf_counter()
+    print("RMS error (waves, scored as tiwfs compare), mean of seeds", SEEDS, "; *: failure")
+    print("budgets:", " / ".join("noiseless" if b is None else f"{b:.0e}" for b in BUDGETS))
+    for reconstructor in ("zonal", "modal"):
+        sensor = ShackHartmannSensor(reconstructor=reconstructor)
+        print(f"\n| Case | truth | {reconstructor} |")
+        for name, case in cases.items():
+            truth = float(np.std(case.phase[case.support])) / (2 * math.pi)
+            cells = [_cell(_errors(sensor, case, b)) for b in BUDGETS]
+            print(f"| {name} | {truth:.3f} | " + " / ".join(cells) + " |")
+    print(f"\nSweep (zonal), {' / '.join(map(str, SWEEP_CASES))} at", SWEEP_BUDGETS)
+    for label, change in SWEEP.items():
+        sensor = ShackHartmannSensor(**change)
+        row = [
+            " / ".join(_cell(_errors(sensor, cases[c], b)) for b in SWEEP_BUDGETS)
+            for c in SWEEP_CASES
+        ]
+        print(f"| {label} | " + " | ".join(row) + " |")
+    load = os.getloadavg()[0]
+    print(f"\nTime at 1e6 photons (load average {load:.1f}): the first frame of a case (set-up")
+    print("included), then medians of the next 6")
+    for reconstructor in ("zonal", "modal"):
+        for name in ("table1-case1", "table1-case4", "segments-0.5"):
+            sensor, case = ShackHartmannSensor(reconstructor=reconstructor), cases[name]
+            walls, inside = [], []
+            for k in range(7):
+                tick = time.perf_counter()
+                result = sensor.measure(case, 1e6, np.random.default_rng([DEFAULT_SEED, k]))
+                walls.append(time.perf_counter() - tick)
+                inside.append(result.seconds)
+            print(
+                f"{reconstructor} {name} ({case.grid.shape[0]} px grid): first "
+                f"{walls[0]:.3f} s, then measure() median {np.median(walls[1:]):.3f} s, "
+                f"SensorResult.seconds median {np.median(inside[1:]) * 1e3:.1f} ms"
+            )
+    print(f"\n{time.perf_counter() - start:.0f} s in all")
+    return 0
+
+
 def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", action="store_true", help="the docs page's tables instead")
+    if parser.parse_args().results:
+        return results()
     try:
         import hcipy
     except ImportError:
