@@ -25,7 +25,8 @@ a full lenslet under the comparison's centroider, 2 if HCIPy is not importable.
 With ``--results`` (no HCIPy needed) it prints instead the tables of
 docs/comparison_shack_hartmann.md: ``ShackHartmannSensor``'s error on every comparison case
 at 1e4 to 1e7 photons and noiseless (mean of 2 seeds), the configuration sweep (one setting
-changed at a time, zonal) and the per-frame timings.
+changed at a time, zonal), the light a flat wave loses off the frame on each pupil and the
+per-frame timings.
 """
 
 from __future__ import annotations
@@ -167,6 +168,14 @@ def results() -> int:
                 f"{walls[0]:.3f} s, then measure() median {np.median(walls[1:]):.3f} s, "
                 f"SensorResult.seconds median {np.median(inside[1:]) * 1e3:.1f} ms"
             )
+    # After the timings: these spots are cached like the cases' (the first frames' set-up).
+    lost = {}  # a flat wave's light missing from the frame, per pupil (the sinc^2 wings)
+    for case in cases.values():
+        geometry = ShackHartmannSensor().retriever(case).geometry
+        flat = spot_windows(geometry, np.zeros(case.grid.shape), case.wavelength)
+        image = detector_image(geometry, flat)
+        lost[case.amplitude.tobytes()] = 1 - image.sum() / np.sum(geometry.amplitude**2)
+    print(f"\nFlat wave's light lost off the frame: {' '.join(f'{v:.2%}' for v in lost.values())}")
     print(f"\n{time.perf_counter() - start:.0f} s in all")
     return 0
 
