@@ -170,8 +170,10 @@ def results() -> int:
             )
     # After the timings: these spots are cached like the cases' (the first frames' set-up).
     lost = {}  # a flat wave's light missing from the frame, per pupil (the sinc^2 wings)
+    print("\nLenslets lit above the illumination threshold:")
     for case in cases.values():
         geometry = ShackHartmannSensor().retriever(case).geometry
+        print(f"  {case.name}: {int(geometry.valid.sum())}")
         flat = spot_windows(geometry, np.zeros(case.grid.shape), case.wavelength)
         image = detector_image(geometry, flat)
         lost[case.amplitude.tobytes()] = 1 - image.sum() / np.sum(geometry.amplitude**2)
