@@ -9,7 +9,8 @@ pupil and wavelength.  The default configuration, and how
 it was chosen, is in docs/comparison_shack_hartmann.md:
 
 * 16 x 16 lenslets across the pupil (6 and 8 pupil samples per lenslet on Table 1's 99- and
-  129-sample pupils; 150 to 200 lenslets used);
+  129-sample pupils; 208 lenslets lit on the disks, 168 on case 3, 152 on the 18-segment
+  pupil);
 * spots Nyquist-sampled at the case's wavelength (2 pixels per ``lambda f / d``), 12 x 12
   pixels per lenslet: a linear range of about +-2.2 ``lambda f / d``, which holds the defocus
   ramp's middle (8 waves PTV moves the edge spots by 1.9 ``lambda f / d``);
