@@ -11,7 +11,8 @@ does not get through), and every ray of the field is moved by the same shift.
 
 This is the pupil's shift only: the beam keeps the paraxial pupil's shape, where OpticStudio
 aims each ray at its own point of the stop (the pupil's distortion and compression too).  On
-axis nothing moves, so on-axis results equal the unaimed ones.
+axis nothing moves, so on-axis results equal the unaimed ones, and differ from OpticStudio's
+where the pupil has spherical aberration (the ``.zmx`` reader warns: ``aiming_note``).
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ the coordinate breaks and a surface's own tilt and decenter (``SCBD``) by :mod:`
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -43,7 +44,12 @@ from tiwfs.optics.raytrace.files.zemax_records import (
     Reader,
     split,
 )
-from tiwfs.optics.raytrace.files.zemax_solves import apply_solves, medium_after, read_solve
+from tiwfs.optics.raytrace.files.zemax_solves import (
+    aiming_note,
+    apply_solves,
+    medium_after,
+    read_solve,
+)
 from tiwfs.optics.raytrace.files.zemax_tilts import coordinate_break, surface_tilt
 from tiwfs.optics.raytrace.freeform.zernike_sag import MAX_FRINGE_TERMS, ZernikeSag
 from tiwfs.optics.raytrace.materials import AIR
@@ -178,6 +184,10 @@ def read_zmx_text(
         diameter = pupil_diameter(reader, header, system, scale, stop_semi)
         system = replace(system, entrance_pupil_diameter=diameter)
         system = _set_conjugates(system)
+        note = aiming_note(system)
+        if note:
+            reader.note(note)
+            warnings.warn(f"{source}: {note}", stacklevel=2)
         angles = field_angles(reader, header, system, scale)
         vignetting = vignetting_factors(reader, header, len(angles))
         if vignetting:

@@ -5,12 +5,15 @@ the real chief ray.  Each file is written as OpticStudio writes it, both as UTF-
 byte-order mark and as ASCII."""
 
 import math
+import re
+import warnings
 
 import numpy as np
 import pytest
 
 from tiwfs.optics.io.toml_input import InputError
 from tiwfs.optics.raytrace.files.zemax import load_zmx, parse_zmx, read_zmx_text
+from tiwfs.optics.raytrace.files.zemax_solves import AIMING_TOLERANCE
 from tiwfs.optics.raytrace.launch import chief_ray, launch
 from tiwfs.optics.raytrace.materials import CATALOGUE
 from tiwfs.optics.raytrace.paraxial import first_order
@@ -228,3 +231,48 @@ def test_a_real_ray_solve_aims_its_zone_as_the_files_ray_aiming_says(raim):
     assert stop_crossing(system, y)[1] == pytest.approx(0.0, abs=1e-12)
     if raim != "0":
         assert abs(y - 0.7 * radius) > 1e-6  # aiming moved the zone's ray
+
+
+def hand_traced_stop_heights(y):
+    """Real and paraxial heights at the retrofocus file's stop of the on-axis ray at height
+    ``y`` (mm): Snell's law on the meniscus's two spheres, and a y-nu trace, written here."""
+    surfaces = ((0.0, 30.0, 1.0, 1.7), (3.0, 10.0, 1.7, 1.0))  # vertex z, R, n, n'
+    point, direction = np.array([y, -10.0]), np.array([0.0, 1.0])  # (y, z)
+    for vertex, radius, n1, n2 in surfaces:
+        centre = np.array([0.0, vertex + radius])
+        offset = point - centre
+        b = offset @ direction
+        t = -b - math.sqrt(b * b - (offset @ offset - radius * radius))  # the near vertex side
+        point = point + t * direction
+        normal = (point - centre) / radius  # towards the incoming ray (both R > 0)
+        cos_i = -(normal @ direction)
+        ratio = n1 / n2
+        cos_t = math.sqrt(1.0 - ratio**2 * (1.0 - cos_i**2))
+        direction = ratio * direction + (ratio * cos_i - cos_t) * normal
+    real = point[0] + (18.0 - point[1]) * direction[0] / direction[1]
+    height, slope = y, 0.0  # y-nu: n'u' = nu - y (n' - n) c; the stop 15 mm after surface 2
+    for (_, radius, n1, n2), gap in zip(surfaces, (3.0, 15.0), strict=True):
+        slope = (n1 * slope - height * (n2 - n1) / radius) / n2
+        height += gap * slope
+    return real, height
+
+
+@pytest.mark.parametrize("raim", ["0", "1", "2"])
+def test_ray_aiming_notes_the_on_axis_pupil_tiwfs_does_not_aim(raim):
+    """With ray aiming OpticStudio aims each ray at its own point of the stop; tiwfs shifts the
+    beam by its chief ray only, so on axis the meniscus's pupil spherical aberration makes the
+    edge ray miss the stop's paraxial edge: the reader says by how much (hand-traced here)."""
+    if raim == "0":
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            read = read_zmx_text(retrofocus_file(raim), "retrofocus.zmx")
+        assert not [n for n in read.notes if "for the chief ray only" in n]
+        return
+    with pytest.warns(UserWarning, match="tiwfs does for the chief ray only"):
+        read = read_zmx_text(retrofocus_file(raim), "retrofocus.zmx")
+    (note,) = [n for n in read.notes if "for the chief ray only" in n]
+    real, paraxial = hand_traced_stop_heights(2.0)  # ENPD 4
+    assert abs(real / paraxial - 1.0) > 5 * AIMING_TOLERANCE  # the case is a real one
+    assert float(re.search(r"stop at (\S+) times", note).group(1)) == pytest.approx(
+        real / paraxial, abs=5e-5
+    )
