@@ -103,6 +103,9 @@ class AcceptanceGuard:
     #: Measured 5 to 18 (reference 2 % too large and 0.2 pixel off; grey edges; finite
     #: detectors; the ray-traced Fizeau layout): the median.
     misfit_gain = 7.0
+    #: The top of that measured range: inside R - r the maps' difference may raise the model
+    #: error up to this gain times the misfit, never beyond (:meth:`judge`).
+    largest_misfit_gain = 18.0
     #: Waves RMS by which the deconvolved map may exceed the plain map's error inside R - r:
     #: below this, plain's advantage there (none of its rim blur reaches it) is too small to
     #: outweigh the deconvolution's gain on the rim (about half the lambda/300 goal).
@@ -160,13 +163,25 @@ class AcceptanceGuard:
         excess = self.last_fit_residual**2 - (1 + self.misfit_significance) * floor**2
         misfit = math.sqrt(excess) if excess > 0 else 0.0
         model_error = self.misfit_gain * misfit
-        deconvolved = tuple(math.hypot(value, model_error) for value in noise_error)
+        deconvolved = [math.hypot(value, model_error) for value in noise_error]
         # Plain's error, twice: from the two maps' difference, |d - p|^2 = E_d^2 + E_p^2 -
         # 2 cov (noisy where the maps are alike), and from its blur of the solution's plain
         # read (A U read again) with its noise (biased by the rim within 2 r of the edge).
         difference = phase_differences(field, self._plain(lobe, model)[:ny, :nx], *regions)
         twice = self._plain(self._model_lobe(clean_plain, lobe), model)[:ny, :nx]
         blur = phase_differences(twice, clean_plain, *regions)
+        # Inside R - r, where no rim biases the blur read, the same difference also gives the
+        # deconvolved map's error: E_d^2 = D^2 - E_p^2 + 2 cov.  The misfit gain is one
+        # number for ratios of 5 to 18, so E_d from it alone can be half the truth, and the
+        # difference would then hand the shortfall to plain (frame (d) without its
+        # calibration: 0.0059 estimated, 0.0094 true, plain's 0.0050 estimated as 0.0079).
+        # The blur read misses part of plain's error on steps (segment pistons), so the
+        # difference raises the model error only within the gain's measured range.
+        inner_plain = math.hypot(blur[1], plain_noise[1])
+        bound = difference[1] ** 2 - inner_plain**2 + 2 * covariance[1]
+        ceiling = math.hypot(noise_error[1], self.largest_misfit_gain * misfit)
+        deconvolved[1] = max(deconvolved[1], min(math.sqrt(max(bound, 0.0)), ceiling))
+        deconvolved = tuple(deconvolved)
         plain_error = tuple(
             max(math.sqrt(max(d**2 - e**2 + 2 * c, 0.0)), math.hypot(b, n))
             for d, e, c, b, n in zip(
