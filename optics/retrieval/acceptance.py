@@ -11,12 +11,14 @@ by the plain method.  The two maps' phase errors against ``U`` estimate the deco
 noise and regularisation error and the plain map's noise and rim blur.  The model's own error
 comes from its data misfit: the part of the solution's data residual beyond the residual the
 bootstrap lobe leaves (the noise floor of this fit), about :attr:`~AcceptanceGuard.misfit_gain`
-waves per unit.  The deconvolved map is kept when its estimated error is no larger than the
-plain map's over the support and, up to :attr:`~AcceptanceGuard.inner_tolerance`, inside
-``R - r``, where the plain map has no rim error, and its model's predicted error is within
-the host's ``fit_trust``.  The host class provides ``model``, ``mask``,
-``inner``, ``grid``, ``solve``, ``predict``, ``relative_residual``, ``_plain`` and the ``last_*``
-measures of its last solution (``last_solution``: the lobe it solved and its field).
+waves per unit, raised inside ``R - r`` to what the two maps' difference leaves beside
+plain's blur read, within the gain's measured range.  The deconvolved map is kept when its
+estimated error is no larger than the plain map's over the support and, up to
+:attr:`~AcceptanceGuard.inner_tolerance`, inside ``R - r``, where the plain map has no rim
+error, and its model's predicted error is within the host's ``fit_trust``.  The host class
+provides ``model``, ``mask``, ``inner``, ``grid``, ``solve``, ``predict``,
+``relative_residual``, ``_plain`` and the ``last_*`` measures of its last solution
+(``last_solution``: the lobe it solved and its field).
 """
 
 from __future__ import annotations
