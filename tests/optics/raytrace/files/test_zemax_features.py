@@ -220,7 +220,11 @@ def test_a_real_ray_solve_aims_its_zone_as_the_files_ray_aiming_says(raim):
     paraxial stop radius on the stop, with real aiming 0.7 of the stop height of the real ray
     through the pupil's edge (which reproduces the thickness OpticStudio stored in a patent
     file to 2 nm).  That ray then lands on the axis."""
-    system = parse_zmx(retrofocus_file(raim), "retrofocus.zmx")
+    if raim == "0":
+        system = parse_zmx(retrofocus_file(raim), "retrofocus.zmx")
+    else:  # the reader says it aims the chief ray only (its own test below)
+        with pytest.warns(UserWarning, match="ray aiming"):
+            system = parse_zmx(retrofocus_file(raim), "retrofocus.zmx")
     radius = system.entrance_pupil_diameter / 2
     if raim == "0":
         y = 0.7 * radius
