@@ -7,6 +7,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from tiwfs.analysis.execution.executors import use_one_blas_thread
 from tiwfs.analysis.optimization.sensor.laws import fit_laws
 from tiwfs.analysis.optimization.sensor.report import write_sensor_report
 from tiwfs.analysis.optimization.sensor.solve import (
@@ -31,6 +32,10 @@ def run_study(study, study_path: Path, out_dir: Path, *, compare: str | None, pr
     ``(iteration, objective, violation)`` or a bool (print this module's lines or not).
     """
     started = time.perf_counter()
+    # The engine's broadband frames are matrix Fourier transforms (512 x 145 x 512 products):
+    # a two-thread BLAS wakes its threads for each and ran them 2 to 3 times slower than one
+    # thread on the shared 2-core machine (measured), with the same products.
+    use_one_blas_thread()
     parsed = load_sensor_study(study, Path(study_path))
     conditions = parsed.conditions
     say = print if progress else None
