@@ -25,7 +25,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.fft as sfft
-from scipy.signal.windows import tukey
 
 from tiwfs.optics.io.frame import Frame, check_finite_image
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
@@ -91,7 +90,13 @@ class LobeGrid:
                     f"optical axis {name} = {value} lies outside the frame [-0.5, {n - 0.5}]"
                 )
         # The taper is separable: x before the row transform, y on the lobe's columns only.
-        self.taper = tukey(n, apodization) if apodization > 0 else None
+        self.taper = None
+        if apodization > 0:
+            # Imported here: scipy.signal costs 0.3-1 s at start-up, and most frames are
+            # not tapered.
+            from scipy.signal.windows import tukey
+
+            self.taper = tukey(n, apodization)
         # Integer OTF lags covering the disk of radius R + r centred on -B.
         bx, by = geometry.baseline_vector
         cut_radius = geometry.lobe_radius + cut_margin * pixel
