@@ -122,6 +122,11 @@ class FocalPropagator:
         it is also multiplied by ``scale``."""
         cropped = cropped.astype(self.dtype, copy=False)
         if not self.uses_fft:
+            # The cheaper association of the two products: a support box wider than tall
+            # (the arms side by side) costs about half with its rows transformed first.
+            (rows, cols), ny, nx = cropped.shape, self.mft_y.shape[0], self.mft_x.shape[1]
+            if rows * cols * nx + ny * rows * nx < ny * rows * cols + ny * cols * nx:
+                return self.mft_y @ (cropped @ self.mft_x)
             return self.mft_y @ cropped @ self.mft_x
         ny, nx = self.detector_shape
         # A pruned 2-D transform: the support box's lit columns first (zero columns stay zero:

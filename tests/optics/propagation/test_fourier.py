@@ -83,3 +83,27 @@ def test_lit_runs_are_the_runs_of_true_entries():
     assert lit_runs(lit) == [slice(0, 2), slice(4, 5), slice(6, 9)]
     assert lit_runs(np.zeros(4, dtype=bool)) == []
     assert lit_runs(np.ones(3, dtype=bool)) == [slice(0, 3)]
+
+
+@pytest.mark.parametrize("shape", [(12, 40), (40, 12)])
+def test_mft_of_a_wide_or_tall_box_is_the_direct_fourier_sum(shape):
+    """Whichever way the MFT associates its two products (the cheaper first: a box wider
+    than tall, the two arms side by side, transforms its rows first), its field is eq. 2's
+    sum written out pixel by pixel, in double precision."""
+    n, pitch_factor, rows, cols = 64, 0.7, *shape
+    rng = np.random.default_rng(4)
+    support = (slice(10, 10 + rows), slice(5, 5 + cols))
+    field = np.zeros((n, n), complex)
+    field[support] = rng.normal(size=shape) + 1j * rng.normal(size=shape)
+    pixel, wavelength, focal = 0.01, 1e-6, 20.0
+    pitch = pitch_factor * wavelength * focal / (n * pixel)  # not the FFT's scale: the MFT
+    propagator = FocalPropagator((n, n), pixel, wavelength, focal, (n, n), pitch,
+                                 support=support, dtype=np.complex128)  # fmt: skip
+    assert not propagator.uses_fft
+    u = (np.arange(n) - n // 2) * pitch / (wavelength * focal)  # cycles per metre
+    x = (np.arange(n) - n // 2) * pixel
+    kernel = np.exp(-2j * np.pi * np.outer(u, x))
+    direct = kernel @ field @ kernel.T
+    np.testing.assert_allclose(
+        propagator.field(field), direct, rtol=0, atol=1e-10 * np.abs(direct).max()
+    )
