@@ -22,7 +22,7 @@ from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.calibration import calibrate_reference
 from tiwfs.optics.retrieval.instrument_model import inner_region
-from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, Retriever
+from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, HeaderGeometryWarning, Retriever
 
 WAVELENGTH, FOCAL = 1e-6, 5.0
 RADIUS, REF_RADIUS, BASELINE = 0.25, 0.025, 1.0
@@ -137,9 +137,14 @@ def test_a_mismatched_reference_is_calibrated_to_the_acceptance(mismatched, solv
     data, plain = mismatched
     # The self-calibration (the default) fits both: measured 0.19990 pixel and +1.991 %,
     # 0.0009 / 0.0007 waves (0.0008 / 0.0007 with the long solve).
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         warnings.simplefilter("error", DeconvolutionWarning)
         _, fitted = retrieve(data, **solve)
+    # The fitted radius sits on the 2 % beyond which the retriever names the card: +1.991 %
+    # (default) is not named, +2.0000 % (long solve) is, as REFDIAM with both values.
+    named = [str(w.message) for w in caught if issubclass(w.category, HeaderGeometryWarning)]
+    assert all("REFDIAM: header 0.05 m, fitted" in message for message in named)
     fit = fitted.calibration.parameters
     assert fit.shift_x == pytest.approx(0.2, abs=0.01) and abs(fit.shift_y) < 0.01
     assert fit.radius_percent == pytest.approx(2.0, abs=0.05)
