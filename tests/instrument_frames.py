@@ -17,10 +17,31 @@ retriever's discretisation.  Three kinds of frame:
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
+
+from tiwfs.optics.pupil.zernike import synthesize
+
+#: The Zernike mix (Noll index: waves RMS) the instrument tests' frames carry: defocus,
+#: astigmatism, coma and spherical aberration, 0.21 waves RMS in all.
+TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
 
 #: Sub-samples per fine pixel and axis for the area fractions: 1/(2 x 24^2) worst-case error.
 SUBSAMPLES = 24
+
+
+def zernike_opd(
+    terms: dict[int, float], wavelength: float, radius: float
+) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """The OPD (m) of ``terms`` (Noll index: waves RMS at ``wavelength``) over the disk of
+    ``radius`` (m), as a function of the pupil coordinates ``(x, y)`` (m)."""
+    coefficients = {j: v * wavelength for j, v in terms.items()}
+
+    def opd(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return synthesize(coefficients, x, y, radius)
+
+    return opd
 
 
 def area_fraction(

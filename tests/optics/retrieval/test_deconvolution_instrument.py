@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
-from instrument_frames import full_and_inner, instrument_frame
+from instrument_frames import TERMS, full_and_inner, instrument_frame, zernike_opd
 from scipy.special import j1
 
 from tiwfs.optics.io.frame import Frame
@@ -30,11 +30,7 @@ PIXEL = 2 * RADIUS / 128
 GEOMETRY = Geometry(RADIUS, REF_RADIUS, BASELINE)
 SAMPLING = Sampling.from_pupil_pixel(1024, WAVELENGTH, FOCAL, PIXEL)
 AXIS = (512.37, 511.71)  # the optical axis between pixels (y, x)
-TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
-
-
-def opd(x, y):
-    return synthesize({j: v * WAVELENGTH for j, v in TERMS.items()}, x, y, RADIUS)
+opd = zernike_opd(TERMS, WAVELENGTH, RADIUS)
 
 
 def errors(result):

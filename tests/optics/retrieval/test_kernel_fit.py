@@ -13,11 +13,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from instrument_frames import TERMS, zernike_opd
 
 from tiwfs.optics.propagation.imaging import psf
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
-from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.retriever import (
     DeconvolutionWarning,
     HeaderGeometryWarning,
@@ -29,11 +29,7 @@ RADIUS, REF_RADIUS, BASELINE = 0.25, 0.025, 1.0
 PIXEL = 2 * RADIUS / 96
 GEOMETRY = Geometry(RADIUS, REF_RADIUS, BASELINE)
 SAMPLING = Sampling.from_pupil_pixel(512, WAVELENGTH, FOCAL, PIXEL)
-TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
-
-
-def opd(x, y):
-    return synthesize({j: v * WAVELENGTH for j, v in TERMS.items()}, x, y, RADIUS)
+opd = zernike_opd(TERMS, WAVELENGTH, RADIUS)
 
 
 @pytest.fixture(scope="module")

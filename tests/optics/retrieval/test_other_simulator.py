@@ -15,10 +15,9 @@ import warnings
 
 import numpy as np
 import pytest
-from instrument_frames import full_and_inner
+from instrument_frames import TERMS, full_and_inner, zernike_opd
 
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
-from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.retriever import Retriever
 
 hcipy = pytest.importorskip("hcipy")
@@ -29,11 +28,7 @@ STEP = 0.002  # HCIPy's pupil sample (m), unrelated to the retrieval's pupil pix
 Q, AIRY_RINGS = 8, 64  # 8 pixels per lambda F / D over +-64 lambda F / D: 1024 pixels
 N = 2 * Q * AIRY_RINGS
 PITCH = WAVELENGTH * FOCAL / (2 * RADIUS) / Q
-TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
-
-
-def opd(x, y):
-    return synthesize({j: v * WAVELENGTH for j, v in TERMS.items()}, x, y, RADIUS)
+opd = zernike_opd(TERMS, WAVELENGTH, RADIUS)
 
 
 def hcipy_frame(focal_grid) -> np.ndarray:

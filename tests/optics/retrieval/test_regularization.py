@@ -10,13 +10,12 @@ import math
 
 import numpy as np
 import pytest
-from instrument_frames import full_and_inner, instrument_frame
+from instrument_frames import TERMS, full_and_inner, instrument_frame, zernike_opd
 
 from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.imaging import propagator
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
-from tiwfs.optics.pupil.zernike import synthesize
 from tiwfs.optics.retrieval.lobe_sources import lobe_powers
 from tiwfs.optics.retrieval.retriever import Retriever
 
@@ -25,11 +24,7 @@ RADIUS, REF_RADIUS = 0.25, 0.025
 PIXEL = 2 * RADIUS / 128
 GEOMETRY = Geometry(RADIUS, REF_RADIUS, 1.0)
 SAMPLING = Sampling.from_pupil_pixel(1024, WAVELENGTH, FOCAL, PIXEL)
-TERMS = {4: 0.10, 5: 0.15, 7: 0.08, 11: 0.05}
-
-
-def opd(x, y):
-    return synthesize({j: v * WAVELENGTH for j, v in TERMS.items()}, x, y, RADIUS)
+opd = zernike_opd(TERMS, WAVELENGTH, RADIUS)
 
 
 @pytest.fixture(scope="module")
