@@ -8,7 +8,13 @@ import pytest
 
 from tiwfs.analysis.paper.cases import CASES, build_input
 from tiwfs.optics.propagation.forward import ForwardModel
-from tiwfs.optics.propagation.fourier import FocalPropagator, lit_runs, support_slices
+from tiwfs.optics.propagation.fourier import (
+    FocalPropagator,
+    even_blocks,
+    lit_runs,
+    share_runs,
+    support_slices,
+)
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 
 LAM, FOCAL, PIX = 1.0e-6, 20.0, 0.01
@@ -23,9 +29,10 @@ def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray
     return np.abs(ey @ field @ ex) ** 2 / (ny * nx)
 
 
+@pytest.mark.parametrize("workers", [1, 2, 3])
 @pytest.mark.parametrize("gap", [None, slice(2, 6)])
 @pytest.mark.parametrize("axis", [(32.0, 32.0), (29.3, 40.7)])
-def test_pruned_transform_equals_a_direct_dft(axis, gap):
+def test_pruned_transform_equals_a_direct_dft(axis, gap, workers):
     n = 64
     rng = np.random.default_rng(3)
     field = np.zeros((n, n), dtype=complex)
@@ -36,7 +43,8 @@ def test_pruned_transform_equals_a_direct_dft(axis, gap):
     if gap is not None:
         field[box][:, gap] = 0
     assert support_slices(field) == box
-    prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), LAM * FOCAL / (n * PIX), axis, box)
+    pitch = LAM * FOCAL / (n * PIX)
+    prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), pitch, axis, box, workers)
     assert prop.uses_fft and prop.dtype == np.complex64
     image = prop.intensity(field[box])
     expected = direct_intensity(field, axis)
@@ -83,6 +91,45 @@ def test_lit_runs_are_the_runs_of_true_entries():
     assert lit_runs(lit) == [slice(0, 2), slice(4, 5), slice(6, 9)]
     assert lit_runs(np.zeros(4, dtype=bool)) == []
     assert lit_runs(np.ones(3, dtype=bool)) == [slice(0, 3)]
+
+
+def test_even_blocks_cover_the_range_in_order_with_sizes_one_apart():
+    for count, parts in [(1024, 2), (10, 3), (5, 8), (7, 1)]:
+        blocks = even_blocks(count, parts)
+        assert len(blocks) == min(count, parts)
+        assert blocks[0].start == 0 and blocks[-1].stop == count
+        assert all(a.stop == b.start for a, b in zip(blocks[:-1], blocks[1:], strict=True))
+        sizes = [b.stop - b.start for b in blocks]
+        assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
+
+
+def test_share_runs_deal_every_lit_column_once_in_near_equal_shares():
+    runs = [slice(3, 10), slice(20, 22), slice(30, 31)]  # 10 columns, two gaps
+    for parts in (1, 2, 3, 4, 20):
+        shares = share_runs(runs, parts)
+        dealt = [c for share in shares for piece in share for c in range(piece.start, piece.stop)]
+        assert dealt == [*range(3, 10), 20, 21, 30]
+        counts = [sum(p.stop - p.start for p in share) for share in shares]
+        assert max(counts) - min(counts) <= 1
+    # Two shares of five: the first within the first run, the second across both gaps.
+    assert share_runs(runs, 2) == [[slice(3, 8)], [slice(8, 10), slice(20, 22), slice(30, 31)]]
+
+
+def test_table1_case1_frame_and_field_are_the_same_bits_for_any_thread_count():
+    case = CASES[0]
+    sampling = case.sampling
+    pupil = two_arm_pupil(
+        sampling.n, case.pupil_pixel, case.geometry, main_opd=build_input(case).wfe
+    )
+    cropped = pupil.cropped()
+    images, fields = [], []
+    for workers in (1, 2, 3, -1):
+        model = ForwardModel(sampling, optical_axis=(511.3, 513.6), workers=workers)
+        images.append(model.intensity(cropped))
+        propagator = model.propagators(cropped.grid, cropped.region)[0]
+        fields.append(propagator.field(pupil.field(sampling.wavelength)))
+    for image, field in zip(images[1:], fields[1:], strict=True):
+        assert np.array_equal(image, images[0]) and np.array_equal(field, fields[0])
 
 
 @pytest.mark.parametrize("shape", [(12, 40), (40, 12)])
