@@ -15,6 +15,7 @@ box of the pupil support, which costs ``O(n_det * support)`` instead of ``O(n^2 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.fft as sfft
@@ -44,18 +45,9 @@ def even_blocks(count: int, parts: int) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
-def share_runs(runs: list[slice], parts: int) -> list[list[slice]]:
-    """The columns of ``runs`` (slices of increasing, disjoint indices) dealt into at most
-    ``parts`` shares of near-equal column counts, each a list of slices, in order."""
-    columns = np.concatenate([np.arange(r.start, r.stop) for r in runs])
-    shares = []
-    for block in even_blocks(columns.size, parts):
-        taken = columns[block]
-        # Runs of consecutive indices within this share (a share may span the gap).
-        breaks = np.flatnonzero(np.diff(taken) != 1) + 1
-        pieces = np.split(taken, breaks)
-        shares.append([slice(int(p[0]), int(p[-1]) + 1) for p in pieces])
-    return shares
+#: Rows of the row pass transformed at a time by each thread: 64 rows of a 1024-pixel detector
+#: are 512 KiB in single precision, within a core's L2 cache.
+ROW_CHUNK = 64
 
 
 class FocalPropagator:
@@ -105,8 +97,9 @@ class FocalPropagator:
         self.detector_shape = tuple(detector_shape)
         self.workers = workers
         # The threads' shares of the row pass, and of the column pass by lit-column pattern.
-        self._row_shares = even_blocks(self.detector_shape[0], thread_count(workers))
-        self._shares: dict[bytes, list[list[slice]]] = {}
+        self.threads = thread_count(workers)
+        self._row_shares = even_blocks(self.detector_shape[0], self.threads)
+        self._lit: dict[bytes, LitColumns] = {}
         ny, nx = pupil_shape
         if optical_axis is None:
             optical_axis = (self.detector_shape[0] // 2, self.detector_shape[1] // 2)
@@ -142,7 +135,11 @@ class FocalPropagator:
         cropped = pupil_field[self.rows, self.cols].astype(self.dtype, copy=False)
         if not self.uses_fft:
             return self._mft(cropped)
-        focal = sfft.fft(self._column_pass(cropped), axis=1, workers=self.workers)
+        transformed, lit = self._column_pass(cropped)
+        partial = np.zeros(self.detector_shape, dtype=self.dtype)
+        for compact, columns in lit.placement:
+            partial[:, columns] = transformed[:, compact]
+        focal = sfft.fft(partial, axis=1, workers=self.workers, overwrite_x=True)
         focal *= self.origin_phase_y[:, None]
         focal *= self.origin_phase_x[None, :]
         return focal
@@ -156,36 +153,33 @@ class FocalPropagator:
             return self.mft_y @ (cropped @ self.mft_x)
         return self.mft_y @ cropped @ self.mft_x
 
-    def _column_pass(self, cropped: np.ndarray, scale: float = 1.0) -> np.ndarray:
-        """The detector-size array whose row transforms are the focal field (up to a phase
-        factor), times ``scale``: the support box placed with its axis ramp, its lit columns
-        transformed.
+    def _column_pass(self, cropped: np.ndarray, scale: float = 1.0):
+        """The box's lit columns with the axis ramp, times ``scale``, zero-padded to the
+        detector's height and transformed, side by side (``(ny, lit)``), and where they go
+        on the detector (:class:`LitColumns`).
 
-        A pruned 2-D transform: the box's lit columns first (zero columns stay zero: the
-        gap between the two arms is skipped), then every row, contiguous in memory (ending
-        on the contiguous axis costs about a third less than ending on the strided one:
-        benchmarks/bench_forward.py).  The lit columns are dealt to the threads.
+        The first pass of a pruned 2-D transform: the dark columns (the gap between the two
+        arms) stay zero and are skipped; the rows follow (:meth:`intensity`), ending on the
+        contiguous axis, which costs about a third less than ending on the strided one
+        (benchmarks/bench_forward.py).  The lit columns are dealt to the threads.
         """
-        partial = np.zeros(self.detector_shape, dtype=self.dtype)
-        placed = cropped * (self.ramp * self.dtype.type(scale))
+        lit = self._lit_columns(cropped.any(axis=0))
+        transformed = np.zeros((self.detector_shape[0], lit.indices.size), dtype=self.dtype)
+        transformed[self.rows] = (cropped * (self.ramp * self.dtype.type(scale)))[:, lit.indices]
 
-        def transform(share: list[slice]) -> None:
-            for box in share:
-                columns = slice(offset + box.start, offset + box.stop)
-                partial[self.rows, columns] = placed[:, box]
-                partial[:, columns] = sfft.fft(partial[:, columns], axis=0, workers=1)
+        def transform(share: slice) -> None:
+            transformed[:, share] = sfft.fft(transformed[:, share], axis=0, workers=1)
 
-        offset = self.cols.start or 0
-        run_shares(transform, self._column_shares(cropped.any(axis=0)))
-        return partial
+        run_shares(transform, even_blocks(lit.indices.size, self.threads))
+        return transformed, lit
 
-    def _column_shares(self, lit: np.ndarray) -> list[list[slice]]:
-        """The threads' shares of the box's ``lit`` columns (box indices), kept by pattern:
-        the arms' columns rarely change from frame to frame."""
+    def _lit_columns(self, lit: np.ndarray) -> LitColumns:
+        """:class:`LitColumns` of the box's ``lit`` mask, kept by pattern (the arms' columns
+        rarely change from frame to frame)."""
         key = lit.tobytes()
-        if key not in self._shares:
-            self._shares[key] = share_runs(lit_runs(lit), thread_count(self.workers))
-        return self._shares[key]
+        if key not in self._lit:
+            self._lit[key] = LitColumns.of(lit, self.cols.start or 0)
+        return self._lit[key]
 
     def intensity(self, cropped: np.ndarray) -> np.ndarray:
         """Focal intensity of the support-box field, normalised so that ``sum(I) = sum(|a|^2)``
@@ -197,14 +191,44 @@ class FocalPropagator:
             intensity *= self.energy_factor
             return intensity
         # The FFT path scales the small support box rather than the whole detector.
-        partial = self._column_pass(cropped, math.sqrt(self.energy_factor))
-        intensity = np.empty(self.detector_shape, dtype=partial.real.dtype)
+        transformed, lit = self._column_pass(cropped, math.sqrt(self.energy_factor))
+        intensity = np.empty(self.detector_shape, dtype=transformed.real.dtype)
+        width = self.detector_shape[1]
 
         def rows(share: slice) -> None:
-            # Each thread squares the rows it transformed: |E|^2 runs on every core too.
-            focal = sfft.fft(partial[share], axis=1, workers=1, overwrite_x=True)
-            np.abs(focal, out=intensity[share])
-            np.square(intensity[share], out=intensity[share])
+            # A few rows at a time in a buffer that stays in cache, squared as soon as they
+            # are transformed: the detector-size complex array is never made.
+            buffer = np.zeros((ROW_CHUNK, width), dtype=self.dtype)
+            for start in range(share.start, share.stop, ROW_CHUNK):
+                chunk = slice(start, min(start + ROW_CHUNK, share.stop))
+                block = buffer[: chunk.stop - chunk.start]
+                for compact, columns in lit.placement:
+                    block[:, columns] = transformed[chunk, compact]
+                focal = sfft.fft(block, axis=1, workers=1)
+                np.abs(focal, out=intensity[chunk])
+                np.square(intensity[chunk], out=intensity[chunk])
 
         run_shares(rows, self._row_shares)
         return intensity
+
+
+@dataclass(frozen=True)
+class LitColumns:
+    """The lit columns of a support box: ``indices`` in the box, and ``placement``, pairs of
+    slices ``(compact, columns)``: each run of them side by side in the compact array, and on
+    the detector."""
+
+    indices: np.ndarray
+    placement: tuple[tuple[slice, slice], ...]
+
+    @classmethod
+    def of(cls, lit: np.ndarray, offset: int) -> LitColumns:
+        """Of the box's boolean ``lit`` mask, the box's first column on ``offset``."""
+        placement, start = [], 0
+        for run in lit_runs(lit):
+            width = run.stop - run.start
+            placement.append(
+                (slice(start, start + width), slice(offset + run.start, offset + run.stop))
+            )
+            start += width
+        return cls(np.flatnonzero(lit), tuple(placement))

@@ -10,9 +10,9 @@ from tiwfs.analysis.paper.cases import CASES, build_input
 from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.fourier import (
     FocalPropagator,
+    LitColumns,
     even_blocks,
     lit_runs,
-    share_runs,
     support_slices,
 )
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
@@ -103,16 +103,16 @@ def test_even_blocks_cover_the_range_in_order_with_sizes_one_apart():
         assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
 
 
-def test_share_runs_deal_every_lit_column_once_in_near_equal_shares():
-    runs = [slice(3, 10), slice(20, 22), slice(30, 31)]  # 10 columns, two gaps
-    for parts in (1, 2, 3, 4, 20):
-        shares = share_runs(runs, parts)
-        dealt = [c for share in shares for piece in share for c in range(piece.start, piece.stop)]
-        assert dealt == [*range(3, 10), 20, 21, 30]
-        counts = [sum(p.stop - p.start for p in share) for share in shares]
-        assert max(counts) - min(counts) <= 1
-    # Two shares of five: the first within the first run, the second across both gaps.
-    assert share_runs(runs, 2) == [[slice(3, 8)], [slice(8, 10), slice(20, 22), slice(30, 31)]]
+def test_lit_columns_place_each_run_side_by_side_and_back_on_the_detector():
+    lit = np.zeros(12, dtype=bool)
+    lit[[1, 2, 3, 7, 10, 11]] = True
+    columns = LitColumns.of(lit, offset=100)
+    np.testing.assert_array_equal(columns.indices, [1, 2, 3, 7, 10, 11])
+    assert columns.placement == (
+        (slice(0, 3), slice(101, 104)),
+        (slice(3, 4), slice(107, 108)),
+        (slice(4, 6), slice(110, 112)),
+    )
 
 
 def test_table1_case1_frame_and_field_are_the_same_bits_for_any_thread_count():
