@@ -38,13 +38,21 @@ ROW_BOUNDS = {"==": (0.0, 0.0), "<=": (-np.inf, -INSIDE), ">=": (INSIDE, np.inf)
 #: solved: each KKT residual of the scaled program (objective over its start value, rows
 #: over their bounds) at most this (IPOPT's default ``acceptable_tol``).
 ACCEPTABLE = 1e-6
-#: sqpmethod's stops short of its tolerance: a stall, judged by the first-order test, and
-#: the iteration limit, a failure whatever the residuals (as IPOPT's iteration limit is).
-SHORT_STOPS = {
-    "Search_Direction_Becomes_Too_Small": "search direction too small (stalled)",
+#: The solvers' return statuses in words (IPOPT's names; casadi's sqpmethod uses two of them).
+STATUS = {
+    "Solve_Succeeded": "solved",
+    "Solved_To_Acceptable_Level": "solved to IPOPT's acceptable level",
+    "Infeasible_Problem_Detected": "infeasible: IPOPT found the constraints locally infeasible",
     "Maximum_Iterations_Exceeded": "iteration limit reached before convergence",
+    "Restoration_Failed": "restoration failed: IPOPT could not regain feasibility",
+    "Maximum_CpuTime_Exceeded": "time limit reached before convergence",
+    "Search_Direction_Becomes_Too_Small": "search direction too small (stalled)",
+    "Invalid_Number_Detected": "invalid number (NaN or inf) in the model: a ray fails",
 }
 STALL = "Search_Direction_Becomes_Too_Small"
+#: sqpmethod's stops short of its tolerance: a stall, judged by the first-order test, and
+#: the iteration limit, a failure whatever the residuals (as IPOPT's iteration limit is).
+SHORT_STOPS = (STALL, "Maximum_Iterations_Exceeded")
 
 
 def sensitivity_scale(jacobian: np.ndarray | None, count: int) -> np.ndarray:
@@ -288,9 +296,9 @@ class ScaledNlp:
         is ``"solved to the acceptable level: ..."`` where every residual is at most
         :data:`ACCEPTABLE`, the stop and the residual that failed otherwise; the iteration
         limit is a failure, its residuals named.  None for any other stop."""
-        stop = SHORT_STOPS.get(return_status)
-        if stop is None:
+        if return_status not in SHORT_STOPS:
             return None
+        stop = STATUS[return_status]
         residuals = self.first_order(result)
         failed = [k for k, v in residuals.items() if not v <= ACCEPTABLE]
         figures = ", ".join(f"{k.replace('_', ' ')} {v:.2g}" for k, v in residuals.items())

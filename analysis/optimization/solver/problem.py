@@ -32,20 +32,8 @@ from typing import Any
 import numpy as np
 
 from tiwfs.analysis.optimization.solver import scipy_driver
-from tiwfs.analysis.optimization.solver.nlp import ScaledNlp, sensitivity_scale
+from tiwfs.analysis.optimization.solver.nlp import STATUS, ScaledNlp, sensitivity_scale
 from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
-
-#: IPOPT's return statuses in words; anything else is passed on as IPOPT spells it.
-STATUS = {
-    "Solve_Succeeded": "solved",
-    "Solved_To_Acceptable_Level": "solved to IPOPT's acceptable level",
-    "Infeasible_Problem_Detected": "infeasible: IPOPT found the constraints locally infeasible",
-    "Maximum_Iterations_Exceeded": "iteration limit reached before convergence",
-    "Restoration_Failed": "restoration failed: IPOPT could not regain feasibility",
-    "Maximum_CpuTime_Exceeded": "time limit reached before convergence",
-    "Search_Direction_Becomes_Too_Small": "search direction too small: stalled",
-    "Invalid_Number_Detected": "invalid number (NaN or inf) in the model: a ray fails",
-}
 
 KINDS = ("==", "<=", ">=")
 #: :meth:`DesignProblem.solve`'s solvers: IPOPT, or the Gauss-Newton SQP (casadi's sqpmethod).
@@ -336,6 +324,7 @@ class DesignProblem:
             final,
             int(stats.get("iter_count", len(history.get("obj", [])))),
             seconds,
+            # A status without words is passed on as the solver spells it.
             STATUS.get(status, status) if short is None else short[0],
             {
                 "objective": [self._unscaled(v, scale) for v in history.get("obj", [])],
