@@ -20,6 +20,7 @@ BLAS settings' errors differ by more than 1e-6 of their value.
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import time
@@ -97,9 +98,16 @@ def executor_table(full: bool) -> bool:
     return p_rows == s_rows
 
 
-def main(argv: list[str]) -> int:
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--full", action="store_true", help="the default run's cases and budgets (minutes)"
+    )
+    args = parser.parse_args(argv)
     same_error = blas_table()
-    same_rows = executor_table("--full" in argv)
+    same_rows = executor_table(args.full)
     return 0 if same_error and same_rows else 1
 
 

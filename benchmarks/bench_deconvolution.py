@@ -25,7 +25,7 @@ Three tables, quoted by docs/methods.md §2.4, §3.6 and §2.8:
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import numpy as np
 
@@ -187,13 +187,21 @@ def weighted_table() -> None:
         )
 
 
-if __name__ == "__main__":
-    if "--weighted" in sys.argv:
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--weighted", action="store_true", help="print table 4 alone")
+    if parser.parse_args(argv).weighted:
         weighted_table()
-        sys.exit()
+        return
     # The back-end table last: its measured plans leave FFTW wisdom that the estimated plans
     # of later solvers of the same size would reuse, which changes their rounding.
     tolerance_table()
     phase_shift_table()
     weighted_table()
     backend_table()
+
+
+if __name__ == "__main__":
+    main()

@@ -18,17 +18,31 @@ with ours (peak-normalised), so that the timing is of the same image.  Printed, 
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import sys
 
-import numpy as np
-import scipy
+from tiwfs.analysis.cli.options import count
 
-from tiwfs.analysis.bench.forward import format_forward, forward_bench
+
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line; parsed before numpy and the forward model are imported."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "rounds", nargs="?", type=count(1), default=40, help="interleaved rounds (default 40)"
+    )
+    return parser.parse_args(argv)
 
 
 def main(rounds: int = 40) -> int:
+    import numpy as np
+    import scipy
+
+    from tiwfs.analysis.bench.forward import format_forward, forward_bench
+
     print(
         f"forward model, Table 1 case 1 (1024^2 frame), {rounds} interleaved rounds; "
         f"{os.cpu_count()} cores ({platform.processor() or platform.machine()}), numpy "
@@ -40,4 +54,4 @@ def main(rounds: int = 40) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(*(int(a) for a in sys.argv[1:2])))
+    sys.exit(main(parse_arguments().rounds))

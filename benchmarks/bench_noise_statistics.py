@@ -14,6 +14,7 @@ leak test of a retriever's first frame, its spectrum given).
 
 from __future__ import annotations
 
+import argparse
 from functools import partial
 
 import numpy as np
@@ -54,5 +55,14 @@ def main() -> None:
               f"{difference.max():>9.1e} {limit:>9.2f} {leak:>13.2f}")  # fmt: skip
 
 
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: no arguments (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
+    parse_arguments()
     main()

@@ -22,19 +22,33 @@ results are compared bit for bit first.  Timings are printed, never asserted.
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import sys
 
-import numpy as np
+from tiwfs.analysis.cli.options import count
 
-from tiwfs.analysis.bench.raytrace import HUBBLE, optiland_tracer, pupil_points
-from tiwfs.analysis.bench.timing import interleaved_seconds, ratio_table
-from tiwfs.optics.raytrace.files.prescription import load_prescription
-from tiwfs.optics.raytrace.launch import launch
+
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line; parsed before numpy and the ray engine are imported."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "rounds", nargs="?", type=count(1), default=10, help="interleaved rounds (default 10)"
+    )
+    return parser.parse_args(argv)
 
 
 def main(rounds: int = 10) -> int:
+    import numpy as np
+
+    from tiwfs.analysis.bench.raytrace import HUBBLE, optiland_tracer, pupil_points
+    from tiwfs.analysis.bench.timing import interleaved_seconds, ratio_table
+    from tiwfs.optics.raytrace.files.prescription import load_prescription
+    from tiwfs.optics.raytrace.launch import launch
+
     system = load_prescription(HUBBLE)
     x, y = pupil_points(system, 1_000_000)
     compiled, plain = (launch(system, x, y, engine=e) for e in ("auto", "numpy"))
@@ -68,4 +82,4 @@ def main(rounds: int = 10) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(*(int(a) for a in sys.argv[1:2])))
+    sys.exit(main(parse_arguments().rounds))

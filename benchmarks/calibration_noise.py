@@ -16,8 +16,8 @@ method.  docs/methods.md §2.6 quotes its output.
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -37,6 +37,32 @@ calibration_test = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(calibration_test)
 PIXEL = calibration_test.PIXEL
 error_waves = calibration_test._error  # whole-pupil WFE error of a retrieval, waves RMS
+
+
+def photon_count(text: str) -> float:
+    """The argument type of a photon count: a number > 0 (``inf``: the noiseless frame)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:  # NaN too
+        raise argparse.ArgumentTypeError(f"{text!r} is not > 0")
+    return value
+
+
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "photons",
+        nargs="*",
+        type=photon_count,
+        default=[1e10, 1e9, 1e8],
+        help="photon counts, each > 0; inf: the noiseless frame (default 1e10 1e9 1e8)",
+    )
+    return parser.parse_args(argv)
 
 
 def main(photon_counts: list[float]) -> None:
@@ -84,4 +110,4 @@ def main(photon_counts: list[float]) -> None:
 
 
 if __name__ == "__main__":
-    main([float(v) for v in sys.argv[1:]] or [1e10, 1e9, 1e8])
+    main(parse_arguments().photons)

@@ -18,6 +18,7 @@ Run from the repository root::
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import json
@@ -104,5 +105,14 @@ def main_script() -> int:
     return 0
 
 
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: no arguments (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
+    parse_arguments()
     sys.exit(main_script())

@@ -14,6 +14,7 @@ reference-quality errors at λ/4 PTV against none.
 
 from __future__ import annotations
 
+import argparse
 import time
 
 from tiwfs.analysis.tolerancing.criterion import Settings
@@ -57,5 +58,14 @@ def main() -> None:
     print("growth at λ/4 PTV: " + ", ".join(f"{k} {100 * g:+.0f} %" for k, g in growth.items()))
 
 
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: no arguments (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
+    parse_arguments()
     main()

@@ -31,6 +31,7 @@ is not importable.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import warnings
@@ -238,5 +239,14 @@ def main() -> int:
     return 0
 
 
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: no arguments (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
+    parse_arguments()
     sys.exit(main())

@@ -51,6 +51,7 @@ Exit status 1 if any system fails, 2 if Optiland is not importable.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import importlib.util
 import math
@@ -388,5 +389,14 @@ def main() -> int:
     return 0
 
 
+def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line: no arguments (``--help`` prints the docstring above)."""
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    return parser.parse_args(argv)
+
+
 if __name__ == "__main__":
+    parse_arguments()
     sys.exit(main())
