@@ -4,7 +4,7 @@ Run from the repository root::
 
     python benchmarks/bench_deconvolution.py
 
-Three tables, quoted by docs/methods.md §2.4, §3.6 and §2.8:
+Four tables, quoted by docs/methods.md (§2.4, §3.6, §2.8 and the weighted solve's section):
 
 1. Iterations and whole-pupil difference RMS against the stopping ``tolerance``, on the four
    cases and on the grey-edged frame of ``tests/optics/retrieval/test_deconvolution.py``.
