@@ -6,7 +6,8 @@ Run from the repository root (Optiland is optional and not a dependency of tiwfs
 
 The prescription ``optics/raytrace/examples/hubble.toml`` is loaded by tiwfs and rebuilt in
 Optiland (which works in millimetres; the same construction as
-``analysis/bench/raytrace.py``'s ``optiland_tracer``), with the fields 0 and 0.1 deg.  The script prints
+``analysis/bench/raytrace.py``'s ``optiland_tracer``), with the fields 0 and 0.1 deg.  The
+script prints
 
 1. first-order data: EFL, back focal distance (Optiland: from a copy whose image sits 6 m
    after M2, so that its ``F2`` is a real solve, not the tiwfs solve read back), F-number,
