@@ -45,6 +45,11 @@ def even_blocks(count: int, parts: int) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
 
 
+#: Detector pixels a thread of the FFT path must have to be worth its hand-off: measured on
+#: the 2-core development machine, 128^2 to 512^2 frames were 1.1-1.4x slower on two threads
+#: than on one, 1024^2 frames 1.4x faster.
+PIXELS_PER_THREAD = 1 << 19
+
 #: Rows of the row pass transformed at a time by each thread: 64 rows of a 1024-pixel detector
 #: are 512 KiB in single precision, within a core's L2 cache.
 ROW_CHUNK = 64
@@ -71,8 +76,9 @@ class FocalPropagator:
         Bounding box of the non-zero pupil field (rows, columns); default the whole array.
         Rows outside it are skipped by the FFT and columns by the MFT.
     workers : int
-        Threads of the FFT path's passes, read as ``scipy.fft`` reads them (-1: every core):
-        the lit columns and then the rows are dealt to them, each thread squaring the rows it
+        Threads of the FFT path's passes, read as ``scipy.fft`` reads them (-1: every core),
+        at most one per :data:`PIXELS_PER_THREAD` detector pixels: the lit columns and then
+        the rows are dealt to them, each thread squaring the rows it
         transformed (:mod:`tiwfs.optics.propagation.threads`); the frame is the same to the
         bit for any count.
     dtype : numpy dtype
@@ -96,8 +102,10 @@ class FocalPropagator:
         self.dtype = np.dtype(dtype)
         self.detector_shape = tuple(detector_shape)
         self.workers = workers
-        # The threads' shares of the row pass, and of the column pass by lit-column pattern.
-        self.threads = thread_count(workers)
+        # The threads' shares of the row pass, and of the column pass by lit-column pattern;
+        # a small frame is faster on one thread than its hand-offs to the pool.
+        pixels = self.detector_shape[0] * self.detector_shape[1]
+        self.threads = min(thread_count(workers), max(1, pixels // PIXELS_PER_THREAD))
         self._row_shares = even_blocks(self.detector_shape[0], self.threads)
         self._lit: dict[bytes, LitColumns] = {}
         ny, nx = pupil_shape

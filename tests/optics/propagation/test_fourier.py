@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from tiwfs.analysis.paper.cases import CASES, build_input
+from tiwfs.optics.propagation import fourier
 from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.fourier import (
     FocalPropagator,
@@ -32,7 +33,9 @@ def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray
 @pytest.mark.parametrize("workers", [1, 2, 3])
 @pytest.mark.parametrize("gap", [None, slice(2, 6)])
 @pytest.mark.parametrize("axis", [(32.0, 32.0), (29.3, 40.7)])
-def test_pruned_transform_equals_a_direct_dft(axis, gap, workers):
+def test_pruned_transform_equals_a_direct_dft(axis, gap, workers, monkeypatch):
+    # A frame this small runs on one thread unless every pixel is worth a thread.
+    monkeypatch.setattr(fourier, "PIXELS_PER_THREAD", 1)
     n = 64
     rng = np.random.default_rng(3)
     field = np.zeros((n, n), dtype=complex)
@@ -45,6 +48,7 @@ def test_pruned_transform_equals_a_direct_dft(axis, gap, workers):
     assert support_slices(field) == box
     pitch = LAM * FOCAL / (n * PIX)
     prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), pitch, axis, box, workers)
+    assert prop.threads == workers
     assert prop.uses_fft and prop.dtype == np.complex64
     image = prop.intensity(field[box])
     expected = direct_intensity(field, axis)
@@ -101,6 +105,12 @@ def test_even_blocks_cover_the_range_in_order_with_sizes_one_apart():
         assert all(a.stop == b.start for a, b in zip(blocks[:-1], blocks[1:], strict=True))
         sizes = [b.stop - b.start for b in blocks]
         assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
+
+
+def test_a_small_frame_runs_on_one_thread_a_large_one_on_several():
+    small = FocalPropagator((256, 256), PIX, LAM, FOCAL, (256, 256), 1e-5, workers=2)
+    large = FocalPropagator((1024, 1024), PIX, LAM, FOCAL, (1024, 1024), 1e-5, workers=2)
+    assert small.threads == 1 and large.threads == 2
 
 
 def test_lit_columns_place_each_run_side_by_side_and_back_on_the_detector():
