@@ -78,9 +78,9 @@ class FocalPropagator:
     workers : int
         Threads of the FFT path's passes, read as ``scipy.fft`` reads them (-1: every core),
         at most one per :data:`PIXELS_PER_THREAD` detector pixels: the lit columns and then
-        the rows are dealt to them, each thread squaring the rows it
-        transformed (:mod:`tiwfs.optics.propagation.threads`); the frame is the same to the
-        bit for any count.
+        the rows are dealt to them, each thread squaring the rows it transformed
+        (:mod:`tiwfs.optics.propagation.threads`); the frame is the same to the bit for any
+        count.
     dtype : numpy dtype
         Complex type of the transform.  Single precision (the default) halves the cost; its
         rounding (~1e-7 of the peak) is far below any detector noise.
@@ -161,7 +161,9 @@ class FocalPropagator:
             return self.mft_y @ (cropped @ self.mft_x)
         return self.mft_y @ cropped @ self.mft_x
 
-    def _column_pass(self, cropped: np.ndarray, scale: float = 1.0):
+    def _column_pass(
+        self, cropped: np.ndarray, scale: float = 1.0
+    ) -> tuple[np.ndarray, LitColumns]:
         """The box's lit columns with the axis ramp, times ``scale``, zero-padded to the
         detector's height and transformed, side by side (``(ny, lit)``), and where they go
         on the detector (:class:`LitColumns`).

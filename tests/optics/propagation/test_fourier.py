@@ -21,13 +21,18 @@ from tiwfs.optics.propagation.two_arm import two_arm_pupil
 LAM, FOCAL, PIX = 1.0e-6, 20.0, 0.01
 
 
-def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray:
-    """``|sum_n a_n exp(-2 pi i (k - c)(n - N//2) / N)|^2 / N^2``, summed term by term in
-    double precision (eq. 2 with the Parseval normalisation)."""
+def direct_field(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray:
+    """``sum_n a_n exp(-2 pi i (k - c)(n - N//2) / N)``, summed term by term in double
+    precision (eq. 2, unnormalised)."""
     ny, nx = field.shape
     ey = np.exp(-2j * np.pi * np.outer(np.arange(ny) - axis[0], np.arange(ny) - ny // 2) / ny)
     ex = np.exp(-2j * np.pi * np.outer(np.arange(nx) - nx // 2, np.arange(nx) - axis[1]) / nx)
-    return np.abs(ey @ field @ ex) ** 2 / (ny * nx)
+    return ey @ field @ ex
+
+
+def direct_intensity(field: np.ndarray, axis: tuple[float, float]) -> np.ndarray:
+    """``|direct_field|^2 / N^2`` (eq. 2 with the Parseval normalisation)."""
+    return np.abs(direct_field(field, axis)) ** 2 / field.size
 
 
 @pytest.mark.parametrize("workers", [1, 2, 3])
@@ -56,6 +61,11 @@ def test_pruned_transform_equals_a_direct_dft(axis, gap, workers, monkeypatch):
     np.testing.assert_allclose(image, expected, rtol=0, atol=2e-6 * expected.max())
     # Parseval: the detector catches the whole field.
     assert image.sum(dtype=np.float64) == pytest.approx((np.abs(field) ** 2).sum(), rel=1e-6)
+    # The complex field too, its phase included (the pupil origin's phase factor applied).
+    expected_field = direct_field(field, axis)
+    np.testing.assert_allclose(
+        prop.field(field), expected_field, rtol=0, atol=2e-6 * np.abs(expected_field).max()
+    )
 
 
 def test_table1_case1_frame_equals_the_unpruned_double_precision_fft2():
