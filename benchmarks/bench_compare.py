@@ -20,7 +20,6 @@ BLAS settings' errors differ by more than 1e-6 of their value.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
@@ -28,6 +27,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_info, threadpool_limits
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.cli.compare import DEFAULT_PHOTONS, QUICK_PHOTONS
 from tiwfs.analysis.comparison.cases import DEFAULT_CASES, QUICK_CASES, build_case
 from tiwfs.analysis.comparison.harness import (
@@ -99,9 +99,7 @@ def executor_table(full: bool) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     parser.add_argument(
         "--full", action="store_true", help="the default run's cases and budgets (minutes)"
     )

@@ -25,10 +25,9 @@ Four tables, quoted by docs/methods.md (§2.4, §3.6, §2.8 and the weighted sol
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.bench.timing import call_seconds, interleaved_seconds
 from tiwfs.analysis.paper.cases import CASES, simulate_case
 from tiwfs.optics.evaluation.truth import compare_to_truth, on_retrieval_grid
@@ -188,9 +187,7 @@ def weighted_table() -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     parser.add_argument("--weighted", action="store_true", help="print table 4 alone")
     if parser.parse_args(argv).weighted:
         weighted_table()

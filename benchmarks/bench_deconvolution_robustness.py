@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.optics.io.frame import Frame
 from tiwfs.optics.propagation.forward import ForwardModel
 from tiwfs.optics.propagation.imaging import propagator
@@ -113,9 +114,7 @@ def main() -> None:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from tiwfs.analysis.bench.arguments import script_parser
+
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line (no arguments); parsed before the engine is imported."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

@@ -23,17 +23,13 @@ import os
 import platform
 import sys
 
-from tiwfs.analysis.cli.options import count
+from tiwfs.analysis.bench.arguments import rounds_argument, script_parser
 
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line; parsed before numpy and the forward model are imported."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "rounds", nargs="?", type=count(1), default=40, help="interleaved rounds (default 40)"
-    )
+    parser = script_parser(__doc__)
+    rounds_argument(parser, 40)
     return parser.parse_args(argv)
 
 

@@ -20,6 +20,7 @@ from functools import partial
 import numpy as np
 import scipy.fft as sfft
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.bench.engine import median_ms
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.fft_plans import noise_correlation
@@ -57,9 +58,7 @@ def main() -> None:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

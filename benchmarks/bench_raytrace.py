@@ -27,17 +27,13 @@ import os
 import platform
 import sys
 
-from tiwfs.analysis.cli.options import count
+from tiwfs.analysis.bench.arguments import rounds_argument, script_parser
 
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line; parsed before numpy and the ray engine are imported."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "rounds", nargs="?", type=count(1), default=10, help="interleaved rounds (default 10)"
-    )
+    parser = script_parser(__doc__)
+    rounds_argument(parser, 10)
     return parser.parse_args(argv)
 
 

@@ -22,6 +22,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy import ndimage
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.execution.executors import usable_cores
 from tiwfs.optics.retrieval.unwrap import unwrap_least_squares, unwrap_quality
 
@@ -159,9 +160,7 @@ def main() -> None:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

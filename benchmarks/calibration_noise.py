@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.optics.retrieval.calibration import calibrate_reference
 from tiwfs.optics.retrieval.retriever import Retriever
 
@@ -52,9 +53,7 @@ def photon_count(text: str) -> float:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     parser.add_argument(
         "photons",
         nargs="*",

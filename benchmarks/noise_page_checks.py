@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from astropy.io import fits
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.cli import main
 from tiwfs.analysis.paper.cases import CASES, simulate_case
 from tiwfs.optics.retrieval.retriever import Retriever
@@ -107,9 +108,7 @@ def main_script() -> int:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

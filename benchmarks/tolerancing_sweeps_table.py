@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.analysis.tolerancing.criterion import Settings
 from tiwfs.analysis.tolerancing.sweeps import SWEEPS
 from tiwfs.configurations.design_file import load_design
@@ -60,9 +61,7 @@ def main() -> None:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

@@ -40,6 +40,7 @@ from importlib.resources import files
 
 import numpy as np
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.launch import launch
 from tiwfs.optics.raytrace.paraxial import first_order
@@ -242,9 +243,7 @@ def main() -> int:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

@@ -65,6 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tiwfs.analysis.bench.arguments import script_parser
 from tiwfs.optics.raytrace.files.agf import read_zemax_text
 from tiwfs.optics.raytrace.files.prescription import load_prescription
 from tiwfs.optics.raytrace.files.zemax import load_zmx
@@ -391,9 +392,7 @@ def main() -> int:
 
 def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = script_parser(__doc__)
     return parser.parse_args(argv)
 
 

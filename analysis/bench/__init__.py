@@ -6,7 +6,8 @@ unwrappers on the paper's case 1 frame and formats the table;
 installed), in one run;
 :mod:`~tiwfs.analysis.bench.raytrace` the ray-trace throughput (and Optiland's, if installed);
 :mod:`~tiwfs.analysis.bench.tolerance` the Monte Carlo trial rate;
-:mod:`~tiwfs.analysis.bench.timing` the repeated-call timer they share.
+:mod:`~tiwfs.analysis.bench.timing` the repeated-call timer they share;
+:mod:`~tiwfs.analysis.bench.arguments` the command line of the ``benchmarks/`` scripts.
 """
 
-__all__ = ["engine", "forward", "raytrace", "timing", "tolerance"]
+__all__ = ["arguments", "engine", "forward", "raytrace", "timing", "tolerance"]
