@@ -11,6 +11,7 @@ threaded ``fft`` ran on one core).
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
@@ -20,13 +21,16 @@ Share = TypeVar("Share")
 #: The pool of this process (``(pid, pool)``: a forked child builds its own, since threads do
 #: not survive a fork).
 _POOL: tuple[int, ThreadPoolExecutor] | None = None
+_POOL_LOCK = threading.Lock()
 
 
 def thread_count(workers: int) -> int:
     """The threads ``workers`` asks for, as ``scipy.fft`` reads it: a positive count as it
     is, ``-1`` every core, ``-k`` every core but ``k - 1``."""
     if workers == 0:
-        raise ValueError("workers must be a positive thread count or negative (-1: every core)")
+        raise ValueError(
+            f"workers must be a positive thread count or negative (-1: every core), got {workers}"
+        )
     cores = os.cpu_count() or 1
     return workers if workers > 0 else max(1, cores + 1 + workers)
 
@@ -45,6 +49,7 @@ def run_shares(work: Callable[[Share], None], shares: Sequence[Share]) -> None:
 
 def _pool() -> ThreadPoolExecutor:
     global _POOL
-    if _POOL is None or _POOL[0] != os.getpid():
-        _POOL = (os.getpid(), ThreadPoolExecutor(thread_count(-1), "tiwfs-fft"))
-    return _POOL[1]
+    with _POOL_LOCK:  # two threads' first frames must not build two pools
+        if _POOL is None or _POOL[0] != os.getpid():
+            _POOL = (os.getpid(), ThreadPoolExecutor(thread_count(-1), "tiwfs-fft"))
+        return _POOL[1]

@@ -38,7 +38,7 @@ ROW_BOUNDS = {"==": (0.0, 0.0), "<=": (-np.inf, -INSIDE), ">=": (INSIDE, np.inf)
 #: solved: each KKT residual of the scaled program (objective over its start value, rows
 #: over their bounds) at most this (IPOPT's default ``acceptable_tol``).
 ACCEPTABLE = 1e-6
-#: The solvers' return statuses in words (IPOPT's names; casadi's sqpmethod uses two of them).
+#: The solvers' return statuses in words (IPOPT's names, which casadi's sqpmethod shares).
 STATUS = {
     "Solve_Succeeded": "solved",
     "Solved_To_Acceptable_Level": "solved to IPOPT's acceptable level",

@@ -14,7 +14,7 @@ def test_thread_count_reads_workers_as_scipy_fft_does():
     assert thread_count(-1) == cores
     assert thread_count(-2) == max(1, cores - 1)
     assert thread_count(-10 * cores) == 1
-    with pytest.raises(ValueError, match="workers"):
+    with pytest.raises(ValueError, match="workers must be .* got 0"):
         thread_count(0)
 
 
