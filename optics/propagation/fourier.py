@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
+from tiwfs.optics.propagation.row_fft import row_block
 from tiwfs.optics.propagation.threads import run_shares, thread_count
 
 
@@ -206,16 +207,19 @@ class FocalPropagator:
         width = self.detector_shape[1]
 
         def rows(share: slice) -> None:
-            # A few rows at a time in a buffer that stays in cache, squared as soon as they
-            # are transformed: the detector-size complex array is never made.
-            buffer = np.zeros((ROW_CHUNK, width), dtype=self.dtype)
+            # A few rows at a time in a block that stays in cache, squared as soon as they
+            # are transformed: the detector-size complex array is never made.  The block is
+            # this thread's (row_fft): zeroed once here, its lit columns rewritten per chunk.
+            zeroed = set()
             for start in range(share.start, share.stop, ROW_CHUNK):
                 chunk = slice(start, min(start + ROW_CHUNK, share.stop))
-                block = buffer[: chunk.stop - chunk.start]
+                block, transform = row_block(chunk.stop - chunk.start, width, self.dtype)
+                if id(block) not in zeroed:
+                    block[...] = 0
+                    zeroed.add(id(block))
                 for compact, columns in lit.placement:
                     block[:, columns] = transformed[chunk, compact]
-                focal = sfft.fft(block, axis=1, workers=1)
-                np.abs(focal, out=intensity[chunk])
+                np.abs(transform(), out=intensity[chunk])
                 np.square(intensity[chunk], out=intensity[chunk])
 
         run_shares(rows, self._row_shares)

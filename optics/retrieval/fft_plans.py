@@ -18,25 +18,12 @@ the retrieval.
 
 from __future__ import annotations
 
-import sys
 import threading
 
 import numpy as np
 import scipy.fft as sfft
 
-# pyFFTW imports dask.array (0.5 s) for its dask interface whenever dask is installed; tiwfs
-# never uses that interface, so ``tiwfs retrieve`` blocks it (a None entry in sys.modules makes
-# the import fail at once) unless something has loaded it already.
-_BLOCK_DASK = "dask.array.fft" not in sys.modules
-if _BLOCK_DASK:
-    sys.modules["dask.array.fft"] = None
-try:
-    import pyfftw
-except ImportError:  # pragma: no cover - exercised where pyFFTW is not installed
-    pyfftw = None
-finally:
-    if _BLOCK_DASK:
-        del sys.modules["dask.array.fft"]
+from tiwfs.optics.pupil.fftw import pyfftw
 
 BACKENDS = ("auto", "fftw", "fftw-measure", "scipy")
 
