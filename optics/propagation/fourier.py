@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 
-from tiwfs.optics.propagation.row_fft import row_block
+from tiwfs.optics.propagation.fft_blocks import fft_block
 from tiwfs.optics.propagation.threads import run_shares, thread_count
 
 
@@ -175,11 +175,18 @@ class FocalPropagator:
         (benchmarks/bench_forward.py).  The lit columns are dealt to the threads.
         """
         lit = self._lit_columns(cropped.any(axis=0))
-        transformed = np.zeros((self.detector_shape[0], lit.indices.size), dtype=self.dtype)
-        transformed[self.rows] = (cropped * (self.ramp * self.dtype.type(scale)))[:, lit.indices]
+        ny = self.detector_shape[0]
+        transformed = np.empty((ny, lit.indices.size), dtype=self.dtype)
+        placed = (cropped * (self.ramp * self.dtype.type(scale)))[:, lit.indices]
 
         def transform(share: slice) -> None:
-            transformed[:, share] = sfft.fft(transformed[:, share], axis=0, workers=1)
+            # This thread's block (another frame may have left its rows elsewhere), the
+            # share's lit columns zero-padded to the detector's height, transformed and
+            # copied out for the row pass.
+            block, fft = fft_block((ny, share.stop - share.start), 0, self.dtype)
+            block[...] = 0
+            block[self.rows] = placed[:, share]
+            transformed[:, share] = fft()
 
         run_shares(transform, even_blocks(lit.indices.size, self.threads))
         return transformed, lit
@@ -209,11 +216,11 @@ class FocalPropagator:
         def rows(share: slice) -> None:
             # A few rows at a time in a block that stays in cache, squared as soon as they
             # are transformed: the detector-size complex array is never made.  The block is
-            # this thread's (row_fft): zeroed once here, its lit columns rewritten per chunk.
+            # this thread's (fft_blocks): zeroed once here, its lit columns rewritten per chunk.
             zeroed = set()
             for start in range(share.start, share.stop, ROW_CHUNK):
                 chunk = slice(start, min(start + ROW_CHUNK, share.stop))
-                block, transform = row_block(chunk.stop - chunk.start, width, self.dtype)
+                block, transform = fft_block((chunk.stop - chunk.start, width), 1, self.dtype)
                 if id(block) not in zeroed:
                     block[...] = 0
                     zeroed.add(id(block))

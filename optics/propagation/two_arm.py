@@ -18,7 +18,7 @@ from functools import cached_property
 
 import numpy as np
 
-from tiwfs.optics.propagation.fourier import support_slices
+from tiwfs.optics.propagation.fourier import lit_runs, support_slices
 from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, transmission
 from tiwfs.optics.pupil.grid import PupilGrid
 from tiwfs.optics.pupil.sampling import Geometry, require_positive
@@ -75,15 +75,23 @@ class CroppedPupil:
         if np.dtype(dtype) == np.complex128:
             return self.amplitude * np.exp((2j * np.pi / wavelength) * opd)
         # The phase is reduced to [-pi, pi] in double precision first, so that the single-
-        # precision field keeps its phase to ~1e-7 rad however many waves the OPD spans.
-        phase = (2 * np.pi / wavelength) * opd
-        phase -= (2 * np.pi) * np.rint(phase / (2 * np.pi))
-        phase = phase.astype(np.float32)
-        field = np.empty(phase.shape, dtype=np.complex64)
-        np.cos(phase, out=field.real)
-        np.sin(phase, out=field.imag)
-        field *= self.amplitude.astype(np.float32)
+        # precision field keeps its phase to ~1e-7 rad however many waves the OPD spans.  Only
+        # the lit columns are computed: the gap between the arms (57 % of case 1's box) is
+        # dark whatever its OPD.
+        field = np.zeros(opd.shape, dtype=np.complex64)
+        for columns in self._lit_columns:
+            phase = (2 * np.pi / wavelength) * opd[:, columns]
+            phase -= (2 * np.pi) * np.rint(phase / (2 * np.pi))
+            phase = phase.astype(np.float32)
+            np.cos(phase, out=field.real[:, columns])
+            np.sin(phase, out=field.imag[:, columns])
+            field[:, columns] *= self.amplitude[:, columns].astype(np.float32)
         return field
+
+    @cached_property
+    def _lit_columns(self) -> list[slice]:
+        """The runs of the box's columns where something transmits."""
+        return lit_runs(self.amplitude.any(axis=0))
 
     def stepped(self, piston: float) -> CroppedPupil:
         """The same pupil with ``piston`` metres added to the reference arm's OPD."""

@@ -117,6 +117,28 @@ def test_even_blocks_cover_the_range_in_order_with_sizes_one_apart():
         assert max(sizes) - min(sizes) <= 1 and min(sizes) >= 1
 
 
+def test_frames_of_two_boxes_sharing_a_threads_blocks_do_not_mix():
+    """Two propagators whose lit columns fill blocks of the same shape, their boxes on other
+    rows, called in turn on one thread: each frame is still its own field's direct DFT (a
+    block another frame wrote must not leak into this one)."""
+    n = 64
+    rng = np.random.default_rng(8)
+    pitch = LAM * FOCAL / (n * PIX)
+    frames = {}
+    for rows in (slice(4, 20), slice(30, 50)):
+        box = (rows, slice(10, 22))
+        field = np.zeros((n, n), dtype=complex)
+        field[box] = rng.standard_normal((rows.stop - rows.start, 12)) + 1j
+        prop = FocalPropagator((n, n), PIX, LAM, FOCAL, (n, n), pitch, None, box, workers=1)
+        frames[rows.start] = (prop, field, box)
+    for start in (4, 30, 4, 30):
+        prop, field, box = frames[start]
+        expected = direct_intensity(field, (n // 2, n // 2))
+        np.testing.assert_allclose(
+            prop.intensity(field[box]), expected, rtol=0, atol=2e-6 * expected.max()
+        )
+
+
 def test_a_small_frame_runs_on_one_thread_a_large_one_on_several():
     small = FocalPropagator((256, 256), PIX, LAM, FOCAL, (256, 256), 1e-5, workers=2)
     large = FocalPropagator((1024, 1024), PIX, LAM, FOCAL, (1024, 1024), 1e-5, workers=2)
