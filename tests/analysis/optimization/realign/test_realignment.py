@@ -125,7 +125,12 @@ def test_example_realigns_within_twice_the_sensor_error(tmp_path):
     traced = realigned.summary()["main"]["rms_wfe_tilt_removed"]
     assert traced == pytest.approx(outcome.objective_final, rel=1e-6)
     assert (tmp_path / "report.html").is_file()
-    assert outcome.scipy["objective_final"] >= outcome.extra["first_pass_misfit"] * (1 - 1e-6)
+    # IPOPT's first pass is at least as good as SLSQP's solve of the same problem, up to the
+    # change IPOPT stops at (Realigner.estimate: two iterations changing the misfit by less
+    # than a tenth of the noise floor, squared, in nm^2; 6e-4 nm^2 here, where the two
+    # differed by 2e-5).
+    stop = (0.1 * outcome.extra["noise_floor"] * 1e9) ** 2
+    assert outcome.scipy["objective_final"] >= outcome.extra["first_pass_misfit"] - stop
 
 
 def _study(tmp_path, old: str, new: str) -> Path:
