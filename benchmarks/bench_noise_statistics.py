@@ -14,7 +14,6 @@ leak test of a retriever's first frame, its spectrum given).
 
 from __future__ import annotations
 
-import argparse
 from functools import partial
 
 import numpy as np
@@ -56,12 +55,6 @@ def main() -> None:
               f"{difference.max():>9.1e} {limit:>9.2f} {leak:>13.2f}")  # fmt: skip
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     main()

@@ -24,7 +24,6 @@ one warm-up run; the simulation is not timed.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Callable
@@ -165,12 +164,6 @@ def main() -> None:
             label = ""
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     main()

@@ -18,7 +18,6 @@ Run from the repository root::
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import io
 import json
@@ -106,12 +105,6 @@ def main_script() -> int:
     return 0
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     sys.exit(main_script())

@@ -14,7 +14,6 @@ reference-quality errors at λ/4 PTV against none.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 from tiwfs.analysis.bench.arguments import script_parser
@@ -59,12 +58,6 @@ def main() -> None:
     print("growth at λ/4 PTV: " + ", ".join(f"{k} {100 * g:+.0f} %" for k, g in growth.items()))
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     main()

@@ -32,7 +32,6 @@ is not importable.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import warnings
@@ -241,12 +240,6 @@ def main() -> int:
     return 0
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     sys.exit(main())

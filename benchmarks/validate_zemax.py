@@ -51,7 +51,6 @@ Exit status 1 if any system fails, 2 if Optiland is not importable.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import importlib.util
 import math
@@ -390,12 +389,6 @@ def main() -> int:
     return 0
 
 
-def parse_arguments(argv: list[str] | None = None) -> argparse.Namespace:
-    """The command line: no arguments (``--help`` prints the docstring above)."""
-    parser = script_parser(__doc__)
-    return parser.parse_args(argv)
-
-
 if __name__ == "__main__":
-    parse_arguments()
+    script_parser(__doc__).parse_args()  # no arguments; --help: the docstring
     sys.exit(main())

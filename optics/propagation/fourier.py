@@ -177,6 +177,8 @@ class FocalPropagator:
         lit = self._lit_columns(cropped.any(axis=0))
         ny = self.detector_shape[0]
         transformed = np.empty((ny, lit.indices.size), dtype=self.dtype)
+        # Kept per frame: a scaled ramp made once changed the last bit of 10 % of the products
+        # (numpy's vector loop splits its arrays by their alignment), and so the frames' bits.
         placed = (cropped * (self.ramp * self.dtype.type(scale)))[:, lit.indices]
 
         def transform(share: slice) -> None:
@@ -188,7 +190,7 @@ class FocalPropagator:
             block[self.rows] = placed[:, share]
             transformed[:, share] = fft()
 
-        run_shares(transform, even_blocks(lit.indices.size, self.threads))
+        run_shares(transform, lit.shares)
         return transformed, lit
 
     def _lit_columns(self, lit: np.ndarray) -> LitColumns:
@@ -196,7 +198,7 @@ class FocalPropagator:
         rarely change from frame to frame)."""
         key = lit.tobytes()
         if key not in self._lit:
-            self._lit[key] = LitColumns.of(lit, self.cols.start or 0)
+            self._lit[key] = LitColumns.of(lit, self.cols.start or 0, self.threads)
         return self._lit[key]
 
     def intensity(self, cropped: np.ndarray) -> np.ndarray:
@@ -235,16 +237,18 @@ class FocalPropagator:
 
 @dataclass(frozen=True)
 class LitColumns:
-    """The lit columns of a support box: ``indices`` in the box, and ``placement``, pairs of
+    """The lit columns of a support box: ``indices`` in the box; ``placement``, pairs of
     slices ``(compact, columns)``: each run of them side by side in the compact array, and on
-    the detector."""
+    the detector; ``shares``, the compact array's columns dealt to the threads."""
 
     indices: np.ndarray
     placement: tuple[tuple[slice, slice], ...]
+    shares: tuple[slice, ...]
 
     @classmethod
-    def of(cls, lit: np.ndarray, offset: int) -> LitColumns:
-        """Of the box's boolean ``lit`` mask, the box's first column on ``offset``."""
+    def of(cls, lit: np.ndarray, offset: int, threads: int = 1) -> LitColumns:
+        """Of the box's boolean ``lit`` mask, the box's first column on ``offset``, for
+        ``threads`` threads."""
         placement, start = [], 0
         for run in lit_runs(lit):
             width = run.stop - run.start
@@ -252,4 +256,4 @@ class LitColumns:
                 (slice(start, start + width), slice(offset + run.start, offset + run.stop))
             )
             start += width
-        return cls(np.flatnonzero(lit), tuple(placement))
+        return cls(np.flatnonzero(lit), tuple(placement), tuple(even_blocks(start, threads)))
