@@ -216,6 +216,7 @@ def run(args: argparse.Namespace) -> int:
         if result.acceptance is not None and not result.fell_back:
             verdict = result.acceptance
             weight += f", {verdict.reference_model} model, {verdict.kernel} reference"
+            weight += f", interior {verdict.interior}"
         print(
             f"{args.frame}: PTV {summary['ptv_waves']:.4f} waves, RMS {summary['rms_waves']:.4f} "
             f"waves ({summary['rms_m'] * 1e9:.2f} nm) over {summary['pupil_pixels']} pixels; "

@@ -44,8 +44,10 @@ RAMP_PREFIX = "defocus-"
 SCORES = ("rms_waves", "raw_rms_waves", "piston_rms_waves", "coverage")
 #: The trial store's version of a measurement: 2 since rows record what each computed
 #: (``requested_method``, ``reference_model``, ...) and the retrieval's fringe, leak and guard
-#: tests changed.  A store of another version is refused, never mixed in.
-TRIAL_VERSION = 2
+#: tests changed; 3 since they record what made the interior (``interior``) and the
+#: deconvolution's interior may come from the smooth-phase inversion.  A store of another
+#: version is refused, never mixed in.
+TRIAL_VERSION = 3
 
 
 def default_sensors() -> list[Sensor]:
@@ -128,6 +130,7 @@ class Measurement:
             "requested_method": r.requested_method,
             "reference_model": r.reference_model,
             "reference_kernel": r.reference_kernel,
+            "interior": r.interior,
             "apodization": r.apodization,
         }
 

@@ -80,6 +80,10 @@ class SensorResult:
         from (``Acceptance.reference_model`` and ``.kernel``: what ``tiwfs retrieve --json``
         records as ``guard.reference_model`` and ``guard.reference_kernel``), also when it fell
         back; None for the plain methods and the other sensors.
+    interior : str or None
+        What made a deconvolving tiwfs sensor's map inside ``R - r``
+        (``Acceptance.interior``: ``"smooth-phase inversion"``, ``"deconvolved"`` or, where it
+        fell back, ``"none: plain map"``); None for the plain methods and the other sensors.
     apodization : float or None
         The Tukey fraction a tiwfs retrieval tapered the frame by (``Retrieval.apodization``);
         None for the other sensors.
@@ -96,6 +100,7 @@ class SensorResult:
     requested_method: str | None = None
     reference_model: str | None = None
     reference_kernel: str | None = None
+    interior: str | None = None
     apodization: float | None = None
 
 

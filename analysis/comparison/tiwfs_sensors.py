@@ -218,6 +218,7 @@ class TiwfsSensor:
             requested_method=retrieval.requested_method,
             reference_model=None if verdict is None else verdict.reference_model,
             reference_kernel=None if verdict is None else verdict.kernel,
+            interior=None if verdict is None else verdict.interior,
             apodization=retrieval.apodization,
         )  # fmt: skip
 

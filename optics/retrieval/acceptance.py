@@ -85,6 +85,13 @@ class Acceptance:
         Where that model's reference disk came from: ``"header"`` (the header's centre and
         radius), ``"fitted"`` (the self-calibration's fit, ``Retrieval.calibration``) or
         ``"header, fit not kept"`` (a fit ran and did not explain the frame).
+    interior : str
+        What made the kept map inside ``R - r``: ``"smooth-phase inversion"``
+        (:mod:`~tiwfs.optics.retrieval.interior`, where the frame's phase is smooth there),
+        ``"deconvolved"``, or ``"none: plain map"`` where the guard fell back.
+    interior_unexplained : float
+        Waves the interior's smooth-phase fit left beyond the phase noise (``nan`` where it
+        was not fitted); the inversion is used up to ``interior.UNEXPLAINED_LIMIT``.
     """
 
     kept: bool
@@ -101,6 +108,8 @@ class Acceptance:
     estimated: bool = True
     reference_model: str = "pixel-centre"
     kernel: str = "header"
+    interior: str = "deconvolved"
+    interior_unexplained: float = math.nan
 
     @property
     def outcome(self) -> str:
@@ -124,6 +133,10 @@ class Acceptance:
             "regularization_rule": self.rule,
             "reference_model": self.reference_model,
             "reference_kernel": self.kernel,
+            "interior": self.interior,
+            "interior_unexplained_waves": (
+                None if math.isnan(self.interior_unexplained) else self.interior_unexplained
+            ),
         }
 
     def cards(self) -> dict[str, tuple[str, str]]:
@@ -132,6 +145,7 @@ class Acceptance:
         return {
             "REFMODEL": (self.reference_model, "deconvolution's reference kernel model"),
             "REFKERN": (self.kernel, "reference disk: header, fitted, or fit not kept"),
+            "INTERIOR": (self.interior, "map inside R - r: smooth-phase inversion or deconvolved"),
         }
 
 
@@ -178,7 +192,7 @@ class AcceptanceGuard:
                 data_residual=self.last_residual,
                 plain_residual=self.last_plain_residual,
                 rule=self.rule_used(),
-                **self._model_record(),
+                **self._model_record(cached.kept),
             )
         lobe, field = self.last_solution
         model, tau = self.model, self.last_regularization
@@ -259,7 +273,7 @@ class AcceptanceGuard:
             self.inner_tolerance,
             self.rule_used(),
             estimated,
-            **self._model_record(),
+            **self._model_record(kept),
         )
 
     def _bootstrap_error(
@@ -306,8 +320,9 @@ class AcceptanceGuard:
             errors.append(math.sqrt(spread**2 + max(bias**2 - counted_twice**2, 0.0)))
         return noise_map, tuple(errors)
 
-    def _model_record(self) -> dict[str, str]:
-        """What the last solution was computed with: its model and its kernel's source."""
+    def _model_record(self, kept: bool) -> dict:
+        """What the last solution was computed with: its model, its kernel's source and, for a
+        ``kept`` map, what made its interior."""
         fit = getattr(self, "calibration", None)
         if fit is not None and fit.sampling == self.model.sampling:
             kernel = "fitted"
@@ -315,7 +330,13 @@ class AcceptanceGuard:
             kernel = "header, fit not kept"
         else:
             kernel = "header"
-        return {"reference_model": reference_model_name(self.model.sampling), "kernel": kernel}
+        interior = getattr(self, "last_interior", None)
+        return {
+            "reference_model": reference_model_name(self.model.sampling),
+            "kernel": kernel,
+            "interior": "none: plain map" if not kept else getattr(interior, "name", "deconvolved"),
+            "interior_unexplained": math.nan if interior is None else interior.unexplained,
+        }
 
     def rule_used(self) -> str:
         """The rule that set the last solution's ``tau`` (:attr:`Acceptance.rule`)."""

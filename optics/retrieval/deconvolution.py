@@ -16,9 +16,8 @@ P_S A^H L`` solve it, preconditioned by ``P_S / (|K|^2 + tau + floor)`` and warm
 the plain estimate; each iteration costs two FFT pairs on a grid of about ``2(R + r)`` pixels.
 The iterations stop on an estimate of the field's own error, not on the residual: the slow
 modes (frequencies near the kernel's spectral zeros, which only the support constraint fixes)
-leave hardly any residual while they still carry most of the error.
-Because the lobe has more samples than the support has unknowns, the problem is
-over-determined and needs no regularisation without noise.
+leave hardly any residual while they still carry most of the error.  The lobe has more
+samples than the support has unknowns: without noise no regularisation is needed.
 
 The unknown ``U`` lives on the pupil grid ``q = m + n``: integer multiples of the OTF pixel from
 the main pupil centre, so the output map has exact coordinates even when ``B`` is not a whole
@@ -33,7 +32,8 @@ module: this one sets up the models of the instrument and runs one lobe through 
 (:meth:`DeconvolutionSolver.field`); :mod:`tiwfs.optics.retrieval.conjugate_gradients` solves
 the normal equations; :mod:`tiwfs.optics.retrieval.regularization` chooses ``tau``;
 :mod:`tiwfs.optics.retrieval.acceptance` judges whether the solution may replace the plain
-estimate.
+estimate; :mod:`tiwfs.optics.retrieval.interior` inverts the disk's average inside ``R - r``
+where the phase is smooth.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ from tiwfs.optics.retrieval.instrument_model import (
     through_taper,
     with_edge_ring,
 )
+from tiwfs.optics.retrieval.interior import refine_interior
 from tiwfs.optics.retrieval.kernel_fit import converged_choice, fit_or_keep
 from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
@@ -147,25 +148,24 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         # The output grid covers every candidate's unknowns (the edge ring included); each
         # model trims its own unknowns and kernel and pads its own grid.
         qy, qx = self._unknown_box(margin)
-        # A taper of the frame blurs the lobe by the taper's spectrum: fold it into the kernel.
+        # A frame's taper blurs the lobe (folded into the kernel); the band model's map is read
+        # through its square root (instrument_model).
         self.taper_blur = taper_blur(grid)
-        # ... and the band model's map is read through its square root (instrument_model).
         self.field_taper = field_taper(grid)
         reach = 0 if self.taper_blur is None else (self.taper_blur[0].size - 1) // 2
         if "band" in samplings:  # the band-limited kernel's sinc tails
             reach += BAND_REACH
-        # Self-calibration fits a disk's centre and radius in a continuous model.
         calibrates = options.self_calibration and bool(set(samplings) & set(CONTINUOUS))
-        self.fit_reference = reference if calibrates and _is_disk(reference) else None
+        self.fit_reference = reference if calibrates and _is_disk(reference) else None  # fit it
+        disk = _is_disk(reference) and reference.obscuration_radius == 0
+        self.disk_reference = reference if options.interior and disk else None
         self.calibration: KernelFit | None = None
         self.fit_pending = self.fit_reference is not None  # fit on the next deciding frame
-        # A fit not kept (it did not explain the frame), for the retriever's refusal of a
-        # header beyond the fit's bounds.
+        # A fit not kept (not explaining the frame): the retriever refuses a header beyond it.
         self.untrusted_calibration: KernelFit | None = None
         # The frame's noise on the lobe's grid, set by the retriever before each lobe.
         self.noise_sample: np.ndarray | None = None
-        # The header's baseline vector and reference radius where the retriever was rebuilt
-        # at fitted ones (the fit reports against the header), else None.
+        # The header's baseline and reference radius where rebuilt at fitted ones, else None.
         self.header_reference: tuple[tuple[float, float], float] | None = None
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
         self.kernel_x, self.kernel_y, self.kernel_reach = kx, ky, reach
@@ -255,9 +255,8 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         shape = tuple(fast_length(q.size + k.size - 1) for q, k in ((qy, ky), (qx, kx)))
         unknown = np.zeros(shape, dtype=np.complex64)
         unknown[: touched.shape[0], : touched.shape[1]] = touched
-        # One thread: two FFTW threads were 10-20 % faster on a quiet 2-core machine, but up
-        # to 9x slower while other processes loaded its cores (each transform waits for a
-        # descheduled thread).
+        # One thread: two FFTW threads were 10-20 % faster on a quiet 2-core machine, up to 9x
+        # slower while other processes loaded its cores (a transform waits for its threads).
         filters = CirculantFilter(shape, unknown, threads=1, backend=backend)
         bx, by = self.grid.geometry.baseline_vector
         # Warm start: the plain estimate, the lobe read at q = m + round(B / pixel).
@@ -397,6 +396,7 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         # Only the band model's unknown, the detector's sharp-band field, rings at its edge.
         banded = self.field_taper is not None and model.sampling == "band"
         field = through_taper(output, self.field_taper) if banded else output
+        field = refine_interior(self, field, plain, noise_power)
         return field if self.tilt_ramps is None else field * self.tilt_ramps[1]
 
     def _solve_chosen(

@@ -110,6 +110,11 @@ class RetrievalOptions:
         model (``"exact"`` or ``"band"``) to the frame, its centre, radius and (band) edge
         profile (:func:`~tiwfs.optics.retrieval.kernel_fit.fit_kernel`), and keep the fit
         (``solver.calibration``) for later frames; a disk reference only.
+    interior : bool
+        Deconvolution: where the frame shows a smooth phase inside ``R - r``, take the map's
+        interior from the inversion of the reference disk's average by a smooth phase
+        (:mod:`~tiwfs.optics.retrieval.interior`; recorded in ``Retrieval.acceptance``);
+        ``False`` keeps the deconvolved interior everywhere.  A disk reference only.
     fft_backend : {"auto", "fftw", "fftw-measure", "scipy"}
         Deconvolution: transforms of the solver's filters
         (:class:`~tiwfs.optics.retrieval.fft_plans.CirculantFilter`): ``"auto"`` uses estimated FFTW
@@ -145,6 +150,7 @@ class RetrievalOptions:
     reference_tilt: tuple[float, float] = (0.0, 0.0)
     kernel_margin: float = 0.0
     self_calibration: bool = True
+    interior: bool = True
     fft_backend: str = "auto"
     normalise_flux: bool = True
     max_condition: float = MAX_CONDITION

@@ -189,6 +189,9 @@ def test_our_periodic_frame_records_the_pixel_centre_model(tmp_path, capsys):
     assert summary["apodization"] == 0.0 and "calibration" not in summary
     assert (header["REFMODEL"], header["REFKERN"], header["TAPER"]) == ("pixel-centre", "header", 0)
     assert "FITBASE" not in header
+    # Defocus alone is smooth: the map's interior is the disk average's inversion, and says so.
+    assert summary["guard"]["interior"] == header["INTERIOR"] == "smooth-phase inversion"
+    assert 0 <= summary["guard"]["interior_unexplained_waves"] < 1e-4
 
 
 def test_a_finite_detector_frame_records_the_band_model_its_fit_and_taper(tmp_path, capsys):
@@ -224,6 +227,7 @@ def test_a_finite_detector_frame_records_the_band_model_its_fit_and_taper(tmp_pa
     assert summary["calibration"]["sampling"] == "band"
     assert summary["apodization"] == header["TAPER"] == 0.5
     assert (header["REFMODEL"], header["REFKERN"]) == ("band-limited", "fitted")
+    assert header["INTERIOR"] == summary["guard"]["interior"] == "smooth-phase inversion"
     assert header["FITBASE"] == pytest.approx(1.50, abs=2e-4)
     assert header["FITREFD"] == pytest.approx(0.056, rel=3e-3)
     assert header["FITBANGL"] == pytest.approx(0.0, abs=0.01)

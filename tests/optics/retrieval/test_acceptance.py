@@ -73,7 +73,10 @@ def _errors(result, frame, noll):
 
 
 def _judged(frame, **settings):
-    """The guarded retrieval, and the deconvolved map the guard judged (kept or not)."""
+    """The guarded retrieval, and the deconvolved map the guard judged (kept or not): the
+    solve's own, without the interior's smooth-phase inversion (which the guard does not
+    judge)."""
+    settings = {"interior": False, **settings}
     retriever = Retriever.for_frame(frame, "deconvolve", unwrap="none", **settings)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeconvolutionWarning)

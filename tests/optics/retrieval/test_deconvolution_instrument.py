@@ -93,15 +93,16 @@ def test_a_tapered_finite_detector_frame_is_retrieved_better(frames):
     # finite detector's error by a third (measured 0.0021 against 0.0031 waves); the
     # band-limited model, which the frame chooses, needs it less (0.0012 against 0.0013).
     frame, axis = frames["finite"]
-    exact = {"oversample": "exact", "self_calibration": False}
+    # The solve's own maps: the interior's inversion, the same for both, is left out.
+    exact = {"oversample": "exact", "self_calibration": False, "interior": False}
     bare = errors(retrieve(frame, axis=axis, apodization=0.0, **exact)[1])[0]
     tapered = errors(retrieve(frame, axis=axis, apodization=0.5, **exact)[1])[0]
     assert tapered < 0.8 * bare
-    band = errors(retrieve(frame, axis=axis, apodization=0.0)[1])[0]
-    band_tapered = errors(retrieve(frame, axis=axis, apodization=0.5)[1])[0]
+    band = errors(retrieve(frame, axis=axis, apodization=0.0, interior=False)[1])[0]
+    band_tapered = errors(retrieve(frame, axis=axis, apodization=0.5, interior=False)[1])[0]
     assert band_tapered < band < 0.5 * bare
     # The default (apodization="auto") sees this detector's truncation and tapers.
-    _, automatic = retrieve(frame, axis=axis)
+    _, automatic = retrieve(frame, axis=axis, interior=False)
     assert automatic.apodization == 0.5 and errors(automatic)[0] == band_tapered
 
 

@@ -43,9 +43,11 @@ def test_our_supports_are_hcipys_apertures(aperture):
     assert np.array_equal(drawn, ours) and drawn.sum() > 30000
 
 
-# Measured (plain full / inner; deconvolved full / inner): binary 0.0119 / 0.0044,
-# 0.0020 / 0.0021; supersampled 0.0122 / 0.0044, 0.0020 / 0.0010; obscured + spiders
-# 0.0130 / 0.0046, 0.0022 / 0.0012; pixel-integrated 0.0122 / 0.0044, 0.0021 / 0.0011.
+# Measured (plain full / inner; deconvolved full / inner, the interior by the smooth-phase
+# inversion): binary 0.0119 / 0.0044, 0.0008 / 0.00011; supersampled 0.0122 / 0.0044,
+# 0.0018 / 0.00006; obscured + spiders 0.0130 / 0.0046, 0.0018 / 0.00006; pixel-integrated
+# 0.0122 / 0.0044, 0.0018 / 0.00006 (the solve alone: 0.0017 / 0.0017, 0.0018 / 0.0006,
+# 0.0019 / 0.0008, 0.0020 / 0.0009).
 NOISELESS = {
     "binary": {"supersample": 1},
     "supersampled": {},
@@ -68,8 +70,8 @@ def test_noiseless_frames_meet_the_acceptance_and_beat_plain(name):
     assert abs(result.calibration.parameters.radius_percent) < 1
 
 
-# Measured (seed 7): 0.0029 / 0.0024 (circular), 0.0031 / 0.0026 (obscured + spiders); plain
-# 0.0122 / 0.0042 and 0.0130 / 0.0045.
+# Measured (seed 7): 0.0021 / 0.0003 (circular), 0.0023 / 0.0002 (obscured + spiders; the solve
+# alone 0.0026 / 0.0017 and 0.0031 / 0.0028); plain 0.0122 / 0.0042 and 0.0130 / 0.0045.
 @pytest.mark.parametrize("aperture", ["circular", "obscured"])
 def test_frames_at_1e9_photons_meet_the_acceptance(aperture):
     setup = replace(SETUP, aperture=aperture, photons=1e9, seed=7)
@@ -79,8 +81,9 @@ def test_frames_at_1e9_photons_meet_the_acceptance(aperture):
 
 
 def test_hexagonal_segments_are_retrieved_better_than_plain():
-    # Measured: plain 0.0083 / 0.0037, deconvolved 0.0014 / 0.0017 (inner: the segments'
-    # parts farther than r from every edge).
+    # Measured: plain 0.0083 / 0.0037, deconvolved 0.0009 / 0.00005 (inner: the segments'
+    # parts farther than r from every edge, from the smooth-phase inversion; the solve alone
+    # 0.0012 / 0.0014).
     setup = replace(SETUP, aperture="hexagonal")
     (full, inner), result = errors(setup, "deconvolve")
     (plain_full, plain_inner), _ = errors(setup, "plain")
@@ -102,6 +105,7 @@ def test_a_ten_percent_band_is_beyond_both_methods():
     with pytest.warns(UserWarning, match="not kept"):
         result = retriever(setup, "deconvolve").retrieve(frame)
     assert result.fell_back and result.apodization == 0.5
+    assert result.acceptance.interior == "none: plain map"
     assert hcipy_frames.errors(result, setup) == pytest.approx(plain, rel=1e-3)
     assert plain[0] > 1 / 50
 
@@ -114,8 +118,8 @@ CUT_WINGS = hcipy_frames.scaled_setup(0.45, 0.028, 1.50, 0.9e-6, 1.08, terms={6:
 
 
 def test_a_faint_reference_at_1e9_photons_meets_the_acceptance_by_the_rule_it_chooses():
-    # Measured (seed 7): the Wiener weight 0.0033 / 0.0033 waves, the default's choice (the
-    # discrepancy rule's solution) 0.0023 / 0.0017; plain 0.0066 / 0.0021.
+    # Measured (seed 7; the solves alone): the Wiener weight 0.0033 / 0.0033 waves, the
+    # default's choice (the discrepancy rule's solution) 0.0023 / 0.0017; plain 0.0066 / 0.0021.
     setup = replace(FAINT, photons=1e9, seed=7)
     (full, inner), result = errors(setup, "deconvolve")
     assert not result.fell_back and result.acceptance.rule == "discrepancy"
@@ -123,9 +127,12 @@ def test_a_faint_reference_at_1e9_photons_meets_the_acceptance_by_the_rule_it_ch
     frame = hcipy_frames.frame(setup)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        wiener = retriever(setup, "deconvolve", regularization="wiener").retrieve(frame)
+        # The solves compared: the interior's inversion, the same for both, is left out.
+        wiener = retriever(setup, "deconvolve", regularization="wiener", interior=False)
+        wiener = wiener.retrieve(frame)
+        chosen = retriever(setup, "deconvolve", interior=False).retrieve(frame)
     assert wiener.acceptance.rule == "wiener"
-    assert hcipy_frames.errors(wiener, setup)[1] > 1.3 * inner
+    assert hcipy_frames.errors(wiener, setup)[1] > 1.3 * hcipy_frames.errors(chosen, setup)[1]
 
 
 def test_a_detector_that_cuts_the_wings_is_tapered_by_default():
@@ -137,7 +144,7 @@ def test_a_detector_that_cuts_the_wings_is_tapered_by_default():
     # cycles per pixel).  (Plain is 0.0021 / 0.0001 here: astigmatism and trefoil are
     # harmonic, which the disk's average leaves unblurred inside R - r.)
     frame = hcipy_frames.frame(CUT_WINGS)
-    tapered = retriever(CUT_WINGS, "deconvolve")
+    tapered = retriever(CUT_WINGS, "deconvolve", interior=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         result = tapered.retrieve(frame)
@@ -152,7 +159,8 @@ def test_a_detector_that_cuts_the_wings_is_tapered_by_default():
     assert result.acceptance.kernel == "fitted"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        untapered = retriever(CUT_WINGS, "deconvolve", apodization=0.0).retrieve(frame)
+        untapered = retriever(CUT_WINGS, "deconvolve", apodization=0.0, interior=False)
+        untapered = untapered.retrieve(frame)
     assert untapered.apodization == 0.0
     assert hcipy_frames.errors(untapered, CUT_WINGS)[0] > 2 * full
 
@@ -186,7 +194,8 @@ def test_the_middle_weight_where_neither_rule_meets_the_acceptance():
     for rule in ("wiener", "discrepancy", "auto"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = retriever(setup, "deconvolve", regularization=rule).retrieve(frame)
+            result = retriever(setup, "deconvolve", regularization=rule, interior=False)
+            result = result.retrieve(frame)
         assert not result.fell_back
         errors[rule] = hcipy_frames.errors(result, setup)
     assert result.acceptance.rule == "middle"
@@ -209,8 +218,8 @@ def _harmonic_errors(aperture: str):
     return plain, deconvolved, result
 
 
-# Measured (plain full / inner, deconvolved full / inner): circular 0.0075 / 0.00004, 0.0017 /
-# 0.0009; hexagonal 0.0062 / 0.00003, 0.0009 / 0.0010.
+# Measured (plain full / inner, deconvolved full / inner): circular 0.0075 / 0.00004, 0.0015 /
+# 0.00002; hexagonal 0.0062 / 0.00003, 0.0006 / 0.00002.
 @pytest.mark.parametrize("aperture", ["circular", "hexagonal"])
 def test_harmonic_aberrations_leave_plain_exact_inside_r_and_the_deconvolution_in_bounds(
     aperture,
@@ -224,13 +233,13 @@ def test_harmonic_aberrations_leave_plain_exact_inside_r_and_the_deconvolution_i
     assert result.acceptance.kernel == "fitted"
 
 
-# Issue 22's "noiseless, below plain inside R - r" on such frames needs the deconvolution's
-# floor (0.0009-0.0010 here) to come down ~10-100x: the band model explains another
-# simulator's lobe to ~1e-4, and the support-constrained solve amplifies that misfit on its
-# ill-conditioned pixel-scale modes (docs/methods.md §2.5, "The noiseless floor").  Strict:
-# it fails the suite once the floor is below plain, so that this mark is then removed.
-@pytest.mark.xfail(strict=True, reason="issue 22: deconvolution's noiseless model floor")
+# Issue 22's "noiseless, below plain inside R - r": the deconvolution's own floor there
+# (0.0009-0.0010 waves, its model's misfit of another simulator's lobe amplified on
+# ill-conditioned modes, docs/methods.md §2.5) is far above plain's; the interior's
+# smooth-phase inversion of the disk's average (optics/retrieval/interior.py) is used on these
+# frames and measured 0.000024 and 0.000015 waves against plain's 0.000043 and 0.000029.
 @pytest.mark.parametrize("aperture", ["circular", "hexagonal"])
 def test_harmonic_aberrations_are_deconvolved_below_plain_inside_r(aperture):
-    (_, plain_inner), (_, inner), result = _harmonic_errors(aperture)
-    assert not result.fell_back and inner < plain_inner
+    (plain_full, plain_inner), (full, inner), result = _harmonic_errors(aperture)
+    assert not result.fell_back and result.acceptance.interior == "smooth-phase inversion"
+    assert inner < plain_inner and full < plain_full

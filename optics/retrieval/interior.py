@@ -1,0 +1,266 @@
+"""The deconvolved map's interior from a smooth-phase inversion of the reference disk's average.
+
+Inside ``R - r`` the plain estimate ``P`` (the lobe read at the pupil, eq. 17) is the pupil
+field averaged over the reference disk, exactly: ``P = kappa (*) E`` with ``kappa`` the disk
+of radius ``r`` at the kernel's centre, and no rim enters.  Where the phase is smooth that
+average is inverted directly: ``E = S exp(i phi)`` with ``phi`` a polynomial of order
+:data:`ORDER` in ``(x / R, y / R)`` (Legendre products; ``S`` the support) is fitted to ``P``
+on the interior by Gauss-Newton on the phase residual ``rho = arg(P conj(kappa (*) E))``,
+started from a least-squares fit of the wrapped phase differences of ``P`` (no unwrapping).
+The map there is ``phi`` plus ``rho`` smoothed over half the disk's radius (what the
+polynomial leaves, read as the plain method reads it).  A disk's average leaves harmonic
+phases (tilt, astigmatism, trefoil; defocus up to a piston) unchanged and shifts the others
+by about ``(r^2 / 8) Laplacian(phi)``: the fit predicts that shift from the model and takes it
+off, and it never sees the rim, where another simulator's frame and our model differ most.
+
+The interior is used only where the data say the phase is smooth: the residual's RMS beyond
+the frame's phase noise (``rho`` per pixel against the noise power per lag sample) at most
+:data:`UNEXPLAINED_LIMIT` waves.  Segment pistons, turbulence and mid-frequency ripple leave
+far more (0.03 to 0.07 waves on Table 1's cases 3 and 4, 2.4e-4 on case 2) and keep the
+deconvolved interior.  docs/methods.md §2.9 gives the measurements.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as sfft
+from numpy.polynomial import legendre
+from scipy import ndimage
+
+#: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
+ORDER = 8
+#: Waves of residual RMS, beyond the frame's phase noise, up to which the phase is smooth
+#: enough for the interior inversion (measured: 2e-5 to 3e-5 on noiseless HCIPy frames of
+#: Zernike terms, 2e-5 on Table 1's case 1; 2.4e-4 on case 2, which the deconvolution
+#: retrieves better).
+UNEXPLAINED_LIMIT = 1e-4
+#: Most Gauss-Newton steps after the start.  The Jacobian is the one at zero phase (built once),
+#: so a steep phase converges linearly: 0.45 waves of coma, spherical and defocus left 1.4e-4,
+#: 7.5e-5, 6.0e-5 and 5.7e-5 waves after 2 to 5 steps, 5.6e-5 after 8.  The fit stops earlier
+#: once a step lowers the residual by less than :data:`SETTLED` of itself (the suite's HCIPy
+#: frames: after 2 or 3).
+MAX_STEPS = 8
+SETTLED = 0.02
+#: After the first step, a residual this many times :data:`UNEXPLAINED_LIMIT` ends the fit:
+#: no further step brings it down to the limit (Table 1's cases 3 and 4: 0.07 and 0.04 waves).
+ROUGH_FACTOR = 30
+#: Sub-pixels per pupil pixel and axis for the disk's area-weighted kernel.
+KERNEL_SAMPLES = 8
+
+
+@dataclass(frozen=True)
+class InteriorFit:
+    """What the interior inversion found on one frame.
+
+    Attributes
+    ----------
+    used : bool
+        Whether the map's interior came from it (else from the deconvolution).
+    unexplained : float
+        Waves: the residual's RMS beyond the phase noise (``nan`` where not fitted).
+    noise : float
+        Waves: the frame's phase noise per pixel on the interior, from its noise power.
+    pixels : int
+        Interior pixels (farther than ``r`` from the support's edge).
+    """
+
+    used: bool
+    unexplained: float
+    noise: float
+    pixels: int
+
+    @property
+    def name(self) -> str:
+        """The record's name of what made the interior."""
+        return "smooth-phase inversion" if self.used else "deconvolved"
+
+
+def disk_kernel(radius: float, center: tuple[float, float]) -> tuple[np.ndarray, int]:
+    """Area-weighted disk of ``radius`` pixels centred at ``center`` = ``(dy, dx)`` pixels,
+    normalised to unit sum, on a square of half-width ``h`` pixels (returned with it)."""
+    half = int(math.ceil(radius + max(abs(center[0]), abs(center[1])))) + 1
+    step = (np.arange(KERNEL_SAMPLES) + 0.5) / KERNEL_SAMPLES - 0.5
+    offsets = (np.arange(-half, half + 1)[:, None] + step[None, :]).ravel()
+    inside = (offsets[:, None] - center[0]) ** 2 + (offsets[None, :] - center[1]) ** 2
+    size = 2 * half + 1
+    weights = (inside <= radius**2).reshape(size, KERNEL_SAMPLES, size, KERNEL_SAMPLES)
+    kernel = weights.sum(axis=(1, 3)).astype(float)
+    return kernel / kernel.sum(), half
+
+
+def legendre_modes(x: np.ndarray, y: np.ndarray, radius: float, order: int) -> np.ndarray:
+    """``P_i(x / R) P_j(y / R)`` for ``i + j <= order`` on the grid, shape ``(J, ny, nx)``; the
+    first is the constant."""
+    unit = np.eye(order + 1)
+    along_x = [legendre.legval(x / radius, unit[i]) for i in range(order + 1)]
+    along_y = [legendre.legval(y / radius, unit[j]) for j in range(order + 1)]
+    return np.stack(
+        [
+            along_y[j][:, None] * along_x[i][None, :]
+            for total in range(order + 1)
+            for i in range(total + 1)
+            for j in [total - i]
+        ]
+    )
+
+
+class InteriorInversion:
+    """The interior inversion on one grid (module docstring), reusable over frames.
+
+    Parameters
+    ----------
+    mask : ndarray of bool
+        The main support on the grid of the plain estimate.
+    x, y : ndarray
+        The grid's pupil coordinates (m); ``pixel`` their step.
+    pupil_radius, reference_radius : float
+        ``R`` and ``r`` (m).
+    center : tuple of float
+        ``(dy, dx)``: pupil pixels from a grid point to the centre of the disk its plain value
+        averages (the reference's centre less the whole pixels the lobe was read at).
+    """
+
+    def __init__(
+        self,
+        mask: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        pixel: float,
+        pupil_radius: float,
+        reference_radius: float,
+        center: tuple[float, float],
+    ) -> None:
+        distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
+        self.interior = mask & (distance > reference_radius)
+        self.smoothing = 0.5 * reference_radius / pixel
+        kernel, self.half = disk_kernel(reference_radius / pixel, center)
+        shape = tuple(n + 2 * self.half for n in mask.shape)
+        padded = np.zeros(shape)
+        padded[: kernel.shape[0], : kernel.shape[1]] = kernel
+        # P[q] = sum_d E[q + d] kappa[d]: a correlation, the kernel's index d at -half .. half.
+        spectrum = np.conj(np.fft.fft2(np.roll(padded, (-self.half, -self.half), (0, 1))))
+        # Single precision: its rounding (~1e-7 of the field) is 1e-8 waves of phase.
+        self.spectrum = spectrum.astype(np.complex64)
+        self.support = mask.astype(float)
+        self.modes = legendre_modes(x, y, pupil_radius, ORDER)
+        self.usable = self.interior.sum() >= 4 * len(self.modes)
+        if not self.usable:
+            return
+        # The linearised model: a phase change delta of E moves the plain phase by about
+        # (kappa (*) S delta) / (kappa (*) S) inside the interior.
+        weight = self.average(self.support)[self.interior]
+        jacobian = np.stack(
+            [(self.average(self.support * m)[self.interior] / weight).real for m in self.modes]
+        )
+        self.solve_phase = np.linalg.pinv(jacobian.T)
+        across = self.interior[:, 1:] & self.interior[:, :-1]
+        down = self.interior[1:] & self.interior[:-1]
+        self.pairs = (across, down)
+        differences = np.concatenate(
+            [
+                (self.modes[:, :, 1:] - self.modes[:, :, :-1])[:, across],
+                (self.modes[:, 1:] - self.modes[:, :-1])[:, down],
+            ],
+            axis=1,
+        )
+        self.solve_slopes = np.linalg.pinv(differences[1:].T)  # the constant has no slope
+
+    def average(self, field: np.ndarray) -> np.ndarray:
+        """``kappa (*) field``: each grid point's average of ``field`` over its disk."""
+        padded = np.zeros(self.spectrum.shape, dtype=np.complex64)
+        padded[: field.shape[0], : field.shape[1]] = field
+        spectrum = sfft.fft2(padded, workers=1, overwrite_x=True)
+        spectrum *= self.spectrum
+        out = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
+        return out[: field.shape[0], : field.shape[1]]
+
+    def fit(self, plain: np.ndarray, noise_power: float) -> tuple[np.ndarray | None, InteriorFit]:
+        """The interior's phase (radians, on :attr:`interior`; ``None`` where not used) from
+        the plain estimate ``plain``, and the record; ``noise_power`` is the frame's noise
+        power per lag sample, in the units of ``plain`` squared."""
+        pixels = int(self.interior.sum())
+        modulus = np.abs(plain[self.interior])
+        if not self.usable or not np.all(modulus > 0):
+            return None, InteriorFit(False, math.nan, math.nan, pixels)
+        noise = math.sqrt(noise_power / 2 * np.mean(modulus**-2.0)) / (2 * np.pi)
+        across, down = self.pairs
+        slopes = np.concatenate(
+            [
+                np.angle(plain[:, 1:] * plain[:, :-1].conj())[across],
+                np.angle(plain[1:] * plain[:-1].conj())[down],
+            ]
+        )
+        coefficients = np.concatenate([[0.0], self.solve_slopes @ slopes])
+        before = math.inf
+        for step in range(MAX_STEPS + 1):
+            phase = np.tensordot(coefficients, self.modes, axes=1)
+            model = self.average(self.support * np.exp(1j * phase))
+            residual = np.angle(plain * model.conj())
+            left = residual[self.interior]
+            error = math.sqrt(np.mean(left**2)) / (2 * np.pi)
+            unexplained = math.sqrt(max(error**2 - noise**2, 0.0))
+            rough = step > 0 and unexplained > ROUGH_FACTOR * UNEXPLAINED_LIMIT
+            if step == MAX_STEPS or rough or before - error < SETTLED * error:
+                break
+            coefficients += self.solve_phase @ left
+            before = error
+        record = InteriorFit(unexplained <= UNEXPLAINED_LIMIT, unexplained, noise, pixels)
+        if not record.used:
+            return None, record
+        # What the polynomial leaves, smoothed over the interior alone (texture and noise at
+        # the disk's spectral zeros are not read as phase).
+        inside = self.interior.astype(float)
+        smooth = ndimage.gaussian_filter(np.where(self.interior, residual, 0.0), self.smoothing)
+        smooth /= np.maximum(ndimage.gaussian_filter(inside, self.smoothing), 1e-12)
+        return (phase + smooth)[self.interior], record
+
+
+def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: float) -> np.ndarray:
+    """``field`` (a deconvolved map on the solver's output grid, read through its taper) with
+    its interior from :class:`InteriorInversion` of ``plain`` (the plain estimate on
+    ``solver.model``'s padded grid) where the phase is smooth, aligned in piston with the
+    rest; the record in ``solver.last_interior``.  The inversion is built once per model,
+    reference and box."""
+    model, geometry, reference = solver.model, solver.grid.geometry, solver.disk_reference
+    if reference is None:  # not asked for, or a reference that is not a disk
+        solver.last_interior = None
+        return field
+    (oy, ox), (ny, nx) = model.origin, model.size
+    pixel = solver.grid.sampling.pupil_pixel
+    fit = solver.calibration
+    fitted = fit is not None and fit.sampling == model.sampling
+    # The fitted radius, but the geometry's centre (the header's, or a followed fit's
+    # baseline): the fit's sub-pixel centre absorbs the band model's own errors (HCIPy
+    # frame of Noll 4/6/8/12: 1.7e-4 waves inside R - r with it, 5.7e-5 without).
+    radius = fit.radius if fitted else reference.radius
+    cx, cy = reference.center
+    bx, by = geometry.baseline_vector
+    center = (cy / pixel - round(by / pixel), cx / pixel - round(bx / pixel))
+    key = (model.origin, model.size, radius, center)
+    cached = getattr(solver, "interior_inversion", None)
+    if cached is None or cached[0] != key:
+        mask = solver.mask[oy : oy + ny, ox : ox + nx]
+        inversion = InteriorInversion(
+            mask,
+            solver.x[ox : ox + nx],
+            solver.y[oy : oy + ny],
+            pixel,
+            geometry.pupil_radius,
+            radius,
+            center,
+        )
+        solver.interior_inversion = cached = (key, inversion)
+    inversion = cached[1]
+    phase, solver.last_interior = inversion.fit(plain[:ny, :nx].astype(complex), noise_power)
+    if phase is None:
+        return field
+    box = (slice(oy, oy + ny), slice(ox, ox + nx))
+    inside = field[box][inversion.interior].astype(complex)
+    # The deconvolved field's own piston, so that the interior joins the rim.
+    piston = np.angle(np.sum(inside * np.exp(-1j * phase)))
+    refined = field.copy()
+    refined[box][inversion.interior] = np.abs(inside) * np.exp(1j * (phase + piston))
+    return refined
