@@ -36,7 +36,7 @@ from tiwfs.optics.propagation.imaging import propagator
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.pupil.zernike import synthesize
-from tiwfs.optics.retrieval.calibration import calibrate_reference
+from tiwfs.optics.retrieval.reference.calibration import calibrate_reference
 from tiwfs.optics.retrieval.retriever import Retriever
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))

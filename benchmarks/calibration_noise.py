@@ -4,14 +4,14 @@ Run from the repository root::
 
     .venv/bin/python benchmarks/calibration_noise.py [PHOTONS ...]
 
-The frame is the one of ``tests/optics/retrieval/test_calibration.py``: a 256 x 256 frame, a
-40-pixel pupil with a Zernike WFE, and a true reference 2 % larger than the header says, 0.3 / 0.14
-pixel off and tilted by 0.05 wave across its diameter, sampled as exact pixel-area fractions.
-For each photon count (default 1e10, 1e9, 1e8) and three Poisson draws,
-:func:`tiwfs.optics.retrieval.calibration.calibrate_reference` fits the reference, and the WFE error
-(waves RMS over the whole pupil) is printed for the calibrated deconvolution, the deconvolution
-given the true reference (the best a calibration can do), the nominal reference and the plain
-method.  docs/methods.md §2.6 quotes its output.
+The frame is the one of ``tests/optics/retrieval/reference/test_calibration.py``: a 256 x 256
+frame, a 40-pixel pupil with a Zernike WFE, and a true reference 2 % larger than the header
+says, 0.3 / 0.14 pixel off and tilted by 0.05 wave across its diameter, sampled as exact
+pixel-area fractions.  For each photon count (default 1e10, 1e9, 1e8) and three Poisson draws,
+:func:`tiwfs.optics.retrieval.reference.calibration.calibrate_reference` fits the reference, and
+the WFE error (waves RMS over the whole pupil) is printed for the calibrated deconvolution, the
+deconvolution given the true reference (the best a calibration can do), the nominal reference
+and the plain method.  docs/methods.md §2.6 quotes its output.
 """
 
 from __future__ import annotations
@@ -25,14 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from tiwfs.analysis.bench.arguments import script_parser
-from tiwfs.optics.retrieval.calibration import calibrate_reference
+from tiwfs.optics.retrieval.reference.calibration import calibrate_reference
 from tiwfs.optics.retrieval.retriever import Retriever
 
 SEEDS = 3
 # The frame and its truth come from the test that pins the noiseless calibration.
 _spec = importlib.util.spec_from_file_location(
     "test_calibration",
-    Path(__file__).resolve().parents[1] / "tests/optics/retrieval/test_calibration.py",
+    Path(__file__).resolve().parents[1] / "tests/optics/retrieval/reference/test_calibration.py",
 )
 calibration_test = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(calibration_test)

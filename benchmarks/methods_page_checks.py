@@ -48,7 +48,7 @@ from tiwfs.optics.propagation.imaging import psf  # noqa: E402
 from tiwfs.optics.propagation.two_arm import two_arm_pupil  # noqa: E402
 from tiwfs.optics.pupil.sampling import Geometry, Sampling  # noqa: E402
 from tiwfs.optics.pupil.zernike import synthesize  # noqa: E402
-from tiwfs.optics.retrieval.calibration import estimate_reference_tilt  # noqa: E402
+from tiwfs.optics.retrieval.reference.calibration import estimate_reference_tilt  # noqa: E402
 from tiwfs.optics.retrieval.retriever import Retriever  # noqa: E402
 
 # Set-up of tests/optics/retrieval/test_deconvolution.py (sections 1 and 2).

@@ -25,7 +25,11 @@ pytest.importorskip("markdown_exec", reason="markdown-exec is not installed (the
 ROOT = Path(__file__).resolve().parents[1]
 #: API page -> the packages whose modules it documents (analysis.cli: see docs/api/analysis.md).
 API_PAGES = {
-    "optics": ["tiwfs.optics", *(f"tiwfs.optics.{room}" for room in ROOMS)],
+    "optics": [
+        "tiwfs.optics",
+        *(f"tiwfs.optics.{room}" for room in ROOMS),
+        "tiwfs.optics.retrieval.reference",
+    ],
     "raytrace": [
         "tiwfs.optics.raytrace",
         "tiwfs.optics.raytrace.files",

@@ -10,10 +10,12 @@ It sees only what an instrument measures, never the simulation or the truth
 - solvers: the plain estimate (eq. 17) in :mod:`.retriever`, and the rim-free deconvolution of
   eq. 15, :mod:`.deconvolution`, over the reference kernel of :mod:`.instrument_model` and the
   transforms of :mod:`.fft_plans`, with its PCG (:mod:`.conjugate_gradients`), its choice of
-  the regularisation (:mod:`.regularization`) and its acceptance guard (:mod:`.acceptance`);
+  the regularisation (:mod:`.regularization`), its acceptance guard (:mod:`.acceptance`) and
+  its interior's smooth-phase inversion (:mod:`.interior`);
+- the reference arm learnt from frames, :mod:`.reference`: the self-calibration's kernel fit
+  and its report, and the calibration of a reference to a frame;
 - after the solver: :mod:`.unwrap` (phase unwrapping, its methods named in
-  :mod:`.unwrap_methods`), :mod:`.calibration` (the reference arm fitted to a frame) and
-  :mod:`.two_wavelength` (segment pistons beyond half a wave).
+  :mod:`.unwrap_methods`) and :mod:`.two_wavelength` (segment pistons beyond half a wave).
 
 The names below are re-exported lazily (PEP 562, through ``lazy_loader``).
 """
@@ -23,11 +25,11 @@ import lazy_loader
 __getattr__, __dir__, __all__ = lazy_loader.attach(
     __name__,
     submod_attrs={
-        "calibration": ["ReferenceCalibration", "calibrate_reference", "estimate_reference_tilt"],
         "deconvolution": ["DeconvolutionSolver"],
         "lobe_sources": ["FrameLobe", "LobeGrid", "PhaseSteppedLobe"],
         "options": ["RetrievalOptions"],
         "phase_shift": ["design_matrix", "phase_shift_weights"],
+        "reference": ["ReferenceCalibration", "calibrate_reference", "estimate_reference_tilt"],
         "retriever": ["METHODS", "PlainSolver", "Retrieval", "Retriever"],
         "two_wavelength": ["synthetic_wavelength", "two_wavelength_estimate"],
         "unwrap": ["unwrap_least_squares", "unwrap_quality", "wrap_phase"],

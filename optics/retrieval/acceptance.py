@@ -375,7 +375,7 @@ class AcceptanceGuard:
                 f"its data misfit {misfit:.3g} beyond the noise floor predicts "
                 f"{self.misfit_gain * misfit:.3g} waves of error: the model of the reference "
                 "does not fit this frame; calibrate it "
-                "(tiwfs.optics.retrieval.calibration.calibrate_reference)"
+                "(tiwfs.optics.retrieval.reference.calibration.calibrate_reference)"
             )
         else:
             cause = "the frame's noise, amplified by the deconvolution, dominates its error"

@@ -62,10 +62,10 @@ from tiwfs.optics.retrieval.instrument_model import (
     with_edge_ring,
 )
 from tiwfs.optics.retrieval.interior import refine_interior
-from tiwfs.optics.retrieval.kernel_fit import converged_choice, fit_or_keep
-from tiwfs.optics.retrieval.kernel_report import KernelFit
 from tiwfs.optics.retrieval.lobe_sources import LobeGrid
 from tiwfs.optics.retrieval.options import RetrievalOptions
+from tiwfs.optics.retrieval.reference.kernel_fit import converged_choice, fit_or_keep
+from tiwfs.optics.retrieval.reference.kernel_report import KernelFit
 from tiwfs.optics.retrieval.regularization import RegularizationRules
 
 
@@ -486,8 +486,8 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         """``(A U - L) / ||L||`` on the padded grid, ``U`` solved for a trial reference tilt.
 
         Only the true reference lets the support-constrained model fit the lobe, which is what
-        :func:`~tiwfs.optics.retrieval.calibration.estimate_reference_tilt` and
-        :func:`~tiwfs.optics.retrieval.calibration.calibrate_reference` minimise.
+        :func:`~tiwfs.optics.retrieval.reference.calibration.estimate_reference_tilt` and
+        :func:`~tiwfs.optics.retrieval.reference.calibration.calibrate_reference` minimise.
         """
         lobe_ramp, _ = self._tilt_ramps(tilt)
         demodulated = lobe * lobe_ramp

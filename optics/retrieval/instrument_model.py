@@ -28,7 +28,7 @@ converged, against 0.0023 with this kernel).
 
 :func:`band_limited_kernel` samples ``k_b`` on the kernel box, for a disk (optionally
 obscured) of any centre and radius and an optional Gaussian softening of its edge (the
-``edge_variance`` of :class:`~tiwfs.optics.retrieval.kernel_report.KernelParameters`, an
+``edge_variance`` of :class:`~tiwfs.optics.retrieval.reference.kernel_report.KernelParameters`, an
 edge profile), all continuous in the parameters, so that they can be fitted to the frame.
 """
 
@@ -64,7 +64,7 @@ from tiwfs.optics.retrieval.lobe_sources import FrameLobe, LobeGrid, PhaseSteppe
 SAMPLINGS = (1, "exact", "band")
 #: The samplings of a continuous pupil: the main field is free on an edge ring around the
 #: support, and the reference's centre and radius are continuous parameters (fitted by
-#: :mod:`~tiwfs.optics.retrieval.kernel_fit`).
+#: :mod:`~tiwfs.optics.retrieval.reference.kernel_fit`).
 CONTINUOUS = ("exact", "band")
 #: Sub-pixels per axis that find the pixels a support's edge touches in the exact model.
 EDGE_SAMPLES = 8

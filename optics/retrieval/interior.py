@@ -47,6 +47,9 @@ SETTLED = 0.02
 #: After the first step, a residual this many times :data:`UNEXPLAINED_LIMIT` ends the fit:
 #: no further step brings it down to the limit (Table 1's cases 3 and 4: 0.07 and 0.04 waves).
 ROUGH_FACTOR = 30
+#: Pupil pixels by which a fit must move the reference's centre for the interior to take the
+#: fitted centre rather than the geometry's (see :func:`refine_interior`).
+CENTER_SHIFT = 0.1
 #: Sub-pixels per pupil pixel and axis for the disk's area-weighted kernel.
 KERNEL_SAMPLES = 8
 
@@ -232,11 +235,14 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
     pixel = solver.grid.sampling.pupil_pixel
     fit = solver.calibration
     fitted = fit is not None and fit.sampling == model.sampling
-    # The fitted radius, but the geometry's centre (the header's, or a followed fit's
-    # baseline): the fit's sub-pixel centre absorbs the band model's own errors (HCIPy
-    # frame of Noll 4/6/8/12: 1.7e-4 waves inside R - r with it, 5.7e-5 without).
+    # The fitted radius; the fitted centre only where the fit moved it by more than
+    # CENTER_SHIFT pixels: a right header's fit moves it by 0.003 to 0.085 pixel (the suite's
+    # HCIPy frames), absorbing the band model's own errors, and shifts the interior's map
+    # with it (Noll 4/6/8/12: 1.7e-4 waves inside R - r at 0.015 pixel, 5.7e-5 with the
+    # header's centre; the pixel-integrated frame 5.2e-4 at 0.085, 5.7e-5).
     radius = fit.radius if fitted else reference.radius
-    cx, cy = reference.center
+    moved = fitted and fit.shift_pixels > CENTER_SHIFT
+    cx, cy = fit.center if moved else reference.center
     bx, by = geometry.baseline_vector
     center = (cy / pixel - round(by / pixel), cx / pixel - round(bx / pixel))
     key = (model.origin, model.size, radius, center)

@@ -98,17 +98,18 @@ class RetrievalOptions:
         Deconvolution: hard cap on the iterations.
     reference_tilt : tuple of float
         Deconvolution: known OPD slopes ``(dOPD/dx, dOPD/dy)`` (m/m) of the reference arm, e.g.
-        from :func:`~tiwfs.optics.retrieval.calibration.estimate_reference_tilt` on a calibration
-        frame; the model of eq. 15 assumes a flat reference, and even a twentieth of a wave of tilt
-        across it costs accuracy.
+        from :func:`~tiwfs.optics.retrieval.reference.calibration.estimate_reference_tilt` on a
+        calibration frame; the model of eq. 15 assumes a flat reference, and even a twentieth
+        of a wave of tilt across it costs accuracy.
     kernel_margin : float
         Deconvolution: pixels of margin kept around the reference kernel instead of trimming
-        it to its bounding box (for :func:`~tiwfs.optics.retrieval.calibration.calibrate_reference`,
-        which moves and resizes the kernel).
+        it to its bounding box (for
+        :func:`~tiwfs.optics.retrieval.reference.calibration.calibrate_reference`, which moves
+        and resizes the kernel).
     self_calibration : bool
         Deconvolution: on a retriever's first frame, fit the reference kernel of a continuous
         model (``"exact"`` or ``"band"``) to the frame, its centre, radius and (band) edge
-        profile (:func:`~tiwfs.optics.retrieval.kernel_fit.fit_kernel`), and keep the fit
+        profile (:func:`~tiwfs.optics.retrieval.reference.kernel_fit.fit_kernel`), and keep the fit
         (``solver.calibration``) for later frames; a disk reference only.
     interior : bool
         Deconvolution: where the frame shows a smooth phase inside ``R - r``, take the map's

@@ -34,8 +34,6 @@ from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.retrieval.acceptance import Acceptance
 from tiwfs.optics.retrieval.deconvolution import DeconvolutionSolver
 from tiwfs.optics.retrieval.instrument_model import AUTO_TAPER, FringeCheck, truncation_leakage
-from tiwfs.optics.retrieval.kernel_fit import for_finite_detector, untrusted_fit_note
-from tiwfs.optics.retrieval.kernel_report import FOLLOW_SHIFT_PIXELS, KernelFit
 from tiwfs.optics.retrieval.lobe_sources import (
     FrameLobe,
     LobeGrid,
@@ -43,6 +41,8 @@ from tiwfs.optics.retrieval.lobe_sources import (
     check_frame_set,
 )
 from tiwfs.optics.retrieval.options import RetrievalOptions
+from tiwfs.optics.retrieval.reference.kernel_fit import for_finite_detector, untrusted_fit_note
+from tiwfs.optics.retrieval.reference.kernel_report import FOLLOW_SHIFT_PIXELS, KernelFit
 from tiwfs.optics.retrieval.unwrap import unwrap as unwrap_phase
 
 #: Fewest map pixels across the pupil diameter 2R a retrieval accepts: below three, the map has
@@ -105,13 +105,13 @@ class Retrieval:
         The method asked for (``None`` where a caller built the record without it); it
         differs from ``method`` exactly when the retrieval fell back.
     acceptance : Acceptance or None
-        Deconvolving methods: the guard's verdict (kept or fell back, why, the misfit, the
-        noise floor and both maps' estimated errors); ``None`` for the plain methods.
+        Deconvolving methods: the guard's verdict (kept or not, why, misfit, noise floor, the
+        maps' estimated errors, what made the interior); ``None`` for the plain methods.
     calibration : KernelFit or None
         Deconvolving methods with ``self_calibration``: the reference kernel fitted to the
-        retriever's first frame (centre, radius, edge; :mod:`~tiwfs.optics.retrieval.kernel_fit`)
-        and used for this map; ``None`` where none was fitted (a plain method, a pixel-centre
-        model, or ``self_calibration=False``).
+        retriever's first frame (centre, radius, edge; :mod:`.reference.kernel_fit`) and used
+        for this map; ``None`` where none was fitted (a plain method, a pixel-centre model,
+        or ``self_calibration=False``).
     apodization : float
         The Tukey fraction the frame was tapered by (``apodization="auto"``'s choice).
     """
@@ -385,7 +385,7 @@ class Retriever:
     followed = False
     #: Whether ``apodization="auto"`` has judged a frame (the first one decides).
     leak_judged = False
-    #: Whether that frame leaked (:func:`~tiwfs.optics.retrieval.kernel_fit.for_finite_detector`).
+    #: Whether that frame leaked (``kernel_fit.for_finite_detector``).
     finite_detector = False
 
     def _rebuild(self, geometry: Geometry, options: RetrievalOptions) -> None:

@@ -94,9 +94,11 @@ def test_retrieve_text_summary_names_the_method_it_computed(defocus, capsys):
     # ... and which reference model and kernel made the map (as the JSON's guard says).
     assert summary["guard"]["reference_model"] == "pixel-centre"
     assert summary["guard"]["reference_kernel"] == "header"
+    # ... and what made its interior (defocus is smooth there: the disk average's inversion).
+    assert summary["guard"]["interior"] == "smooth-phase inversion"
     assert (
         f"method: deconvolve (regularization {regularization}), pixel-centre model, "
-        "header reference; " in out
+        "header reference, interior smooth-phase inversion; " in out
     )
 
 

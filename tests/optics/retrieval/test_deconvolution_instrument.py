@@ -20,8 +20,8 @@ from tiwfs.optics.propagation.imaging import psf
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.pupil.zernike import synthesize
-from tiwfs.optics.retrieval.calibration import calibrate_reference
 from tiwfs.optics.retrieval.instrument_model import inner_region
+from tiwfs.optics.retrieval.reference.calibration import calibrate_reference
 from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, HeaderGeometryWarning, Retriever
 
 WAVELENGTH, FOCAL = 1e-6, 5.0

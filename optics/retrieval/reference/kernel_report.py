@@ -1,7 +1,8 @@
-"""What the deconvolution's self-calibration found (:mod:`~tiwfs.optics.retrieval.kernel_fit`),
-as a :class:`~tiwfs.optics.retrieval.retriever.Retrieval` and ``tiwfs retrieve --json`` report
-it: the fitted reference against the header's, the misfits, the cost, and what to tell the
-user where they differ (naming the FITS cards).
+"""What the deconvolution's self-calibration found
+(:mod:`~tiwfs.optics.retrieval.reference.kernel_fit`), as a
+:class:`~tiwfs.optics.retrieval.retriever.Retrieval` and ``tiwfs retrieve --json`` report it: the
+fitted reference against the header's, the misfits, the cost, and what to tell the user where
+they differ (naming the FITS cards).
 """
 
 from __future__ import annotations

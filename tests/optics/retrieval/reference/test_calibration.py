@@ -12,7 +12,10 @@ from tiwfs.optics.propagation.imaging import psf
 from tiwfs.optics.propagation.two_arm import two_arm_pupil
 from tiwfs.optics.pupil.sampling import Geometry, Sampling
 from tiwfs.optics.pupil.zernike import synthesize
-from tiwfs.optics.retrieval.calibration import calibrate_reference, estimate_reference_tilt
+from tiwfs.optics.retrieval.reference.calibration import (
+    calibrate_reference,
+    estimate_reference_tilt,
+)
 from tiwfs.optics.retrieval.retriever import DeconvolutionWarning, Retriever
 
 N, PIXEL, WAVELENGTH, FOCAL = 256, 0.01, 633e-9, 5.0

@@ -1,6 +1,6 @@
-"""Self-calibration (:mod:`tiwfs.optics.retrieval.kernel_fit`): a header whose BASELINE is 1 %
-off or whose REFDIAM is 10 % off is fitted, reported and warned of, naming the card; one
-too far off is refused.
+"""Self-calibration (:mod:`tiwfs.optics.retrieval.reference.kernel_fit`): a header whose
+BASELINE is 1 % off or whose REFDIAM is 10 % off is fitted, reported and warned of, naming the
+card; one too far off is refused.
 
 The frames are our simulator's grey-edged ones (8 x 8 sub-pixels, as ``tiwfs simulate
 --oversample 8``) on a 512-pixel detector, a 96-pixel pupil (R = 0.25 m, r = 0.025 m,

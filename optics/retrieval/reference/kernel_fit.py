@@ -14,21 +14,21 @@ absorb is no information on the kernel).  The centre does not: the edge ring of 
 absorbs a kernel shift into a shift of the field, so the centre follows the field's
 footprint back onto the support.
 
-The parameters (:class:`~tiwfs.optics.retrieval.kernel_report.KernelParameters`): the
+The parameters (:class:`~tiwfs.optics.retrieval.reference.kernel_report.KernelParameters`): the
 reference centre's offset from the header's baseline vector (pupil pixels, x and y), its
 radius change (percent) and, for the band-limited model, the variance of a Gaussian
 softening of its edge (pupil pixels squared, negative for a sharper edge; an edge profile).
 Kernels for the fit come from the solver's own sampling of a disk
 (``DeconvolutionSolver._sample_kernel``), their derivatives by central differences on the
 small kernel box (no solve). The fit costs 20 to 40 solves on the retriever's first frame
-only; its result, :class:`~tiwfs.optics.retrieval.kernel_report.KernelFit`, is kept with the
-model and reported with every retrieval.
+only; its result, :class:`~tiwfs.optics.retrieval.reference.kernel_report.KernelFit`, is kept
+with the model and reported with every retrieval.
 
 Bounds: the centre moves at most
-:data:`~tiwfs.optics.retrieval.kernel_report.MAX_SHIFT_PIXELS`, the radius at most
-:data:`~tiwfs.optics.retrieval.kernel_report.MAX_RADIUS_PERCENT`; a fit that ends on a bound
-means the header is further off than the solver can follow, and
-:meth:`~tiwfs.optics.retrieval.kernel_report.KernelFit.refusal` names the card.
+:data:`~tiwfs.optics.retrieval.reference.kernel_report.MAX_SHIFT_PIXELS`, the radius at most
+:data:`~tiwfs.optics.retrieval.reference.kernel_report.MAX_RADIUS_PERCENT`; a fit that ends on
+a bound means the header is further off than the solver can follow, and
+:meth:`~tiwfs.optics.retrieval.reference.kernel_report.KernelFit.refusal` names the card.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from scipy import ndimage
 
 from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.retrieval.instrument_model import CONTINUOUS
-from tiwfs.optics.retrieval.kernel_report import (
+from tiwfs.optics.retrieval.reference.kernel_report import (
     MAX_RADIUS_PERCENT,
     MAX_SHIFT_PIXELS,
     KernelFit,
