@@ -145,7 +145,7 @@ class Acceptance:
         return {
             "REFMODEL": (self.reference_model, "deconvolution's reference kernel model"),
             "REFKERN": (self.kernel, "reference disk: header, fitted, or fit not kept"),
-            "INTERIOR": (self.interior, "map inside R - r: smooth-phase inversion or deconvolved"),
+            "INTERIOR": (self.interior, "what made the map inside R - r"),
         }
 
 
