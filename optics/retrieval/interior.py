@@ -15,9 +15,9 @@ off, and it never sees the rim, where another simulator's frame and our model di
 
 The interior is used only where the data say the phase is smooth: the residual's RMS beyond
 the frame's phase noise (``rho`` per pixel against the noise power per lag sample) at most
-:data:`UNEXPLAINED_LIMIT` waves.  Segment pistons, turbulence and mid-frequency ripple leave
-far more (0.03 to 0.07 waves on Table 1's cases 3 and 4, 2.4e-4 on case 2) and keep the
-deconvolved interior.  docs/methods.md §2.9 gives the measurements.
+:data:`UNEXPLAINED_LIMIT` waves.  Segment pistons and turbulence leave far more (0.07 and 0.04
+waves on Table 1's cases 3 and 4) and keep the deconvolved interior.  docs/methods.md §2.9
+gives the measurements.
 """
 
 from __future__ import annotations
@@ -33,9 +33,8 @@ from scipy import ndimage
 #: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
 ORDER = 8
 #: Waves of residual RMS, beyond the frame's phase noise, up to which the phase is smooth
-#: enough for the interior inversion (measured: 2e-5 to 3e-5 on noiseless HCIPy frames of
-#: Zernike terms, 2e-5 on Table 1's case 1; 2.4e-4 on case 2, which the deconvolution
-#: retrieves better).
+#: enough for the interior inversion (measured: 2.6e-5 to 4.4e-5 on noiseless HCIPy frames of
+#: Zernike terms, 1e-8 on Table 1's cases 1 and 2, 0.04 and 0.07 on cases 4 and 3).
 UNEXPLAINED_LIMIT = 1e-4
 #: Most Gauss-Newton steps after the start.  The Jacobian is the one at zero phase (built once),
 #: so a steep phase converges linearly: 0.45 waves of coma, spherical and defocus left 1.4e-4,
@@ -50,7 +49,10 @@ ROUGH_FACTOR = 30
 #: Pupil pixels by which a fit must move the reference's centre for the interior to take the
 #: fitted centre rather than the geometry's (see :func:`refine_interior`).
 CENTER_SHIFT = 0.1
-#: Sub-pixels per pupil pixel and axis for the disk's area-weighted kernel.
+#: Sub-pixels per pupil pixel and axis for the disk's area-weighted kernel (the exact-area and
+#: band-limited models'); the pixel-centre model's disk is sampled at pixel centres, as its
+#: frames are drawn (Table 1's case 2, 1.7 waves of astigmatism and coma: 2.4e-4 waves of
+#: residual with the area-weighted disk, 1e-8 with the pixel-centre one).
 KERNEL_SAMPLES = 8
 
 
@@ -81,15 +83,18 @@ class InteriorFit:
         return "smooth-phase inversion" if self.used else "deconvolved"
 
 
-def disk_kernel(radius: float, center: tuple[float, float]) -> tuple[np.ndarray, int]:
-    """Area-weighted disk of ``radius`` pixels centred at ``center`` = ``(dy, dx)`` pixels,
+def disk_kernel(
+    radius: float, center: tuple[float, float], samples: int = KERNEL_SAMPLES
+) -> tuple[np.ndarray, int]:
+    """Disk of ``radius`` pixels centred at ``center`` = ``(dy, dx)`` pixels, each pixel
+    weighted by its ``samples`` x ``samples`` sub-pixels inside (1: its centre alone),
     normalised to unit sum, on a square of half-width ``h`` pixels (returned with it)."""
     half = int(math.ceil(radius + max(abs(center[0]), abs(center[1])))) + 1
-    step = (np.arange(KERNEL_SAMPLES) + 0.5) / KERNEL_SAMPLES - 0.5
+    step = (np.arange(samples) + 0.5) / samples - 0.5
     offsets = (np.arange(-half, half + 1)[:, None] + step[None, :]).ravel()
     inside = (offsets[:, None] - center[0]) ** 2 + (offsets[None, :] - center[1]) ** 2
     size = 2 * half + 1
-    weights = (inside <= radius**2).reshape(size, KERNEL_SAMPLES, size, KERNEL_SAMPLES)
+    weights = (inside <= radius**2).reshape(size, samples, size, samples)
     kernel = weights.sum(axis=(1, 3)).astype(float)
     return kernel / kernel.sum(), half
 
@@ -124,6 +129,8 @@ class InteriorInversion:
     center : tuple of float
         ``(dy, dx)``: pupil pixels from a grid point to the centre of the disk its plain value
         averages (the reference's centre less the whole pixels the lobe was read at).
+    samples : int
+        Sub-pixels per pixel and axis of the disk's sampling (:func:`disk_kernel`).
     """
 
     def __init__(
@@ -135,11 +142,12 @@ class InteriorInversion:
         pupil_radius: float,
         reference_radius: float,
         center: tuple[float, float],
+        samples: int = KERNEL_SAMPLES,
     ) -> None:
         distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
         self.interior = mask & (distance > reference_radius)
         self.smoothing = 0.5 * reference_radius / pixel
-        kernel, self.half = disk_kernel(reference_radius / pixel, center)
+        kernel, self.half = disk_kernel(reference_radius / pixel, center, samples)
         shape = tuple(n + 2 * self.half for n in mask.shape)
         padded = np.zeros(shape)
         padded[: kernel.shape[0], : kernel.shape[1]] = kernel
@@ -245,7 +253,9 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
     cx, cy = fit.center if moved else reference.center
     bx, by = geometry.baseline_vector
     center = (cy / pixel - round(by / pixel), cx / pixel - round(bx / pixel))
-    key = (model.origin, model.size, radius, center)
+    # The disk sampled as the model samples its reference: 1 (pixel centres) or k sub-pixels.
+    samples = model.sampling if isinstance(model.sampling, int) else KERNEL_SAMPLES
+    key = (model.origin, model.size, radius, center, samples)
     cached = getattr(solver, "interior_inversion", None)
     if cached is None or cached[0] != key:
         mask = solver.mask[oy : oy + ny, ox : ox + nx]
@@ -257,6 +267,7 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
             geometry.pupil_radius,
             radius,
             center,
+            samples,
         )
         solver.interior_inversion = cached = (key, inversion)
     inversion = cached[1]
