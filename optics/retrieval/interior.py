@@ -115,6 +115,22 @@ def legendre_modes(x: np.ndarray, y: np.ndarray, radius: float, order: int) -> n
     )
 
 
+def segment_modes(
+    mask: np.ndarray, x: np.ndarray, y: np.ndarray, radius: float
+) -> tuple[np.ndarray, int, np.ndarray]:
+    """Piston, tip and tilt of each part of the support but the first (segments, or the
+    pieces spider vanes cut an annulus into): shape ``(3 (n - 1), ny, nx)``, ``n`` and the
+    parts' labels (1 to ``n``).  A segmented mirror's phase is smooth on each segment, not
+    across the gaps."""
+    labels, parts = ndimage.label(mask)
+    modes = [
+        (labels == part) * factor
+        for part in range(2, parts + 1)
+        for factor in (1.0, x[None, :] / radius, y[:, None] / radius)
+    ]
+    return np.array(modes).reshape(-1, *mask.shape), parts, labels
+
+
 class InteriorInversion:
     """The interior inversion on one grid (module docstring), reusable over frames.
 
@@ -156,10 +172,20 @@ class InteriorInversion:
         # Single precision: its rounding (~1e-7 of the field) is 1e-8 waves of phase.
         self.spectrum = spectrum.astype(np.complex64)
         self.support = mask.astype(float)
-        self.modes = legendre_modes(x, y, pupil_radius, ORDER)
+        smooth = legendre_modes(x, y, pupil_radius, ORDER)
+        segments, self.parts, labels = segment_modes(mask, x, y, pupil_radius)
+        self.interior_parts = labels[self.interior]
+        self.modes = np.concatenate([smooth, segments])
+        # Modes without slope (the constant, the segments' pistons) are not in the start's fit.
+        self.sloped = np.ones(len(self.modes), dtype=bool)
+        self.sloped[0] = False
+        self.sloped[len(smooth) :: 3] = False
         self.usable = self.interior.sum() >= 4 * len(self.modes)
         if not self.usable:
             return
+        # Per frame the phase is needed on the support alone: the modes there, one matrix.
+        self.on_support = np.ascontiguousarray(self.modes[:, mask])
+        self.interior_on_support = self.interior[mask]
         # The linearised model: a phase change delta of E moves the plain phase by about
         # (kappa (*) S delta) / (kappa (*) S) inside the interior.
         weight = self.average(self.support)[self.interior]
@@ -177,7 +203,7 @@ class InteriorInversion:
             ],
             axis=1,
         )
-        self.solve_slopes = np.linalg.pinv(differences[1:].T)  # the constant has no slope
+        self.solve_slopes = np.linalg.pinv(differences[self.sloped].T)
 
     def average(self, field: np.ndarray) -> np.ndarray:
         """``kappa (*) field``: each grid point's average of ``field`` over its disk."""
@@ -187,6 +213,20 @@ class InteriorInversion:
         spectrum *= self.spectrum
         out = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
         return out[: field.shape[0], : field.shape[1]]
+
+    def _start_pistons(self, ratio: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+        """Set the constant and each part's piston to the circular mean of the start's
+        residual ``ratio`` (``P conj(kappa (*) E)`` on the interior) over that part, in place;
+        the ratio they leave.  A least-squares piston would split a half-wave step across
+        the phase's cut at +-pi; inside ``R - r`` a part's disks see that part alone, so a
+        piston multiplies the model there by its phase factor."""
+        offsets = np.zeros(self.parts)
+        for part in range(self.parts):
+            offsets[part] = np.angle(np.sum(ratio[self.interior_parts == part + 1]))
+        coefficients[0] += offsets[0]
+        first_piston = len(self.modes) - 3 * (self.parts - 1)
+        coefficients[first_piston::3] += offsets[1:] - offsets[0]
+        return ratio * np.exp(-1j * offsets[self.interior_parts - 1])
 
     def fit(self, plain: np.ndarray, noise_power: float) -> tuple[np.ndarray | None, InteriorFit]:
         """The interior's phase (radians, on :attr:`interior`; ``None`` where not used) from
@@ -204,13 +244,18 @@ class InteriorInversion:
                 np.angle(plain[1:] * plain[:-1].conj())[down],
             ]
         )
-        coefficients = np.concatenate([[0.0], self.solve_slopes @ slopes])
-        before = math.inf
+        coefficients = np.zeros(len(self.modes))
+        coefficients[self.sloped] = self.solve_slopes @ slopes
+        before, inside = math.inf, plain[self.interior]
+        field = np.zeros(plain.shape, dtype=np.complex64)
+        support = self.support > 0
         for step in range(MAX_STEPS + 1):
-            phase = np.tensordot(coefficients, self.modes, axes=1)
-            model = self.average(self.support * np.exp(1j * phase))
-            residual = np.angle(plain * model.conj())
-            left = residual[self.interior]
+            phase = coefficients @ self.on_support
+            field[support] = np.exp(1j * phase)
+            ratio = inside * self.average(field)[self.interior].conj()
+            if step == 0:
+                ratio = self._start_pistons(ratio, coefficients)
+            left = np.angle(ratio)
             error = math.sqrt(np.mean(left**2)) / (2 * np.pi)
             unexplained = math.sqrt(max(error**2 - noise**2, 0.0))
             rough = step > 0 and unexplained > ROUGH_FACTOR * UNEXPLAINED_LIMIT
@@ -223,10 +268,11 @@ class InteriorInversion:
             return None, record
         # What the polynomial leaves, smoothed over the interior alone (texture and noise at
         # the disk's spectral zeros are not read as phase).
-        inside = self.interior.astype(float)
-        smooth = ndimage.gaussian_filter(np.where(self.interior, residual, 0.0), self.smoothing)
-        smooth /= np.maximum(ndimage.gaussian_filter(inside, self.smoothing), 1e-12)
-        return (phase + smooth)[self.interior], record
+        residual = np.zeros(plain.shape)
+        residual[self.interior] = left
+        smooth = ndimage.gaussian_filter(residual, self.smoothing)
+        smooth /= np.maximum(ndimage.gaussian_filter(self.interior * 1.0, self.smoothing), 1e-12)
+        return phase[self.interior_on_support] + smooth[self.interior], record
 
 
 def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: float) -> np.ndarray:

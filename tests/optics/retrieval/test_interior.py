@@ -23,9 +23,14 @@ X, Y = np.meshgrid(AXIS, AXIS)
 MASK = X**2 + Y**2 <= R**2
 
 
-def brute_force_plain(phase, center=(0.0, 0.0), samples=24):
-    """The disk average of exp(i phase(x, y)) around every grid point, by direct summation over
-    ``samples`` x ``samples`` sub-points per pixel of the disk (no FFT, no kernel array)."""
+def in_pupil(x, y):
+    return x**2 + y**2 <= R**2
+
+
+def brute_force_plain(phase, center=(0.0, 0.0), samples=24, inside=in_pupil):
+    """The disk average of exp(i phase(x, y)) over the pupil ``inside`` around every grid
+    point, by direct summation over ``samples`` x ``samples`` sub-points per pixel of the disk
+    (no FFT, no kernel array)."""
     step = (np.arange(samples) + 0.5) / samples - 0.5
     reach = int(np.ceil(r)) + 1
     offsets = (np.arange(-reach, reach + 1)[:, None] + step[None, :]).ravel()
@@ -35,7 +40,7 @@ def brute_force_plain(phase, center=(0.0, 0.0), samples=24):
     out = np.zeros((N, N), dtype=complex)
     for y0, x0 in zip(dy, dx, strict=True):
         xs, ys = X + x0 * PIXEL, Y + y0 * PIXEL
-        out += np.where(xs**2 + ys**2 <= R**2, np.exp(1j * phase(xs, ys)), 0.0)
+        out += np.where(inside(xs, ys), np.exp(1j * phase(xs, ys)), 0.0)
     return out / keep.sum()
 
 
@@ -107,6 +112,25 @@ def test_a_smooth_non_harmonic_phase_is_recovered_where_plain_is_blurred(center)
     assert waves_rms(estimate, truth, model.interior) < 1.5e-4
 
 
+def test_segment_pistons_of_half_a_wave_and_tilts_are_recovered_on_each_segment():
+    # Two halves of the pupil split by a 4-pixel gap, the right one 0.48 waves of piston and
+    # 0.03 waves of tilt off the left (near the +-pi cut: a least-squares start would split
+    # it), both with 0.1 waves of astigmatism: the plain map is blurred near the gap only,
+    # the inversion's parts each get their own piston, tip and tilt.
+    def inside(x, y):
+        return in_pupil(x, y) & (np.abs(x) > 2.0)
+
+    def phase(x, y):
+        smooth = 0.1 * (x**2 - y**2) / R**2
+        return 2 * np.pi * (smooth + (x > 0) * (0.48 + 0.03 * y / R))
+
+    mask = inside(X, Y)
+    model = InteriorInversion(mask, AXIS, AXIS, PIXEL, R, r, (0.0, 0.0))
+    estimate, record = model.fit(brute_force_plain(phase, samples=8, inside=inside), 0.0)
+    assert model.parts == 2 and record.used
+    assert waves_rms(estimate, phase(X, Y), model.interior) < 1e-4
+
+
 def test_steps_keep_the_deconvolved_interior():
     # A piston step of 0.05 waves across the pupil (segments): no polynomial explains it.
     def phase(x, y):
@@ -151,7 +175,9 @@ def _inner_error(case, interior):
         )
         result = retriever.retrieve(frame)
     difference = np.nan_to_num(result.wfe) - on_retrieval_grid(truth.wfe, case.pupil_pixel, result)
-    difference -= difference[result.mask].mean()
+    # Whole waves apart are the same field (segments of +-0.5 waves): wrapped, in metres.
+    phase = np.angle(np.exp(2j * np.pi * difference / case.wavelength))
+    difference = phase * case.wavelength / (2 * np.pi)
     pixel = float(result.x[1] - result.x[0])
     distance = ndimage.distance_transform_edt(np.pad(result.mask, 1))[1:-1, 1:-1] * pixel
     inner = distance > case.reference_diameter / 2
@@ -159,11 +185,14 @@ def _inner_error(case, interior):
 
 
 def test_a_smooth_table_1_case_takes_the_inversion_and_a_turbulent_one_keeps_the_solve():
-    # Case 1 (defocus): measured 0.000007 waves inside R - r against the solve's 0.00017.
-    smooth, record = _inner_error(CASES[0], True)
-    solve, alone = _inner_error(CASES[0], False)
-    assert record.interior == "smooth-phase inversion" and alone.interior == "deconvolved"
-    assert smooth < 0.2 * solve
+    # Case 1 (defocus) and case 3 (segment pistons, +-0.5 waves): measured below 1e-7 waves
+    # inside R - r against the solve's 0.00017 and 0.00006 (case 3's inner region: the
+    # segments' parts farther than r from every gap).
+    for case in (CASES[0], CASES[2]):
+        smooth, record = _inner_error(case, True)
+        solve, alone = _inner_error(case, False)
+        assert record.interior == "smooth-phase inversion" and alone.interior == "deconvolved"
+        assert smooth < 0.2 * solve
     # Case 4 (turbulence) leaves 0.04 waves to the polynomial: the solve's interior stays.
     _, turbulent = _inner_error(CASES[3], True)
     assert turbulent.interior == "deconvolved"
