@@ -30,6 +30,8 @@ import scipy.fft as sfft
 from numpy.polynomial import legendre
 from scipy import ndimage
 
+from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+
 #: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
 ORDER = 8
 #: Waves of residual RMS, beyond the frame's phase noise, up to which the phase is smooth
@@ -49,11 +51,6 @@ ROUGH_FACTOR = 30
 #: Pupil pixels by which a fit must move the reference's centre for the interior to take the
 #: fitted centre rather than the geometry's (see :func:`refine_interior`).
 CENTER_SHIFT = 0.1
-#: Sub-pixels per pupil pixel and axis for the disk's area-weighted kernel (the exact-area and
-#: band-limited models'); the pixel-centre model's disk is sampled at pixel centres, as its
-#: frames are drawn (Table 1's case 2, 1.7 waves of astigmatism and coma: 2.4e-4 waves of
-#: residual with the area-weighted disk, 1e-8 with the pixel-centre one).
-KERNEL_SAMPLES = 8
 
 
 @dataclass(frozen=True)
@@ -84,18 +81,19 @@ class InteriorFit:
 
 
 def disk_kernel(
-    radius: float, center: tuple[float, float], samples: int = KERNEL_SAMPLES
+    reference: CircularPupil, pixel: float, whole: tuple[int, int], sampling: int | str
 ) -> tuple[np.ndarray, int]:
-    """Disk of ``radius`` pixels centred at ``center`` = ``(dy, dx)`` pixels, each pixel
-    weighted by its ``samples`` x ``samples`` sub-pixels inside (1: its centre alone),
-    normalised to unit sum, on a square of half-width ``h`` pixels (returned with it)."""
-    half = int(math.ceil(radius + max(abs(center[0]), abs(center[1])))) + 1
-    step = (np.arange(samples) + 0.5) / samples - 0.5
-    offsets = (np.arange(-half, half + 1)[:, None] + step[None, :]).ravel()
-    inside = (offsets[:, None] - center[0]) ** 2 + (offsets[None, :] - center[1]) ** 2
-    size = 2 * half + 1
-    weights = (inside <= radius**2).reshape(size, samples, size, samples)
-    kernel = weights.sum(axis=(1, 3)).astype(float)
+    """The disk a plain value averages, as a kernel over pupil-pixel offsets ``d`` from the
+    point (``-h .. h``; returned with ``h``): the reference aperture's transmission
+    (:func:`~tiwfs.optics.pupil.apertures.transmission`, ``sampling`` as the solver's model
+    samples it) at the pupil pixels ``d + whole`` (``whole``: the ``(row, column)`` pixels the
+    lobe was read at), normalised to unit sum."""
+    cx, cy = reference.center
+    reach = reference.radius / pixel + max(abs(cy / pixel - whole[0]), abs(cx / pixel - whole[1]))
+    half = int(math.ceil(reach)) + 1
+    offsets = np.arange(-half, half + 1)
+    rows, columns = (offsets + whole[0]) * pixel, (offsets + whole[1]) * pixel
+    kernel = transmission(reference, columns[None, :], rows[:, None], pixel, sampling)
     return kernel / kernel.sum(), half
 
 
@@ -142,11 +140,8 @@ class InteriorInversion:
         The grid's pupil coordinates (m); ``pixel`` their step.
     pupil_radius, reference_radius : float
         ``R`` and ``r`` (m).
-    center : tuple of float
-        ``(dy, dx)``: pupil pixels from a grid point to the centre of the disk its plain value
-        averages (the reference's centre less the whole pixels the lobe was read at).
-    samples : int
-        Sub-pixels per pixel and axis of the disk's sampling (:func:`disk_kernel`).
+    kernel : ndarray
+        The disk each plain value averages (:func:`disk_kernel`), ``(2h + 1)`` square.
     """
 
     def __init__(
@@ -157,13 +152,12 @@ class InteriorInversion:
         pixel: float,
         pupil_radius: float,
         reference_radius: float,
-        center: tuple[float, float],
-        samples: int = KERNEL_SAMPLES,
+        kernel: np.ndarray,
     ) -> None:
         distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
         self.interior = mask & (distance > reference_radius)
         self.smoothing = 0.5 * reference_radius / pixel
-        kernel, self.half = disk_kernel(reference_radius / pixel, center, samples)
+        self.half = kernel.shape[0] // 2
         shape = tuple(n + 2 * self.half for n in mask.shape)
         padded = np.zeros(shape)
         padded[: kernel.shape[0], : kernel.shape[1]] = kernel
@@ -298,10 +292,12 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
     moved = fitted and fit.shift_pixels > CENTER_SHIFT
     cx, cy = fit.center if moved else reference.center
     bx, by = geometry.baseline_vector
-    center = (cy / pixel - round(by / pixel), cx / pixel - round(bx / pixel))
-    # The disk sampled as the model samples its reference: 1 (pixel centres) or k sub-pixels.
-    samples = model.sampling if isinstance(model.sampling, int) else KERNEL_SAMPLES
-    key = (model.origin, model.size, radius, center, samples)
+    whole = (round(by / pixel), round(bx / pixel))
+    # The disk sampled as the model samples its reference (pixel centres, k x k sub-pixels,
+    # exact areas), the band model's as exact areas: its band limit belongs to the
+    # detector's sharp-band field, not to the disk a plain value averages.
+    sampling = "exact" if model.sampling == "band" else model.sampling
+    key = (model.origin, model.size, radius, (cx, cy), whole, sampling)
     cached = getattr(solver, "interior_inversion", None)
     if cached is None or cached[0] != key:
         mask = solver.mask[oy : oy + ny, ox : ox + nx]
@@ -312,8 +308,7 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
             pixel,
             geometry.pupil_radius,
             radius,
-            center,
-            samples,
+            disk_kernel(CircularPupil(radius, center=(cx, cy)), pixel, whole, sampling)[0],
         )
         solver.interior_inversion = cached = (key, inversion)
     inversion = cached[1]

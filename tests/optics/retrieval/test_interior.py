@@ -9,6 +9,7 @@ from scipy import ndimage
 
 from tiwfs.analysis.paper.cases import CASES, simulate_case
 from tiwfs.optics.evaluation.truth import on_retrieval_grid
+from tiwfs.optics.pupil.apertures import CircularPupil
 from tiwfs.optics.retrieval.interior import (
     UNEXPLAINED_LIMIT,
     InteriorInversion,
@@ -44,8 +45,17 @@ def brute_force_plain(phase, center=(0.0, 0.0), samples=24, inside=in_pupil):
     return out / keep.sum()
 
 
-def inversion(center=(0.0, 0.0)):
-    return InteriorInversion(MASK, AXIS, AXIS, PIXEL, R, r, center)
+def kernel(center=(0.0, 0.0), sampling="exact"):
+    """The disk a plain value averages, centred ``center`` = (dy, dx) pixels off the point:
+    a reference at pupil pixel (70 + dy, 30 + dx), read at whole pixels (70, 30)."""
+    reference = CircularPupil(
+        r * PIXEL, center=((30 + center[1]) * PIXEL, (70 + center[0]) * PIXEL)
+    )
+    return disk_kernel(reference, PIXEL, (70, 30), sampling)
+
+
+def inversion(center=(0.0, 0.0), mask=MASK, pupil=R):
+    return InteriorInversion(mask, AXIS, AXIS, PIXEL, pupil, r, kernel(center)[0])
 
 
 def waves_rms(estimate, truth, region):
@@ -54,16 +64,20 @@ def waves_rms(estimate, truth, region):
 
 
 def test_the_disk_kernel_has_the_disks_area_and_centre():
-    kernel, half = disk_kernel(r, (0.3, -0.2))
+    disk, half = kernel((0.3, -0.2))
     offsets = np.arange(-half, half + 1)
-    assert kernel.sum() == pytest.approx(1.0)
-    # 8 x 8 sub-pixels place the centre within a hundredth of a pixel.
-    assert np.sum(kernel * offsets[:, None]) == pytest.approx(0.3, abs=0.01)
-    assert np.sum(kernel * offsets[None, :]) == pytest.approx(-0.2, abs=0.01)
+    assert disk.sum() == pytest.approx(1.0)
+    # Exact pixel areas, weighted at the pixels' centres: the centroid within 0.005 pixel of
+    # the disk's centre (an edge pixel's own part lies off its centre; measured 0.0018).
+    assert np.sum(disk * offsets[:, None]) == pytest.approx(0.3, abs=5e-3)
+    assert np.sum(disk * offsets[None, :]) == pytest.approx(-0.2, abs=5e-3)
     # The second moment of a uniform disk, r^2 / 4 per axis about its centre, within the
     # pixel-centre sampling's 1/12 pixel^2.
-    spread = np.sum(kernel * offsets[None, :] ** 2) - np.sum(kernel * offsets[None, :]) ** 2
+    spread = np.sum(disk * offsets[None, :] ** 2) - np.sum(disk * offsets[None, :]) ** 2
     assert abs(spread - r**2 / 4) < 0.1
+    # Pixel-centre sampling: the pixels whose centres lie inside, equally weighted.
+    centres, _ = kernel(sampling=1)
+    assert np.count_nonzero(centres) == np.count_nonzero(offsets[:, None] ** 2 + offsets**2 < r**2)
 
 
 def test_the_average_keeps_harmonic_functions_and_adds_half_r_squared_to_rho_squared():
@@ -125,7 +139,7 @@ def test_segment_pistons_of_half_a_wave_and_tilts_are_recovered_on_each_segment(
         return 2 * np.pi * (smooth + (x > 0) * (0.48 + 0.03 * y / R))
 
     mask = inside(X, Y)
-    model = InteriorInversion(mask, AXIS, AXIS, PIXEL, R, r, (0.0, 0.0))
+    model = inversion(mask=mask)
     estimate, record = model.fit(brute_force_plain(phase, samples=8, inside=inside), 0.0)
     assert model.parts == 2 and record.used
     assert waves_rms(estimate, phase(X, Y), model.interior) < 1e-4
@@ -159,7 +173,7 @@ def test_the_noise_estimate_matches_added_noise_and_its_power_is_not_counted_as_
 
 def test_a_grid_with_too_few_interior_pixels_is_not_fitted():
     small = X**2 + Y**2 <= (r + 1.5) ** 2
-    model = InteriorInversion(small, AXIS, AXIS, PIXEL, r + 1.5, r, (0.0, 0.0))
+    model = inversion(mask=small, pupil=r + 1.5)
     estimate, record = model.fit(np.ones((N, N), dtype=complex), 0.0)
     assert estimate is None and not record.used and np.isnan(record.unexplained)
 

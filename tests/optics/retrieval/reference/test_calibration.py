@@ -132,7 +132,12 @@ def test_a_reference_tilt_is_estimated_from_the_frame_and_then_removed():
     estimate = estimate_reference_tilt(naive, frame)
     np.testing.assert_allclose(estimate, (sx, sy), atol=slope * 0.01)
     calibrated = Retriever(geometry, SAMPLING, "deconvolve", reference_tilt=estimate)
-    assert _error(calibrated.retrieve(frame)) < 1 / 1000
+    result = calibrated.retrieve(frame)
+    # Measured 3.8e-5 waves, the interior from the smooth-phase inversion of the demodulated
+    # lobe (1.2e-4 the solve alone; 1.2e-3 while the inversion's disk was sampled other than
+    # the solver's, which a tilted reference showed).
+    assert _error(result) < 1 / 5000
+    assert result.acceptance.interior == "smooth-phase inversion"
 
 
 def test_the_tilt_estimate_needs_a_deconvolving_retriever():
