@@ -48,6 +48,8 @@ SETTLED = 0.02
 #: After the first step, a residual this many times :data:`UNEXPLAINED_LIMIT` ends the fit:
 #: no further step brings it down to the limit (Table 1's cases 3 and 4: 0.07 and 0.04 waves).
 ROUGH_FACTOR = 30
+#: The normal equations' ridge, relative to their mean diagonal (:class:`LeastSquares`).
+RIDGE = 1e-12
 #: Pupil pixels by which a fit must move the reference's centre for the interior to take the
 #: fitted centre rather than the geometry's (see :func:`refine_interior`).
 CENTER_SHIFT = 0.1
@@ -129,6 +131,27 @@ def segment_modes(
     return np.array(modes).reshape(-1, *mask.shape), parts, labels
 
 
+class LeastSquares:
+    """The least-squares coefficients ``c`` of ``sum_i c_i A[i] ~ b`` for one design ``A``
+    (modes x samples), by its normal equations, a tiny ridge (:data:`RIDGE` of their mean
+    diagonal) guarding modes the samples do not tell apart.
+
+    Products by ``numpy.einsum`` (its own loops) and a 45 x 45 solve: a BLAS product or a
+    pseudo-inverse of the tall design rounds differently with the process's number of BLAS
+    threads (measured: ``pinv`` and its product under one thread and under two differ in the
+    last bits), and a map must repeat bit for bit in every process."""
+
+    def __init__(self, design: np.ndarray) -> None:
+        # Double precision: the normal equations square the design's condition (3e4 on the
+        # suite's hexagonal segments); the disk averages come in single precision.
+        self.design = design.astype(np.float64)
+        normal = np.einsum("ik,jk->ij", self.design, self.design)
+        self.normal = normal + RIDGE * np.trace(normal) / len(normal) * np.eye(len(normal))
+
+    def __call__(self, samples: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(self.normal, np.einsum("ij,j->i", self.design, samples))
+
+
 class InteriorInversion:
     """The interior inversion on one grid (module docstring), reusable over frames.
 
@@ -186,7 +209,7 @@ class InteriorInversion:
         jacobian = np.stack(
             [(self.average(self.support * m)[self.interior] / weight).real for m in self.modes]
         )
-        self.solve_phase = np.linalg.pinv(jacobian.T)
+        self.solve_phase = LeastSquares(jacobian)
         across = self.interior[:, 1:] & self.interior[:, :-1]
         down = self.interior[1:] & self.interior[:-1]
         self.pairs = (across, down)
@@ -197,7 +220,7 @@ class InteriorInversion:
             ],
             axis=1,
         )
-        self.solve_slopes = np.linalg.pinv(differences[self.sloped].T)
+        self.solve_slopes = LeastSquares(differences[self.sloped])
 
     def average(self, field: np.ndarray) -> np.ndarray:
         """``kappa (*) field``: each grid point's average of ``field`` over its disk."""
@@ -239,12 +262,12 @@ class InteriorInversion:
             ]
         )
         coefficients = np.zeros(len(self.modes))
-        coefficients[self.sloped] = self.solve_slopes @ slopes
+        coefficients[self.sloped] = self.solve_slopes(slopes)
         before, inside = math.inf, plain[self.interior]
         field = np.zeros(plain.shape, dtype=np.complex64)
         support = self.support > 0
         for step in range(MAX_STEPS + 1):
-            phase = coefficients @ self.on_support
+            phase = np.einsum("i,ij->j", coefficients, self.on_support)
             field[support] = np.exp(1j * phase)
             ratio = inside * self.average(field)[self.interior].conj()
             if step == 0:
@@ -255,7 +278,7 @@ class InteriorInversion:
             rough = step > 0 and unexplained > ROUGH_FACTOR * UNEXPLAINED_LIMIT
             if step == MAX_STEPS or rough or before - error < SETTLED * error:
                 break
-            coefficients += self.solve_phase @ left
+            coefficients += self.solve_phase(left)
             before = error
         record = InteriorFit(unexplained <= UNEXPLAINED_LIMIT, unexplained, noise, pixels)
         if not record.used:
