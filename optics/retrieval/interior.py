@@ -2,9 +2,11 @@
 
 Inside ``R - r`` the plain estimate ``P`` (the lobe read at the pupil, eq. 17) is the pupil
 field averaged over the reference disk, exactly: ``P = kappa (*) E`` with ``kappa`` the disk
-of radius ``r`` at the kernel's centre, and no rim enters.  Where the phase is smooth that
-average is inverted directly: ``E = S exp(i phi)`` with ``phi`` a polynomial of order
-:data:`ORDER` in ``(x / R, y / R)`` (Legendre products; ``S`` the support) is fitted to ``P``
+of radius ``r`` at the kernel's centre (sampled as the solver's model samples its reference),
+and no rim enters.  Where the phase is smooth that average is inverted directly:
+``E = S exp(i phi)`` with ``phi`` a polynomial of order :data:`ORDER` in ``(x / R, y / R)``
+(Legendre products; ``S`` the support; each part of a support that falls in parts, segments,
+with its own piston, tip and tilt) is fitted to ``P``
 on the interior by Gauss-Newton on the phase residual ``rho = arg(P conj(kappa (*) E))``,
 started from a least-squares fit of the wrapped phase differences of ``P`` (no unwrapping).
 The map there is ``phi`` plus ``rho`` smoothed over half the disk's radius (what the
@@ -15,9 +17,8 @@ off, and it never sees the rim, where another simulator's frame and our model di
 
 The interior is used only where the data say the phase is smooth: the residual's RMS beyond
 the frame's phase noise (``rho`` per pixel against the noise power per lag sample) at most
-:data:`UNEXPLAINED_LIMIT` waves.  Segment pistons and turbulence leave far more (0.07 and 0.04
-waves on Table 1's cases 3 and 4) and keep the deconvolved interior.  docs/methods.md §2.9
-gives the measurements.
+:data:`UNEXPLAINED_LIMIT` waves.  Turbulence leaves far more (0.04 waves on Table 1's case 4)
+and keeps the deconvolved interior.  docs/methods.md §2.9 gives the measurements.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ from tiwfs.optics.pupil.apertures import CircularPupil, transmission
 #: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
 ORDER = 8
 #: Waves of residual RMS, beyond the frame's phase noise, up to which the phase is smooth
-#: enough for the interior inversion (measured: 2.6e-5 to 4.4e-5 on noiseless HCIPy frames of
-#: Zernike terms, 1e-8 on Table 1's cases 1 and 2, 0.04 and 0.07 on cases 4 and 3).
+#: enough for the interior inversion (measured: 2.7e-5 to 4.4e-5 on noiseless HCIPy frames of
+#: Zernike terms, 1e-8 to 1.4e-7 on Table 1's cases 1 to 3, 0.04 on case 4's turbulence).
 UNEXPLAINED_LIMIT = 1e-4
 #: Most Gauss-Newton steps after the start.  The Jacobian is the one at zero phase (built once),
 #: so a steep phase converges linearly: 0.45 waves of coma, spherical and defocus left 1.4e-4,
@@ -46,7 +47,7 @@ UNEXPLAINED_LIMIT = 1e-4
 MAX_STEPS = 8
 SETTLED = 0.02
 #: After the first step, a residual this many times :data:`UNEXPLAINED_LIMIT` ends the fit:
-#: no further step brings it down to the limit (Table 1's cases 3 and 4: 0.07 and 0.04 waves).
+#: no further step brings it down to the limit (Table 1's case 4: 0.04 waves).
 ROUGH_FACTOR = 30
 #: The normal equations' ridge, relative to their mean diagonal (:class:`LeastSquares`).
 RIDGE = 1e-12

@@ -45,8 +45,8 @@ def test_our_supports_are_hcipys_apertures(aperture):
 
 # Measured (plain full / inner; deconvolved full / inner, the interior by the smooth-phase
 # inversion): binary 0.0119 / 0.0044, 0.0008 / 0.00011; supersampled 0.0122 / 0.0044,
-# 0.0018 / 0.00006; obscured + spiders 0.0130 / 0.0046, 0.0018 / 0.00006; pixel-integrated
-# 0.0122 / 0.0044, 0.0018 / 0.00006 (the solve alone: 0.0017 / 0.0017, 0.0018 / 0.0006,
+# 0.0018 / 0.00005; obscured + spiders 0.0130 / 0.0046, 0.0018 / 0.00005; pixel-integrated
+# 0.0122 / 0.0044, 0.0018 / 0.00005 (the solve alone: 0.0017 / 0.0017, 0.0018 / 0.0006,
 # 0.0019 / 0.0008, 0.0020 / 0.0009).
 NOISELESS = {
     "binary": {"supersample": 1},
@@ -81,7 +81,7 @@ def test_frames_at_1e9_photons_meet_the_acceptance(aperture):
 
 
 def test_hexagonal_segments_are_retrieved_better_than_plain():
-    # Measured: plain 0.0083 / 0.0037, deconvolved 0.0009 / 0.00005 (inner: the segments'
+    # Measured: plain 0.0083 / 0.0037, deconvolved 0.0009 / 0.00004 (inner: the segments'
     # parts farther than r from every edge, from the smooth-phase inversion; the solve alone
     # 0.0012 / 0.0014).
     setup = replace(SETUP, aperture="hexagonal")
@@ -219,7 +219,7 @@ def _harmonic_errors(aperture: str):
 
 
 # Measured (plain full / inner, deconvolved full / inner): circular 0.0075 / 0.00004, 0.0015 /
-# 0.00002; hexagonal 0.0062 / 0.00003, 0.0006 / 0.00002.
+# 0.00001; hexagonal 0.0062 / 0.00003, 0.0006 / 0.00002.
 @pytest.mark.parametrize("aperture", ["circular", "hexagonal"])
 def test_harmonic_aberrations_leave_plain_exact_inside_r_and_the_deconvolution_in_bounds(
     aperture,
@@ -237,7 +237,7 @@ def test_harmonic_aberrations_leave_plain_exact_inside_r_and_the_deconvolution_i
 # (0.0009-0.0010 waves, its model's misfit of another simulator's lobe amplified on
 # ill-conditioned modes, docs/methods.md §2.5) is far above plain's; the interior's
 # smooth-phase inversion of the disk's average (optics/retrieval/interior.py) is used on these
-# frames and measured 0.000024 and 0.000015 waves against plain's 0.000043 and 0.000029.
+# frames and measured 0.000011 and 0.000018 waves against plain's 0.000043 and 0.000029.
 @pytest.mark.parametrize("aperture", ["circular", "hexagonal"])
 def test_harmonic_aberrations_are_deconvolved_below_plain_inside_r(aperture):
     (plain_full, plain_inner), (full, inner), result = _harmonic_errors(aperture)
