@@ -27,11 +27,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.fft as sfft
 from numpy.polynomial import legendre
 from scipy import ndimage
 
 from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 
 #: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
 ORDER = 8
@@ -166,6 +166,9 @@ class InteriorInversion:
         ``R`` and ``r`` (m).
     kernel : ndarray
         The disk each plain value averages (:func:`disk_kernel`), ``(2h + 1)`` square.
+    backend : str
+        The transforms' back-end (:class:`~tiwfs.optics.retrieval.fft_plans.CirculantFilter`;
+        the solver's ``fft_backend``).
     """
 
     def __init__(
@@ -177,18 +180,21 @@ class InteriorInversion:
         pupil_radius: float,
         reference_radius: float,
         kernel: np.ndarray,
+        backend: str = "auto",
     ) -> None:
         distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
         self.interior = mask & (distance > reference_radius)
         self.smoothing = 0.5 * reference_radius / pixel
         self.half = kernel.shape[0] // 2
-        shape = tuple(n + 2 * self.half for n in mask.shape)
+        shape = tuple(fast_length(n + 2 * self.half) for n in mask.shape)
         padded = np.zeros(shape)
         padded[: kernel.shape[0], : kernel.shape[1]] = kernel
         # P[q] = sum_d E[q + d] kappa[d]: a correlation, the kernel's index d at -half .. half.
         spectrum = np.conj(np.fft.fft2(np.roll(padded, (-self.half, -self.half), (0, 1))))
-        # Single precision: its rounding (~1e-7 of the field) is 1e-8 waves of phase.
-        self.spectrum = spectrum.astype(np.complex64)
+        # Single precision, the solver's transforms: their rounding (~1e-7 of the field) is
+        # 1e-8 waves of phase.
+        self.filter = CirculantFilter(shape, np.ones(shape), backend=backend)
+        self.response = self.filter.response(spectrum)
         self.support = mask.astype(float)
         smooth = legendre_modes(x, y, pupil_radius, ORDER)
         segments, self.parts, labels = segment_modes(mask, x, y, pupil_radius)
@@ -225,11 +231,9 @@ class InteriorInversion:
 
     def average(self, field: np.ndarray) -> np.ndarray:
         """``kappa (*) field``: each grid point's average of ``field`` over its disk."""
-        padded = np.zeros(self.spectrum.shape, dtype=np.complex64)
+        padded = np.zeros(self.filter.shape, dtype=np.complex64)
         padded[: field.shape[0], : field.shape[1]] = field
-        spectrum = sfft.fft2(padded, workers=1, overwrite_x=True)
-        spectrum *= self.spectrum
-        out = sfft.ifft2(spectrum, workers=1, overwrite_x=True)
+        out = self.filter.apply(padded, self.response, project=False)
         return out[: field.shape[0], : field.shape[1]]
 
     def _start_pistons(self, ratio: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
@@ -333,6 +337,7 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
             geometry.pupil_radius,
             radius,
             disk_kernel(CircularPupil(radius, center=(cx, cy)), pixel, whole, sampling)[0],
+            solver.fft_backend,
         )
         solver.interior_inversion = cached = (key, inversion)
     inversion = cached[1]
