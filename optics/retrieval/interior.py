@@ -184,7 +184,12 @@ class InteriorInversion:
     ) -> None:
         distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
         self.interior = mask & (distance > reference_radius)
+        self.pixels = int(self.interior.sum())
+        # The residual's smoothing over r / 2, normalised over the interior alone: its weight.
         self.smoothing = 0.5 * reference_radius / pixel
+        self.smoothed_weight = np.maximum(
+            ndimage.gaussian_filter(self.interior.astype(float), self.smoothing), 1e-12
+        )
         self.half = kernel.shape[0] // 2
         shape = tuple(fast_length(n + 2 * self.half) for n in mask.shape)
         padded = np.zeros(shape)
@@ -195,7 +200,7 @@ class InteriorInversion:
         # 1e-8 waves of phase.
         self.filter = CirculantFilter(shape, np.ones(shape), backend=backend)
         self.response = self.filter.response(spectrum)
-        self.support = mask.astype(float)
+        self.support = mask
         smooth = legendre_modes(x, y, pupil_radius, ORDER)
         segments, self.parts, labels = segment_modes(mask, x, y, pupil_radius)
         self.interior_parts = labels[self.interior]
@@ -212,9 +217,9 @@ class InteriorInversion:
         self.interior_on_support = self.interior[mask]
         # The linearised model: a phase change delta of E moves the plain phase by about
         # (kappa (*) S delta) / (kappa (*) S) inside the interior.
-        weight = self.average(self.support)[self.interior]
+        weight = self.average(mask)[self.interior]
         jacobian = np.stack(
-            [(self.average(self.support * m)[self.interior] / weight).real for m in self.modes]
+            [(self.average(mask * m)[self.interior] / weight).real for m in self.modes]
         )
         self.solve_phase = LeastSquares(jacobian)
         across = self.interior[:, 1:] & self.interior[:, :-1]
@@ -242,9 +247,9 @@ class InteriorInversion:
         the ratio they leave.  A least-squares piston would split a half-wave step across
         the phase's cut at +-pi; inside ``R - r`` a part's disks see that part alone, so a
         piston multiplies the model there by its phase factor."""
-        offsets = np.zeros(self.parts)
-        for part in range(self.parts):
-            offsets[part] = np.angle(np.sum(ratio[self.interior_parts == part + 1]))
+        sums = np.bincount(self.interior_parts, ratio.real, self.parts + 1)
+        sums = sums + 1j * np.bincount(self.interior_parts, ratio.imag, self.parts + 1)
+        offsets = np.angle(sums[1:])  # labels run from 1
         coefficients[0] += offsets[0]
         first_piston = len(self.modes) - 3 * (self.parts - 1)
         coefficients[first_piston::3] += offsets[1:] - offsets[0]
@@ -254,7 +259,7 @@ class InteriorInversion:
         """The interior's phase (radians, on :attr:`interior`; ``None`` where not used) from
         the plain estimate ``plain``, and the record; ``noise_power`` is the frame's noise
         power per lag sample, in the units of ``plain`` squared."""
-        pixels = int(self.interior.sum())
+        pixels = self.pixels
         modulus = np.abs(plain[self.interior])
         if not self.usable or not np.all(modulus > 0):
             return None, InteriorFit(False, math.nan, math.nan, pixels)
@@ -270,10 +275,9 @@ class InteriorInversion:
         coefficients[self.sloped] = self.solve_slopes(slopes)
         before, inside = math.inf, plain[self.interior]
         field = np.zeros(plain.shape, dtype=np.complex64)
-        support = self.support > 0
         for step in range(MAX_STEPS + 1):
             phase = np.einsum("i,ij->j", coefficients, self.on_support)
-            field[support] = np.exp(1j * phase)
+            field[self.support] = np.exp(1j * phase)
             ratio = inside * self.average(field)[self.interior].conj()
             if step == 0:
                 ratio = self._start_pistons(ratio, coefficients)
@@ -292,8 +296,7 @@ class InteriorInversion:
         # the disk's spectral zeros are not read as phase).
         residual = np.zeros(plain.shape)
         residual[self.interior] = left
-        smooth = ndimage.gaussian_filter(residual, self.smoothing)
-        smooth /= np.maximum(ndimage.gaussian_filter(self.interior * 1.0, self.smoothing), 1e-12)
+        smooth = ndimage.gaussian_filter(residual, self.smoothing) / self.smoothed_weight
         return phase[self.interior_on_support] + smooth[self.interior], record
 
 
