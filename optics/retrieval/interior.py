@@ -4,10 +4,10 @@ Inside ``R - r`` the plain estimate ``P`` (the lobe read at the pupil, eq. 17) i
 field averaged over the reference disk, exactly: ``P = kappa (*) E`` with ``kappa`` the disk
 of radius ``r`` at the kernel's centre (sampled as the solver's model samples its reference),
 and no rim enters.  Where the phase is smooth that average is inverted directly:
-``E = S exp(i phi)`` with ``phi`` a polynomial of order :data:`ORDER` in ``(x / R, y / R)``
-(Legendre products; ``S`` the support; each part of a support that falls in parts, segments,
-with its own piston, tip and tilt) is fitted to ``P``
-on the interior by Gauss-Newton on the phase residual ``rho = arg(P conj(kappa (*) E))``,
+``E = S exp(i phi)`` with ``phi`` a polynomial of order 8 in ``(x / R, y / R)`` (the
+:data:`MODES` first Noll Zernikes, which span it; ``S`` the support; each part of a support
+that falls in parts, segments, with its own piston, tip and tilt) is fitted to ``P`` on the
+interior by Gauss-Newton on the phase residual ``rho = arg(P conj(kappa (*) E))``,
 started from a least-squares fit of the wrapped phase differences of ``P`` (no unwrapping).
 The map there is ``phi`` plus ``rho`` smoothed over half the disk's radius (what the
 polynomial leaves, read as the plain method reads it).  A disk's average leaves harmonic
@@ -27,14 +27,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.polynomial import legendre
 from scipy import ndimage
 
 from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+from tiwfs.optics.pupil.zernike import zernike_basis
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 
-#: Highest total order of the Legendre products fitted to the interior's phase (45 terms).
-ORDER = 8
+#: Noll Zernikes fitted to the interior's phase: every radial order up to 8 (they span the
+#: polynomials of total degree 8 in x and y).
+MODES = 45
 #: Waves of residual RMS, beyond the frame's phase noise, up to which the phase is smooth
 #: enough for the interior inversion (measured: 2.7e-5 to 4.4e-5 on noiseless HCIPy frames of
 #: Zernike terms, 1e-8 to 1.4e-7 on Table 1's cases 1 to 3, 0.04 on case 4's turbulence).
@@ -98,22 +99,6 @@ def disk_kernel(
     rows, columns = (offsets + whole[0]) * pixel, (offsets + whole[1]) * pixel
     kernel = transmission(reference, columns[None, :], rows[:, None], pixel, sampling)
     return kernel / kernel.sum(), half
-
-
-def legendre_modes(x: np.ndarray, y: np.ndarray, radius: float, order: int) -> np.ndarray:
-    """``P_i(x / R) P_j(y / R)`` for ``i + j <= order`` on the grid, shape ``(J, ny, nx)``; the
-    first is the constant."""
-    unit = np.eye(order + 1)
-    along_x = [legendre.legval(x / radius, unit[i]) for i in range(order + 1)]
-    along_y = [legendre.legval(y / radius, unit[j]) for j in range(order + 1)]
-    return np.stack(
-        [
-            along_y[j][:, None] * along_x[i][None, :]
-            for total in range(order + 1)
-            for i in range(total + 1)
-            for j in [total - i]
-        ]
-    )
 
 
 def segment_modes(
@@ -201,7 +186,7 @@ class InteriorInversion:
         self.filter = CirculantFilter(shape, np.ones(shape), backend=backend)
         self.response = self.filter.response(spectrum)
         self.support = mask
-        smooth = legendre_modes(x, y, pupil_radius, ORDER)
+        smooth = zernike_basis(range(1, MODES + 1), x[None, :], y[:, None], pupil_radius)
         segments, self.parts, labels = segment_modes(mask, x, y, pupil_radius)
         self.interior_parts = labels[self.interior]
         self.modes = np.concatenate([smooth, segments])

@@ -14,7 +14,6 @@ from tiwfs.optics.retrieval.interior import (
     UNEXPLAINED_LIMIT,
     InteriorInversion,
     disk_kernel,
-    legendre_modes,
 )
 from tiwfs.optics.retrieval.retriever import Retriever
 
@@ -89,11 +88,6 @@ def test_the_average_keeps_harmonic_functions_and_adds_half_r_squared_to_rho_squ
     squared = (X**2 + Y**2) / R**2
     expected = squared[inner] + r**2 / 2 / R**2
     assert np.allclose(model.average(squared)[inner].real, expected, atol=2e-4)
-
-
-def test_legendre_modes_start_with_the_constant_and_count_the_orders():
-    modes = legendre_modes(AXIS, AXIS, R, 8)
-    assert modes.shape == (45, N, N) and np.all(modes[0] == 1)
 
 
 @pytest.mark.parametrize("center", [(0.0, 0.0), (0.37, -0.21)])
