@@ -78,6 +78,12 @@ def register(commands) -> None:
         help="deconvolving methods: keep the header's reference geometry, fit nothing",
     )
     retrieve.add_argument(
+        "--no-interior",
+        action="store_true",
+        help="deconvolving methods: keep the solve's map inside R - r everywhere, not the "
+        "smooth-phase inversion of the reference disk's average where the phase is smooth",
+    )
+    retrieve.add_argument(
         "--pixel-pitch",
         type=bounded_length("--pixel-pitch"),
         default=None,
@@ -141,6 +147,7 @@ def run(args: argparse.Namespace) -> int:
         allow_overlap=args.allow_overlap,
         regularization=args.regularization,
         self_calibration=not args.no_self_calibration,
+        interior=not args.no_interior,
     )
     if stepped:
         retriever = Retriever.for_frames(frames, steps, args.method, options=options)

@@ -192,6 +192,9 @@ def test_our_periodic_frame_records_the_pixel_centre_model(tmp_path, capsys):
     # Defocus alone is smooth: the map's interior is the disk average's inversion, and says so.
     assert summary["guard"]["interior"] == header["INTERIOR"] == "smooth-phase inversion"
     assert 0 <= summary["guard"]["interior_unexplained_waves"] < 1e-4
+    # --no-interior keeps the solve's own interior, and says that instead.
+    solve, _ = _retrieve_json(capsys, [str(frame), "--no-interior"])
+    assert solve["guard"]["interior"] == "deconvolved"
 
 
 def test_a_finite_detector_frame_records_the_band_model_its_fit_and_taper(tmp_path, capsys):
