@@ -7,14 +7,16 @@ from the same point, on the same scaled program (``solver/nlp.py``: the same var
 their scaling, bounds, constraint rows and objective, the mean square WFE over its start
 value), by:
 
-* the Gauss-Newton SQP (``DesignProblem.solve(method="sqp")``: casadi's sqpmethod, each step
-  qpOASES's QP with the Hessian ``2 J^T J / N`` from the exact residual Jacobian plus the
-  constraint rows' exact curvature; what ``tiwfs optimize`` does for a least-squares study);
+* the Gauss-Newton SQP (``DesignProblem.solve(method="sqp")``, ``solver/gauss_newton.py``:
+  each iterate one call of the compiled derivatives, each step qpOASES's QP with the Hessian
+  ``2 J^T J / N`` from the exact residual Jacobian plus the constraint rows' curvature, by
+  central differences of their exact Jacobian; what ``tiwfs optimize`` does for a
+  least-squares study);
 * IPOPT through casadi with the same Gauss-Newton Hessian (the study's IPOPT options; IPOPT
   derives its own first derivatives from the same expressions, in its set-up);
 * scipy SLSQP with the exact derivatives of the same program (``DesignProblem.solve_scipy(
   exact=True)``: the objective's gradient and the constraints' Jacobian by the one compiled
-  function ``ScaledNlp.derivatives`` the SQP is given as its ``jac_fg``; BFGS for the
+  function ``ScaledNlp.derivatives`` the SQP evaluates its iterates with; BFGS for the
   curvature);
 * with ``--finite-differences``, SLSQP with finite differences of the same compiled values.
 
@@ -27,9 +29,9 @@ from its iterates' trace (the casadi solvers' per-iteration callback, scipy's
 ``callback``):
 
 * ``(a) [s]``: from the solver's call, the shared derivative construction excluded; the
-  solver's own set-up is in it (``own set-up [s]``: the SQP's Hessian function, with the
-  rows' symbolic curvature, and casadi's solver object with qpOASES; IPOPT's Hessian and
-  derivatives; SLSQP's, its compiled values function, is not split out);
+  solver's own set-up is in it (``own set-up [s]``: the SQP's rows' Jacobian function and
+  its QP object with qpOASES; IPOPT's Hessian and derivatives; SLSQP's, its compiled
+  values function, is not split out);
 * ``(b) [s]``: the same with the shared construction added (the whole cost of a solve).
 
 A solver that never gets there is shown so, with its final objective.  Where SLSQP does not
@@ -37,8 +39,9 @@ reach the target, the second row of each start times every solver to SLSQP's own
 lowest feasible iterate's objective, median over the repeats; 0.1 %).  Each solve is repeated
 (``--repeats``, interleaved: SQP, IPOPT, SLSQP, ... again) and medians shown; ``x`` is
 SLSQP's median over the solver's, in the column beside it.  ``iter``: iterations; ``evals``:
-calls of the values function, ``derivs``: of the derivatives (the SQP's ``jac_fg``, and
-``+h`` its Hessian; scipy's ``nfev`` and ``njev``).  The load average is printed before each
+calls of the values function, ``derivs``: of the derivatives (``+h``: Hessians, the SQP's
+rows' curvature by differences or IPOPT's Hessian function; scipy's ``nfev`` and ``njev``).
+The load average is printed before each
 study and at the end; compare the ratios, taken in the same run.
 
 ``--resolve`` adds, under the SQP's and IPOPT's rows, a second solve of the same problem
@@ -76,10 +79,15 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "analysis/examples"
 STUDIES = ("optimize_achromat.toml", "optimize_m2.toml", "optimize_singlet.toml")
 #: Within this fraction of the target objective, and constraints met to this of their bound.
 OBJECTIVE_TOLERANCE, FEASIBILITY = 1e-3, 1e-6
-#: casadi's per-function statistics of each share of :func:`profile_once`.
-CASADI_FUNCTIONS = {
-    "evaluations": ("nlp_f", "nlp_g", "nlp_fg"),
-    "derivatives": ("nlp_grad_f", "nlp_jac_g", "nlp_jac_fg", "nlp_hess_l"),
+#: Each solver's statistics (``n_call_*``, ``t_wall_*``) of each share of
+#: :func:`profile_once`: the SQP's own parts, casadi's functions for IPOPT.
+COUNTED = {
+    "sqp": {"evaluations": (), "derivatives": ("evaluate",), "hessians": ("curvature",)},
+    "ipopt": {
+        "evaluations": ("nlp_f", "nlp_g", "nlp_fg"),
+        "derivatives": ("nlp_grad_f", "nlp_jac_g", "nlp_jac_fg"),
+        "hessians": ("nlp_hess_l",),
+    },
 }
 SQP, IPOPT, SLSQP, FD = (
     "Gauss-Newton SQP, exact",
@@ -129,15 +137,12 @@ def run_once(name: str, spec, make, resolve: bool = False) -> Run:
     shared = build_shared(problem, name)
     if name in (SQP, IPOPT):
         outcome, trace = traced_solve(problem, name, spec)
-        stats = problem.stats
-        calls = {kind: sum(stats.get(f"n_call_{n}", 0) for n in names)
-                 for kind, names in CASADI_FUNCTIONS.items()}  # fmt: skip
-        hessians = stats.get("n_call_nlp_hess_l", 0)
+        calls = shares(problem.stats, name, "n_call")
         again = traced_solve(problem, name, spec) if resolve else None
         resolved = None if again is None else (again[0].extra["setup_seconds"], again[1])
         return Run(shared, trace, outcome.objective_final, outcome.seconds,
                    outcome.extra["setup_seconds"], outcome.iterations, calls["evaluations"],
-                   calls["derivatives"] - hessians, hessians, resolved)  # fmt: skip
+                   calls["derivatives"], calls["hessians"], resolved)  # fmt: skip
     iterates: list = []
     result = problem.solve_scipy(max_iterations=spec.max_iterations, exact=name == SLSQP,
                                  trace=iterates)  # fmt: skip
@@ -150,6 +155,14 @@ def run_once(name: str, spec, make, resolve: bool = False) -> Run:
     return Run(shared, trace, result["objective_final"], result["seconds"], None,
                result["iterations"], result["function_evaluations"],
                result["derivative_evaluations"], None)  # fmt: skip
+
+
+def shares(stats: dict, name: str, kind: str) -> dict:
+    """The solver ``name``'s statistics ``kind`` (``n_call`` or ``t_wall``) summed by share
+    (:data:`COUNTED`)."""
+    counted = COUNTED["sqp" if name == SQP else "ipopt"]
+    return {share: sum(stats.get(f"{kind}_{n}", 0) for n in names)
+            for share, names in counted.items()}  # fmt: skip
 
 
 def traced_solve(problem: DesignProblem, name: str, spec) -> tuple[OptimizationOutcome, list]:
@@ -181,13 +194,13 @@ def profile_once(name: str, spec, make) -> dict[str, float]:
         options = None if name == SQP else HESSIANS[spec.hessian]
         outcome = problem.solve(max_iterations=spec.max_iterations, tolerance=spec.tolerance,
                                 options=options, method=method)  # fmt: skip
-        stats = problem.stats
-        shares = {kind: sum(stats.get(f"t_wall_{n}", 0.0) for n in names)
-                  for kind, names in CASADI_FUNCTIONS.items()}  # fmt: skip
-        count = sum(stats.get(f"n_call_{n}", 0) for n in CASADI_FUNCTIONS["evaluations"])
-        total, solve = outcome.seconds, stats["t_wall_solve"]
-        return {"shared": shared, "set-up": outcome.extra["setup_seconds"], **shares,
-                "solver": solve - sum(shares.values()), "total": total, "count": count}  # fmt: skip
+        spent = shares(problem.stats, name, "t_wall")
+        spent["derivatives"] += spent.pop("hessians")
+        count = shares(problem.stats, name, "n_call")
+        total, solve = outcome.seconds, problem.stats["t_wall_solve"]
+        return {"shared": shared, "set-up": outcome.extra["setup_seconds"], **spent,
+                "solver": solve - sum(spent.values()), "total": total,
+                "count": count["evaluations"] + count["derivatives"]}  # fmt: skip
     spent = {"evaluations": 0.0, "derivatives": 0.0, "first": None, "count": 0}
     functions = ScaledNlp.functions
 
@@ -330,8 +343,8 @@ def main() -> None:
             for name, final, total in print_start(f"{file[9:-5]}, {label}", runs):
                 whole.setdefault(file, {n: [] for n in solvers})[name].append((final, total))
     if args.profile:
-        print("where each solve's time goes (one solve each, seconds; count: objective "
-              "evaluations; total: the solver's call, shared excluded):")  # fmt: skip
+        print("where each solve's time goes (one solve each, seconds; count: calls evaluating the "
+              "objective; total: the solver's call, shared excluded):")  # fmt: skip
         keys = ("shared", "set-up", "evaluations", "derivatives", "solver", "total")
         print(
             f"{'study, start':26s} {'solver':26s} "

@@ -6,12 +6,12 @@ start (:func:`sensitivity_scale`): a lens's curvatures move its wavefront a thou
 more per unit of their range than its centre thicknesses do, and IPOPT on the range-scaled
 problem spent 47-81 iterations (a third of them in line searches of nine backtracks) where
 the sensitivity-scaled one needs 14-21.  :class:`ScaledNlp` holds ``y``, the objective, the
-constraint rows and their bounds, once, for IPOPT (:meth:`ScaledNlp.ipopt`), the SQP
-(:meth:`ScaledNlp.sqp`) and scipy's SLSQP (:meth:`ScaledNlp.functions`): the same program;
-the SQP and SLSQP call the same compiled exact first derivatives
-(:attr:`ScaledNlp.derivatives`, built once per program).  The Gauss-Newton Hessian function
-and each solver object (casadi's ``nlpsol``) are kept on the program by their options too, so
-that a re-solve or a multi-start on one program builds them once.
+constraint rows and their bounds, once, for IPOPT (:meth:`ScaledNlp.ipopt`), the
+Gauss-Newton SQP (:meth:`ScaledNlp.sqp`) and scipy's SLSQP (:meth:`ScaledNlp.functions`):
+the same program; the SQP and SLSQP call the same compiled exact first derivatives
+(:attr:`ScaledNlp.derivatives`, built once per program).  IPOPT's Gauss-Newton Hessian
+function and each solver object are kept on the program by their options too, so that a
+re-solve or a multi-start on one program builds them once.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import contextlib
 import functools
 import json
 import os
-import re
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -38,7 +37,8 @@ ROW_BOUNDS = {"==": (0.0, 0.0), "<=": (-np.inf, -INSIDE), ">=": (INSIDE, np.inf)
 #: solved: each KKT residual of the scaled program (objective over its start value, rows
 #: over their bounds) at most this (IPOPT's default ``acceptable_tol``).
 ACCEPTABLE = 1e-6
-#: The solvers' return statuses in words (IPOPT's names, which casadi's sqpmethod shares).
+#: The solvers' return statuses in words (IPOPT's names, which the SQP shares, and its own
+#: QP failure).
 STATUS = {
     "Solve_Succeeded": "solved",
     "Solved_To_Acceptable_Level": "solved to IPOPT's acceptable level",
@@ -48,9 +48,10 @@ STATUS = {
     "Maximum_CpuTime_Exceeded": "time limit reached before convergence",
     "Search_Direction_Becomes_Too_Small": "search direction too small (stalled)",
     "Invalid_Number_Detected": "invalid number (NaN or inf) in the model: a ray fails",
+    "Qp_Failed": "the step's QP failed (qpOASES): the rows' linearisation may be infeasible",
 }
 STALL = "Search_Direction_Becomes_Too_Small"
-#: sqpmethod's stops short of its tolerance: a stall, judged by the first-order test, and
+#: The SQP's stops short of its tolerance: a stall, judged by the first-order test, and
 #: the iteration limit, a failure whatever the residuals (as IPOPT's iteration limit is).
 SHORT_STOPS = (STALL, "Maximum_Iterations_Exceeded")
 
@@ -86,28 +87,48 @@ class ScaledNlp:
     constraints: tuple
     lower_y: np.ndarray
     upper_y: np.ndarray
-    jacobian_y: Any = None  # residuals by y, for the Gauss-Newton Hessian
-    #: :meth:`gauss_newton`'s functions, by ``(weight, triangle)``.
-    _hessians: dict = field(default_factory=dict, init=False, repr=False)
+    #: For a least-squares objective ``f = weight |residuals|^2``: the residuals of ``y``,
+    #: their Jacobian by ``y`` (the Gauss-Newton Hessian ``2 weight J^T J``) and the weight.
+    residuals: Any = None
+    jacobian_y: Any = None
+    weight: float | None = None
     #: :meth:`sqp`'s and :meth:`ipopt`'s solvers and iteration callbacks, by their options.
     _solvers: dict = field(default_factory=dict, init=False, repr=False)
 
     @functools.cached_property
     def derivatives(self) -> Any:
-        """``(y, p) -> (f, grad f, g, jac g)`` compiled once: the exact first derivatives the
-        SQP (sqpmethod's ``jac_fg``), SLSQP (:meth:`functions`) and the first-order test
-        (:meth:`first_order`) call, so that each solve is given them rather than deriving its
-        own (``p`` is empty: sqpmethod's signature)."""
+        """``y -> (f, grad f, g, jac g)``, and for a least-squares objective ``jac r`` (the
+        residuals' Jacobian) fifth, compiled once: the exact first derivatives the SQP
+        (its whole evaluation of an iterate), SLSQP (:meth:`functions`) and the first-order
+        test (:meth:`first_order`) call, so that each solve is given the same ones.  For
+        least squares the gradient is ``2 weight J^T r`` from the one forward sweep that
+        gives ``J`` (the same numbers as the reverse sweep, to rounding, at the cost of
+        ``J`` alone)."""
         import casadi
 
-        gradient, jacobian = casadi.gradient(self.f, self.y), casadi.jacobian(self.g, self.y)
-        return casadi.Function(
-            "nlp_jac_fg",
-            [self.y, casadi.MX.sym("p", 0, 1)],
-            [self.f, gradient, self.g, jacobian],
-            ["x", "p"],
-            ["f", "grad_f", "g", "jac_g"],
-        )
+        outputs = [self.f, None, self.g, self._jac_g]
+        if self.jacobian_y is None:
+            outputs[1] = casadi.gradient(self.f, self.y)
+        else:
+            outputs[1] = 2 * self.weight * casadi.mtimes(self.jacobian_y.T, self.residuals)
+            outputs.append(self.jacobian_y)
+        return casadi.Function("nlp_derivatives", [self.y], outputs)
+
+    @functools.cached_property
+    def _jac_g(self) -> Any:
+        """The rows' Jacobian by ``y``, an expression shared by :attr:`derivatives` and
+        :attr:`row_jacobian`."""
+        import casadi
+
+        return casadi.jacobian(self.g, self.y)
+
+    @functools.cached_property
+    def row_jacobian(self) -> Any:
+        """``y -> jac g`` compiled alone (the rows are a few rays: 2 % of an evaluation's
+        cost), for the SQP's central differences of the rows' curvature."""
+        import casadi
+
+        return casadi.Function("nlp_row_jacobian", [self.y], [self._jac_g])
 
     @functools.cached_property
     def values(self) -> Any:
@@ -130,39 +151,21 @@ class ScaledNlp:
         excess = np.maximum(rows - upper, lower - rows)
         return float(max(excess.max(initial=0.0), 0.0))
 
-    def gauss_newton(self, weight: float, triangle: bool = True) -> Any:
-        """``hess_lag``: ``2 weight J^T J`` for the objective and the rows' exact curvature
-        times their multipliers.
-
-        Parameters
-        ----------
-        weight : float
-            The objective's factor: the mean square's ``scale**2 / N``.
-        triangle : bool
-            The upper triangle only (IPOPT's) or the whole matrix (sqpmethod's).
-
-        Returns
-        -------
-        casadi.Function
-            ``(y, p, sigma, lam) -> hessian``, built once per ``(weight, triangle)`` and kept.
-        """
-        key = (float(weight), bool(triangle))
-        if key not in self._hessians:
-            self._hessians[key] = self._build_gauss_newton(*key)
-        return self._hessians[key]
-
-    def _build_gauss_newton(self, weight: float, triangle: bool) -> Any:
+    @functools.cached_property
+    def gauss_newton(self) -> Any:
+        """IPOPT's ``hess_lag``: the upper triangle of ``2 weight J^T J`` for the objective
+        and the rows' exact curvature (differentiated symbolically) times their
+        multipliers, ``(y, p, sigma, lam) -> hessian``, built once and kept."""
         import casadi
 
         sigma = casadi.MX.sym("sigma")
         lam = casadi.MX.sym("lam", self.g.shape[0])
         jacobian = self.jacobian_y
-        hessian = sigma * 2 * weight * casadi.mtimes(jacobian.T, jacobian)
+        hessian = sigma * 2 * self.weight * casadi.mtimes(jacobian.T, jacobian)
         if self.g.shape[0]:
             hessian += casadi.hessian(casadi.dot(lam, self.g), self.y)[0]
         p = casadi.MX.sym("p", 0, 1)
-        hessian = casadi.triu(hessian) if triangle else hessian
-        return casadi.Function("hess_lag", [self.y, p, sigma, lam], [hessian])
+        return casadi.Function("hess_lag", [self.y, p, sigma, lam], [casadi.triu(hessian)])
 
     def _kept_solver(
         self, key: tuple, build: Callable[[dict], Any], options: dict, on_iterate: Callable | None
@@ -197,67 +200,53 @@ class ScaledNlp:
             hessian = "exact"
         return {
             "method": method,
-            "name": "Gauss-Newton SQP, casadi sqpmethod with qpOASES"
-            if method == "sqp"
-            else "IPOPT",
+            "name": "Gauss-Newton SQP, QPs by qpOASES" if method == "sqp" else "IPOPT",
             "hessian": hessian,
             "tolerance": float(tolerance),
             "max_iterations": int(max_iterations),
             "inequality_inside": INSIDE,
         }
 
-    def sqp(
-        self, weight: float, settings: dict, on_iterate: Callable | None, plugin: dict | None = None
-    ):
-        """casadi's ``sqpmethod`` on the program: a Gauss-Newton SQP, each step the QP (by
-        qpOASES) of the rows' linearisation with the Hessian :meth:`gauss_newton` (the
-        objective's ``2 weight J^T J`` and the rows' exact curvature: without it the SQP
-        crept linearly along a curved active row, 82-96 iterations for 5-6 on the disc
-        projection), a line search on the l1 merit.  Its stop is the exact first-order one
-        (the gradient and the rows' Jacobian are exact; only the objective's curvature is
-        Gauss-Newton's).  ``plugin``: further sqpmethod options (casadi's
-        common ones, ``jit``, ``expand``, ... and sqpmethod's own); one it does not know is a
-        :class:`ValueError` naming it.
+    def sqp(self, settings: dict, on_iterate: Callable | None, plugin: dict | None = None):
+        """The Gauss-Newton SQP on the program
+        (:class:`~tiwfs.analysis.optimization.solver.gauss_newton.GaussNewtonSqp`): each
+        iterate one call of :attr:`derivatives`, each step the QP (qpOASES) of the rows'
+        linearisation with the Hessian ``2 weight J^T J`` plus the rows' curvature (without
+        it the SQP crept linearly along a curved active row, 82-96 iterations for 5-6 on the
+        disc projection), a line search on the l1 merit.  Its stop is the exact first-order
+        one (the gradient and the rows' Jacobian are exact; only the objective's curvature
+        is Gauss-Newton's).  ``settings`` and ``plugin`` are
+        :class:`~tiwfs.analysis.optimization.solver.gauss_newton.SqpSettings`' fields; one
+        it does not have is a :class:`ValueError` naming it.
 
         Returns
         -------
-        tuple
-            casadi's ``nlpsol`` object, built once per ``weight``, ``settings`` and
-            ``plugin`` and kept on the program (a re-solve reuses it), and its iteration
-            callback (None without ``on_iterate``).
+        GaussNewtonSqp
+            Built once per settings and kept on the program (a re-solve reuses it and its
+            QP), pointed at this solve's ``on_iterate``.
         """
-        import casadi
+        from tiwfs.analysis.optimization.solver.gauss_newton import GaussNewtonSqp, SqpSettings
 
-        options: dict[str, Any] = {
-            "qpsol": "qpoases",
-            "qpsol_options": {"printLevel": "none", "error_on_fail": False},
-            "print_header": False,
-            "print_iteration": False,
-            "print_status": False,
-            "print_time": False,
-            "error_on_fail": False,
-            **settings,
-            **(plugin or {}),
-        }
+        chosen = SqpSettings.from_options({**settings, **(plugin or {})})
+        key = json.dumps(["sqp", repr(chosen)])
+        if key not in self._solvers:
+            import casadi
 
-        def build(options: dict) -> Any:
-            hessian = self.gauss_newton(weight, triangle=False)
-            options = {**options, "hess_lag": hessian, "jac_fg": self.derivatives}
-            nlp = {"x": self.y, "f": self.f, "g": self.g}
-            try:
-                with _quiet_stdout():  # qpOASES prints its licence banner when it is built
-                    return casadi.nlpsol("design", "sqpmethod", nlp, options)
-            except RuntimeError as error:
-                unknown = re.search(r"Unknown option: (\S+)", str(error))
-                if unknown is None:
-                    raise
-                raise ValueError(
-                    f"plugin option {unknown.group(1)!r} is not one casadi's sqpmethod (the "
-                    f"Gauss-Newton SQP) understands; it is IPOPT's or misspelt: give it with "
-                    f'method "ipopt", or leave it out'
-                ) from None
-
-        return self._kept_solver(("sqp", float(weight), options), build, options, on_iterate)
+            n, m = self.y.shape[0], self.g.shape[0]
+            shape = {"h": casadi.Sparsity.dense(n, n), "a": casadi.Sparsity.dense(m, n)}
+            # qpOASES prints its licence banner when its first problem is set up, at the
+            # first call: made here, on a problem of zeros, with the output sent away.
+            with _quiet_stdout():
+                qp = casadi.conic(
+                    "step", "qpoases", shape, {"printLevel": "none", "error_on_fail": False}
+                )
+                qp(h=np.eye(n), a=np.zeros((m, n)), lba=-1.0, uba=1.0, lbx=-1.0, ubx=1.0)
+            self._solvers[key] = GaussNewtonSqp(
+                self.derivatives, self.row_jacobian, self.weight, m, chosen, qp
+            )
+        solver = self._solvers[key]
+        solver.on_iterate = on_iterate
+        return solver
 
     def first_order(self, result: dict) -> dict[str, float]:
         """The KKT residuals at a solver's ``result`` (``x``, ``lam_g``, ``lam_x``; casadi's
@@ -269,7 +258,7 @@ class ScaledNlp:
         y = np.asarray(result["x"], dtype=float).ravel()
         lam_g = np.asarray(result["lam_g"], dtype=float).ravel()
         lam_x = np.asarray(result["lam_x"], dtype=float).ravel()
-        _, gradient, rows, jacobian = self.derivatives(y, [])
+        _, gradient, rows, jacobian = self.derivatives(y)[:4]
         rows = np.asarray(rows, dtype=float).ravel()
         stationarity = np.asarray(gradient, dtype=float).ravel() + lam_x
         if rows.size:
@@ -291,7 +280,7 @@ class ScaledNlp:
         }
 
     def short_stop(self, return_status: str, result: dict) -> tuple[str, dict] | None:
-        """For an sqpmethod stop short of its tolerance (:data:`SHORT_STOPS`): the status in
+        """For an SQP stop short of its tolerance (:data:`SHORT_STOPS`): the status in
         words and the record of the first-order residuals (:meth:`first_order`).  A stall
         is ``"solved to the acceptable level: ..."`` where every residual is at most
         :data:`ACCEPTABLE`, the stop and the residual that failed otherwise; the iteration
@@ -329,7 +318,7 @@ class ScaledNlp:
         return status, record
 
     def ipopt(
-        self, plugin: dict, settings: dict, on_iterate: Callable | None, weight: float | None = None
+        self, plugin: dict, settings: dict, on_iterate: Callable | None, gauss_newton: bool
     ) -> tuple[Any, Any]:
         """casadi's IPOPT on the program; ``on_iterate(f, g)`` at every iteration.
 
@@ -341,9 +330,9 @@ class ScaledNlp:
             IPOPT's own options.
         on_iterate : callable or None
             Called with the objective and the rows at each iteration.
-        weight : float, optional
-            For a least-squares objective, the Gauss-Newton Hessian's weight
-            (:meth:`gauss_newton`, its upper triangle); None: IPOPT's exact Hessian.
+        gauss_newton : bool
+            The Gauss-Newton Hessian (:attr:`gauss_newton`, a least-squares objective);
+            False: IPOPT's exact Hessian.
 
         Returns
         -------
@@ -356,12 +345,12 @@ class ScaledNlp:
         options = {**plugin, "ipopt": settings}
 
         def build(options: dict) -> Any:
-            if weight is not None:
-                options = {**options, "hess_lag": self.gauss_newton(weight)}
+            if gauss_newton:
+                options = {**options, "hess_lag": self.gauss_newton}
             nlp = {"x": self.y, "f": self.f, "g": self.g}
             return casadi.nlpsol("design", "ipopt", nlp, options)
 
-        key = ("ipopt", None if weight is None else float(weight), options)
+        key = ("ipopt", gauss_newton, options)
         return self._kept_solver(key, build, options, on_iterate)
 
     def functions(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
@@ -388,7 +377,7 @@ class ScaledNlp:
                 if name in ("f", "g"):
                     names, outputs = ("f", "g"), self.values(y)
                 else:
-                    names, outputs = ("f", "grad_f", "g", "jac_g"), self.derivatives(y, [])
+                    names, outputs = ("f", "grad_f", "g", "jac_g"), self.derivatives(y)[:4]
                 pairs = zip(names, outputs, strict=True)
                 kept.update((k, np.asarray(v, dtype=float)) for k, v in pairs)
             return kept[name]
@@ -438,7 +427,9 @@ def _Iterations(nx: int, ng: int, on_iterate: Callable):  # noqa: N802 (a class,
 @contextlib.contextmanager
 def _quiet_stdout() -> Iterator[None]:
     """The process's standard output (file descriptor 1, where C code prints) sent to the
-    null device meanwhile; left as it is where there is no descriptor 1 (a daemon)."""
+    null device meanwhile; left as it is where there is no descriptor 1 (a daemon).  C's
+    buffered output is flushed before the descriptor is given back: written to a file or a
+    pipe, qpOASES's banner otherwise waited in the buffer and came out at the end."""
     if sys.stdout is not None:  # None where the process started without descriptor 1
         sys.stdout.flush()
     try:
@@ -451,5 +442,17 @@ def _quiet_stdout() -> Iterator[None]:
             os.dup2(null.fileno(), 1)
             yield
     finally:
+        _flush_c_output()
         os.dup2(saved, 1)
         os.close(saved)
+
+
+def _flush_c_output() -> None:
+    """``fflush(NULL)``: every C stream's buffer written out (nothing where the C library
+    cannot be loaded by name, as on Windows)."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, TypeError, AttributeError):
+        pass

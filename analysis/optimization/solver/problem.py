@@ -36,7 +36,7 @@ from tiwfs.analysis.optimization.solver.nlp import STATUS, ScaledNlp, sensitivit
 from tiwfs.analysis.optimization.solver.outcome import OptimizationOutcome
 
 KINDS = ("==", "<=", ">=")
-#: :meth:`DesignProblem.solve`'s solvers: IPOPT, or the Gauss-Newton SQP (casadi's sqpmethod).
+#: :meth:`DesignProblem.solve`'s solvers: IPOPT, or the Gauss-Newton SQP (``gauss_newton.py``).
 METHODS = ("ipopt", "sqp")
 
 
@@ -230,7 +230,7 @@ class DesignProblem:
         y = casadi.MX.sym("y", count)
         expressions = [objective, casadi.vertcat(*[row for _, row in moving])]
         if jacobian is not None:
-            expressions.append(jacobian)
+            expressions += [jacobian, self.residuals]
         z_of_y = casadi.DM(diagonal) * y
         substituted = casadi.substitute(expressions, [self.z], [z_of_y])
         nlp = ScaledNlp(
@@ -241,10 +241,11 @@ class DesignProblem:
             constraints=tuple(c for c, _ in moving),
             lower_y=self._box[0] / diagonal,
             upper_y=self._box[1] / diagonal,
-            jacobian_y=None
-            if jacobian is None
-            else casadi.mtimes(substituted[2], casadi.diag(casadi.DM(diagonal))),
         )
+        if jacobian is not None:  # f = weight |r|^2, the mean square over its start value
+            nlp.jacobian_y = casadi.mtimes(substituted[2], casadi.diag(casadi.DM(diagonal)))
+            nlp.residuals = substituted[3]
+            nlp.weight = scale**2 / self.residuals.shape[0]
         return nlp, f0, scale, fixed
 
     def solve(
@@ -262,7 +263,7 @@ class DesignProblem:
         ``progress(iteration, objective, violation)`` is called at each iteration, from the
         values the solver has (nothing is evaluated again for it).  The solver's evaluation
         counts and times are left in :attr:`stats`.  ``options`` are IPOPT's (refused with
-        ``"sqp"``); :attr:`plugin_options` go to either solver (one sqpmethod does not know
+        ``"sqp"``); :attr:`plugin_options` go to either solver (one the SQP does not have
         is refused by name).  An SQP stalled is solved where the last iterate passes the
         first-order test (:meth:`ScaledNlp.short_stop`; at its iteration limit it has failed,
         as IPOPT), in ``extra["first_order"]``; which solver ran in ``extra["solver"]``.
@@ -281,7 +282,7 @@ class DesignProblem:
         started = time.perf_counter()
         nlp, f0, scale, fixed = self.program()
         on_iterate = None
-        # IPOPT keeps its iterates' history in its statistics; sqpmethod does not: the
+        # IPOPT keeps its iterates' history in its statistics; the SQP does not: the
         # callback records it.
         recorded: dict[str, list] = {"obj": [], "inf_pr": []}
         if progress is not None or method == "sqp":
@@ -296,12 +297,9 @@ class DesignProblem:
 
         if method == "sqp":
             settings = {"max_iter": int(max_iterations), "tol_du": tolerance, "tol_pr": 1e-10}
-            weight = scale**2 / self.residuals.shape[0]
-            solver, _callback = nlp.sqp(weight, settings, on_iterate, self.plugin_options)
+            solver = nlp.sqp(settings, on_iterate, self.plugin_options)
         else:
-            solver, _callback = self._ipopt(
-                nlp, scale, max_iterations, tolerance, options, on_iterate
-            )
+            solver, _callback = self._ipopt(nlp, max_iterations, tolerance, options, on_iterate)
         lower_g, upper_g = nlp.row_bounds
         solving = time.perf_counter()
         result = solver(
@@ -339,11 +337,10 @@ class DesignProblem:
             outcome.extra["first_order"] = short[1]
         return outcome
 
-    def _ipopt(self, nlp: ScaledNlp, scale, max_iterations, tolerance, options, on_iterate):
+    def _ipopt(self, nlp: ScaledNlp, max_iterations, tolerance, options, on_iterate):
         """casadi's IPOPT on ``nlp`` (the Gauss-Newton Hessian for a least-squares
         objective) and its iteration callback."""
         plugin: dict[str, Any] = {"print_time": False}
-        weight = None if self.residuals is None else scale**2 / self.residuals.shape[0]
         settings = {
             "print_level": 0,
             "sb": "yes",
@@ -357,7 +354,7 @@ class DesignProblem:
             **(options or {}),
         }
         plugin.update(self.plugin_options)
-        return nlp.ipopt(plugin, settings, on_iterate, weight)
+        return nlp.ipopt(plugin, settings, on_iterate, self.residuals is not None)
 
     def si_values(self, nlp: ScaledNlp, y: np.ndarray) -> np.ndarray:
         """The SI variable values at the solvers' ``y``, clipped to the bounds.

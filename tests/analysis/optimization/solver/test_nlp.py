@@ -28,16 +28,17 @@ def test_quieting_the_banner_works_in_a_process_without_standard_output():
 
 def test_a_re_solve_reuses_the_kept_solver_and_reports_its_own_iterates(monkeypatch):
     """A second solve of one problem builds no solver object again (casadi's ``nlpsol``
-    called once per method and options), reaches the same analytic optimum, and its
-    ``progress`` sees its own iterations (the kept callback is pointed at the new one);
-    other options build another solver."""
+    for IPOPT and the SQP's ``conic`` called once per method and options), reaches the same
+    analytic optimum, and its ``progress`` sees its own iterations (the kept solver is
+    pointed at the new one); other options build another solver."""
     import casadi
     import numpy as np
     from disc_problem import disc_projection_problem
 
     built = []
-    nlpsol = casadi.nlpsol
+    nlpsol, conic = casadi.nlpsol, casadi.conic
     monkeypatch.setattr(casadi, "nlpsol", lambda *a: built.append(a[1]) or nlpsol(*a))
+    monkeypatch.setattr(casadi, "conic", lambda *a: built.append("conic") or conic(*a))
     problem = disc_projection_problem()
     optimum = np.array([1.0, 2.0]) / np.sqrt(5.0)
     for method in ("sqp", "ipopt"):
@@ -49,9 +50,9 @@ def test_a_re_solve_reuses_the_kept_solver_and_reports_its_own_iterates(monkeypa
             assert len(run) >= outcome.iterations >= 1
             assert 0.0 <= outcome.extra["setup_seconds"] <= outcome.seconds
         assert seen[0] == seen[1]  # each solve's progress got its own, identical, iterates
-    assert built == ["sqpmethod", "ipopt"]
+    assert built == ["conic", "ipopt"]
     problem.solve(method="sqp", tolerance=1e-8)
-    assert built == ["sqpmethod", "ipopt", "sqpmethod"]
+    assert built == ["conic", "ipopt", "conic"]
 
 
 def test_the_values_at_a_point_whose_derivatives_were_asked_come_from_that_call():
@@ -70,7 +71,7 @@ def test_the_values_at_a_point_whose_derivatives_were_asked_come_from_that_call(
     z = y + 0.05
     f_z, g_z = functions["f"](z), functions["g"](z)
     assert "values" in vars(nlp)
-    exact = [np.asarray(v, dtype=float) for v in nlp.derivatives(z, [])]
+    exact = [np.asarray(v, dtype=float) for v in nlp.derivatives(z)]
     np.testing.assert_allclose([f_z.item(), *g_z.ravel()], [exact[0].item(), *exact[2].ravel()])
-    np.testing.assert_allclose(gradient, np.asarray(nlp.derivatives(y, [])[1], dtype=float))
+    np.testing.assert_allclose(gradient, np.asarray(nlp.derivatives(y)[1], dtype=float))
     assert np.isfinite(f).all() and np.isfinite(g).all()

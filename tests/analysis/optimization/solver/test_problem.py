@@ -132,11 +132,15 @@ def test_the_gauss_newton_sqp_reaches_the_analytic_projection(kind):
 
 
 def test_an_sqp_stalled_at_the_analytic_optimum_is_solved_to_the_acceptable_level():
-    """A tolerance tighter than the arithmetic allows (1e-16, below the rounding of the
-    stationarity): the SQP stops with its step too small at the projection on the circle.
-    That is an optimum, and the outcome says so: solved, with the first-order test it passed
-    and the KKT residuals it reached."""
-    outcome = disc_projection_problem().solve(method="sqp", tolerance=1e-16)
+    """A tolerance no iterate meets (1e-16) and a floor on the step (1e-5, through the
+    plugin options) that a step near the optimum falls below: the SQP stops stalled at the
+    projection on the circle (on this problem, quadratic in both its residuals and its row,
+    it otherwise reaches a stationarity of exactly 0).  That is an optimum, and the
+    outcome says so: solved, with the first-order test it passed and the KKT residuals it
+    reached."""
+    problem = disc_projection_problem()
+    problem.plugin_options = {"min_step_size": 1e-5}
+    outcome = problem.solve(method="sqp", tolerance=1e-16)
     assert outcome.solved, outcome.solver_status
     assert outcome.solver_status.startswith("solved to the acceptable level: search direction")
     inside = np.sqrt(1 - 1e-8)  # the row held INSIDE its bound
@@ -185,7 +189,7 @@ def test_the_outcome_records_which_solver_ran_and_the_inward_hold_of_inequalitie
     assert record["method"] == "sqp" and record["name"].startswith("Gauss-Newton SQP")
     assert record["tolerance"] == 1e-9 and record["max_iterations"] == 40
     assert "curvature" in record["hessian"] and record["inequality_inside"] == 1e-8
-    assert "(solver: Gauss-Newton SQP, casadi sqpmethod" in sqp.summary_lines()[0]
+    assert "(solver: Gauss-Newton SQP, QPs by qpOASES)" in sqp.summary_lines()[0]
     ipopt = disc_projection_problem().solve(
         method="ipopt", options={"hessian_approximation": "limited-memory"}
     )
@@ -195,7 +199,7 @@ def test_the_outcome_records_which_solver_ran_and_the_inward_hold_of_inequalitie
 
 
 def test_an_sqp_stalled_away_from_an_optimum_fails_naming_the_residuals():
-    """Told (through the plugin options, which sqpmethod takes) that no step under 1e3 is
+    """Told (through the plugin options, which the SQP takes) that no step under 1e3 is
     worth taking, the SQP stops after its first step: the projection of (1, 2) on the
     constraint linearised at the start, ``x + y <= 1.5``, i.e. (0.25, 1.25), outside the disc
     (``x^2 + y^2 = 1.625``) and not stationary.  Not solved; the status names both."""
@@ -214,17 +218,20 @@ def test_an_sqp_stalled_away_from_an_optimum_fails_naming_the_residuals():
     assert first_order["stationarity"] > 1e-2 and not first_order["passed"]
 
 
-def test_plugin_options_sqpmethod_does_not_know_are_refused_by_name():
-    """IPOPT's options with the SQP are refused, never dropped: its plugin table and its
-    ``options``; a casadi option both solvers know (``expand``) is passed and solves."""
+def test_plugin_options_the_sqp_does_not_have_are_refused_by_name():
+    """IPOPT's options with the SQP are refused, never dropped: its plugin table, a casadi
+    option the SQP has no use for and its ``options``; one of the SQP's own (a monotone
+    line search) is passed and solves."""
     problem = nearest_point_problem("==")
-    problem.plugin_options = {"ipopt": {"tol": 1e-3}}
-    with pytest.raises(ValueError, match="plugin option 'ipopt' is not one casadi's sqpmethod"):
-        problem.solve(method="sqp")
+    for option in ({"ipopt": {"tol": 1e-3}}, {"expand": True}):
+        problem.plugin_options = option
+        name = next(iter(option))
+        with pytest.raises(ValueError, match=f"plugin option '{name}' is not one the Gauss-Newton"):
+            problem.solve(method="sqp")
     problem.plugin_options = {}
     with pytest.raises(ValueError, match=r"options \['acceptable_tol'\] are IPOPT's"):
         problem.solve(method="sqp", options={"acceptable_tol": 1e-2})
-    problem.plugin_options = {"expand": True}
+    problem.plugin_options = {"merit_memory": 1}
     assert problem.solve(method="sqp").solved
 
 
