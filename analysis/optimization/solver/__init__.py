@@ -5,8 +5,9 @@ layout's degrees of freedom or a prescription's fields);
 :mod:`~tiwfs.analysis.optimization.solver.quantities` are what objectives and constraints use;
 :mod:`~tiwfs.analysis.optimization.solver.problem` holds a problem (variables with bounds, an
 objective, constraints) and solves it with IPOPT or the Gauss-Newton SQP of
-:mod:`~tiwfs.analysis.optimization.solver.gauss_newton` (or scipy, for comparison: :mod:`~tiwfs.analysis.optimization.solver.scipy_driver`), all on the scaled program
-of :mod:`~tiwfs.analysis.optimization.solver.nlp`;
+:mod:`~tiwfs.analysis.optimization.solver.gauss_newton` (or scipy, for comparison:
+:mod:`~tiwfs.analysis.optimization.solver.scipy_driver`), all on the scaled program of
+:mod:`~tiwfs.analysis.optimization.solver.nlp`;
 :mod:`~tiwfs.analysis.optimization.solver.outcome` is what every solve returns
 (``results.json``); :mod:`~tiwfs.analysis.optimization.solver.report` writes every kind's
 ``report.html``; :mod:`~tiwfs.analysis.optimization.solver.study_file` reads a study file's
