@@ -2,7 +2,8 @@
 objective under nonlinear constraint rows, built on one compiled function per iterate.
 
 Each iterate is one call of the program's compiled derivatives (``f``, its gradient, the
-rows, their Jacobian and the residuals' Jacobian ``J``, from one sweep of the traced model:
+rows, their Jacobian and ``2 w J^T J`` of the residuals' Jacobian ``J``, from one sweep of
+the traced model:
 :attr:`~tiwfs.analysis.optimization.solver.nlp.ScaledNlp.derivatives`); the step is the QP
 of the rows' linearisation (qpOASES, through casadi's ``conic``) with the Hessian
 ``2 w J^T J`` plus the rows' curvature times their multipliers, that curvature by central
@@ -35,6 +36,14 @@ CURVATURE_STEP = 1e-4
 #: rows' curvature times a large multiplier can make the Lagrangian indefinite; a convex QP
 #: has one solution and qpOASES solves it).
 EIGEN_FLOOR = 1e-12
+#: The largest relative rounding noise of the objective a step can be lost in: the traced
+#: paths' rounding (5 m to 1e-16 against residuals of a nanometre) moved the achromat's
+#: objective by 2e-7 of it between points 1e-8 apart near its optimum.  A step whose
+#: quadratic model predicts a change below this, and whose evaluated change differs from
+#: the prediction by more than the prediction, is lost in the noise; more such steps in a
+#: row than the merit memory, the rows met, and the solve has stalled (the first-order
+#: test then judges the iterate).
+MERIT_NOISE = 1e-6
 #: Backtracks allowed where the trial point's rays fail (a non-finite merit is never taken).
 FAILED_TRIALS = 30
 
@@ -113,12 +122,12 @@ class GaussNewtonSqp:
     Parameters
     ----------
     evaluate : callable
-        ``y -> (f, grad_f, g, jac_g, jac_r)``: the objective ``w |r|^2``, its gradient, the
-        rows, their Jacobian and the residuals' Jacobian, at one point.
+        ``y -> (f, grad_f, g, jac_g, gauss_newton)``: the objective ``w |r|^2``, its
+        gradient, the rows, their Jacobian and the Gauss-Newton Hessian ``2 w J^T J``, at
+        one point.
     row_jacobian : callable
-        ``y -> jac_g`` alone (the curvature's central differences).
-    weight : float
-        ``w``: the Gauss-Newton Hessian is ``2 w J^T J``.
+        ``Y -> [jac_g(Y[:, 0]), jac_g(Y[:, 1]), ...]`` side by side, for the ``2 n``
+        columns of ``Y`` (the curvature's central differences in one call).
     rows : int
         The number of constraint rows.
     settings : SqpSettings
@@ -131,13 +140,12 @@ class GaussNewtonSqp:
         self,
         evaluate: Callable[[np.ndarray], tuple],
         row_jacobian: Callable[[np.ndarray], Any],
-        weight: float,
         rows: int,
         settings: SqpSettings,
         qp: Any,
     ) -> None:
         self.evaluate, self.row_jacobian = evaluate, row_jacobian
-        self.weight, self.rows, self.settings, self.qp = float(weight), int(rows), settings, qp
+        self.rows, self.settings, self.qp = int(rows), settings, qp
         #: Called with the objective and the rows at the start and after every step.
         self.on_iterate: Callable[[float, np.ndarray], None] | None = None
         self._stats: dict[str, Any] = {}
@@ -179,6 +187,7 @@ class GaussNewtonSqp:
         lam_g, lam_x = np.zeros(self.rows), np.zeros(point.y.size)
         sigma, remembered, iterations, status = 0.0, [], 0, "Maximum_Iterations_Exceeded"
         taken = None  # the last step taken
+        quiet = 0  # how many last steps, the rows met, predicted no decrease above the noise
         self._report(point)
         while True:
             if not point.finite:
@@ -196,10 +205,11 @@ class GaussNewtonSqp:
                 break
             if iterations >= s.max_iter:
                 break
-            hessian = 2 * self.weight * (point.jac_r.T @ point.jac_r)
+            hessian = point.gauss_newton
             if np.any(lam_g):
-                hessian += timed("curvature", self._curvature, point.y, lam_g)
-            solution = timed("qp", qp, h=_convex(hessian), g=point.grad_f, a=point.jac_g,
+                hessian = hessian + timed("curvature", self._curvature, point.y, lam_g)
+            hessian = _convex(hessian)
+            solution = timed("qp", qp, h=hessian, g=point.grad_f, a=point.jac_g,
                              lba=lbg - point.g, uba=ubg - point.g,
                              lbx=lbx - point.y, ubx=ubx - point.y)  # fmt: skip
             if not qp.stats()["success"]:
@@ -214,9 +224,24 @@ class GaussNewtonSqp:
             remembered = [*remembered, (point.f, l1)][-s.merit_memory :]
             reference = max(f + sigma * v for f, v in remembered)
             slope = float(point.grad_f @ step) - sigma * l1
+            before = point
             point, taken = self._line_search(point, step, at, reference, slope, sigma, lbg, ubg)
             iterations += 1
             self._report(point)
+            # The objective's change against its quadratic model along the step taken: where
+            # the model predicts less than the noise could hide and the evaluation disagrees
+            # with it by more than its own size, the step was lost in the rounding.
+            model = float(before.grad_f @ taken + taken @ hessian @ taken / 2)
+            change = point.f - before.f
+            lost = (
+                violation <= s.tol_pr
+                and abs(model) <= MERIT_NOISE * abs(before.f)
+                and abs(change - model) > abs(model)
+            )
+            quiet = quiet + 1 if lost else 0
+            if quiet > s.merit_memory:
+                status = "Search_Direction_Becomes_Too_Small"
+                break
         self._stats = {
             "return_status": status,
             "iter_count": iterations,
@@ -245,14 +270,13 @@ class GaussNewtonSqp:
     def _curvature(self, y: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """``sum_i lam_i H(g_i)`` by central differences of the rows' Jacobian, symmetrised."""
         n = y.size
-        curvature = np.empty((n, n))
-        for j in range(n):
-            h = CURVATURE_STEP * max(1.0, abs(y[j]))
-            shift = np.zeros(n)
-            shift[j] = h
-            ahead = np.asarray(self.row_jacobian(y + shift), dtype=float)
-            behind = np.asarray(self.row_jacobian(y - shift), dtype=float)
-            curvature[:, j] = (ahead - behind).T @ lam / (2 * h)
+        steps = CURVATURE_STEP * np.maximum(1.0, np.abs(y))
+        shifts = np.concatenate([np.diag(steps), -np.diag(steps)], axis=1)
+        jacobians = np.asarray(self.row_jacobian(y[:, None] + shifts), dtype=float)
+        ahead, behind = jacobians[:, : n * n].reshape(-1, n, n), jacobians[:, n * n :]
+        behind = behind.reshape(-1, n, n)
+        # Column j of the curvature: (jac_g(y + h_j e_j) - jac_g(y - h_j e_j))^T lam / 2 h_j.
+        curvature = np.einsum("i,ijk->kj", lam, ahead - behind) / (2 * steps)
         return (curvature + curvature.T) / 2
 
     def _report(self, point: _Point) -> None:
@@ -269,19 +293,21 @@ class _Point:
     grad_f: np.ndarray
     g: np.ndarray
     jac_g: np.ndarray
-    jac_r: np.ndarray
+    gauss_newton: np.ndarray
 
     @classmethod
     def of(cls, y: np.ndarray, values: tuple) -> _Point:
-        """The point ``y`` with ``values``, the evaluation's ``(f, grad_f, g, jac_g, jac_r)``."""
-        f, grad_f, g, jac_g, jac_r = (np.asarray(v, dtype=float) for v in values)
+        """The point ``y`` with ``values``, the evaluation's ``(f, grad_f, g, jac_g,
+        gauss_newton)``."""
+        f, grad_f, g, jac_g, gauss_newton = (np.asarray(v, dtype=float) for v in values)
         g = g.ravel()
-        return cls(y, float(f.ravel()[0]), grad_f.ravel(), g, jac_g.reshape(g.size, y.size), jac_r)
+        jac_g = jac_g.reshape(g.size, y.size)
+        return cls(y, float(f.ravel()[0]), grad_f.ravel(), g, jac_g, gauss_newton)
 
     @property
     def finite(self) -> bool:
         """Whether the values and every derivative are finite (no ray failed)."""
-        arrays = (self.grad_f, self.g, self.jac_g, self.jac_r)
+        arrays = (self.grad_f, self.g, self.jac_g, self.gauss_newton)
         return bool(np.isfinite(self.f) and all(np.isfinite(a).all() for a in arrays))
 
 

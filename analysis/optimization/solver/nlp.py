@@ -97,13 +97,14 @@ class ScaledNlp:
 
     @functools.cached_property
     def derivatives(self) -> Any:
-        """``y -> (f, grad f, g, jac g)``, and for a least-squares objective ``jac r`` (the
-        residuals' Jacobian) fifth, compiled once: the exact first derivatives the SQP
-        (its whole evaluation of an iterate), SLSQP (:meth:`functions`) and the first-order
-        test (:meth:`first_order`) call, so that each solve is given the same ones.  For
-        least squares the gradient is ``2 weight J^T r`` from the one forward sweep that
-        gives ``J`` (the same numbers as the reverse sweep, to rounding, at the cost of
-        ``J`` alone)."""
+        """``y -> (f, grad f, g, jac g)``, and for a least-squares objective the
+        Gauss-Newton Hessian ``2 weight J^T J`` fifth (``J`` the residuals' Jacobian),
+        compiled once: the exact first derivatives the SQP (its whole evaluation of an
+        iterate), SLSQP (:meth:`functions`) and the first-order test (:meth:`first_order`)
+        call, so that each solve is given the same ones.  For least squares the gradient is
+        ``2 weight J^T r`` from the one forward sweep that gives ``J`` (the same numbers as
+        the reverse sweep, to rounding, at the cost of ``J`` alone); ``J`` itself stays
+        inside (a 745 x 6 matrix on the achromat cost 0.3 ms a call to hand to numpy)."""
         import casadi
 
         outputs = [self.f, None, self.g, self._jac_g]
@@ -111,7 +112,7 @@ class ScaledNlp:
             outputs[1] = casadi.gradient(self.f, self.y)
         else:
             outputs[1] = 2 * self.weight * casadi.mtimes(self.jacobian_y.T, self.residuals)
-            outputs.append(self.jacobian_y)
+            outputs.append(2 * self.weight * casadi.mtimes(self.jacobian_y.T, self.jacobian_y))
         return casadi.Function("nlp_derivatives", [self.y], outputs)
 
     @functools.cached_property
@@ -125,10 +126,13 @@ class ScaledNlp:
     @functools.cached_property
     def row_jacobian(self) -> Any:
         """``y -> jac g`` compiled alone (the rows are a few rays: 2 % of an evaluation's
-        cost), for the SQP's central differences of the rows' curvature."""
+        cost) and mapped over ``2 n`` points (``y`` the columns of an ``n x 2n`` matrix,
+        the Jacobians side by side): the SQP's central differences of the rows' curvature
+        in one call."""
         import casadi
 
-        return casadi.Function("nlp_row_jacobian", [self.y], [self._jac_g])
+        single = casadi.Function("nlp_row_jacobian", [self.y], [self._jac_g])
+        return single.map(2 * self.y.shape[0])
 
     @functools.cached_property
     def values(self) -> Any:
@@ -241,9 +245,7 @@ class ScaledNlp:
                     "step", "qpoases", shape, {"printLevel": "none", "error_on_fail": False}
                 )
                 qp(h=np.eye(n), a=np.zeros((m, n)), lba=-1.0, uba=1.0, lbx=-1.0, ubx=1.0)
-            self._solvers[key] = GaussNewtonSqp(
-                self.derivatives, self.row_jacobian, self.weight, m, chosen, qp
-            )
+            self._solvers[key] = GaussNewtonSqp(self.derivatives, self.row_jacobian, m, chosen, qp)
         solver = self._solvers[key]
         solver.on_iterate = on_iterate
         return solver

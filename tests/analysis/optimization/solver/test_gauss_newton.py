@@ -14,15 +14,19 @@ from tiwfs.analysis.optimization.solver.gauss_newton import (
 
 
 def solver_for(residuals, jacobian, rows, row_jacobian, n, m, **settings) -> GaussNewtonSqp:
-    """The SQP on ``f = |r|^2 / 2`` (weight 1/2) under the rows, from numpy callables."""
+    """The SQP on ``f = |r|^2 / 2`` under the rows, from numpy callables (the rows'
+    Jacobian mapped over the columns of its argument by a loop)."""
 
     def evaluate(y):
         r, jac_r = residuals(y), jacobian(y)
-        return 0.5 * r @ r, jac_r.T @ r, rows(y), row_jacobian(y), jac_r
+        return 0.5 * r @ r, jac_r.T @ r, rows(y), row_jacobian(y), jac_r.T @ jac_r
+
+    def mapped(points):
+        return np.hstack([row_jacobian(points[:, k]) for k in range(points.shape[1])])
 
     shape = {"h": casadi.Sparsity.dense(n, n), "a": casadi.Sparsity.dense(m, n)}
     qp = casadi.conic("qp", "qpoases", shape, {"printLevel": "none", "error_on_fail": False})
-    return GaussNewtonSqp(evaluate, row_jacobian, 0.5, m, SqpSettings(**settings), qp)
+    return GaussNewtonSqp(evaluate, mapped, m, SqpSettings(**settings), qp)
 
 
 def no_rows(y):
