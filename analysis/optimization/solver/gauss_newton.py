@@ -187,7 +187,7 @@ class GaussNewtonSqp:
         lam_g, lam_x = np.zeros(self.rows), np.zeros(point.y.size)
         sigma, remembered, iterations, status = 0.0, [], 0, "Maximum_Iterations_Exceeded"
         taken = None  # the last step taken
-        quiet = 0  # how many last steps, the rows met, predicted no decrease above the noise
+        quiet = 0  # how many steps in a row were lost in the objective's rounding
         self._report(point)
         while True:
             if not point.finite:
@@ -207,7 +207,9 @@ class GaussNewtonSqp:
                 break
             hessian = point.gauss_newton
             if np.any(lam_g):
-                hessian = hessian + timed("curvature", self._curvature, point.y, lam_g)
+                curvature = timed("curvature", self._curvature, point.y, lam_g)
+                if np.isfinite(curvature).all():  # else a ray failed at a shifted point:
+                    hessian = hessian + curvature  # the Gauss-Newton part alone
             hessian = _convex(hessian)
             solution = timed("qp", qp, h=hessian, g=point.grad_f, a=point.jac_g,
                              lba=lbg - point.g, uba=ubg - point.g,
