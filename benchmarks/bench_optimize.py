@@ -41,8 +41,8 @@ lowest feasible iterate's objective, median over the repeats; 0.1 %).  Each solv
 SLSQP's median over the solver's, in the column beside it.  ``iter``: iterations; ``evals``:
 calls of the values function, ``derivs``: of the derivatives (``+h``: Hessians, the SQP's
 rows' curvature by differences or IPOPT's Hessian function; scipy's ``nfev`` and ``njev``).
-The load average is printed before each
-study and at the end; compare the ratios, taken in the same run.
+The load average is printed before each study and at the end; compare the ratios, taken in
+the same run.
 
 ``--resolve`` adds, under the SQP's and IPOPT's rows, a second solve of the same problem
 (``re-solve``): its own set-up (the program, its Hessian function and casadi's solver object
