@@ -198,6 +198,11 @@ class ScaledNlp:
         inequality row is held (:data:`INSIDE`)."""
         if (options or {}).get("hessian_approximation") == "limited-memory":
             hessian = "limited-memory (IPOPT's quasi-Newton)"
+        elif method == "sqp":
+            hessian = (
+                "Gauss-Newton (2 J^T J / N) plus the constraint rows' curvature, by central "
+                "differences of their exact Jacobian"
+            )
         elif self.jacobian_y is not None:
             hessian = "Gauss-Newton (2 J^T J / N) plus the constraint rows' exact curvature"
         else:

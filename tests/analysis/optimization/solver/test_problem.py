@@ -188,7 +188,8 @@ def test_the_outcome_records_which_solver_ran_and_the_inward_hold_of_inequalitie
     record = sqp.to_json()["solver"]
     assert record["method"] == "sqp" and record["name"].startswith("Gauss-Newton SQP")
     assert record["tolerance"] == 1e-9 and record["max_iterations"] == 40
-    assert "curvature" in record["hessian"] and record["inequality_inside"] == 1e-8
+    assert "curvature, by central differences" in record["hessian"]
+    assert record["inequality_inside"] == 1e-8
     assert "(solver: Gauss-Newton SQP, QPs by qpOASES)" in sqp.summary_lines()[0]
     ipopt = disc_projection_problem().solve(
         method="ipopt", options={"hessian_approximation": "limited-memory"}
