@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from scipy import ndimage
 from scipy.optimize import brentq
 
 from tiwfs.optics.pupil.sampling import require_positive
@@ -269,6 +270,14 @@ class HexSegmentedPupil:
             + arrays["tilt"][k] * (y[inside] - centres[k, 1])
         )
         return opd
+
+
+def farther_than(mask: np.ndarray, pixel: float, reach: float) -> np.ndarray:
+    """The pixels of ``mask`` (side ``pixel``) farther than ``reach`` (m) from every pixel
+    outside it, beyond the array's edge counted outside: ``R - r`` of a disk for
+    ``reach = r``, where a reference disk's average sees the support alone."""
+    distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
+    return mask & (distance > reach)
 
 
 def disk_pixel_fraction(

@@ -330,11 +330,12 @@ class AcceptanceGuard:
             kernel = "header, fit not kept"
         else:
             kernel = "header"
-        interior = getattr(self, "last_interior", None)
+        interior = self.last_interior
+        made = "deconvolved" if interior is None else interior.name
         return {
             "reference_model": reference_model_name(self.model.sampling),
             "kernel": kernel,
-            "interior": "none: plain map" if not kept else getattr(interior, "name", "deconvolved"),
+            "interior": made if kept else "none: plain map",
             "interior_unexplained": math.nan if interior is None else interior.unexplained,
         }
 

@@ -169,8 +169,7 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         self.header_reference: tuple[tuple[float, float], float] | None = None
         ky, kx = self._kernel_box(max(options.kernel_margin, reach))
         self.kernel_x, self.kernel_y, self.kernel_reach = kx, ky, reach
-        self.kernel_margin = options.kernel_margin
-        self.trim_kernel = options.kernel_margin == 0
+        self.kernel_margin, self.trim_kernel = options.kernel_margin, options.kernel_margin == 0
         self.samplings, self.support, self.edge_ring = samplings, support, margin
         self.fft_backend = options.fft_backend
         pixel = grid.sampling.pupil_pixel
@@ -193,6 +192,7 @@ class DeconvolutionSolver(ConjugateGradients, RegularizationRules, AcceptanceGua
         self.last_residual = self.last_plain_residual = self.last_fit_residual = math.nan
         self.last_noise_residual = 0.0
         self.last_solution: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_interior = self.interior_inversion = None  # refine_interior's record, cache
         # The misfit of the frame on which oversample='auto' chose the model (None: not yet).
         self.decided: float | None = None if len(self.models) > 1 else math.inf
 

@@ -44,7 +44,7 @@ from scipy import ndimage
 from scipy.special import j1
 
 from tiwfs.optics.io.frame import Frame
-from tiwfs.optics.pupil.apertures import Aperture, CircularPupil
+from tiwfs.optics.pupil.apertures import Aperture, CircularPupil, farther_than
 from tiwfs.optics.retrieval.fft_plans import (
     CirculantFilter,
     effective_samples,
@@ -96,7 +96,7 @@ def inner_region(mask: np.ndarray, pixel: float, reach: float) -> np.ndarray:
     from its edge: ``R - r`` for a disk and ``reach = r``, where the plain estimate has no rim
     error.  The whole mask where that part is less than half of it (segments, gaps): there
     the guard judges the whole support alone."""
-    inner = ndimage.distance_transform_edt(mask) * pixel > reach
+    inner = farther_than(mask, pixel, reach)
     return inner if inner.sum() >= mask.sum() / 2 else mask
 
 

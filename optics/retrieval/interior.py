@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from tiwfs.optics.pupil.apertures import CircularPupil, transmission
+from tiwfs.optics.pupil.apertures import CircularPupil, farther_than, transmission
 from tiwfs.optics.pupil.zernike import zernike_basis
 from tiwfs.optics.retrieval.fft_plans import CirculantFilter, fast_length
 
@@ -167,8 +167,7 @@ class InteriorInversion:
         kernel: np.ndarray,
         backend: str = "auto",
     ) -> None:
-        distance = ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1] * pixel
-        self.interior = mask & (distance > reference_radius)
+        self.interior = farther_than(mask, pixel, reference_radius)
         self.pixels = int(self.interior.sum())
         # The residual's smoothing over r / 2, normalised over the interior alone: its weight.
         self.smoothing = 0.5 * reference_radius / pixel
@@ -314,7 +313,7 @@ def refine_interior(solver, field: np.ndarray, plain: np.ndarray, noise_power: f
     # detector's sharp-band field, not to the disk a plain value averages.
     sampling = "exact" if model.sampling == "band" else model.sampling
     key = (model.origin, model.size, radius, (cx, cy), whole, sampling)
-    cached = getattr(solver, "interior_inversion", None)
+    cached = solver.interior_inversion
     if cached is None or cached[0] != key:
         mask = solver.mask[oy : oy + ny, ox : ox + nx]
         inversion = InteriorInversion(

@@ -313,14 +313,20 @@ class _Point:
         return bool(np.isfinite(self.f) and all(np.isfinite(a).all() for a in arrays))
 
 
+def row_excess(rows: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """Each row's violation of its bounds (0 where it meets them)."""
+    rows = np.asarray(rows, dtype=float).ravel()
+    return np.maximum(np.maximum(rows - upper, lower - rows), 0.0)
+
+
 def _violation(rows: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
     """The rows' largest violation of their bounds."""
-    return float(np.maximum(rows - upper, lower - rows).max(initial=0.0).clip(0.0))
+    return float(row_excess(rows, lower, upper).max(initial=0.0))
 
 
 def _l1_violation(rows: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
     """The sum of the rows' violations of their bounds."""
-    return float(np.maximum(np.maximum(rows - upper, lower - rows), 0.0).sum())
+    return float(row_excess(rows, lower, upper).sum())
 
 
 def _convex(hessian: np.ndarray) -> np.ndarray:

@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from tiwfs.analysis.optimization.solver.gauss_newton import GaussNewtonSqp, SqpSettings, row_excess
+
 #: How far inside its bound an inequality row is held (relative to the bound): an SQP
 #: lands on an active bound, and the written design re-traced by the layout code then read
 #: 2e-10 below a visibility bound the solver's model met exactly.
@@ -150,10 +152,7 @@ class ScaledNlp:
 
     def violation(self, rows: np.ndarray) -> float:
         """The largest relative violation of the rows ``g(y)``."""
-        lower, upper = self.row_bounds
-        rows = np.asarray(rows, dtype=float).ravel()
-        excess = np.maximum(rows - upper, lower - rows)
-        return float(max(excess.max(initial=0.0), 0.0))
+        return float(row_excess(rows, *self.row_bounds).max(initial=0.0))
 
     @functools.cached_property
     def gauss_newton(self) -> Any:
@@ -234,8 +233,6 @@ class ScaledNlp:
             Built once per settings and kept on the program (a re-solve reuses it and its
             QP), pointed at this solve's ``on_iterate``.
         """
-        from tiwfs.analysis.optimization.solver.gauss_newton import GaussNewtonSqp, SqpSettings
-
         chosen = SqpSettings.from_options({**settings, **(plugin or {})})
         key = json.dumps(["sqp", repr(chosen)])
         if key not in self._solvers:

@@ -15,6 +15,7 @@ from tiwfs.optics.pupil.apertures import (
     HexSegmentedPupil,
     circle,
     disk_pixel_fraction,
+    farther_than,
     hex_lattice_centres,
     hexagon,
     spider_clear,
@@ -326,3 +327,18 @@ def test_inscribed_refuses_a_gap_that_leaves_no_room_for_segments(rings, gap):
     # of vanishing size it still reaches the radius R = 0.25 m once rings x gap >= R.
     with pytest.raises(ValueError, match=rf"segment gap {gap:g} m leaves no room .* below"):
         HexSegmentedPupil.inscribed(0.25, rings, gap)
+
+
+def test_farther_than_erodes_a_disk_to_the_concentric_disk_and_counts_the_array_edge():
+    """A disk of radius 1.2 m eroded by 0.3 m is the disk of radius 0.9 m, pixel for pixel
+    (pixel-centre distances to the nearest outside pixel centre: within one pixel of the
+    analytic edge); a mask filling the array keeps only what lies farther than the reach from
+    the array's edge."""
+    disk = circle(X, Y, 1.2)
+    eroded = farther_than(disk, PIXEL, 0.3)
+    assert not (eroded & ~disk).any()
+    assert (eroded <= circle(X, Y, 0.9 + PIXEL)).all()
+    assert (circle(X, Y, 0.9 - PIXEL) <= eroded).all()
+    assert eroded.sum() == pytest.approx(math.pi * (0.9 / PIXEL) ** 2, rel=0.01)
+    full = farther_than(np.ones((20, 30), dtype=bool), 1.0, 4.5)
+    assert full.sum() == (20 - 2 * 4) * (30 - 2 * 4)  # rows and columns 4 to n - 5 remain
