@@ -49,12 +49,18 @@ the same run.
 are kept from the first, so only the call's bookkeeping is left) and its (a) and (b), the
 first solve's ``shared`` added, against SLSQP's first solve.
 
+``--calls`` prints, for each achromat start first, the compiled functions' cost per call at
+the start point (medians of 50 interleaved calls): the shared derivatives (with the
+Gauss-Newton Hessian, gradient ``2 w J^T r``), the same first derivatives by casadi's
+reverse sweep (what SLSQP was given before), the values and the rows' Jacobian mapped over
+the SQP's 12 shifted points; and the two gradients' largest relative difference.
+
 ``--profile`` adds, for one solve of each, where its time goes: own set-up, evaluations,
 derivatives and the solver's own algebra (casadi's per-function statistics; scipy's calls of
 the same compiled functions, timed).
 
     python benchmarks/bench_optimize.py [--repeats 5] [--finite-differences] [--profile]
-                                        [--resolve]
+                                        [--resolve] [--calls]
 """
 
 from __future__ import annotations
@@ -266,6 +272,37 @@ def cells(mine: tuple, slsqp: tuple) -> list[str]:
     return out
 
 
+def time_calls(label: str, make) -> None:
+    """The ``--calls`` rows of one start (module docstring)."""
+    import casadi
+
+    nlp = make().program()[0]
+    y = np.zeros(nlp.y.shape[0])
+    reverse = casadi.Function(
+        "reverse",
+        [nlp.y],
+        [nlp.f, casadi.gradient(nlp.f, nlp.y), nlp.g, casadi.jacobian(nlp.g, nlp.y)],
+    )
+    shifted = np.tile(y[:, None], (1, 2 * y.size))
+    calls = {
+        "derivatives": lambda: nlp.derivatives(y),
+        "reverse sweep": lambda: reverse(y),
+        "values": lambda: nlp.values(y),
+        "rows' Jacobian x12": lambda: nlp.row_jacobian(shifted),
+    }
+    spent: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(50):  # interleaved: a load change hits every function alike
+        for name, call in calls.items():
+            began = time.perf_counter()
+            call()
+            spent[name].append(time.perf_counter() - began)
+    shared = np.asarray(nlp.derivatives(y)[1], dtype=float)
+    swept = np.asarray(reverse(y)[1], dtype=float)
+    agreement = np.abs(shared - swept).max() / np.abs(swept).max()
+    times = ", ".join(f"{name} {statistics.median(t) * 1e3:.3f} ms" for name, t in spent.items())
+    print(f"{label:26s} {times}; gradients agree to {agreement:.1e}")
+
+
 def load() -> str:
     """The 1, 5 and 15 minute load averages."""
     return "load " + " ".join(f"{v:.1f}" for v in os.getloadavg())
@@ -326,7 +363,13 @@ def main() -> None:
     parser.add_argument("--finite-differences", action="store_true", help="add SLSQP with FD")
     parser.add_argument("--profile", action="store_true", help="where each solve's time goes")
     parser.add_argument("--resolve", action="store_true", help="time the SQP's, IPOPT's 2nd solve")
+    parser.add_argument("--calls", action="store_true", help="each compiled function's call cost")
     args = parser.parse_args()
+    if args.calls:
+        print(f"per call at the start, medians of 50 interleaved; {load()}")
+        spec = parse_design_study(TomlDocument.read(EXAMPLES / STUDIES[0]), EXAMPLES / STUDIES[0])
+        for label, make in study_problems(spec):
+            time_calls(f"achromat, {label}", make)
     solvers = (SQP, IPOPT, SLSQP) + ((FD,) if args.finite_differences else ())
     print(f"{args.repeats} repeats, medians; (a) without, (b) with the shared derivative "
           f"construction; x: SLSQP's time over the solver's; {load()}")  # fmt: skip
